@@ -1,0 +1,110 @@
+"""GraspConfig: every static setting of a grasp evaluation, in one frozen dataclass.
+
+It is hashable, so it is passed to jit as a static argument; changing a field recompiles.
+Defaults follow the seed paper (shared/ANCHORS.md) except where a field says otherwise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+PROTOCOLS = ("lift", "paper")
+IMPLS = ("jax", "warp")
+NORMAL_WEIGHTINGS = ("unit", "force")
+MASS_POLICIES = ("fixed", "density")
+
+
+def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"GraspConfig.{name} must be finite and {bound}, got {value!r}")
+
+
+def _int_in(name: str, value: int, lo: int, hi: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ValueError(f"GraspConfig.{name} must be an integer in [{lo}, {hi}], got {value!r}")
+
+
+def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"GraspConfig.{name} must be one of {choices}, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspConfig:
+    """Settings of one grasp evaluation. Lengths in m, forces in N, masses in kg, times in steps
+    of the model's timestep (1/240 s)."""
+
+    # --- protocol and backend
+    protocol: str = "lift"  # "lift": held off the table (physical verdict); "paper": on the table
+    impl: str = "jax"  # MJX backend: "jax" (CPU/GPU, differentiable) or "warp" (GPU)
+
+    # --- physics of the hand-object contact
+    friction: float = 1.0  # sliding friction of hand and object geoms (paper: lateral 1.0)
+    object_mass: float = 0.411  # kg (YCB cracker box); used when mass_policy == "fixed"
+    mass_policy: str = "fixed"  # "fixed": object_mass for every size; "density": scale with volume
+
+    # --- Algorithm 1 (validate grasp)
+    min_contacts: int = 4
+    max_spread: float = 0.1  # m, max distance of a contact from the contacts' centroid
+    max_normal_sum: float = 0.5  # norm of the summed (unit or force-weighted) contact normals
+    normal_weighting: str = "unit"  # "unit": the paper's; "force": normals weighted by normal force
+
+    # --- Algorithm 2 (perturbation)
+    perturb_steps: int = 100
+    perturb_force: float = 1.0  # N, per-axis bound of the uniform force draw
+    max_displacement: float = 0.02  # m
+
+    # --- inverse kinematics
+    ik_iterations: int = 100
+    ik_tolerance: float = 1e-5  # m
+    reach_threshold: float = 0.1  # m, the paper's Table I "success" radius
+
+    # --- grasp plan
+    squeeze: float = 0.008  # m, how far the fingertip targets sit inside the surface
+    pregrasp_clearance: float = 0.015  # m, fingertip offset outward from the contact target
+    max_overshoot: float = 0.02  # m, how far a finger without contact keeps going inward
+
+    # --- phases (steps at 240 Hz)
+    approach_steps: int = 100  # fingers to the pre-grasp pose, then wrist to the pre-grasp pose
+    close_steps: int = 200  # fingertips along straight lines to their targets
+    settle_steps: int = 40  # squeeze held before the grasp is judged
+    lift_steps: int = 144  # wrist raised by lift_height
+    hold_steps: int = 48  # held in the air before the perturbation
+    lift_height: float = 0.10  # m
+    max_lift_slip: float = 0.02  # m, allowed sag of the object relative to the hand during the lift
+
+    # --- output
+    record_trajectory: bool = False  # fingertip positions over the closing phase
+
+    def __post_init__(self) -> None:
+        _choice("protocol", self.protocol, PROTOCOLS)
+        _choice("impl", self.impl, IMPLS)
+        _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
+        _choice("mass_policy", self.mass_policy, MASS_POLICIES)
+        _positive("friction", self.friction, allow_zero=True)
+        _positive("object_mass", self.object_mass)
+        _int_in("min_contacts", self.min_contacts, 1, 64)
+        _positive("max_spread", self.max_spread)
+        _positive("max_normal_sum", self.max_normal_sum)
+        _int_in("perturb_steps", self.perturb_steps, 1, 100_000)
+        _positive("perturb_force", self.perturb_force, allow_zero=True)
+        _positive("max_displacement", self.max_displacement)
+        _int_in("ik_iterations", self.ik_iterations, 1, 10_000)
+        _positive("ik_tolerance", self.ik_tolerance)
+        _positive("reach_threshold", self.reach_threshold)
+        _positive("squeeze", self.squeeze, allow_zero=True)
+        _positive("pregrasp_clearance", self.pregrasp_clearance, allow_zero=True)
+        _positive("max_overshoot", self.max_overshoot, allow_zero=True)
+        for name in ("approach_steps", "close_steps", "settle_steps", "lift_steps", "hold_steps"):
+            _int_in(name, getattr(self, name), 1, 100_000)
+        _positive("lift_height", self.lift_height)
+        _positive("max_lift_slip", self.max_lift_slip)
+        if not isinstance(self.record_trajectory, bool):
+            raise ValueError("GraspConfig.record_trajectory must be a bool")
+
+    def replace(self, **changes) -> "GraspConfig":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
