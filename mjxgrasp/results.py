@@ -1,0 +1,236 @@
+"""Saving sweep results crash-safely, resuming, and reading them back.
+
+Layout of a results folder DIR:
+  DIR/chunks/chunk_00000.csv, chunk_00001.csv, ...  one file per finished batch (write_chunk)
+  DIR/chunks/traj_00000.npz, ...                    that batch's trajectories, if recorded
+  DIR/chunks/meta.json                              optional settings fingerprint (resume check)
+  DIR/results.csv                                   all chunks merged, sorted, deduplicated (finalize)
+  DIR/trajectories.npz                              all trajectories in results.csv order (finalize)
+
+Every file is written to a temporary name in the same folder, fsync'ed and renamed with
+os.replace, so a crash leaves either a whole chunk or none. A rollout is identified by its
+(size rounded to 1e-9 m, seed); results.csv is sorted by (size_x, size_y, size_z, seed), so a run
+interrupted and resumed gives the same results.csv as one uninterrupted run.
+
+summarize / write_table1 / format_summary live in mjxgrasp.report and are re-exported here.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from mjxgrasp.atomic import atomic_write, to_jsonable, write_json  # noqa: F401
+from mjxgrasp.columns import KEY_COLUMNS, flatten_result, format_column, parse_column
+from mjxgrasp.constants import FINGERS
+from mjxgrasp.report import format_summary, summarize, write_table1  # noqa: F401 (re-export)
+from mjxgrasp.stats import round_sizes
+
+_CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.csv$")
+Key = tuple[float, float, float, int]
+
+
+def _atomic_savez(path: Path, **arrays) -> None:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write(path, buf.getvalue())
+
+
+# ----------------------------------------------------------------------------- keys
+def pair_keys(sizes, seeds) -> list[Key]:
+    """Identity of each rollout: (x, y, z rounded to 1e-9 m, seed). sizes (B, 3) m, seeds (B,)."""
+    rs = round_sizes(sizes).reshape(-1, 3)
+    sd = np.asarray(seeds).reshape(-1)
+    if rs.shape[0] != sd.shape[0]:
+        raise ValueError(f"sizes ({rs.shape[0]} rows) and seeds ({sd.shape[0]}) differ in length")
+    return [(float(x), float(y), float(z), int(s)) for (x, y, z), s in zip(rs, sd)]
+
+
+def _rows_keys(header: list[str], rows: list[list[str]]) -> list[Key]:
+    """pair_keys of CSV text rows (key columns parsed from their text)."""
+    if not rows:
+        return []
+    idx = [header.index(c) for c in KEY_COLUMNS]
+    sizes = np.array([[float(r[i]) for i in idx[:3]] for r in rows], dtype=np.float64)
+    return pair_keys(sizes, np.array([int(r[idx[3]]) for r in rows], dtype=np.int64))
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            return [], []
+        return header, [r for r in reader if r]
+
+
+def _csv_text(header: list[str], rows: list[list[str]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+# ----------------------------------------------------------------------------- writer
+class ResultsWriter:
+    """Append batches of results to DIR/chunks crash-safely; merge them with finalize().
+
+    resume=False refuses a folder that already holds chunks (FileExistsError); resume=True picks
+    them up: `done_pairs()` / `is_done()` tell which (size, seed) rollouts need not run again.
+    meta: optional JSON-able settings (e.g. the config dict); saved on the first run and, when
+    resuming, compared with the saved one (ValueError if they differ).
+    """
+
+    def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None):
+        self.out_dir = Path(out_dir)
+        self.chunk_dir = self.out_dir / "chunks"
+        self.chunk_dir.mkdir(parents=True, exist_ok=True)
+        for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
+            stale.unlink(missing_ok=True)
+        chunks = self._chunk_files()
+        if chunks and not resume:
+            raise FileExistsError(
+                f"{self.chunk_dir} already holds {len(chunks)} result chunk(s); "
+                "resume them (--resume) or choose another output folder")
+        self._next = max((self._index(p) for p in chunks), default=-1) + 1
+        self._done: set[Key] = set()
+        for p in chunks:
+            self._done.update(_rows_keys(*_read_csv(p)))
+        if meta is not None:
+            self._check_meta(meta)
+
+    @staticmethod
+    def _index(path: Path) -> int:
+        return int(_CHUNK_RE.match(path.name).group(1))
+
+    def _chunk_files(self) -> list[Path]:
+        files = [p for p in self.chunk_dir.iterdir() if _CHUNK_RE.match(p.name)]
+        return sorted(files, key=self._index)
+
+    def _check_meta(self, meta: Mapping) -> None:
+        path = self.chunk_dir / "meta.json"
+        new = to_jsonable(meta)
+        if path.exists():
+            old = json.loads(path.read_text())
+            if old != json.loads(json.dumps(new)):
+                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+                raise ValueError(f"cannot resume {self.out_dir}: settings differ from the saved "
+                                 f"run in {diff}")
+        else:
+            write_json(path, new)
+
+    def done_pairs(self) -> set[Key]:
+        """(x, y, z, seed) of every rollout already saved, sizes rounded to 1e-9 m."""
+        return set(self._done)
+
+    def is_done(self, sizes, seeds) -> np.ndarray:
+        """(B,) bool: whether each (size (B, 3) m, seed (B,)) rollout is already saved."""
+        return np.array([k in self._done for k in pair_keys(sizes, seeds)], dtype=bool)
+
+    @property
+    def n_done(self) -> int:
+        return len(self._done)
+
+    def write_chunk(self, result, sizes, seeds, mask=None) -> Path | None:
+        """Save one finished batch as its own chunk file (atomic). result: mapping/dataclass of
+        (B, ...) arrays; sizes (B, 3) m (float64 as requested); seeds (B,) int; mask (B,) bool
+        selects rows to keep (padding). Returns the chunk path, or None if no row is kept."""
+        cols, arrays = flatten_result(result, sizes, seeds, mask)
+        n = int(cols["seed"].shape[0])
+        if n == 0:
+            return None
+        idx = self._next
+        self._next += 1
+        if "trajectory" in arrays:  # written first: a chunk CSV implies its trajectories exist
+            _atomic_savez(self.chunk_dir / f"traj_{idx:05d}.npz",
+                          trajectory=np.asarray(arrays["trajectory"], dtype=np.float32),
+                          size=np.stack([cols["size_x"], cols["size_y"], cols["size_z"]], axis=1),
+                          seed=cols["seed"])
+        header = list(cols)
+        texts = [format_column(cols[c]) for c in header]
+        path = atomic_write(self.chunk_dir / f"chunk_{idx:05d}.csv",
+                            _csv_text(header, [list(r) for r in zip(*texts)]))
+        self._done.update(pair_keys(np.stack([cols[c] for c in KEY_COLUMNS[:3]], axis=1),
+                                    cols["seed"]))
+        return path
+
+    def finalize(self, max_trajectories_per_size: int | None = None) -> Path:
+        """Merge every chunk into DIR/results.csv (sorted by size then seed, one row per rollout;
+        the first saved copy wins) and trajectories into DIR/trajectories.npz. Chunks are kept,
+        so finalize can run again. Returns the results.csv path."""
+        header: list[str] = []
+        merged: dict[Key, dict[str, str]] = {}
+        for p in self._chunk_files():
+            h, rows = _read_csv(p)
+            header += [c for c in h if c not in header]
+            for k, r in zip(_rows_keys(h, rows), rows):
+                merged.setdefault(k, dict(zip(h, r)))
+        keys = sorted(merged)
+        out_rows = [[merged[k].get(c, "") for c in header] for k in keys]
+        path = atomic_write(self.out_dir / "results.csv", _csv_text(header or list(KEY_COLUMNS), out_rows))
+        self._merge_trajectories(keys, max_trajectories_per_size)
+        return path
+
+    def _merge_trajectories(self, keys: list[Key], per_size: int | None) -> None:
+        files = sorted(self.chunk_dir.glob("traj_*.npz"))
+        if not files:
+            return
+        found: dict[Key, np.ndarray] = {}
+        shape = None
+        for p in files:
+            with np.load(p) as z:
+                traj, ks = z["trajectory"], pair_keys(z["size"], z["seed"])
+            if shape is None:
+                shape = traj.shape[1:]
+            if traj.shape[1:] != shape:
+                warnings.warn(f"{p.name}: trajectory shape {traj.shape[1:]} differs from {shape}; skipped")
+                continue
+            for k, t in zip(ks, traj):
+                found.setdefault(k, t)
+        chosen, count = [], {}
+        for k in keys:  # sorted, so the selection is deterministic
+            if k in found and (per_size is None or count.get(k[:3], 0) < per_size):
+                chosen.append(k)
+                count[k[:3]] = count.get(k[:3], 0) + 1
+        if not chosen:
+            return
+        _atomic_savez(self.out_dir / "trajectories.npz",
+                      trajectory=np.stack([found[k] for k in chosen]),
+                      size=np.array([k[:3] for k in chosen], dtype=np.float64),
+                      seed=np.array([k[3] for k in chosen], dtype=np.int64),
+                      fingers=np.array(FINGERS))
+
+
+# ----------------------------------------------------------------------------- readers
+def read_results(path) -> dict[str, np.ndarray]:
+    """Read results.csv (or a results folder) into {column: (N,) array}: bool columns as bool,
+    integer columns as int64, the rest float64 (empty cells NaN)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "results.csv"
+    header, rows = _read_csv(path)
+    cols = list(zip(*rows)) if rows else [() for _ in header]
+    out = {name: parse_column(list(c)) for name, c in zip(header, cols)}
+    if "seed" in out and out["seed"].size == 0:
+        out["seed"] = out["seed"].astype(np.int64)
+    return out
+
+
+def read_trajectories(path) -> dict[str, np.ndarray] | None:
+    """Read trajectories.npz (or a results folder holding it): {"trajectory" (M, T, 5, 3) m,
+    "size" (M, 3) m, "seed" (M,)}; None when absent."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "trajectories.npz"
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}

@@ -1,0 +1,76 @@
+"""Wilson score intervals and the small statistics helpers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mjxgrasp.stats import finite_mean, rate_summary, size_groups, wilson_interval, z_value
+
+Z95 = 1.959963984540054  # standard-normal 97.5% quantile
+
+
+def wilson_by_quadratic(k, n, z=Z95):
+    """Reference: the interval's ends are the roots p of (k/n - p)^2 = z^2 p (1 - p) / n,
+    i.e. (1 + z^2/n) p^2 - (2 k/n + z^2/n) p + (k/n)^2 = 0 (solved with np.roots)."""
+    ph = k / n
+    roots = np.sort(np.roots([1 + z * z / n, -(2 * ph + z * z / n), ph * ph]).real)
+    return roots[0], roots[1]
+
+
+def test_z_value():
+    assert z_value(0.95) == pytest.approx(Z95, rel=1e-12)
+    assert z_value(0.99) == pytest.approx(2.5758293035489, rel=1e-9)
+    with pytest.raises(ValueError):
+        z_value(1.0)
+
+
+def test_known_values():
+    # Hand-derived: p = 0 -> upper = (z^2/n) / (1 + z^2/n); n = 10: 0.384146 / 1.384146.
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.277533, abs=1e-6)
+    lo, hi = wilson_interval(10, 10)
+    assert hi == 1.0 and lo == pytest.approx(1 - 0.277533, abs=1e-6)
+    # p = 0.5 -> centre 0.5, half-width z sqrt(1/40 + z^2/400) / (1 + z^2/10) = 0.263407.
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.236593, abs=1e-6) and hi == pytest.approx(0.763407, abs=1e-6)
+
+
+@pytest.mark.parametrize("k,n", [(1, 10), (3, 7), (81, 263), (999, 1000), (1, 1), (50, 5000)])
+def test_matches_quadratic_reference(k, n):
+    lo, hi = wilson_interval(k, n)
+    rlo, rhi = wilson_by_quadratic(k, n)
+    assert lo == pytest.approx(rlo, abs=1e-9) and hi == pytest.approx(rhi, abs=1e-9)
+    assert lo <= k / n <= hi
+
+
+def test_vectorised_and_edge_cases():
+    k = np.array([0, 1, 5, 9, 10, 0])
+    n = np.array([10, 10, 10, 10, 10, 0])
+    lo, hi = wilson_interval(k, n)
+    assert lo.shape == hi.shape == (6,)
+    assert (lo[-1], hi[-1]) == (0.0, 1.0)  # n = 0: no information
+    rate = k[:-1] / n[:-1]
+    assert np.all((lo[:-1] <= rate) & (rate <= hi[:-1]))
+    assert np.all((0 <= lo) & (hi <= 1))
+    assert np.allclose(lo[:-1], 1 - hi[:-1][::-1])  # symmetry k <-> n - k
+    # wider for higher confidence, narrower with more data
+    assert wilson_interval(5, 10, 0.99)[0] < wilson_interval(5, 10)[0]
+    assert wilson_interval(50, 100)[1] - wilson_interval(50, 100)[0] < hi[2] - lo[2]
+    with pytest.raises(ValueError):
+        wilson_interval(11, 10)
+    with pytest.raises(ValueError):
+        wilson_interval(-1, 10)
+
+
+def test_helpers():
+    s = rate_summary(np.array([True, False, True, True]))
+    assert s["n"] == 4 and s["successes"] == 3 and s["success_rate"] == 0.75
+    assert s["ci_low"] < 0.75 < s["ci_high"]
+    assert math.isnan(rate_summary(np.zeros(0, bool))["success_rate"])
+    m, bad = finite_mean([1.0, np.nan, 3.0, np.inf])
+    assert m == 2.0 and bad == 2
+    assert math.isnan(finite_mean([np.nan])[0])
+    sizes = np.array([[0.06, 0.158, 0.21], [0.05, 0.1, 0.2], [0.06 + 1e-12, 0.158, 0.21]])
+    u, inv = size_groups(sizes)
+    assert u.shape == (2, 3) and list(inv) == [1, 0, 1]
