@@ -1,0 +1,252 @@
+"""The scene: MuJoCo C and MJX models, index maps, and per-world object sizes.
+
+`load_scene()` compiles models/scene.xml (hand + YCB cracker box on a table). `object_model`
+writes one object size into an MJX model (a pure function, vmappable over sizes), and
+`batch_models` returns a model batched along just the fields that change plus its `in_axes` tree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from mjxgrasp.constants import (
+    CRACKER_BOX_SIZE,
+    FINGER_JOINTS,
+    FINGERS,
+    OBJECT,
+    SIZE_MAX,
+    SIZE_MIN,
+    TIP_SITES,
+    WRIST_JOINTS,
+)
+
+# Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
+PALM = 5
+
+
+def default_scene_path() -> pathlib.Path:
+    """Path of the embedded default scene (models/scene.xml, installed as mjxgrasp.models)."""
+    return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / "scene.xml"))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scene:
+    """A compiled scene and the indices the rollout needs (all numpy, resolved once).
+
+    Compared and hashed by identity, so it can key compiled-function caches.
+    """
+
+    mj_model: mujoco.MjModel
+    mjx_model: mjx.Model
+    path: pathlib.Path
+    finger_qpos: np.ndarray  # (21,) qpos addresses of FINGER_JOINTS
+    finger_dof: np.ndarray  # (21,) dof addresses
+    finger_lower: np.ndarray  # (21,) joint lower limits, rad
+    finger_upper: np.ndarray  # (21,) joint upper limits, rad
+    finger_act: np.ndarray  # (21,) actuator ids driving FINGER_JOINTS
+    wrist_qpos: np.ndarray  # (3,) qpos addresses of wrist_x, wrist_y, wrist_z
+    wrist_act: np.ndarray  # (3,) actuator ids
+    tip_site: np.ndarray  # (5,) site ids, FINGERS order
+    object_body: int
+    object_geom: int
+    object_joint: int
+    object_qpos: int  # address of the free joint's 7 qpos (pos, quat)
+    object_dof: int  # address of its 6 dofs
+    table_geom: int
+    geom_finger: np.ndarray  # (ngeom,) finger index 0..4, PALM for the palm, -1 otherwise
+    home_qpos: np.ndarray  # (nq,) the `home` keyframe
+    home_ctrl: np.ndarray  # (nu,)
+    nominal_size: np.ndarray  # (3,) object full extents in the file, m
+    nominal_mass: float  # kg
+    pad_radius: np.ndarray  # (5,) radius of each distal phalanx capsule, m
+
+    @property
+    def home_fingers(self) -> np.ndarray:
+        """(21,) finger joint angles of the `home` keyframe, rad."""
+        return self.home_qpos[self.finger_qpos]
+
+
+def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(m, kind, name)
+    if i < 0:
+        raise ValueError(f"scene has no {kind.name[6:].lower()} named {name!r}")
+    return i
+
+
+def load_scene(path: str | pathlib.Path | None = None) -> Scene:
+    """Compile a scene MJCF (default: the embedded hand + cracker box scene).
+
+    A custom scene must have the contract's names: the 21 finger joints, wrist_x/y/z, the five
+    `<finger>_tip` sites, a free body and geom named `object`, a geom named `table` and a
+    keyframe named `home`. Raises ValueError naming whatever is missing.
+    """
+    path = default_scene_path() if path is None else pathlib.Path(path)
+    if not path.is_file():
+        raise ValueError(f"path: no MJCF file at {str(path)!r}")
+    m = mujoco.MjModel.from_xml_path(str(path))
+    J, A, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR,
+                     mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM)
+    fj = np.array([_id(m, J, n) for n in FINGER_JOINTS])
+    wj = np.array([_id(m, J, n) for n in WRIST_JOINTS])
+    act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
+                    if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+    missing = [FINGER_JOINTS[i] for i, j in enumerate(fj) if j not in act_of_joint]
+    missing += [WRIST_JOINTS[i] for i, j in enumerate(wj) if j not in act_of_joint]
+    if missing:
+        raise ValueError(f"scene: joints without a position actuator: {missing}")
+    obj_body = _id(m, B, OBJECT)
+    obj_joint = int(m.body_jntadr[obj_body])
+    if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
+        raise ValueError("scene: body 'object' must have a free joint")
+    obj_geom = _id(m, G, OBJECT)
+    if m.geom_type[obj_geom] != mujoco.mjtGeom.mjGEOM_BOX:
+        raise ValueError("scene: geom 'object' must be a box")
+    key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+
+    palm_body = _id(m, B, "palm")
+    geom_finger = np.full(m.ngeom, -1, dtype=np.int32)
+    finger_root = {f: _id(m, B, f"{f}_base") for f in FINGERS}
+    for g in range(m.ngeom):
+        b = int(m.geom_bodyid[g])
+        chain = []
+        while b > 0:
+            chain.append(b)
+            b = int(m.body_parentid[b])
+        for k, f in enumerate(FINGERS):
+            if finger_root[f] in chain:
+                geom_finger[g] = k
+        if geom_finger[g] < 0 and int(m.geom_bodyid[g]) == palm_body:
+            geom_finger[g] = PALM
+    tip = np.array([_id(m, S, n) for n in TIP_SITES])
+    pad = np.array([m.geom_size[np.flatnonzero((m.geom_bodyid == m.site_bodyid[s])
+                                               & (geom_finger >= 0))[0], 0] for s in tip])
+
+    mx = mjx.put_model(m)
+    return Scene(
+        mj_model=m,
+        mjx_model=mx,
+        path=path,
+        finger_qpos=m.jnt_qposadr[fj].copy(),
+        finger_dof=m.jnt_dofadr[fj].copy(),
+        finger_lower=m.jnt_range[fj, 0].copy(),
+        finger_upper=m.jnt_range[fj, 1].copy(),
+        finger_act=np.array([act_of_joint[int(j)] for j in fj]),
+        wrist_qpos=m.jnt_qposadr[wj].copy(),
+        wrist_act=np.array([act_of_joint[int(j)] for j in wj]),
+        tip_site=tip,
+        object_body=obj_body,
+        object_geom=obj_geom,
+        object_joint=obj_joint,
+        object_qpos=int(m.jnt_qposadr[obj_joint]),
+        object_dof=int(m.jnt_dofadr[obj_joint]),
+        table_geom=_id(m, G, "table"),
+        geom_finger=geom_finger,
+        home_qpos=m.key_qpos[key].copy(),
+        home_ctrl=m.key_ctrl[key].copy(),
+        nominal_size=2 * m.geom_size[obj_geom].copy(),
+        nominal_mass=float(m.body_mass[obj_body]),
+        pad_radius=pad,
+    )
+
+
+def validate_sizes(object_size, name: str = "object_size") -> np.ndarray:
+    """Check an (B, 3) array of full box extents in m; return it as float64 numpy."""
+    try:
+        size = np.asarray(object_size, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be a float array of shape (B, 3), m") from e
+    if size.ndim != 2 or size.shape[1] != 3 or size.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (B, 3) with B >= 1, got {size.shape}")
+    if not np.all(np.isfinite(size)):
+        raise ValueError(f"{name} must be finite")
+    if np.any(size < SIZE_MIN) or np.any(size > SIZE_MAX):
+        raise ValueError(
+            f"{name}: every extent must lie in [{SIZE_MIN}, {SIZE_MAX}] m, "
+            f"got min {size.min():.4g}, max {size.max():.4g}")
+    return size
+
+
+def object_mass(size: jax.Array, mass: float, policy: str, nominal_size) -> jax.Array:
+    """Object mass in kg: `mass` ("fixed") or `mass` scaled by volume ("density")."""
+    if policy == "fixed":
+        return jnp.asarray(mass, dtype=size.dtype)
+    return mass * jnp.prod(size) / float(np.prod(nominal_size))
+
+
+def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -> mjx.Model:
+    """`m` with the object box resized to full extents `size` (3,) m and mass `mass` kg.
+
+    Updates every field MuJoCo's compiler would derive from them: geom_size, geom_rbound,
+    geom_aabb (broad phase: google-deepmind/mujoco#1607), body mass, inertia, subtree mass
+    and the inverse weights the constraint solver uses (body_invweight0, dof_invweight0).
+    """
+    g, b, v = scene.object_geom, scene.object_body, scene.object_dof
+    half = size / 2
+    a, c, e = size[0] ** 2, size[1] ** 2, size[2] ** 2
+    inertia = mass / 12 * jnp.stack([c + e, a + e, a + c])
+    dm = mass - m.body_mass[b]
+    inv_rot = jnp.mean(1 / inertia)
+    # every ancestor of the object (the world) carries its mass in body_subtreemass
+    anc = np.zeros(scene.mj_model.nbody, dtype=bool)
+    k = b
+    while k >= 0:
+        anc[k] = True
+        k = int(scene.mj_model.body_parentid[k]) if k > 0 else -1
+    return m.replace(
+        geom_size=m.geom_size.at[g].set(half),
+        geom_rbound=m.geom_rbound.at[g].set(jnp.linalg.norm(half)),
+        geom_aabb=m.geom_aabb.at[g].set(jnp.concatenate([jnp.zeros(3, half.dtype), half])),
+        body_mass=m.body_mass.at[b].set(mass),
+        body_subtreemass=m.body_subtreemass + dm * jnp.asarray(anc, m.body_subtreemass.dtype),
+        body_inertia=m.body_inertia.at[b].set(inertia),
+        body_invweight0=m.body_invweight0.at[b].set(jnp.stack([1 / mass, inv_rot])),
+        dof_invweight0=m.dof_invweight0.at[v:v + 6].set(
+            jnp.concatenate([jnp.full(3, 1 / mass), jnp.full(3, inv_rot)])),
+    )
+
+
+BATCHED_FIELDS = ("geom_size", "geom_rbound", "geom_aabb", "body_mass", "body_subtreemass",
+                  "body_inertia", "body_invweight0", "dof_invweight0")
+
+
+def batch_models(scene: Scene, object_size, mass: float | None = None,
+                 policy: str = "fixed", m: mjx.Model | None = None):
+    """A model batched over object sizes, for `jax.vmap(f, in_axes=(in_axes, ...))`.
+
+    Args:
+      object_size: (B, 3) full extents, m.
+      mass: object mass in kg (default: the scene's); scaled by volume if policy == "density".
+      m: the MJX model to start from (default: scene.mjx_model).
+    Returns:
+      (model, in_axes): model with the BATCHED_FIELDS stacked along a leading B axis, every
+      other field shared; in_axes is the matching tree (0 on those fields, None elsewhere).
+    """
+    m = scene.mjx_model if m is None else m
+    mass = scene.nominal_mass if mass is None else mass
+    size = jnp.asarray(object_size)
+
+    def one(s):
+        return object_model(scene, m, s, object_mass(s, mass, policy, scene.nominal_size))
+
+    def batched_fields(s):
+        mw = one(s)
+        return {f: getattr(mw, f) for f in BATCHED_FIELDS}
+
+    fields = jax.vmap(batched_fields)(size)
+    in_axes = jax.tree_util.tree_map(lambda _: None, m)
+    in_axes = in_axes.replace(**{f: 0 for f in BATCHED_FIELDS})
+    return m.replace(**fields), in_axes
+
+
+def resting_object_qpos(size: jax.Array) -> jax.Array:
+    """(7,) free-joint qpos of a box of full extents `size` (3,) resting centred on the table."""
+    return jnp.concatenate([jnp.zeros(2, size.dtype), size[2:3] / 2,
+                            jnp.array([1.0, 0.0, 0.0, 0.0], size.dtype)])
