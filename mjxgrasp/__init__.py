@@ -1,7 +1,24 @@
-"""mjxgrasp: batched, statistically rigorous grasp evaluation for a five-finger hand in MJX."""
+"""mjxgrasp: batched, statistically rigorous grasp evaluation for a five-finger hand in MJX.
 
+    import mjxgrasp as mg
+    scene = mg.load_scene()
+    res = mg.evaluate_grasp(scene, sizes, seeds, mg.GraspConfig())
+"""
+
+from mjxgrasp.checks import GraspValidity, validate_grasp
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import CRACKER_BOX_MASS, CRACKER_BOX_SIZE, FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.constants import (
+    CRACKER_BOX_MASS,
+    CRACKER_BOX_SIZE,
+    FINGER_JOINTS,
+    FINGERS,
+    SIZE_MAX,
+    SIZE_MIN,
+    TIP_SITES,
+)
+from mjxgrasp.evaluate import GraspResult, evaluate_grasp
+from mjxgrasp.ik import IKResult, solve_ik
+from mjxgrasp.scene import Scene, batch_models, load_scene
 
 __version__ = "0.1.0"
 
@@ -11,6 +28,17 @@ __all__ = [
     "FINGER_JOINTS",
     "FINGERS",
     "GraspConfig",
+    "GraspResult",
+    "GraspValidity",
+    "IKResult",
+    "SIZE_MAX",
+    "SIZE_MIN",
+    "Scene",
     "TIP_SITES",
     "__version__",
+    "batch_models",
+    "evaluate_grasp",
+    "load_scene",
+    "solve_ik",
+    "validate_grasp",
 ]

@@ -8,7 +8,7 @@ curvature, so a target on a face lies one pad radius outside it.
 The wrist is placed from the fingers' open pose (`FINGER_OPEN`): their tips sit
 `pregrasp_clearance` outside the -x face, the palm's proximal end `TOP_GAP` above the box top
 (room for the thumb to cross it). The thumb aims `THUMB_DEPTH` below the top edge, the deepest
-its layout reaches on a 6 cm box; the fingers' targets keep their open-pose height, clamped into
+its layout reaches on a 6 cm box without its inner phalanges touching the top edge; the fingers' targets keep their open-pose height, clamped into
 the face and above the table.
 """
 
@@ -23,12 +23,16 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import FINGERS
 from mjxgrasp.scene import Scene
 
 FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
-THUMB_OPEN = (0.0, 0.0, 0.0, 0.9, 0.4)  # thumb start: curled down, beyond the far face, rad
-TOP_GAP = 0.045  # m, palm base (wrist) above the box top
-THUMB_DEPTH = 0.04  # m, thumb target below the box top
+# Thumb start: curled over the top and down beyond the far face. It is the collision-free
+# pre-grasp pose of the cracker box (found offline with a penetration penalty), so that the
+# local IK stays in the family of solutions whose inner phalanges clear the top edge.
+THUMB_OPEN = (-0.141, 0.252, 0.106, 0.355, 0.797)  # rad
+TOP_GAP = 0.05  # m, palm base (wrist) above the box top
+THUMB_DEPTH = 0.03  # m, thumb target below the box top
 APPROACH_HEIGHT = 0.06  # m, the hand starts this far above its pre-grasp pose
 TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 
@@ -39,6 +43,7 @@ class HandGeometry:
 
     q_open: np.ndarray  # (21,) open finger pose, rad
     tip_open: np.ndarray  # (5, 3) tip sites at q_open relative to the wrist position, m
+    pivot: np.ndarray  # (5, 3) each finger's pitch joint (thumb: its pitch joint), same frame, m
     pad: np.ndarray  # (5,) pad radii, m
 
 
@@ -51,8 +56,9 @@ def hand_geometry(scene: Scene) -> HandGeometry:
     d.qpos[scene.wrist_qpos] = 0.0
     d.qpos[scene.finger_qpos] = q
     mujoco.mj_kinematics(m, d)
+    pitch = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{f}_pitch") for f in FINGERS]
     return HandGeometry(q_open=q, tip_open=d.site_xpos[scene.tip_site].copy(),
-                        pad=scene.pad_radius.copy())
+                        pivot=d.xanchor[pitch].copy(), pad=scene.pad_radius.copy())
 
 
 
@@ -64,8 +70,9 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
       wrist_start (3,): where the rollout starts, APPROACH_HEIGHT above `wrist`, m
       contact (5, 3): planned fingertip-site positions at contact, m
       inward (5, 3): unit inward normal of the face each fingertip presses on
-      pregrasp (5, 3), squeeze (5, 3), overshoot (5, 3): contact - clearance * inward,
-        contact + squeeze * inward, contact + (squeeze + max_overshoot) * inward, m
+      pregrasp (5, 3), squeeze (5, 3), overshoot (5, 3): the targets moved pregrasp_clearance
+        outward, squeeze and squeeze + max_overshoot inward (for the fingers along the arc of
+        their pitch joint, which is nearly the inward normal), m
       q_open (21,): open finger pose the IK starts from, rad
     """
     geo = hand_geometry(scene)
@@ -80,20 +87,33 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
     wz = h + TOP_GAP
     wrist = jnp.stack([wx, wy, wz])
 
+    # A finger's targets lie on the arc its open tip sweeps about the pitch joint, so that
+    # pitch alone reaches them (moving along x at constant height would need the flexor and
+    # DIP joints to extend past zero).
+    pivot = jnp.asarray(geo.pivot[1:], dt) + wrist
+    radius = jnp.linalg.norm((tip[1:] - jnp.asarray(geo.pivot[1:], dt))[:, ::2], axis=-1)
+
+    def finger_points(x):  # (4,) target x -> (4, 3) points on the arcs
+        z = pivot[:, 2] - jnp.sqrt(jnp.maximum(radius**2 - (x - pivot[:, 0]) ** 2, 0.0))
+        return jnp.stack([x, fy, jnp.maximum(z, pad[1:] + TABLE_MARGIN)], axis=1)
+
     fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[1:], depth / 2 - pad[1:])
-    fz = jnp.maximum(wz + tip[1:, 2], pad[1:] + TABLE_MARGIN)
-    fingers = jnp.stack([jnp.broadcast_to(-w / 2 - pad[1:], (4,)), fy, fz], axis=1)
+    face = jnp.broadcast_to(-w / 2 - pad[1:], (4,))
     thumb = jnp.stack([w / 2 + pad[0], fy.mean(),
                        jnp.maximum(h - THUMB_DEPTH, pad[0] + TABLE_MARGIN)])
-    contact = jnp.concatenate([thumb[None], fingers], axis=0)
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
+
+    def targets(depth_in):  # points depth_in inside the contact surfaces (negative: outside)
+        t = thumb + depth_in * inward[0]
+        return jnp.concatenate([t[None], finger_points(face + depth_in)], axis=0)
+
     return dict(
         wrist=wrist,
         wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),
-        contact=contact,
+        contact=targets(0.0),
         inward=inward,
-        pregrasp=contact - c * inward,
-        squeeze=contact + cfg.squeeze * inward,
-        overshoot=contact + (cfg.squeeze + cfg.max_overshoot) * inward,
+        pregrasp=targets(-c),
+        squeeze=targets(cfg.squeeze),
+        overshoot=targets(cfg.squeeze + cfg.max_overshoot),
         q_open=jnp.asarray(geo.q_open, dt),
     )

@@ -8,6 +8,7 @@ writes one object size into an MJX model (a pure function, vmappable over sizes)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.resources
 import pathlib
 
@@ -87,10 +88,20 @@ def load_scene(path: str | pathlib.Path | None = None) -> Scene:
     A custom scene must have the contract's names: the 21 finger joints, wrist_x/y/z, the five
     `<finger>_tip` sites, a free body and geom named `object`, a geom named `table` and a
     keyframe named `home`. Raises ValueError naming whatever is missing.
+
+    Scenes are immutable and cached per file (and its modification time), so loading the same
+    scene twice returns the same object and reuses its compiled functions.
     """
     path = default_scene_path() if path is None else pathlib.Path(path)
     if not path.is_file():
         raise ValueError(f"path: no MJCF file at {str(path)!r}")
+    return _load_scene(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _load_scene(path_str: str, mtime_ns: int) -> Scene:
+    del mtime_ns  # part of the cache key only
+    path = pathlib.Path(path_str)
     m = mujoco.MjModel.from_xml_path(str(path))
     J, A, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR,
                      mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM)

@@ -19,14 +19,17 @@
     contact damping 1.0 is read as a damping ratio: b = 2 * 1.0 * sqrt(10000) = 200. Read literally
     as MuJoCo damping b = 1 the contact has a damping ratio of 0.005 and the box bounces out of the
     grasp (shared/ANCHORS.md). This equals solref "0.01 1" (time constant 10 ms, critical damping).
-  - solimp "0.95 0.99 0.001": a stiff contact (impedance 0.95 to 0.99 over 1 mm of penetration).
+  - solimp "0.99 0.999 0.001": impedance 0.99 to 0.999 over 1 mm of penetration. MuJoCo's
+    regulariser R = (1 - d) / d * (inverse weight) softens a contact in proportion to the inverse
+    mass of the bodies, which is large for the light phalanges: at the default 0.9 to 0.95 a
+    fingertip sank 3 to 5 mm into the box under a 6 N squeeze; here it sinks about 0.3 mm.
 
   Actuation: one position actuator per finger joint. Joint damping 0.5 N m s/rad (the paper's)
   plus armature 0.01 kg m^2 with kp 6 N m/rad gives a critically damped joint
   (zeta = 0.5 / (2 sqrt(6 * 0.01)) = 1.02, natural frequency 24.5 rad/s) that reaches a commanded
   angle within about 0.25 s. The armature also keeps the light phalanges stable at 1/240 s.
   forcerange +-2 N m: about 20 N at the fingertip (0.1 m lever); the grasp squeezes with a few N.
-  The thumb is stiffer (kp 8), opposing four fingers.
+  The thumb is stiffer (kp 30, damping 1.1, +-3 N m), opposing four fingers.
   Gravity compensation (gravcomp 1) on every hand body stands for the servos holding the hand up.
 -->
 <mujoco model="mjxgrasp_hand">
@@ -39,7 +42,7 @@
       <site type="sphere" size="0.003" rgba="1 0.2 0.2 1" group="4"/>
       <default class="collision">
         <geom type="capsule" contype="1" conaffinity="0" condim="6" friction="1 0.1 0.1"
-          solref="-10000 -200" solimp="0.95 0.99 0.001" group="3" rgba="0.75 0.75 0.78 1"/>
+          solref="-10000 -200" solimp="0.99 0.999 0.001" group="3" rgba="0.75 0.75 0.78 1"/>
         <default class="palm">
           <geom type="box" rgba="0.25 0.25 0.3 1"/>
         </default>
@@ -63,7 +66,12 @@
         </default>
       </default>
       <default class="thumb">
-        <position kp="8"/>
+        <!-- the thumb opposes four fingers: kp 30 at a 0.1 m lever (3 N/mm at the tip) matches
+             the four fingers' 4 x 6 N m/rad at 0.085 m (3.3 N/mm), so both sides give way alike
+             under the squeeze and the box is not shoved across the table; damping 1.1 keeps it
+             critically damped (zeta = 1.1 / (2 sqrt(30 * 0.01)) = 1.0) -->
+        <joint damping="1.1"/>
+        <position kp="30" forcerange="-3 3"/>
         <default class="thumb_yaw">
           <joint axis="0 0 1" range="-0.524 0.524"/>
         </default>
@@ -75,9 +83,10 @@
         </default>
       </default>
       <default class="wrist">
-        <!-- hand + wrist mass 3.8 kg: kp 5000 N/m, damping 250 N s/m: zeta 0.9, settles in ~0.15 s -->
-        <joint type="slide" damping="250" armature="0"/>
-        <position kp="5000" forcerange="-300 300" inheritrange="1"/>
+        <!-- hand + wrist 3.8 kg: kp 20000 N/m, damping 500 N s/m (zeta 0.9, natural frequency
+             73 rad/s): the wrist settles within ~0.1 s and sags 0.2 mm under the 4 N box -->
+        <joint type="slide" damping="500" armature="0"/>
+        <position kp="20000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
     </default>
   </default>

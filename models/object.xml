@@ -12,7 +12,7 @@
       <freejoint name="object"/>
       <geom name="object" type="box" size="0.030 0.079 0.105" mass="0.411" contype="2"
         conaffinity="1" condim="6" friction="1 0.1 0.1" solref="-10000 -200"
-        solimp="0.95 0.99 0.001" rgba="0.85 0.2 0.15 1"/>
+        solimp="0.99 0.999 0.001" rgba="0.85 0.2 0.15 1"/>
     </body>
   </worldbody>
 </mujoco>

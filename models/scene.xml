@@ -28,7 +28,7 @@
     <light name="top" pos="0 0 1.5" dir="0 0 -1" diffuse="0.5 0.5 0.5"/>
     <geom name="table" type="plane" size="0.6 0.6 0.02" material="table" contype="0"
       conaffinity="2" condim="6" friction="1 0.1 0.1" solref="-10000 -200"
-      solimp="0.95 0.99 0.001"/>
+      solimp="0.99 0.999 0.001"/>
     <camera name="grasp" pos="0.42 -0.48 0.42" xyaxes="0.75 0.66 0 -0.30 0.34 0.89"/>
   </worldbody>
 
@@ -37,7 +37,7 @@
          mjxgrasp.planner.plan_grasp), the box resting centred on the table. qpos: wrist x y z,
          21 finger joints (thumb_yaw ... pinky_dip), object free joint; ctrl: wrist, fingers. -->
     <key name="home"
-      qpos="-0.0781804 -0.00375 0.315  0 0 0 0.9 0.4  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.105 1 0 0 0"
-      ctrl="-0.0781804 -0.00375 0.315  0 0 0 0.9 0.4  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1"/>
+      qpos="-0.0781804 -0.00375 0.32  -0.141 0.252 0.106 0.355 0.797  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.105 1 0 0 0"
+      ctrl="-0.0781804 -0.00375 0.32  -0.141 0.252 0.106 0.355 0.797  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1  0 0 0.1 0.1"/>
   </keyframe>
 </mujoco>

@@ -1,0 +1,48 @@
+"""Hand-object contacts read from MJX data, as padded arrays."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from mjxgrasp.scene import Scene
+
+
+class HandContacts(NamedTuple):
+    """Padded hand-object contacts of one world; N is the model's contact capacity."""
+
+    pos: jax.Array  # (N, 3) contact points (midpoint between the surfaces), world, m
+    normal: jax.Array  # (N, 3) unit normals pointing into the object
+    mask: jax.Array  # (N,) bool, an active (penetrating) hand-object contact
+    finger: jax.Array  # (N,) int32, 0..4 finger, 5 palm, -1 not a hand contact
+    force: jax.Array  # (N,) normal force, N (0 where masked)
+
+
+def hand_contacts(scene: Scene, d: mjx.Data) -> HandContacts:
+    """Every active contact between a hand geom and the object, from `d` after a step."""
+    c = d._impl.contact
+    geom_finger = jnp.asarray(scene.geom_finger)
+    g1, g2 = c.geom[:, 0], c.geom[:, 1]
+    obj = scene.object_geom
+    hand_geom = jnp.where(g1 == obj, g2, g1)
+    is_pair = (g1 == obj) | (g2 == obj)
+    finger = jnp.where(is_pair, geom_finger[jnp.maximum(hand_geom, 0)], -1)
+    mask = is_pair & (finger >= 0) & (c.dist < 0)
+    # MuJoCo's frame[0] points from geom1 to geom2: into the object when the object is geom2.
+    n = c.frame[:, 0, :]
+    normal = jnp.where((g2 == obj)[:, None], n, -n)
+    adr = np.asarray(c.efc_address)
+    force = jnp.where(adr >= 0, d._impl.efc_force[np.maximum(adr, 0)], 0.0)
+    force = jnp.where(mask, force, 0.0)
+    return HandContacts(pos=c.pos, normal=normal, mask=mask, finger=finger.astype(jnp.int32),
+                        force=force)
+
+
+def finger_touching(contacts: HandContacts) -> jax.Array:
+    """(5,) bool: each finger (FINGERS order) has at least one active contact with the object."""
+    hit = contacts.mask[:, None] & (contacts.finger[:, None] == jnp.arange(5)[None, :])
+    return jnp.any(hit, axis=0)

@@ -1,0 +1,176 @@
+"""evaluate_grasp: thousands of grasp attempts in one jit-compiled, vmapped MJX call."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.rollout import rollout
+from mjxgrasp.scene import Scene, batch_models, object_mass, validate_sizes
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GraspResult:
+    """Per-rollout results; every field has leading dimension B (one row per world).
+
+    | field                 | shape        | meaning                                                   |
+    |-----------------------|--------------|-----------------------------------------------------------|
+    | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol)          |
+    | reach_success         | (B, 5) bool  | fingertip within reach_threshold (0.1 m) of its target    |
+    | ik_converged          | (B,) bool    | pre-grasp, contact and squeeze IK met ik_tolerance        |
+    | ik_residual           | (B,) float   | largest fingertip IK error of those solves, m             |
+    | contact_count         | (B,) int32   | hand-object contact points when the grasp is judged        |
+    | contact_spread        | (B,) float   | max distance of a contact from their centroid, m           |
+    | normal_sum_norm       | (B,) float   | norm of the sum of unit contact normals                    |
+    | normal_sum_norm_force | (B,) float   | same, normals weighted by normal force / total force       |
+    | grasp_valid           | (B,) bool    | Algorithm 1 (normal_weighting chooses unit or force)       |
+    | perturbation_passed   | (B,) bool    | Algorithm 2: displacement <= max_displacement throughout   |
+    | max_displacement      | (B,) float   | largest object displacement in the perturbation, m         |
+    |                       |              | (relative to the hand under "lift", to the start on table) |
+    | lift_passed           | (B,) bool    | object rose >= lift_height - max_lift_slip ("lift" only)   |
+    | object_rise           | (B,) float   | object height gain from the judged grasp to perturbation, m |
+    | diverged              | (B,) bool    | non-finite or runaway state; the rollout is a failure      |
+    | first_valid_step      | (B,) int32   | first step with a valid Algorithm 1 grasp, -1 if none      |
+    | fingertip_error       | (B, 5) float | judged fingertip site to its planned contact target, m     |
+    | fingertip_error_xyz   | (B, 5, 3)    | signed p_final - p_target, m                               |
+    | total_movement        | (B, 5) float | fingertip path length over close + settle, m               |
+    | movement_efficiency   | (B, 5) float | straight-line displacement / (path length + 1e-6)          |
+    | trajectory            | (B, T, 5, 3) | fingertip positions over close + settle, m (or None)       |
+    """
+
+    success: jax.Array
+    reach_success: jax.Array
+    ik_converged: jax.Array
+    ik_residual: jax.Array
+    contact_count: jax.Array
+    contact_spread: jax.Array
+    normal_sum_norm: jax.Array
+    normal_sum_norm_force: jax.Array
+    grasp_valid: jax.Array
+    perturbation_passed: jax.Array
+    max_displacement: jax.Array
+    lift_passed: jax.Array
+    object_rise: jax.Array
+    diverged: jax.Array
+    first_valid_step: jax.Array
+    fingertip_error: jax.Array
+    fingertip_error_xyz: jax.Array
+    total_movement: jax.Array
+    movement_efficiency: jax.Array
+    trajectory: Optional[jax.Array] = None
+
+    def to_numpy(self) -> dict:
+        """The fields as a dict of numpy arrays (trajectory omitted when not recorded)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is not None:
+                out[f.name] = np.asarray(v)
+        return out
+
+
+_FLOAT_FIELDS = ("ik_residual", "contact_spread", "normal_sum_norm", "normal_sum_norm_force",
+                 "max_displacement", "object_rise", "fingertip_error", "fingertip_error_xyz",
+                 "total_movement", "movement_efficiency")
+
+
+def _with_friction(scene: Scene, m, friction: float):
+    """Sliding friction of every hand geom and the object set to `friction`."""
+    hand = np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
+    return m.replace(geom_friction=m.geom_friction.at[np.array(hand), 0].set(friction))
+
+
+# Fields that enter the compiled function as traced values, not as part of its static key,
+# so that studies over friction and mass reuse one compilation.
+_DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(scene: Scene, cfg: GraspConfig):
+    if cfg.impl == "warp":
+        raise ValueError("impl='warp' is not available yet in this version; use impl='jax'")
+
+    def run(size, seed, friction, mass):
+        base = _with_friction(scene, scene.mjx_model, friction)
+        m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
+
+        def one(mw, s, k):
+            return rollout(scene, mw, s, k, cfg)
+
+        out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
+        out.pop("judge_contacts")
+        for f in _FLOAT_FIELDS:  # nothing non-finite leaks out of a diverged world
+            out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
+        return GraspResult(**out)
+
+    return jax.jit(run)
+
+
+def validate_seeds(seeds, batch: int) -> np.ndarray:
+    """Check seeds: integers of shape (B,) matching the batch; return int64 numpy."""
+    a = np.asarray(seeds)
+    if a.ndim != 1 or a.shape[0] != batch:
+        raise ValueError(f"seeds must have shape ({batch},) to match object_size, got {a.shape}")
+    if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+        if not (np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a))
+                and np.all(a == np.round(a))):
+            raise ValueError(f"seeds must be integers in [0, 2**31), got dtype {a.dtype}")
+    a = a.astype(np.int64)
+    if np.any(a < 0) or np.any(a >= 2**31):
+        raise ValueError("seeds must be integers in [0, 2**31)")
+    return a
+
+
+def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None) -> GraspResult:
+    """Simulate one grasp attempt per (object size, seed) pair, all worlds in one MJX call.
+
+    Args:
+      scene: from load_scene().
+      object_size: (B, 3) full box extents in m, each in [0.01, 0.30]; x is the grasp axis.
+      seeds: (B,) integers in [0, 2**31): the seed fixes every random draw of its rollout.
+      cfg: GraspConfig (static: a new config compiles a new function, cached afterwards).
+    Returns:
+      GraspResult with leading dimension B.
+    """
+    cfg = GraspConfig() if cfg is None else cfg
+    if not isinstance(cfg, GraspConfig):
+        raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
+    size = validate_sizes(object_size)
+    seed = validate_seeds(seeds, size.shape[0])
+    dtype = jnp.zeros(()).dtype
+    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    fn = _compiled(scene, static)
+    b = size.shape[0]
+    n = bucket_size(b)
+    pad = np.arange(n) % b  # padding repeats real rows; it is dropped below
+    res = fn(jnp.asarray(size[pad], dtype), jnp.asarray(seed[pad], jnp.uint32),
+             jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
+    if not cfg.record_trajectory:
+        res = dataclasses.replace(res, trajectory=None)
+    if n != b:
+        res = jax.tree_util.tree_map(lambda x: x[:b], res)
+    return res
+
+
+def bucket_size(b: int) -> int:
+    """Batch size actually compiled for b worlds: a power of two >= 8, or a multiple of 4096.
+
+    Padding to a few bucket sizes keeps recompilation rare when callers vary B.
+    """
+    if b <= 4096:
+        return max(8, 1 << (b - 1).bit_length())
+    return -(-b // 4096) * 4096
+
+
+def object_masses(scene: Scene, object_size, cfg: GraspConfig) -> np.ndarray:
+    """(B,) object mass per world, kg, as evaluate_grasp uses it."""
+    size = jnp.asarray(validate_sizes(object_size))
+    return np.asarray(jax.vmap(lambda s: object_mass(s, cfg.object_mass, cfg.mass_policy,
+                                                      scene.nominal_size))(size))

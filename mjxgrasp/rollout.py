@@ -1,0 +1,251 @@
+"""One grasp attempt in MJX, written for a single world; evaluate.py vmaps it over worlds.
+
+Phases (steps at 240 Hz, lengths from GraspConfig):
+  approach  fingers open to the pre-grasp pose, then the wrist descends onto its pre-grasp pose
+  close     fingertips follow straight lines to their squeeze targets (IK waypoints); a finger
+            that got there without touching the object keeps going inward, up to max_overshoot
+  settle    the squeeze is held; at its end the grasp is judged (Algorithm 1, metrics)
+  lift      ("lift" protocol) the wrist rises lift_height, then holds
+  perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
+Everything runs in one lax.scan; the phase is a function of the step index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+from mjxgrasp import planner
+from mjxgrasp.checks import validate_grasp
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.contacts import finger_touching, hand_contacts
+from mjxgrasp.ik import solve_fingertips
+from mjxgrasp.scene import Scene, resting_object_qpos
+
+N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> squeeze)
+CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
+MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
+
+
+@dataclasses.dataclass(frozen=True)
+class Timeline:
+    """Step indices of the phases (static)."""
+
+    close0: int
+    judge: int  # the grasp is judged after this many steps
+    lift0: int
+    lift1: int
+    pert0: int
+    total: int
+
+    @staticmethod
+    def of(cfg: GraspConfig) -> "Timeline":
+        close0 = cfg.approach_steps
+        judge = close0 + cfg.close_steps + cfg.settle_steps
+        if cfg.protocol == "lift":
+            lift1 = judge + cfg.lift_steps
+            pert0 = lift1 + cfg.hold_steps
+        else:
+            lift1 = pert0 = judge
+        return Timeline(close0, judge, judge, lift1, pert0, pert0 + cfg.perturb_steps)
+
+
+def _smooth(x):
+    """Smoothstep on [0, 1] (zero velocity at both ends)."""
+    x = jnp.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _finger_mask(values):  # (5,) per finger -> (21,) per joint
+    return jnp.concatenate([jnp.broadcast_to(values[k], (s.stop - s.start,))
+                            for k, s in enumerate(FINGER_JOINT_SLICES[f] for f in FINGERS)])
+
+
+def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
+    """The grasp plan and its joint-space path: (plan dict, path (K+1, 21), IK summary)."""
+    plan = planner.plan_grasp(scene, size, cfg)
+    dt = size.dtype
+    qbase = jnp.asarray(scene.home_qpos, dt)
+    qbase = qbase.at[scene.wrist_qpos].set(plan["wrist"])
+    qbase = qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
+
+    def ik(targets, q0):
+        return solve_fingertips(scene, m, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
+
+    pre = ik(plan["pregrasp"], plan["q_open"])
+    s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # along pre-grasp -> squeeze
+    line = plan["pregrasp"][None] + s[:, None, None] * (plan["squeeze"] - plan["pregrasp"])[None]
+    targets = jnp.concatenate([line, plan["contact"][None], plan["overshoot"][None]])
+    sols = jax.vmap(ik, in_axes=(0, None))(targets, pre.q)
+    path = jnp.concatenate([pre.q[None], sols.q[:N_WAYPOINTS]])  # (K+1, 21)
+    squeeze_res = sols.residual[N_WAYPOINTS - 1]
+    contact_res = sols.residual[N_WAYPOINTS]
+    summary = dict(
+        converged=pre.converged & (contact_res <= cfg.ik_tolerance)
+        & (squeeze_res <= cfg.ik_tolerance),
+        residual=jnp.maximum(jnp.maximum(pre.residual, contact_res), squeeze_res),
+        q_overshoot=sols.q[N_WAYPOINTS + 1],
+    )
+    return plan, path, summary
+
+
+def _path_point(path, s):
+    """Joint angles at fraction s in [0, 1] of a piecewise-linear path (K+1, 21)."""
+    k = path.shape[0] - 1
+    x = jnp.clip(s, 0.0, 1.0) * k
+    i = jnp.minimum(jnp.floor(x).astype(jnp.int32), k - 1)
+    f = x - i
+    return path[i] * (1 - f) + path[i + 1] * f
+
+
+def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig):
+    """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult)."""
+    tl = Timeline.of(cfg)
+    dt = size.dtype
+    plan, path, ik = plan_and_solve(scene, m, size, cfg)
+    q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
+    q_over = ik["q_overshoot"]
+    wrist_start, wrist = plan["wrist_start"], plan["wrist"]
+    key = jax.random.PRNGKey(seed)
+    obj_q = scene.object_qpos
+    obj_b = scene.object_body
+    n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
+    n_overshoot = max(1, cfg.close_steps - n_close)
+
+    qpos0 = jnp.asarray(scene.home_qpos, dt)
+    qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
+    qpos0 = qpos0.at[scene.finger_qpos].set(q_open)
+    qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
+    d0 = mjx.make_data(m)
+    d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
+                    .at[scene.finger_act].set(q_open))
+    d0 = mjx.forward(m, d0)
+    tips0 = d0.site_xpos[scene.tip_site]
+
+    zeros5 = jnp.zeros(5, dt)
+    n_con = d0._impl.contact.dist.shape[0]
+    carry0 = dict(
+        d=d0, alpha=zeros5, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
+        tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
+        judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
+        judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
+        z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
+        max_disp=jnp.zeros((), dt),
+    )
+
+    def controls(t, alpha):
+        a = t / cfg.approach_steps
+        q_app = q_open + (q_pre - q_open) * _smooth(a / 0.3)
+        q_close = _path_point(path, (t - tl.close0 + 1) / n_close)
+        q_hold = q_sq + _finger_mask(alpha) * (q_over - q_sq)
+        q = jnp.where(t < tl.close0, q_app,
+                      jnp.where(t < tl.close0 + n_close, q_close, q_hold))
+        z = wrist_start[2] + (wrist[2] - wrist_start[2]) * _smooth((a - 0.3) / 0.4)
+        z = jnp.where(t < tl.close0, z, wrist[2])
+        z = z + cfg.lift_height * _smooth((t - tl.lift0 + 1) / max(cfg.lift_steps, 1)) * (
+            cfg.protocol == "lift")
+        return q, jnp.stack([wrist[0], wrist[1], z])
+
+    def step(carry, t):
+        d = carry["d"]
+        q_cmd, w_cmd = controls(t, carry["alpha"])
+        ctrl = d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
+        force = jax.random.uniform(jax.random.fold_in(key, t), (3,), dt,
+                                   -cfg.perturb_force, cfg.perturb_force)
+        force = jnp.where(t >= tl.pert0, force, 0.0)
+        d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
+                                      .set(force)))
+        ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
+              & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
+        diverged = carry["diverged"] | ~ok
+        # a diverged world is frozen at its last finite state so nothing non-finite spreads
+        d_new = jax.tree_util.tree_map(lambda a, b: jnp.where(diverged, a, b), d, d_new)
+
+        con = hand_contacts(scene, d_new)
+        touching = finger_touching(con)
+        tips = d_new.site_xpos[scene.tip_site]
+        overshooting = t >= tl.close0 + n_close
+        alpha = jnp.where(overshooting & ~touching & (t < tl.judge),
+                          jnp.minimum(carry["alpha"] + 1.0 / n_overshoot, 1.0), carry["alpha"])
+
+        valid = validate_grasp(con.pos, con.normal, con.mask, cfg).valid
+        first_valid = jnp.where((carry["first_valid"] < 0) & valid & (t >= tl.close0),
+                                t + 1, carry["first_valid"])
+        closing = (t >= tl.close0) & (t < tl.judge)
+        step_len = jnp.linalg.norm(tips - carry["tip_prev"], axis=-1)
+        at_judge = t == tl.judge - 1
+        obj_pos = d_new.xpos[obj_b]
+        hand_pos = d_new.qpos[scene.wrist_qpos]
+        rel = obj_pos - hand_pos if cfg.protocol == "lift" else obj_pos
+        at_pert = t == tl.pert0 - 1
+        ref = jnp.where(at_pert, rel, carry["ref"])
+        in_pert = t >= tl.pert0
+        disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
+
+        new = dict(
+            d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid, tip_prev=tips,
+            tip_start=jnp.where(t == tl.close0 - 1, tips, carry["tip_start"]),
+            path_len=carry["path_len"] + jnp.where(closing, step_len, 0.0),
+            tip_judge=jnp.where(at_judge, tips, carry["tip_judge"]),
+            judge_pos=jnp.where(at_judge, con.pos, carry["judge_pos"]),
+            judge_normal=jnp.where(at_judge, con.normal, carry["judge_normal"]),
+            judge_mask=jnp.where(at_judge, con.mask, carry["judge_mask"]),
+            judge_force=jnp.where(at_judge, con.force, carry["judge_force"]),
+            z_lift0=jnp.where(at_judge, obj_pos[2], carry["z_lift0"]),
+            rise=jnp.where(at_pert, obj_pos[2] - carry["z_lift0"], carry["rise"]),
+            ref=ref,
+            max_disp=jnp.maximum(carry["max_disp"], disp),
+        )
+        return new, tips
+
+    carry, traj = jax.lax.scan(step, carry0, jnp.arange(tl.total))
+    return _verdicts(scene, cfg, tl, plan, ik, carry, traj)
+
+
+def _verdicts(scene, cfg, tl, plan, ik, c, traj):
+    unit = validate_grasp(c["judge_pos"], c["judge_normal"], c["judge_mask"], cfg)
+    weighted = validate_grasp(c["judge_pos"], c["judge_normal"], c["judge_mask"], cfg,
+                              weights=c["judge_force"])
+    grasp_valid = weighted.valid if cfg.normal_weighting == "force" else unit.valid
+    diverged = c["diverged"]
+    perturbation_passed = (c["max_disp"] <= cfg.max_displacement) & ~diverged
+    err_xyz = c["tip_judge"] - plan["contact"]
+    err = jnp.linalg.norm(err_xyz, axis=-1)
+    moved = jnp.linalg.norm(c["tip_judge"] - c["tip_start"], axis=-1)
+    if cfg.protocol == "lift":
+        lift_passed = (c["rise"] >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
+        success = (ik["converged"] & (unit.count >= cfg.min_contacts) & lift_passed
+                   & perturbation_passed & ~diverged)
+    else:
+        lift_passed = jnp.array(False)
+        success = grasp_valid & perturbation_passed & ~diverged
+    out = dict(
+        success=success,
+        reach_success=err < cfg.reach_threshold,
+        ik_converged=ik["converged"],
+        ik_residual=ik["residual"],
+        contact_count=unit.count,
+        contact_spread=unit.spread,
+        normal_sum_norm=unit.normal_sum_norm,
+        normal_sum_norm_force=weighted.normal_sum_norm,
+        grasp_valid=grasp_valid,
+        perturbation_passed=perturbation_passed,
+        max_displacement=c["max_disp"],
+        lift_passed=lift_passed,
+        object_rise=c["rise"],
+        diverged=diverged,
+        first_valid_step=c["first_valid"],
+        fingertip_error=err,
+        fingertip_error_xyz=err_xyz,
+        total_movement=c["path_len"],
+        movement_efficiency=moved / (c["path_len"] + 1e-6),
+        judge_contacts=(c["judge_pos"], c["judge_normal"], c["judge_mask"]),
+    )
+    # Recorded always (evaluate_grasp drops it unless asked) so that one compiled function
+    # serves both settings of record_trajectory.
+    out["trajectory"] = traj[tl.close0:tl.judge]
+    return out

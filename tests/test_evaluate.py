@@ -1,0 +1,127 @@
+"""evaluate_grasp end to end on the CPU: the physical verdicts, the paper's metrics, input checks.
+
+Every call here uses at most 8 worlds, so one compiled function per protocol serves the module
+(evaluate_grasp pads batches to bucket sizes; friction, mass and record_trajectory are traced).
+"""
+
+import numpy as np
+import pytest
+
+import mjxgrasp as mg
+
+NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
+THICK = np.array([0.25, 0.158, 0.21])  # far wider than the thumb can span
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return mg.load_scene()
+
+
+def run(scene, sizes, seeds, **cfg):
+    res = mg.evaluate_grasp(scene, np.asarray(sizes), np.asarray(seeds), mg.GraspConfig(**cfg))
+    return res.to_numpy()
+
+
+@pytest.fixture(scope="module")
+def nominal(scene):
+    """64 seeds of the nominal cracker box under the lift protocol, in 8 calls of 8."""
+    parts = [run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8) + 8 * k) for k in range(8)]
+    return {f: np.concatenate([p[f] for p in parts]) for f in parts[0]}
+
+
+def test_nominal_box_is_lifted_and_held(nominal):
+    assert nominal["success"].mean() >= 0.95, nominal["success"].mean()
+    assert nominal["lift_passed"].mean() >= 0.95
+    assert not nominal["diverged"].any()
+    assert (nominal["contact_count"] >= 4).mean() >= 0.95
+    assert np.all(nominal["object_rise"][nominal["success"]] > 0.08)  # it really left the table
+    assert np.all(nominal["max_displacement"][nominal["success"]] <= 0.02)
+
+
+def test_nominal_fingertip_accuracy_and_efficiency(nominal):
+    err = nominal["fingertip_error"]  # (64, 5), m
+    eff = nominal["movement_efficiency"]
+    assert np.all(err < 0.010), err.max(axis=0)
+    assert np.all(eff.mean(axis=0) >= 0.95), eff.mean(axis=0)
+    assert nominal["reach_success"].all()
+    assert nominal["ik_converged"].all()
+    assert np.all(nominal["total_movement"] > 0.005)  # the fingers did move
+
+
+def test_paper_normal_sum_rejects_the_holding_grasp(nominal):
+    # Four fingers on one face and the thumb on the other: unit normals sum to about 3, so
+    # the paper's Algorithm 1 rejects a grasp that holds (reported, not required, under "lift").
+    assert np.all(nominal["normal_sum_norm"] > 2.0)
+    assert not nominal["grasp_valid"].any()
+    assert np.all(nominal["normal_sum_norm_force"] < nominal["normal_sum_norm"])
+
+
+@pytest.mark.parametrize("change", [dict(friction=0.0), dict(object_mass=20.0)])
+def test_impossible_grasps_are_rejected(scene, change):
+    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), **change)
+    assert not res["success"].any()
+    assert not res["lift_passed"].any()
+
+
+def test_mixed_batch_gets_each_world_right(scene):
+    sizes = np.array([NOMINAL, THICK] * 4)
+    res = run(scene, sizes, np.arange(8))
+    thick = np.all(sizes == THICK, axis=1)
+    assert not res["success"][thick].any()
+    assert res["success"][~thick].mean() >= 0.75
+
+
+def test_same_seed_and_size_give_the_same_result(scene):
+    sizes = np.array([NOMINAL, [0.05, 0.12, 0.18], NOMINAL])
+    a = run(scene, sizes, [3, 4, 5])
+    b = run(scene, sizes[[2, 1, 0]], [5, 4, 3])  # other order and batch composition
+    for f in a:
+        np.testing.assert_array_equal(a[f], b[f][[2, 1, 0]], err_msg=f)
+
+
+def test_trajectory_recorded_on_request(scene):
+    res = run(scene, np.tile(NOMINAL, (2, 1)), [0, 1], record_trajectory=True)
+    traj = res["trajectory"]
+    assert traj.shape[0] == 2 and traj.shape[1] >= 200 and traj.shape[2:] == (5, 3)
+    # the recorded path ends where the judged fingertips are
+    cfg = mg.GraspConfig()
+    assert np.isfinite(traj).all()
+    moved = np.linalg.norm(traj[:, -1] - traj[:, 0], axis=-1)
+    np.testing.assert_allclose(moved / (res["total_movement"] + 1e-6),
+                               res["movement_efficiency"], rtol=1e-4, atol=1e-5)
+    assert cfg.record_trajectory is False and "trajectory" not in run(scene, NOMINAL[None], [0])
+
+
+def test_paper_protocol(scene):
+    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), protocol="paper")
+    assert res["perturbation_passed"].all()
+    assert res["reach_success"].all()
+    assert not res["lift_passed"].any()
+    np.testing.assert_array_equal(res["success"], res["grasp_valid"] & res["perturbation_passed"])
+    # The paper's weakness: on the table a 1 N push cannot move the box, held or not.
+    free = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), protocol="paper", friction=0.0)
+    assert free["perturbation_passed"].all()
+
+
+@pytest.mark.parametrize("sizes, seeds, match", [
+    (np.ones((2, 2)) * 0.1, [0, 1], "object_size"),
+    (np.array([[0.06, 0.158, np.nan]]), [0], "object_size"),
+    (np.array([[0.06, -0.1, 0.2]]), [0], "object_size"),
+    (np.array([[0.06, 0.158, 0.5]]), [0], r"0\.3"),
+    (np.array([[0.06, 0.158, 0.21]]), [0.5], "seeds"),
+    (np.array([[0.06, 0.158, 0.21]] * 2), [0], "seeds"),
+])
+def test_bad_input_raises_before_compiling(scene, sizes, seeds, match):
+    with pytest.raises(ValueError, match=match):
+        mg.evaluate_grasp(scene, sizes, np.asarray(seeds), mg.GraspConfig())
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(protocol="shake"), "protocol"), (dict(impl="torch"), "impl"),
+    (dict(friction=-1.0), "friction"), (dict(object_mass=0.0), "object_mass"),
+    (dict(max_spread=0.0), "max_spread"), (dict(ik_iterations=0), "ik_iterations"),
+])
+def test_bad_config_raises(kw, match):
+    with pytest.raises(ValueError, match=match):
+        mg.GraspConfig(**kw)
