@@ -24,7 +24,7 @@ class GraspResult:
     |-----------------------|--------------|-----------------------------------------------------------|
     | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol)          |
     | reach_success         | (B, 5) bool  | fingertip within reach_threshold (0.1 m) of its target    |
-    | ik_converged          | (B,) bool    | pre-grasp, contact and squeeze IK met ik_tolerance        |
+    | ik_converged          | (B,) bool    | pre-grasp and contact-target IK met ik_tolerance          |
     | ik_residual           | (B,) float   | largest fingertip IK error of those solves, m             |
     | contact_count         | (B,) int32   | hand-object contact points when the grasp is judged        |
     | contact_spread        | (B,) float   | max distance of a contact from their centroid, m           |
@@ -93,7 +93,7 @@ _DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
 
 
 @functools.lru_cache(maxsize=32)
-def _compiled(scene: Scene, cfg: GraspConfig):
+def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False):
     if cfg.impl == "warp":
         raise ValueError("impl='warp' is not available yet in this version; use impl='jax'")
 
@@ -102,13 +102,15 @@ def _compiled(scene: Scene, cfg: GraspConfig):
         m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
 
         def one(mw, s, k):
-            return rollout(scene, mw, s, k, cfg)
+            return rollout(scene, mw, s, k, cfg, record_controls)
 
         out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
         out.pop("judge_contacts")
+        if record_controls:
+            replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force")}
         for f in _FLOAT_FIELDS:  # nothing non-finite leaks out of a diverged world
             out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
-        return GraspResult(**out)
+        return (GraspResult(**out), replay) if record_controls else GraspResult(**out)
 
     return jax.jit(run)
 
@@ -167,6 +169,24 @@ def bucket_size(b: int) -> int:
     if b <= 4096:
         return max(8, 1 << (b - 1).bit_length())
     return -(-b // 4096) * 4096
+
+
+def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None):
+    """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks).
+
+    Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3))): the initial
+    state, the control applied at each of the T steps and the force on the object's centre of
+    mass (xfrc_applied of the object body).
+    """
+    cfg = GraspConfig() if cfg is None else cfg
+    size = validate_sizes(object_size)
+    seed = validate_seeds(seeds, size.shape[0])
+    dtype = jnp.zeros(()).dtype
+    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    res, replay = _compiled(scene, static, True)(
+        jnp.asarray(size, dtype), jnp.asarray(seed, jnp.uint32),
+        jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
+    return res, {k: np.asarray(v) for k, v in replay.items()}
 
 
 def object_masses(scene: Scene, object_size, cfg: GraspConfig) -> np.ndarray:

@@ -5,8 +5,8 @@ sits on the -x side with its palm facing +x: the four fingers press on the -x fa
 reaches over the top and presses on the +x face. Fingertip sites are the centres of the pads'
 curvature, so a target on a face lies one pad radius outside it.
 
-The wrist is placed from the fingers' open pose (`FINGER_OPEN`): their tips sit
-`pregrasp_clearance` outside the -x face, the palm's proximal end `TOP_GAP` above the box top
+The wrist is placed from the fingers' open pose (`FINGER_OPEN`), which is their pre-grasp
+pose: the tips sit `pregrasp_clearance` (on average) outside the -x face, the palm's proximal end `TOP_GAP` above the box top
 (room for the thumb to cross it). The thumb aims `THUMB_DEPTH` below the top edge, the deepest
 its layout reaches on a 6 cm box without its inner phalanges touching the top edge; the fingers' targets keep their open-pose height, clamped into
 the face and above the table.
@@ -82,6 +82,7 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
     pad = jnp.asarray(geo.pad, dt)
     c = cfg.pregrasp_clearance
 
+    # the open tips are c from the face on average (+-3 mm: the finger bases are staggered)
     wx = -w / 2 - pad[1:].mean() - c - tip[1:, 0].mean()
     wy = -tip[1:, 1].mean()
     wz = h + TOP_GAP
@@ -107,12 +108,14 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
         t = thumb + depth_in * inward[0]
         return jnp.concatenate([t[None], finger_points(face + depth_in)], axis=0)
 
+    pregrasp = targets(-c).at[1:].set(tip[1:] + wrist)  # fingers: exactly their open pose
+
     return dict(
         wrist=wrist,
         wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),
         contact=targets(0.0),
         inward=inward,
-        pregrasp=targets(-c),
+        pregrasp=pregrasp,
         squeeze=targets(cfg.squeeze),
         overshoot=targets(cfg.squeeze + cfg.max_overshoot),
         q_open=jnp.asarray(geo.q_open, dt),

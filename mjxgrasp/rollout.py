@@ -23,10 +23,10 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
-from mjxgrasp.ik import solve_fingertips
+from mjxgrasp.ik import fingertip_fn, solve_fingertips
 from mjxgrasp.scene import Scene, resting_object_qpos
 
-N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> squeeze)
+N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
 MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
 
@@ -66,7 +66,14 @@ def _finger_mask(values):  # (5,) per finger -> (21,) per joint
 
 
 def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
-    """The grasp plan and its joint-space path: (plan dict, path (K+1, 21), IK summary)."""
+    """The grasp plan and its joint-space path: (plan dict, path (K+2, 21), IK summary).
+
+    The path runs through IK solutions along each fingertip's straight line from its pre-grasp
+    to its contact target, then to the squeeze pose: the joint offset whose position servos
+    press the fingertip along the inward normal only (dq = K^-1 J^T n f, with f such that the
+    commanded tip displacement along n is cfg.squeeze), so the squeeze neither slides nor rolls
+    the pad along the surface. The overshoot pose extends that offset by max_overshoot.
+    """
     plan = planner.plan_grasp(scene, size, cfg)
     dt = size.dtype
     qbase = jnp.asarray(scene.home_qpos, dt)
@@ -77,18 +84,28 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
         return solve_fingertips(scene, m, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
 
     pre = ik(plan["pregrasp"], plan["q_open"])
-    s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # along pre-grasp -> squeeze
-    line = plan["pregrasp"][None] + s[:, None, None] * (plan["squeeze"] - plan["pregrasp"])[None]
-    targets = jnp.concatenate([line, plan["contact"][None], plan["overshoot"][None]])
-    sols = jax.vmap(ik, in_axes=(0, None))(targets, pre.q)
-    path = jnp.concatenate([pre.q[None], sols.q[:N_WAYPOINTS]])  # (K+1, 21)
-    squeeze_res = sols.residual[N_WAYPOINTS - 1]
-    contact_res = sols.residual[N_WAYPOINTS]
+    s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # along pre-grasp -> contact
+    line = plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
+    sols = jax.vmap(ik, in_axes=(0, None))(line, pre.q)
+    q_contact = sols.q[-1]
+
+    J = jax.jacfwd(fingertip_fn(scene, m, qbase))(q_contact)  # (5, 3, 21)
+    kp = jnp.asarray(scene.mj_model.actuator_gainprm[scene.finger_act, 0], dt)  # (21,) N m/rad
+    lo = jnp.asarray(scene.finger_lower, dt)
+    hi = jnp.asarray(scene.finger_upper, dt)
+    dq = []
+    for k, sl in enumerate(FINGER_JOINT_SLICES[f] for f in FINGERS):
+        Jk, n = J[k][:, sl], plan["inward"][k]
+        u = (Jk.T @ n) / kp[sl]  # joint offset per newton along n
+        dq.append(u * cfg.squeeze / jnp.maximum(n @ Jk @ u, 1e-9))
+    dq = jnp.concatenate(dq)
+    q_squeeze = jnp.clip(q_contact + dq, lo, hi)
+    extend = (cfg.squeeze + cfg.max_overshoot) / max(cfg.squeeze, 1e-6)
+    path = jnp.concatenate([pre.q[None], sols.q, q_squeeze[None]])  # (K+2, 21)
     summary = dict(
-        converged=pre.converged & (contact_res <= cfg.ik_tolerance)
-        & (squeeze_res <= cfg.ik_tolerance),
-        residual=jnp.maximum(jnp.maximum(pre.residual, contact_res), squeeze_res),
-        q_overshoot=sols.q[N_WAYPOINTS + 1],
+        converged=pre.converged & sols.converged[-1],
+        residual=jnp.maximum(pre.residual, sols.residual[-1]),
+        q_overshoot=jnp.clip(q_contact + dq * extend, lo, hi),
     )
     return plan, path, summary
 
@@ -102,8 +119,13 @@ def _path_point(path, s):
     return path[i] * (1 - f) + path[i + 1] * f
 
 
-def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig):
-    """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult)."""
+def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
+            record_controls: bool = False):
+    """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult).
+
+    With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
+    `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step.
+    """
     tl = Timeline.of(cfg)
     dt = size.dtype
     plan, path, ik = plan_and_solve(scene, m, size, cfg)
@@ -200,10 +222,14 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
             ref=ref,
             max_disp=jnp.maximum(carry["max_disp"], disp),
         )
-        return new, tips
+        return new, (tips, ctrl, force) if record_controls else tips
 
-    carry, traj = jax.lax.scan(step, carry0, jnp.arange(tl.total))
-    return _verdicts(scene, cfg, tl, plan, ik, carry, traj)
+    carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
+    if not record_controls:
+        return _verdicts(scene, cfg, tl, plan, ik, carry, ys)
+    out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0])
+    out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2])
+    return out
 
 
 def _verdicts(scene, cfg, tl, plan, ik, c, traj):

@@ -35,7 +35,10 @@ PALM = 5
 
 def default_scene_path() -> pathlib.Path:
     """Path of the embedded default scene (models/scene.xml, installed as mjxgrasp.models)."""
-    return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / "scene.xml"))
+    try:
+        return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / "scene.xml"))
+    except ModuleNotFoundError:  # running from a source tree that was not pip-installed
+        return pathlib.Path(__file__).resolve().parents[1] / "models" / "scene.xml"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

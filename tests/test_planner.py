@@ -31,7 +31,9 @@ def test_targets_lie_on_the_opposed_faces(scene, size):
     assert np.all(c[:, 2] <= h)  # not above the top
     # pre-grasp outside, squeeze and overshoot inside, along the inward normal's x
     sign = p["inward"][:, 0]
-    assert np.all(sign * (p["pregrasp"][:, 0] - c[:, 0]) < 0)
+    gap = sign * (c[:, 0] - p["pregrasp"][:, 0])
+    assert np.all(gap > cfg.pregrasp_clearance / 2)
+    np.testing.assert_allclose(gap.mean(), cfg.pregrasp_clearance, atol=2e-3)
     assert np.all(sign * (p["squeeze"][:, 0] - c[:, 0]) > 0)
     assert np.all(sign * (p["overshoot"][:, 0] - p["squeeze"][:, 0]) > 0)
     np.testing.assert_allclose(np.abs(p["squeeze"][:, 0] - c[:, 0]), cfg.squeeze, atol=1e-6)

@@ -1,0 +1,130 @@
+"""Throughput of evaluate_grasp (MJX) against MuJoCo C doing the same physics, in one run.
+
+    python benchmarks/throughput.py --batches 1024 4096 --out benchmarks/results/throughput.json
+
+MJX: full grasp rollouts (plan, IK, approach, close, lift, perturbation) of the cracker box,
+batch by batch; the first call's time is reported as compile time. MuJoCo C: the controls and
+object forces of `--c-worlds` MJX rollouts are recorded and replayed open-loop with
+mujoco.rollout, on one thread and on every host thread, so both engines integrate the same
+model through the same inputs. The replay also gives a small cross-check: the lift verdict
+recomputed from the C trajectories.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import time
+
+import jax
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+import mjxgrasp as mg
+from mjxgrasp.evaluate import record_rollouts
+from mjxgrasp.rollout import Timeline
+
+
+def mjx_throughput(scene, batch, repeats, cfg):
+    sizes = np.tile(mg.CRACKER_BOX_SIZE, (batch, 1))
+    seeds = np.arange(batch)
+    t0 = time.perf_counter()
+    jax.block_until_ready(mg.evaluate_grasp(scene, sizes, seeds, cfg))
+    compile_s = time.perf_counter() - t0
+    times = []
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(mg.evaluate_grasp(scene, sizes, seeds + batch * (r + 1), cfg))
+        times.append(time.perf_counter() - t0)
+    t = min(times)
+    steps = Timeline.of(cfg).total
+    mem = None
+    stats = jax.devices()[0].memory_stats() or {}
+    if "peak_bytes_in_use" in stats:
+        mem = stats["peak_bytes_in_use"] / 2**30
+    return dict(engine="mjx-jax", batch=batch, compile_s=compile_s, seconds=t,
+                rollouts_per_s=batch / t, steps_per_s=batch * steps / t, peak_gib=mem,
+                success_rate=float(np.mean(np.asarray(res.success))))
+
+
+def c_replay(scene, n_worlds, cfg, threads):
+    res, rec = record_rollouts(scene, np.tile(mg.CRACKER_BOX_SIZE, (n_worlds, 1)),
+                               np.arange(n_worlds), cfg)
+    m = scene.mj_model
+    d = mujoco.MjData(m)
+    spec_state = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    spec_ctrl = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    init = []
+    for q in rec["qpos0"]:
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        s = np.empty(mujoco.mj_stateSize(m, spec_state))
+        mujoco.mj_getState(m, d, s, spec_state)
+        init.append(s)
+    init = np.array(init)
+    T = rec["ctrl"].shape[1]
+    xfrc = np.zeros((n_worlds, T, m.nbody * 6))
+    xfrc[:, :, scene.object_body * 6: scene.object_body * 6 + 3] = rec["force"]
+    control = np.concatenate([rec["ctrl"], xfrc], axis=2).astype(np.float64)
+    out = []
+    for nthread in sorted({1, threads}):
+        reps = 1 if nthread == 1 else max(1, (16 * nthread) // n_worlds)
+        ini, ctl = np.tile(init, (reps, 1)), np.tile(control, (reps, 1, 1))
+        datas = [mujoco.MjData(m) for _ in range(nthread)]
+        t0 = time.perf_counter()
+        state, _ = mujoco.rollout.rollout(m, datas, ini, ctl, control_spec=spec_ctrl)
+        t = time.perf_counter() - t0
+        out.append(dict(engine=f"mujoco-c rollout, {nthread} thread(s)", batch=len(ini),
+                        seconds=t, rollouts_per_s=len(ini) / t,
+                        steps_per_s=len(ini) * T / t))
+    # lift verdict from the C trajectories (qpos follows time in the state vector)
+    tl = Timeline.of(cfg)
+    oq = 1 + scene.object_qpos
+    z = state[:n_worlds, :, oq + 2]
+    rise = z[:, tl.pert0 - 1] - z[:, tl.judge - 1]
+    c_lift = rise >= cfg.lift_height - cfg.max_lift_slip
+    agree = float(np.mean(c_lift == np.asarray(res.lift_passed)))
+    return out, dict(worlds=n_worlds, lift_agreement=agree,
+                     max_rise_difference_m=float(np.max(np.abs(rise - np.asarray(res.object_rise)))))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--batches", type=int, nargs="+", default=[64])
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--c-worlds", type=int, default=16)
+    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--out", type=pathlib.Path,
+                   default=pathlib.Path(f"benchmarks/results/throughput_{jax.default_backend()}.json"))
+    a = p.parse_args(argv)
+    scene = mg.load_scene()
+    cfg = mg.GraspConfig()
+    dev = jax.devices()[0]
+    rows = [mjx_throughput(scene, b, a.repeats, cfg) for b in a.batches]
+    c_rows, check = c_replay(scene, a.c_worlds, cfg, a.threads)
+    rows += c_rows
+    best_c = max(r["steps_per_s"] for r in c_rows)
+    print(f"device: {dev.platform} {dev.device_kind}; host: {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} threads; steps per rollout {Timeline.of(cfg).total}")
+    print(f"{'engine':34s} {'batch':>7s} {'rollouts/s':>11s} {'steps/s':>12s} {'x C pool':>9s} {'compile s':>9s}")
+    for r in rows:
+        print(f"{r['engine']:34s} {r['batch']:7d} {r['rollouts_per_s']:11.1f} {r['steps_per_s']:12.0f} "
+              f"{r['steps_per_s'] / best_c:9.2f} {r.get('compile_s', float('nan')):9.1f}")
+    print(f"C replay lift-verdict agreement with MJX: {check['lift_agreement']:.3f} "
+          f"({check['worlds']} worlds), max rise difference {check['max_rise_difference_m'] * 1000:.2f} mm")
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(dict(device=f"{dev.platform} {dev.device_kind}", host_threads=os.cpu_count(),
+                                     date=time.strftime("%Y-%m-%d"), rows=rows, crosscheck=check,
+                                     versions={k: v.__version__ for k, v in
+                                               dict(jax=jax, mujoco=mujoco, mjxgrasp=mg).items()}),
+                                indent=2))
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
