@@ -5,8 +5,11 @@ solved side by side: per finger, a damped step dq = J^T (J J^T + lambda I)^-1 e 
 halved after an improving step and quadrupled after a rejected one. Joint limits are hard
 bounds: joints at a limit whose step points outward are dropped from the step (an active set),
 then the step is projected onto the box. Several starts run in parallel (the given q0 and the
-middle of the joint ranges) and each finger keeps its best one. Jacobians are exact, by
-forward-mode differentiation through MJX kinematics (tests compare them with mj_jacSite).
+middle of the joint ranges); a finger whose steps keep being rejected before it meets the
+tolerance (a local minimum, typically against two limits) restarts from a random configuration
+inside the limits. Each finger keeps the first start that meets the tolerance, else the best
+point of the descents from q0 and mid-range. Jacobians are exact, by forward-mode
+differentiation through MJX kinematics (tests compare them with mj_jacSite).
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from mjxgrasp.scene import Scene
 
 _LAMBDA0 = 1e-4  # m^2, initial damping (J J^T is ~1e-2 m^2 for a 0.1 m finger)
 _LAMBDA_MIN, _LAMBDA_MAX = 1e-9, 1e2
+_STALL = 5  # consecutive rejected steps after which an unsolved finger restarts
+_RESTART_SEED = 0
 
 
 class IKResult(NamedTuple):
@@ -51,7 +56,6 @@ def fingertip_fn(scene: Scene, m: mjx.Model, qpos_base: jax.Array):
 
 def _finger_step(J, e, lam, q, lo, hi):
     """One bounded damped step for one finger: J (3, n), e (3,), q/lo/hi (n,) -> dq (n,)."""
-    n = J.shape[1]
 
     def solve(Jm):
         A = Jm @ Jm.T + lam * jnp.eye(3, dtype=J.dtype)
@@ -60,18 +64,28 @@ def _finger_step(J, e, lam, q, lo, hi):
     dq = solve(J)
     blocked = ((q <= lo + 1e-9) & (dq < 0)) | ((q >= hi - 1e-9) & (dq > 0))
     dq = solve(J * (~blocked)[None, :].astype(J.dtype))
-    del n
     return jnp.clip(q + dq, lo, hi) - q
+
+
+def _limits(scene: Scene, dtype) -> tuple[jax.Array, jax.Array]:
+    """Joint limits (21,) in `dtype`, rounded inward: float32(1.309) > 1.309, and a q clipped to
+    it would sit just outside the model's (float64) range."""
+    dtype = np.dtype(dtype)
+    lo, hi = np.asarray(scene.finger_lower), np.asarray(scene.finger_upper)
+    lo_d, hi_d = lo.astype(dtype), hi.astype(dtype)
+    lo_d = np.where(lo_d < lo, np.nextafter(lo_d, dtype.type(np.inf)), lo_d)
+    hi_d = np.where(hi_d > hi, np.nextafter(hi_d, dtype.type(-np.inf)), hi_d)
+    return jnp.asarray(lo_d), jnp.asarray(hi_d)
 
 
 def solve_fingertips(scene: Scene, m: mjx.Model, qpos_base: jax.Array, targets: jax.Array,
                      q0: jax.Array, iterations: int, tolerance: float) -> IKResult:
     """Solve one problem: targets (5, 3) world tip positions from q0 (21,); pure JAX."""
     tips = fingertip_fn(scene, m, qpos_base)
-    lo = jnp.asarray(scene.finger_lower, targets.dtype)
-    hi = jnp.asarray(scene.finger_upper, targets.dtype)
+    lo, hi = _limits(scene, targets.dtype)
     q0 = jnp.clip(q0.astype(targets.dtype), lo, hi)
     starts = jnp.stack([q0, (lo + hi) / 2])  # (S, 21)
+    S = starts.shape[0]
     slices = [FINGER_JOINT_SLICES[f] for f in FINGERS]
 
     def evaluate(q):  # (21,) -> tip errors (5, 3), Jacobian (5, 3, 21)
@@ -83,57 +97,91 @@ def solve_fingertips(scene: Scene, m: mjx.Model, qpos_base: jax.Array, targets: 
     def norms(e):
         return jnp.linalg.norm(e, axis=-1)  # (..., 5)
 
-    e0, J0 = eval_s(starts)
-    S = starts.shape[0]
-    state0 = (0, starts, e0, J0, jnp.full((S, 5), _LAMBDA0, targets.dtype),
-              jnp.full((), iterations, jnp.int32))
+    def per_joint(mask):  # (S, 5) finger mask -> (S, 21) joint mask
+        return jnp.concatenate([jnp.broadcast_to(mask[:, k:k + 1], (S, sl.stop - sl.start))
+                                for k, sl in enumerate(slices)], axis=1)
 
-    def done(err):  # (S, 5) -> every finger solved by some start
-        return jnp.all(jnp.any(err <= tolerance, axis=0))
+    def solved(err):  # (S, 5) -> (5,) finger solved by some start
+        return jnp.any(err <= tolerance, axis=0)
+
+    def record(err, q, err_rec, q_rec):  # keep each finger's best point of the first descents
+        best = jnp.argmin(err, axis=0)  # (5,); err (S, 5) is inf where a start was restarted
+        cand_err = jnp.take_along_axis(err, best[None], axis=0)[0]
+        cand_q = jnp.concatenate([q[best[k], sl] for k, sl in enumerate(slices)])
+        take = cand_err < err_rec
+        q_rec = jnp.where(per_joint(take[None])[0], cand_q, q_rec)
+        return jnp.minimum(cand_err, err_rec), q_rec
+
+    e0, J0 = eval_s(starts)
+    err0 = norms(e0)
+    rec0 = record(err0, starts, jnp.full(5, jnp.inf, targets.dtype), starts[0])
+    # iterations until solved: 0 when a start already meets the tolerance, the cap if never
+    first0 = jnp.where(jnp.all(solved(err0)), 0, iterations).astype(jnp.int32)
+    zeros = jnp.zeros((S, 5), jnp.int32)
+    fresh = jnp.ones((S, 5), bool)  # (start, finger) still on its first descent from its start
+    state0 = (0, starts, e0, J0, jnp.full((S, 5), _LAMBDA0, targets.dtype), zeros, fresh, rec0,
+              first0)
+    key = jax.random.PRNGKey(_RESTART_SEED)
 
     def cond(state):
         it, _, e, *_ = state
-        return (it < iterations) & ~done(norms(e))
+        return (it < iterations) & ~jnp.all(solved(norms(e)))
 
     def body(state):
-        it, q, e, J, lam, first = state
+        it, q, e, J, lam, rejected, fresh, rec, first = state
+        err = norms(e)
         dq = []
         for k, sl in enumerate(slices):
             step = jax.vmap(_finger_step)(J[:, k, :, sl], e[:, k], lam[:, k], q[:, sl],
                                           jnp.broadcast_to(lo[sl], q[:, sl].shape),
                                           jnp.broadcast_to(hi[sl], q[:, sl].shape))
             dq.append(step)
-        q_try = q + jnp.concatenate(dq, axis=1)
+        # a finger stuck in a local minimum (often against two limits) restarts from a random
+        # configuration; the same draws for every problem, so a result does not depend on the batch
+        restart = (rejected >= _STALL) & ~solved(err)[None, :]  # (S, 5)
+        u = jax.random.uniform(jax.random.fold_in(key, it), (S, 21), targets.dtype)
+        q_try = jnp.where(per_joint(restart), lo + u * (hi - lo), q + jnp.concatenate(dq, axis=1))
+        q_try = jnp.clip(q_try, lo, hi)  # again: q + (clip(q + dq) - q) can round past a limit
         e_try, J_try = eval_s(q_try)
-        better = norms(e_try) < norms(e)  # (S, 5)
-        better_q = jnp.concatenate(
-            [jnp.broadcast_to(better[:, k:k + 1], (S, sl.stop - sl.start))
-             for k, sl in enumerate(slices)], axis=1)
-        q = jnp.where(better_q, q_try, q)
-        e = jnp.where(better[..., None], e_try, e)
-        J = jnp.where(better[..., None, None], J_try, J)
-        lam = jnp.clip(jnp.where(better, lam * 0.5, lam * 4.0), _LAMBDA_MIN, _LAMBDA_MAX)
-        first = jnp.where(done(norms(e)) & (first == iterations), it + 1, first)
-        return it + 1, q, e, J, lam, first
+        better = norms(e_try) < err  # (S, 5)
+        accept = better | restart
+        q = jnp.where(per_joint(accept), q_try, q)
+        e = jnp.where(accept[..., None], e_try, e)
+        J = jnp.where(accept[..., None, None], J_try, J)
+        lam = jnp.where(restart, _LAMBDA0, jnp.where(better, lam * 0.5, lam * 4.0))
+        lam = jnp.clip(lam, _LAMBDA_MIN, _LAMBDA_MAX)
+        rejected = jnp.where(accept, 0, rejected + 1)
+        fresh = fresh & ~restart
+        err = norms(e)
+        rec = record(jnp.where(fresh, err, jnp.inf), q, *rec)
+        first = jnp.where(jnp.all(solved(err)) & (first == iterations), it + 1, first)
+        return it + 1, q, e, J, lam, rejected, fresh, rec, first
 
-    _, q, e, _, _, first = jax.lax.while_loop(cond, body, state0)
+    _, q, e, _, _, _, _, (err_rec, q_rec), first = jax.lax.while_loop(cond, body, state0)
     err = norms(e)  # (S, 5)
-    best = jnp.argmin(err, axis=0)  # (5,) best start per finger
-    q_best = jnp.concatenate(
-        [q[best[k], sl] for k, sl in enumerate(slices)])
-    tip_err = jnp.take_along_axis(err, best[None], axis=0)[0]
+    # a solved finger takes the first start (q0 before mid-range) that meets the tolerance: the
+    # answer stays near q0 and does not hinge on float noise between two solved starts. An
+    # unsolved one (unreachable target) takes the best point of the descents from q0 and
+    # mid-range, not of the random restarts, so nearby targets get nearby answers
+    ok = err <= tolerance
+    pick = jnp.argmax(ok, axis=0)  # (5,)
+    q_ok = jnp.concatenate([q[pick[k], sl] for k, sl in enumerate(slices)])
+    ok_f = jnp.any(ok, axis=0)
+    q_best = jnp.where(per_joint(ok_f[None])[0], q_ok, q_rec)
+    tip_err = jnp.where(ok_f, jnp.take_along_axis(err, pick[None], axis=0)[0], err_rec)
     residual = jnp.max(tip_err)
     return IKResult(q=q_best, residual=residual, iterations=first,
                     converged=residual <= tolerance, tip_error=tip_err)
 
 
 def _check_array(x, name: str, shape_tail: tuple[int, ...]) -> np.ndarray:
+    shape = f"(B, {', '.join(map(str, shape_tail))})"
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be a float array of shape (B, {', '.join(map(str, shape_tail))})") from e
+        raise ValueError(f"{name} must be a float array of shape {shape}") from e
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail or a.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (B, {', '.join(map(str, shape_tail))}), got {a.shape}")
+        raise ValueError(f"{name} must have shape {shape} with B >= 1, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return a
@@ -169,7 +217,8 @@ def solve_ik(scene: Scene, targets, q0=None, cfg: GraspConfig | None = None) -> 
     else:
         q = _check_array(q0, "q0", (21,))
         if q.shape[0] != t.shape[0]:
-            raise ValueError(f"q0 must have the batch size of targets ({t.shape[0]}), got {q.shape[0]}")
+            raise ValueError(
+                f"q0 must have the batch size of targets ({t.shape[0]}), got {q.shape[0]}")
     fn = _compiled_solve_ik(scene, cfg.ik_iterations, cfg.ik_tolerance)
     dtype = jnp.zeros(()).dtype
     return fn(jnp.asarray(t, dtype), jnp.asarray(q, dtype))

@@ -1,0 +1,227 @@
+"""Fingertip IK: Jacobians against mj_jacSite, success on reachable targets, honest residuals
+(recomputed with MuJoCo C kinematics), unreachable targets, batching, input checks.
+
+solve_ik is compiled twice per module (one batch of N_REACH + extra problems, and B = 1).
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.ik import IKResult, fingertip_fn, solve_ik
+from mjxgrasp.scene import load_scene
+
+N_REACH = 200  # random reachable problems
+SUCCESS_TOL = 1e-4  # m
+JAC_TOL = 1e-6  # m/rad
+RESIDUAL_ATOL = 2e-7  # m, MJX float32 kinematics vs MuJoCo C float64
+N_SPECIAL = 4  # home targets, 0.5 m away, inside the palm, scattered far
+N_AT_LIMITS = 16  # reachable, with about half of the joints at a limit
+N_EXTRA = N_SPECIAL + N_AT_LIMITS
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene()
+
+
+def c_tips(scene, q):
+    """MuJoCo C tip positions (..., 5, 3) at finger angles q (..., 21), other joints at home."""
+    m = scene.mj_model
+    d = mujoco.MjData(m)
+    q = np.asarray(q, np.float64)
+    out = np.empty(q.shape[:-1] + (5, 3))
+    for idx in np.ndindex(q.shape[:-1]):
+        d.qpos[:] = scene.home_qpos
+        d.qpos[scene.finger_qpos] = q[idx]
+        mujoco.mj_kinematics(m, d)
+        out[idx] = d.site_xpos[scene.tip_site]
+    return out
+
+
+def random_q(scene, rng, n):
+    return rng.uniform(scene.finger_lower, scene.finger_upper, (n, 21))
+
+
+@pytest.fixture(scope="module")
+def problems(scene):
+    rng = np.random.default_rng(12345)
+    q_true = random_q(scene, rng, N_REACH)
+    targets = c_tips(scene, q_true)
+    home = c_tips(scene, scene.home_fingers)
+    m = scene.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.home_qpos
+    mujoco.mj_kinematics(m, d)
+    palm = d.geom_xpos[m.geom("palm").id]
+    extra = np.stack([
+        home,  # solved at the start: 0 iterations
+        home + np.array([0.5, 0.0, 0.0]),  # 0.5 m away
+        np.tile(palm, (5, 1)),  # every tip inside the palm box
+        home + rng.normal(0, 0.2, (5, 3)),  # scattered, mostly far
+    ])
+    assert len(extra) == N_SPECIAL
+    q_lim = random_q(scene, rng, N_AT_LIMITS)
+    snap = rng.random(q_lim.shape) < 0.5
+    q_lim = np.where(snap, np.where(rng.random(q_lim.shape) < 0.5, scene.finger_lower,
+                                    scene.finger_upper), q_lim)
+    all_targets = np.concatenate([targets, extra, c_tips(scene, q_lim)])
+    res = jax.tree_util.tree_map(np.asarray, solve_ik(scene, all_targets))
+    return dict(q_true=q_true, targets=all_targets, res=res)
+
+
+def _at_limits(res):
+    return jax.tree_util.tree_map(lambda x: x[N_REACH + N_SPECIAL:], res)
+
+
+def _reach(res):
+    return jax.tree_util.tree_map(lambda x: x[:N_REACH], res)
+
+
+def test_result_type_and_shapes(problems):
+    res = problems["res"]
+    assert isinstance(res, IKResult)
+    b = N_REACH + N_EXTRA
+    assert res.q.shape == (b, 21) and res.residual.shape == (b,)
+    assert res.iterations.shape == (b,) and res.converged.shape == (b,)
+    assert res.tip_error.shape == (b, 5)
+    assert res.converged.dtype == bool and np.issubdtype(res.iterations.dtype, np.integer)
+
+
+def test_jacobian_matches_mj_jacsite(scene):
+    m, mx = scene.mj_model, scene.mjx_model
+    rng = np.random.default_rng(7)
+    qs = random_q(scene, rng, 8)
+    f = fingertip_fn(scene, mx, jnp.asarray(scene.home_qpos, jnp.float32))
+    jac = jax.jit(jax.vmap(jax.jacfwd(f)))(jnp.asarray(qs, jnp.float32))
+    jac = np.asarray(jac)  # (8, 5, 3, 21)
+    d = mujoco.MjData(m)
+    jacp = np.zeros((3, m.nv))
+    worst = 0.0
+    for i, q in enumerate(qs):
+        d.qpos[:] = scene.home_qpos
+        d.qpos[scene.finger_qpos] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        for k, s in enumerate(scene.tip_site):
+            mujoco.mj_jacSite(m, d, jacp, None, s)
+            want = jacp[:, scene.finger_dof]
+            worst = max(worst, np.abs(jac[i, k] - want).max())
+            np.testing.assert_allclose(jac[i, k], want, atol=JAC_TOL, err_msg=f"tip {k} q {i}")
+            # each tip depends only on its own finger's joints
+            other = np.ones(21, bool)
+            other[FINGER_JOINT_SLICES[FINGERS[k]]] = False
+            assert np.all(jac[i, k][:, other] == 0)
+    print(f"Jacobian max error vs mj_jacSite: {worst:.3g}")
+
+
+def test_reachable_targets_solved(scene, problems):
+    res = _reach(problems["res"])
+    cfg = GraspConfig()
+    ok = (res.residual <= SUCCESS_TOL) & (res.iterations <= cfg.ik_iterations)
+    rate = ok.mean()
+    print(f"IK success (<= {SUCCESS_TOL} m): {100 * rate:.1f}%, converged at "
+          f"{cfg.ik_tolerance} m: {100 * res.converged.mean():.1f}%, iterations p50/max "
+          f"{np.median(res.iterations):.0f}/{res.iterations.max()}")
+    assert rate >= 0.99, np.flatnonzero(~ok)
+    # the contract's own tolerance (1e-5 m) too
+    assert res.converged.mean() >= 0.99
+    assert np.all(res.converged == (res.residual <= cfg.ik_tolerance))
+    assert np.all(res.iterations[res.converged] <= cfg.ik_iterations)
+    assert np.all(res.iterations[~res.converged] == cfg.ik_iterations)
+
+
+def test_q_within_limits(scene, problems):
+    q = problems["res"].q.astype(np.float64)
+    assert np.all(np.isfinite(q))
+    assert np.all(q >= scene.finger_lower) and np.all(q <= scene.finger_upper)
+
+
+def test_targets_needing_joints_at_limits(scene, problems):
+    """Solutions that sit on limits: solved, and (float32) q still inside the float64 range."""
+    res = _at_limits(problems["res"])
+    assert res.converged.all(), res.residual
+    q = res.q.astype(np.float64)
+    on_limit = np.isclose(q, scene.finger_lower, atol=1e-6) | np.isclose(q, scene.finger_upper,
+                                                                          atol=1e-6)
+    assert on_limit.mean() > 0.2  # the solver really works against the limits here
+    assert np.all(q >= scene.finger_lower) and np.all(q <= scene.finger_upper)
+
+
+def test_residual_is_honest(scene, problems):
+    """Residual and per-tip errors recomputed with MuJoCo C FK at the returned q."""
+    res = problems["res"]
+    err = np.linalg.norm(c_tips(scene, res.q) - problems["targets"], axis=-1)  # (B, 5)
+    np.testing.assert_allclose(res.tip_error, err, rtol=1e-6, atol=RESIDUAL_ATOL)
+    np.testing.assert_allclose(res.residual, err.max(axis=1), rtol=1e-6, atol=RESIDUAL_ATOL)
+
+
+def test_already_solved_takes_zero_iterations(problems):
+    res = problems["res"]
+    i = N_REACH  # home targets from the home start
+    assert res.converged[i] and res.iterations[i] == 0 and res.residual[i] < 1e-6
+
+
+def test_unreachable_targets(scene, problems):
+    res, targets = problems["res"], problems["targets"]
+    cfg = GraspConfig()
+    start_err = np.linalg.norm(c_tips(scene, scene.home_fingers) - targets, axis=-1).max(axis=1)
+    for i in range(N_REACH + 1, N_REACH + N_SPECIAL):
+        assert not res.converged[i], i
+        assert res.iterations[i] == cfg.ik_iterations, i
+        assert np.all(np.isfinite(res.q[i]))
+        # steps are only accepted when they improve, so never worse than the start
+        assert res.residual[i] <= start_err[i] + RESIDUAL_ATOL, i
+    assert res.residual[N_REACH + 1] > 0.3  # 0.5 m away from home, the fingers reach < 0.2 m
+    assert res.residual[N_REACH + 2] > 0.02  # inside the palm
+
+
+def test_q0_is_used(scene, problems):
+    """Starting at the true joint angles solves every reachable problem at iteration 0."""
+    q0 = np.concatenate([problems["q_true"], np.tile(scene.home_fingers, (N_EXTRA, 1))])
+    assert q0.shape == (len(problems["targets"]), 21)
+    res = jax.tree_util.tree_map(np.asarray, solve_ik(scene, problems["targets"], q0=q0))
+    assert np.all(res.converged[:N_REACH]) and np.all(res.iterations[:N_REACH] == 0)
+    np.testing.assert_allclose(res.q[:N_REACH], problems["q_true"], atol=1e-6)
+
+
+def test_batched_equals_unbatched(scene, problems):
+    """B = 1 calls (JAX arrays in) give the batched answers."""
+    res = problems["res"]
+    for i in [0, 1, 2, N_REACH, N_REACH + 1, N_REACH + 2, N_REACH + N_SPECIAL]:
+        one = solve_ik(scene, jnp.asarray(problems["targets"][i:i + 1]))
+        one = jax.tree_util.tree_map(np.asarray, one)
+        assert one.q.shape == (1, 21)
+        assert one.converged[0] == res.converged[i], i
+        np.testing.assert_allclose(one.residual[0], res.residual[i], rtol=1e-4, atol=1e-6,
+                                   err_msg=str(i))
+        if res.converged[i]:
+            # float32 reductions differ between batch sizes; on non-convex unreachable problems
+            # that can send the iterate along a slightly different path, so q is compared only
+            # where the problem is solved
+            np.testing.assert_allclose(one.q[0], res.q[i], atol=1e-4, err_msg=str(i))
+            np.testing.assert_allclose(c_tips(scene, one.q[0]), c_tips(scene, res.q[i]),
+                                       atol=2 * GraspConfig().ik_tolerance, err_msg=str(i))
+            assert abs(int(one.iterations[0]) - int(res.iterations[i])) <= 1, i
+
+
+@pytest.mark.parametrize("targets, q0, match", [
+    (np.zeros((5, 3)), None, "targets"),
+    (np.zeros((1, 4, 3)), None, "targets"),
+    (np.zeros((1, 5, 2)), None, "targets"),
+    (np.zeros((0, 5, 3)), None, "targets"),
+    (np.full((1, 5, 3), np.nan), None, "targets"),
+    (np.full((2, 5, 3), np.inf), None, "targets"),
+    ([["a"] * 3] * 5, None, "targets"),
+    (np.zeros((2, 5, 3)), np.zeros((3, 21)), "q0"),
+    (np.zeros((2, 5, 3)), np.zeros((2, 20)), "q0"),
+    (np.zeros((2, 5, 3)), np.zeros(21), "q0"),
+    (np.zeros((2, 5, 3)), np.full((2, 21), np.nan), "q0"),
+])
+def test_bad_input_raises(scene, targets, q0, match):
+    with pytest.raises(ValueError, match=match):
+        solve_ik(scene, targets, q0=q0)
