@@ -18,6 +18,7 @@ from mjxgrasp.constants import (
 )
 from mjxgrasp.evaluate import GraspResult, evaluate_grasp
 from mjxgrasp.ik import IKResult, solve_ik
+from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import Scene, batch_models, load_scene
 
 __version__ = "0.1.0"
@@ -38,6 +39,7 @@ __all__ = [
     "__version__",
     "batch_models",
     "evaluate_grasp",
+    "ferrari_canny",
     "load_scene",
     "solve_ik",
     "validate_grasp",

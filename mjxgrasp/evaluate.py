@@ -38,6 +38,8 @@ class GraspResult:
     | object_rise           | (B,) float   | object height gain from the judged grasp to perturbation, m |
     | diverged              | (B,) bool    | non-finite or runaway state; the rollout is a failure      |
     | first_valid_step      | (B,) int32   | first step with a valid Algorithm 1 grasp, -1 if none      |
+    | q1                    | (B,) float   | Ferrari-Canny epsilon of the judged contacts (8-edge cones, |
+    |                       |              | torque / (half box diagonal)), 0 without force closure     |
     | fingertip_error       | (B, 5) float | judged fingertip site to its planned contact target, m     |
     | fingertip_error_xyz   | (B, 5, 3)    | signed p_final - p_target, m                               |
     | total_movement        | (B, 5) float | fingertip path length over close + settle, m               |
@@ -60,6 +62,7 @@ class GraspResult:
     object_rise: jax.Array
     diverged: jax.Array
     first_valid_step: jax.Array
+    q1: jax.Array
     fingertip_error: jax.Array
     fingertip_error_xyz: jax.Array
     total_movement: jax.Array
@@ -77,7 +80,7 @@ class GraspResult:
 
 
 _FLOAT_FIELDS = ("ik_residual", "contact_spread", "normal_sum_norm", "normal_sum_norm_force",
-                 "max_displacement", "object_rise", "fingertip_error", "fingertip_error_xyz",
+                 "max_displacement", "object_rise", "q1", "fingertip_error", "fingertip_error_xyz",
                  "total_movement", "movement_efficiency")
 
 

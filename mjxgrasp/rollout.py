@@ -24,6 +24,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
 from mjxgrasp.ik import fingertip_fn, solve_fingertips
+from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import Scene, resting_object_qpos
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
@@ -155,6 +156,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
         judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
         judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
+        judge_center=jnp.zeros(3, dt),
         z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
         max_disp=jnp.zeros((), dt),
     )
@@ -217,6 +219,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
             judge_normal=jnp.where(at_judge, con.normal, carry["judge_normal"]),
             judge_mask=jnp.where(at_judge, con.mask, carry["judge_mask"]),
             judge_force=jnp.where(at_judge, con.force, carry["judge_force"]),
+            judge_center=jnp.where(at_judge, d_new.xipos[obj_b], carry["judge_center"]),
             z_lift0=jnp.where(at_judge, obj_pos[2], carry["z_lift0"]),
             rise=jnp.where(at_pert, obj_pos[2] - carry["z_lift0"], carry["rise"]),
             ref=ref,
@@ -226,13 +229,13 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
 
     carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
     if not record_controls:
-        return _verdicts(scene, cfg, tl, plan, ik, carry, ys)
-    out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0])
+        return _verdicts(scene, cfg, tl, plan, ik, carry, ys, m, size)
+    out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0], m, size)
     out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2])
     return out
 
 
-def _verdicts(scene, cfg, tl, plan, ik, c, traj):
+def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
     unit = validate_grasp(c["judge_pos"], c["judge_normal"], c["judge_mask"], cfg)
     weighted = validate_grasp(c["judge_pos"], c["judge_normal"], c["judge_mask"], cfg,
                               weights=c["judge_force"])
@@ -249,6 +252,11 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj):
     else:
         lift_passed = jnp.array(False)
         success = grasp_valid & perturbation_passed & ~diverged
+    # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
+    # by the box's circumscribed radius so Q1 is comparable across object sizes.
+    q1 = ferrari_canny(c["judge_pos"], c["judge_normal"], c["judge_mask"],
+                       friction=m.geom_friction[scene.object_geom, 0], center=c["judge_center"],
+                       radius=jnp.linalg.norm(size) / 2)
     out = dict(
         success=success,
         reach_success=err < cfg.reach_threshold,
@@ -265,6 +273,7 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj):
         object_rise=c["rise"],
         diverged=diverged,
         first_valid_step=c["first_valid"],
+        q1=jnp.where(diverged, 0.0, q1),
         fingertip_error=err,
         fingertip_error_xyz=err_xyz,
         total_movement=c["path_len"],

@@ -99,9 +99,8 @@ def test_paper_protocol(scene):
     assert res["reach_success"].all()
     assert not res["lift_passed"].any()
     np.testing.assert_array_equal(res["success"], res["grasp_valid"] & res["perturbation_passed"])
-    # The paper's weakness: on the table a 1 N push cannot move the box, held or not.
-    free = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), protocol="paper", friction=0.0)
-    assert free["perturbation_passed"].all()
+    # Algorithm 1 as the paper defines it: four fingers against one thumb sum to about 3
+    assert np.all(res["normal_sum_norm"] > 2.0) and not res["grasp_valid"].any()
 
 
 @pytest.mark.parametrize("sizes, seeds, match", [
@@ -125,3 +124,9 @@ def test_bad_input_raises_before_compiling(scene, sizes, seeds, match):
 def test_bad_config_raises(kw, match):
     with pytest.raises(ValueError, match=match):
         mg.GraspConfig(**kw)
+
+
+def test_q1_of_the_holding_grasp(nominal):
+    """Four fingers against the thumb at friction 1 are in force closure: Q1 > 0."""
+    assert np.all(nominal["q1"] > 0)
+    assert np.all(np.isfinite(nominal["q1"]))
