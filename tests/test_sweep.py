@@ -1,0 +1,278 @@
+"""python -m mjxgrasp.sweep: size parsing, CLI errors, and the CLI end to end with resume.
+
+Every simulating test uses ONE configuration (protocol lift, trajectories on, batch size 2, the
+default phase lengths) so evaluate_grasp compiles once per pytest session (~2-3 min on a 2-core
+CPU); the parsing and error tests simulate nothing.
+"""
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from mjxgrasp.columns import finger_array
+from mjxgrasp.constants import CRACKER_BOX_SIZE, FINGERS
+from mjxgrasp.evaluate import GraspResult
+from mjxgrasp.results import read_results, read_trajectories
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.sweep import (
+    PRESETS, _resume_command, build_parser, main, parse_grid, parse_size, parse_sizes, resolve,
+    run_study, sigterm_as_interrupt,
+)
+
+# ----------------------------------------------------------------------------- parsing (no simulation)
+
+
+def test_grid_spec_one_axis():
+    s = parse_grid("grid:x=0.04:0.10:4,y=0.158,z=0.21")
+    np.testing.assert_allclose(s, [[0.04, 0.158, 0.21], [0.06, 0.158, 0.21],
+                                   [0.08, 0.158, 0.21], [0.10, 0.158, 0.21]], atol=1e-12)
+    assert s.dtype == np.float64
+
+
+def test_grid_spec_defaults_to_cracker_box_and_lists():
+    s = parse_grid("grid:x=0.05/0.07")
+    np.testing.assert_allclose(s, [[0.05, *CRACKER_BOX_SIZE[1:]], [0.07, *CRACKER_BOX_SIZE[1:]]])
+
+
+def test_grid_spec_two_axes_x_major():
+    s = parse_grid("grid:x=0.04:0.06:3, y=0.1:0.2:2")
+    assert s.shape == (6, 3)
+    np.testing.assert_allclose(s[:, 0], [0.04, 0.04, 0.05, 0.05, 0.06, 0.06])
+    np.testing.assert_allclose(s[:, 1], [0.1, 0.2] * 3)
+    np.testing.assert_allclose(s[:, 2], CRACKER_BOX_SIZE[2])
+    # the robustness preset's grid holds the cracker box
+    r = parse_sizes(PRESETS["robustness"]["sizes"])
+    assert r.shape == (50, 3)
+    assert np.any(np.all(np.isclose(r, CRACKER_BOX_SIZE), axis=1))
+
+
+def test_size_list_parsing_and_dedup():
+    s = parse_sizes("0.06,0.158,0.21 cracker 0.05,0.1,0.2 grid:x=0.05/0.06,y=0.1,z=0.2")
+    np.testing.assert_allclose(s, [CRACKER_BOX_SIZE, [0.05, 0.1, 0.2], [0.06, 0.1, 0.2]])
+    np.testing.assert_array_equal(parse_size("0.06,0.158,0.21"), [0.06, 0.158, 0.21])
+
+
+@pytest.mark.parametrize("spec", [
+    "0.06,0.158", "0.06,0.158,0.21,0.1", "a,b,c", "0.5,0.1,0.1", "0.001,0.1,0.1", "nan,0.1,0.1",
+    "-0.06,0.158,0.21", "inf,0.1,0.1",
+])
+def test_bad_sizes(spec):
+    with pytest.raises(ValueError):
+        parse_sizes(spec)
+
+
+@pytest.mark.parametrize("spec", [
+    "grid:", "grid:w=0.1", "grid:x", "grid:x=0.1:0.2", "grid:x=0.1:0.2:0", "grid:x=0.1:0.2:x",
+    "grid:x=0.1,x=0.2", "grid:x=0.1:0.5:3", "grid:x=0.1:0.2:1", "grid:x=0.1/foo", "grid:x=0.1;y=0.1",
+])
+def test_bad_grid_specs(spec):
+    with pytest.raises(ValueError):
+        parse_grid(spec)
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--seeds", "0"], "--seeds"),
+    (["--seeds", "two"], "--seeds"),
+    (["--batch-size", "-1"], "--batch-size"),
+    (["--sizes", "1,1,1"], "--sizes"),
+    (["--sizes", "grid:q=0.1"], "--sizes"),
+    (["--protocol", "shake"], "--protocol"),
+    (["--impl", "torch"], "--impl"),
+    (["--preset", "huge"], "--preset"),
+    (["--friction", "-0.5"], "--friction"),
+    (["--mass", "0"], "--mass"),
+    (["--mass", "nan"], "--mass"),
+    (["--first-seed", "-3"], "--first-seed"),
+    (["--resume"], "--resume"),
+])
+def test_bad_cli_input_is_an_argparse_error(argv, option, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert option in capsys.readouterr().err
+
+
+def test_help_explains_every_option(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    for opt in ("--preset", "--sizes", "--seeds", "--protocol", "--impl", "--batch-size", "--out",
+                "--resume", "--friction", "--mass", "--no-trajectory", "grid:", *PRESETS):
+        assert opt in text, opt
+    assert "--max-chunks" not in text  # hidden, for tests
+
+
+def test_presets_resolve():
+    p = build_parser()
+    quick = resolve(p.parse_args([]))
+    assert quick["cfg"].protocol == "lift" and quick["cfg"].record_trajectory
+    assert np.any(np.all(np.isclose(quick["sizes"], CRACKER_BOX_SIZE), axis=1))
+    assert 2 <= len(quick["sizes"]) <= 3 and len(quick["seeds"]) * len(quick["sizes"]) <= 16
+    assert quick["out"].parent.name == "results"
+    paper = resolve(p.parse_args(["--preset", "paper"]))
+    assert paper["cfg"].protocol == "paper" and paper["cfg"].record_trajectory
+    np.testing.assert_allclose(paper["sizes"], [CRACKER_BOX_SIZE])
+    assert len(paper["seeds"]) >= 100
+    rob = resolve(p.parse_args(["--preset", "robustness", "--seeds", "3", "--friction", "0.5",
+                                "--mass", "0.2", "--first-seed", "10", "--protocol", "paper"]))
+    assert not rob["cfg"].record_trajectory
+    assert rob["cfg"].friction == 0.5 and rob["cfg"].object_mass == 0.2
+    assert rob["cfg"].protocol == "paper"
+    np.testing.assert_array_equal(rob["seeds"], [10, 11, 12])
+    assert len(np.unique(rob["sizes"][:, 0])) > 1 and len(np.unique(rob["sizes"][:, 1])) > 1
+    q = resolve(p.parse_args(["--no-trajectory", "--sizes", "cracker", "grid:x=0.05/0.06"]))
+    assert not q["cfg"].record_trajectory and len(q["sizes"]) == 2
+
+
+def test_resume_command():
+    cmd = _resume_command(["--seeds", "2", "--out", "x", "--max-chunks", "1"], "runs/a")
+    assert cmd == "python -m mjxgrasp.sweep --seeds 2 --out runs/a --resume"
+
+
+def test_sigterm_becomes_keyboard_interrupt():
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        with sigterm_as_interrupt():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+@pytest.mark.parametrize("kw, word", [
+    (dict(batch_size=0), "batch_size"), (dict(seeds=0), "seeds"),
+    (dict(sizes=[[0.5, 0.1, 0.1]]), "sizes"), (dict(cfg="lift"), "cfg"),
+])
+def test_run_study_rejects_bad_arguments_before_writing(tmp_path, kw, word):
+    args = dict(sizes=[CRACKER_BOX_SIZE], seeds=2, cfg=GraspConfig(), batch_size=2) | kw
+    with pytest.raises(ValueError, match=word):
+        run_study(out=tmp_path / "x", progress=False, **args)
+    assert not (tmp_path / "x").exists()
+
+
+# ----------------------------------------------------------------------------- end to end (one config)
+
+SIZES = ((0.05, 0.158, 0.21), CRACKER_BOX_SIZE)
+N_SEEDS = 2
+CLI = ["--sizes", *(",".join(map(str, s)) for s in SIZES), "--seeds", str(N_SEEDS),
+       "--batch-size", "2", "--protocol", "lift", "--trajectory"]
+SCALARS = ("success", "ik_converged", "ik_residual", "contact_count", "contact_spread",
+           "normal_sum_norm", "grasp_valid", "perturbation_passed", "max_displacement",
+           "lift_passed", "diverged")
+PER_FINGER = ("reach_success", "fingertip_error", "total_movement", "movement_efficiency")
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "full"
+    assert main([*CLI, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def resumed_run(tmp_path_factory, full_run):
+    out = tmp_path_factory.mktemp("sweep") / "resumed"
+    assert main([*CLI, "--out", str(out), "--max-chunks", "1", "--no-progress"]) == 130
+    chunks = sorted(p.name for p in (out / "chunks").glob("chunk_*.csv"))
+    partial = read_results(out / "chunks" / chunks[0]) if chunks else None
+    assert not (out / "results.csv").exists()
+    assert main([*CLI, "--out", str(out), "--resume", "--no-progress"]) == 0
+    return out, chunks, partial
+
+
+def test_results_csv(full_run):
+    rows = read_results(full_run)
+    n = len(SIZES) * N_SEEDS
+    assert len(rows["seed"]) == n
+    got = {(round(x, 9), round(y, 9), round(z, 9), int(s))
+           for x, y, z, s in zip(rows["size_x"], rows["size_y"], rows["size_z"], rows["seed"])}
+    assert got == {(*np.round(s, 9), k) for s in SIZES for k in range(N_SEEDS)}
+    for c in SCALARS:
+        assert c in rows, c
+    for f in PER_FINGER:
+        assert finger_array(rows, f) is not None, f
+    for f in FINGERS:
+        for ax in "xyz":
+            assert f"fingertip_error_xyz_{f}_{ax}" in rows
+    # every GraspResult field but the trajectory is a column, as itself or per finger
+    for field in dataclasses.fields(GraspResult):
+        if field.name != "trajectory":
+            assert any(c == field.name or c.startswith(field.name + "_") for c in rows), field.name
+    assert rows["success"].dtype == bool and rows["contact_count"].dtype == np.int64
+    assert np.all(np.isfinite(rows["ik_residual"]))
+    traj = read_trajectories(full_run)
+    assert traj["trajectory"].shape[0] == n and traj["trajectory"].shape[2:] == (5, 3)
+
+
+def test_summary_json(full_run):
+    summary = json.loads((full_run / "summary.json").read_text())
+    for key in ("config", "versions", "device", "wall_time_s", "rollouts_per_s", "sizes",
+                "rollouts_per_s_note"):
+        assert key in summary, key
+    assert set(summary["versions"]) >= {"mjxgrasp", "mujoco", "mujoco-mjx", "jax"}
+    assert all(summary["versions"][k] for k in ("mjxgrasp", "mujoco", "mujoco-mjx", "jax"))
+    assert "cpu" in summary["device"].lower()
+    assert summary["config"]["protocol"] == "lift" and summary["config"]["record_trajectory"]
+    assert summary["wall_time_s"] > 0 and summary["rollouts_per_s"] > 0
+    assert math.isfinite(summary["rollouts_per_s"])
+    assert summary["compile_time_s"] >= 0 and summary["simulation_time_s"] > 0
+    rows = read_results(full_run)
+    assert len(summary["sizes"]) == len(SIZES)
+    for e in summary["sizes"]:
+        assert e["n"] == N_SEEDS
+        assert 0 <= e["ci_low"] <= e["success_rate"] <= e["ci_high"] <= 1
+        sel = np.isclose(rows["size_x"], e["size"][0]) & np.isclose(rows["size_y"], e["size"][1])
+        assert e["success_rate"] == pytest.approx(rows["success"][sel].mean())
+        assert "failures" in e and "means" in e
+    assert "Table I" in (full_run / "table1.md").read_text()
+
+
+def test_figures_are_pngs(full_run):
+    names = {p.name for p in (full_run / "figures").glob("*.png")}
+    assert names >= {"per_finger_metrics.png", "trajectories.png", "errors.png",
+                     "success_vs_size.png"}
+    for name in names:
+        assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+def test_resume_gives_the_uninterrupted_rows(full_run, resumed_run):
+    out, chunks_after_interrupt, partial = resumed_run
+    assert len(chunks_after_interrupt) == 1 and len(partial["seed"]) == 2
+    assert len(list((out / "chunks").glob("chunk_*.csv"))) == 2  # only the missing pairs ran
+    assert (out / "results.csv").read_text() == (full_run / "results.csv").read_text()
+    rows = read_results(out)
+    keys = list(zip(rows["size_x"], rows["size_y"], rows["size_z"], rows["seed"]))
+    assert len(keys) == len(set(keys)) == len(SIZES) * N_SEEDS
+    a = json.loads((full_run / "summary.json").read_text())
+    b = json.loads((out / "summary.json").read_text())
+    assert a["sizes"] == b["sizes"] and a["overall"] == b["overall"]
+    assert b["sessions"] == 2
+    np.testing.assert_array_equal(read_trajectories(out)["trajectory"],
+                                  read_trajectories(full_run)["trajectory"])
+
+
+def test_existing_folder_needs_resume(full_run, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*CLI, "--out", str(full_run)])
+    assert e.value.code == 2 and "--resume" in capsys.readouterr().err
+
+
+def test_resume_refuses_other_settings(full_run, capsys):
+    before = (full_run / "results.csv").read_text()
+    assert main([*CLI, "--out", str(full_run), "--resume", "--friction", "0.5"]) == 2
+    assert "settings differ" in capsys.readouterr().err
+    assert (full_run / "results.csv").read_text() == before
+
+
+def test_resume_of_a_finished_study_runs_nothing(full_run):
+    before = (full_run / "results.csv").read_text()
+    n_chunks = len(list((full_run / "chunks").glob("chunk_*.csv")))
+    assert main([*CLI, "--out", str(full_run), "--resume", "--no-progress"]) == 0
+    assert len(list((full_run / "chunks").glob("chunk_*.csv"))) == n_chunks
+    assert (full_run / "results.csv").read_text() == before
