@@ -32,7 +32,10 @@ FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger bef
 # local IK stays in the family of solutions whose inner phalanges clear the top edge.
 THUMB_OPEN = (-0.141, 0.252, 0.106, 0.355, 0.797)  # rad
 TOP_GAP = 0.05  # m, palm base (wrist) above the box top
-THUMB_DEPTH = 0.03  # m, thumb target below the box top
+THUMB_DEPTH = 0.03  # m, thumb target below the box top (the nominal box's)
+# Depths tried in this order by the rollout; the first whose IK converges is used (thinner boxes
+# need the thumb deeper, wider ones shallower).
+THUMB_DEPTHS = (0.03, 0.04, 0.05, 0.035)
 APPROACH_HEIGHT = 0.06  # m, the hand starts this far above its pre-grasp pose
 TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 
@@ -62,8 +65,11 @@ def hand_geometry(scene: Scene) -> HandGeometry:
 
 
 
-def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
+def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
+               thumb_depth: float | jax.Array = THUMB_DEPTH) -> dict:
     """Plan one grasp of a box of full extents `size` (3,) m resting centred on the table.
+
+    `thumb_depth` (m) is how far below the top edge the thumb's target lies.
 
     Returns a dict of arrays:
       wrist (3,): pre-grasp wrist position (slide joints), m
@@ -101,7 +107,7 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig) -> dict:
     fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[1:], depth / 2 - pad[1:])
     face = jnp.broadcast_to(-w / 2 - pad[1:], (4,))
     thumb = jnp.stack([w / 2 + pad[0], fy.mean(),
-                       jnp.maximum(h - THUMB_DEPTH, pad[0] + TABLE_MARGIN)])
+                       jnp.maximum(h - thumb_depth, pad[0] + TABLE_MARGIN)])
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
 
     def targets(depth_in):  # points depth_in inside the contact surfaces (negative: outside)

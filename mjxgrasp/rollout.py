@@ -75,19 +75,28 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     commanded tip displacement along n is cfg.squeeze), so the squeeze neither slides nor rolls
     the pad along the surface. The overshoot pose extends that offset by max_overshoot.
     """
-    plan = planner.plan_grasp(scene, size, cfg)
     dt = size.dtype
+    wrist = planner.plan_grasp(scene, size, cfg)["wrist"]  # the same for every thumb depth
     qbase = jnp.asarray(scene.home_qpos, dt)
-    qbase = qbase.at[scene.wrist_qpos].set(plan["wrist"])
+    qbase = qbase.at[scene.wrist_qpos].set(wrist)
     qbase = qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
 
     def ik(targets, q0):
         return solve_fingertips(scene, m, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
 
-    pre = ik(plan["pregrasp"], plan["q_open"])
-    s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # along pre-grasp -> contact
-    line = plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
-    sols = jax.vmap(ik, in_axes=(0, None))(line, pre.q)
+    def attempt(depth):
+        plan = planner.plan_grasp(scene, size, cfg, depth)
+        pre = ik(plan["pregrasp"], plan["q_open"])
+        s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # pre-grasp -> contact
+        line = plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
+        return plan, pre, jax.vmap(ik, in_axes=(0, None))(line, pre.q)
+
+    # every candidate thumb depth at once; keep the first that the IK solves, else the closest
+    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.THUMB_DEPTHS, dt))
+    ok = pres.converged & solss.converged[:, -1]
+    err = jnp.maximum(pres.residual, solss.residual[:, -1])
+    pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmin(err))
+    plan, pre, sols = jax.tree_util.tree_map(lambda x: x[pick], (plans, pres, solss))
     q_contact = sols.q[-1]
 
     J = jax.jacfwd(fingertip_fn(scene, m, qbase))(q_contact)  # (5, 3, 21)
