@@ -633,6 +633,26 @@ def sigterm_as_interrupt():
             signal.signal(signal.SIGTERM, old)
 
 
+def _enable_compilation_cache() -> None:
+    """Keep compiled rollouts on disk so that the next run skips the minutes-long jit compile.
+
+    The folder is $JAX_COMPILATION_CACHE_DIR if set, else ~/.cache/mjxgrasp/jax;
+    MJXGRASP_NO_COMPILE_CACHE=1 turns this off.
+    """
+    if os.environ.get("MJXGRASP_NO_COMPILE_CACHE") == "1":
+        return
+    import jax
+
+    path = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(
+        Path.home() / ".cache" / "mjxgrasp" / "jax")
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+    except (OSError, AttributeError) as e:  # a read-only home, an older jax: run uncached
+        print(f"mjxgrasp.sweep: compilation cache off ({e})", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of python -m mjxgrasp.sweep; returns the exit status (130 when interrupted)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -655,6 +675,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"argument --out: {out} already holds results; add --resume to continue "
                      "that study, or choose another folder")
     cfg = study["cfg"]
+    _enable_compilation_cache()
     print(f"mjxgrasp.sweep: {len(study['sizes'])} size(s) x {len(study['seeds'])} seed(s) = "
           f"{len(study['sizes']) * len(study['seeds'])} rollouts, protocol {cfg.protocol}, "
           f"batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
