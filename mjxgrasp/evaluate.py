@@ -12,7 +12,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.rollout import rollout
-from mjxgrasp.scene import Scene, batch_models, object_mass, validate_sizes
+from mjxgrasp.scene import Scene, batch_models, validate_sizes
 
 
 @jax.tree_util.register_dataclass
@@ -190,10 +190,3 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
         jnp.asarray(size, dtype), jnp.asarray(seed, jnp.uint32),
         jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
     return res, {k: np.asarray(v) for k, v in replay.items()}
-
-
-def object_masses(scene: Scene, object_size, cfg: GraspConfig) -> np.ndarray:
-    """(B,) object mass per world, kg, as evaluate_grasp uses it."""
-    size = jnp.asarray(validate_sizes(object_size))
-    return np.asarray(jax.vmap(lambda s: object_mass(s, cfg.object_mass, cfg.mass_policy,
-                                                      scene.nominal_size))(size))

@@ -19,7 +19,6 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.constants import (
-    CRACKER_BOX_SIZE,
     FINGER_JOINTS,
     FINGERS,
     OBJECT,
@@ -106,8 +105,8 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
     del mtime_ns  # part of the cache key only
     path = pathlib.Path(path_str)
     m = mujoco.MjModel.from_xml_path(str(path))
-    J, A, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR,
-                     mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM)
+    J, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY,
+                  mujoco.mjtObj.mjOBJ_GEOM)
     fj = np.array([_id(m, J, n) for n in FINGER_JOINTS])
     wj = np.array([_id(m, J, n) for n in WRIST_JOINTS])
     act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
