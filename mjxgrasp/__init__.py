@@ -17,17 +17,21 @@ from mjxgrasp.constants import (
     TIP_SITES,
 )
 from mjxgrasp.evaluate import GraspResult, evaluate_grasp
+from mjxgrasp.failures import FAILURE_CAUSES
 from mjxgrasp.ik import IKResult, solve_ik
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import Scene, batch_models, load_scene
+from mjxgrasp.wrench import FORCE_DIRECTIONS
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CRACKER_BOX_MASS",
     "CRACKER_BOX_SIZE",
+    "FAILURE_CAUSES",
     "FINGER_JOINTS",
     "FINGERS",
+    "FORCE_DIRECTIONS",
     "GraspConfig",
     "GraspResult",
     "GraspValidity",

@@ -76,6 +76,13 @@ class GraspConfig:
     lift_height: float = 0.10  # m
     max_lift_slip: float = 0.02  # m, allowed sag of the object relative to the hand during the lift
 
+    # --- six-axis force test after the protocol (wrench.py): force_margin, wrench_test_passed
+    force_test: bool = True  # run it (6 extra parallel copies of force_steps steps each)
+    force_steps: int = 120  # per direction: rise 10%, hold at the required force 30%, ramp 60%
+    force_required: float = 1.0  # x object weight (m g): the force every direction must hold
+    force_cap: float = 10.0  # x object weight: the ramp's end; a direction never slipping gets it
+    force_slip: float = 0.01  # m, object displacement (relative to the hand under "lift") = slip
+
     # --- output
     record_trajectory: bool = False  # fingertip positions over the closing phase
 
@@ -102,6 +109,15 @@ class GraspConfig:
             _int_in(name, getattr(self, name), 1, 100_000)
         _positive("lift_height", self.lift_height)
         _positive("max_lift_slip", self.max_lift_slip)
+        if not isinstance(self.force_test, bool):
+            raise ValueError("GraspConfig.force_test must be a bool")
+        _int_in("force_steps", self.force_steps, 10, 100_000)
+        _positive("force_required", self.force_required, allow_zero=True)
+        _positive("force_slip", self.force_slip)
+        _positive("force_cap", self.force_cap)
+        if self.force_cap < self.force_required:
+            raise ValueError(f"GraspConfig.force_cap must be >= force_required "
+                             f"({self.force_required}), got {self.force_cap!r}")
         if not isinstance(self.record_trajectory, bool):
             raise ValueError("GraspConfig.record_trajectory must be a bool")
 

@@ -44,6 +44,11 @@ class GraspResult:
     | fingertip_error_xyz   | (B, 5, 3)    | signed p_final - p_target, m                               |
     | total_movement        | (B, 5) float | fingertip path length over close + settle, m               |
     | movement_efficiency   | (B, 5) float | straight-line displacement / (path length + 1e-6)          |
+    | failure               | (B,) int32   | first failed check, a code of mjxgrasp.FAILURE_CAUSES; 0 = |
+    |                       |              | success                                                    |
+    | force_margin          | (B, 6) float | force held along +x -x +y -y +z -z (wrench.FORCE_DIRECTIONS) |
+    |                       |              | before the object slipped, N (None without force_test)    |
+    | wrench_test_passed    | (B,) bool    | every direction held force_required x m g (or None)        |
     | trajectory            | (B, T, 5, 3) | fingertip positions over close + settle, m (or None)       |
     """
 
@@ -67,6 +72,9 @@ class GraspResult:
     fingertip_error_xyz: jax.Array
     total_movement: jax.Array
     movement_efficiency: jax.Array
+    failure: jax.Array
+    force_margin: Optional[jax.Array] = None
+    wrench_test_passed: Optional[jax.Array] = None
     trajectory: Optional[jax.Array] = None
 
     def to_numpy(self) -> dict:
@@ -81,7 +89,7 @@ class GraspResult:
 
 _FLOAT_FIELDS = ("ik_residual", "contact_spread", "normal_sum_norm", "normal_sum_norm_force",
                  "max_displacement", "object_rise", "q1", "fingertip_error", "fingertip_error_xyz",
-                 "total_movement", "movement_efficiency")
+                 "total_movement", "movement_efficiency", "force_margin")
 
 
 def _with_friction(scene: Scene, m, friction: float):
@@ -110,9 +118,10 @@ def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False):
         out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
         out.pop("judge_contacts")
         if record_controls:
-            replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force")}
+            replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force", "object_pos")}
         for f in _FLOAT_FIELDS:  # nothing non-finite leaks out of a diverged world
-            out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
+            if f in out:
+                out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
         return (GraspResult(**out), replay) if record_controls else GraspResult(**out)
 
     return jax.jit(run)
@@ -177,16 +186,21 @@ def bucket_size(b: int) -> int:
 def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None):
     """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks).
 
-    Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3))): the initial
-    state, the control applied at each of the T steps and the force on the object's centre of
-    mass (xfrc_applied of the object body).
+    Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3), object_pos
+    (B, T, 3))): the initial state, the control applied at each of the T steps, the force on the
+    object's centre of mass (xfrc_applied of the object body) and the object's position after
+    each step. The force test (if any) is not part of the recording.
     """
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
     dtype = jnp.zeros(()).dtype
-    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    static = cfg.replace(force_test=False,  # not part of the recording
+                         **{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    b = size.shape[0]
+    pad = np.arange(bucket_size(b)) % b  # as in evaluate_grasp: few compiled shapes
     res, replay = _compiled(scene, static, True)(
-        jnp.asarray(size, dtype), jnp.asarray(seed, jnp.uint32),
+        jnp.asarray(size[pad], dtype), jnp.asarray(seed[pad], jnp.uint32),
         jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
-    return res, {k: np.asarray(v) for k, v in replay.items()}
+    res = jax.tree_util.tree_map(lambda x: x[:b], dataclasses.replace(res, trajectory=None))
+    return res, {k: np.asarray(v)[:b] for k, v in replay.items()}

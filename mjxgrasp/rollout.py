@@ -7,7 +7,8 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   settle    the squeeze is held; at its end the grasp is judged (Algorithm 1, metrics)
   lift      ("lift" protocol) the wrist rises lift_height, then holds
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
-Everything runs in one lax.scan; the phase is a function of the step index.
+Everything runs in one lax.scan; the phase is a function of the step index. With
+cfg.force_test the six-axis force test (wrench.py) then starts from the final state.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 from mjxgrasp import planner
@@ -23,9 +25,11 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
+from mjxgrasp.failures import failure_code
 from mjxgrasp.ik import fingertip_fn, solve_fingertips
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import Scene, resting_object_qpos
+from mjxgrasp.wrench import force_test
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
@@ -134,7 +138,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult).
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
-    `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step.
+    `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
+    `object_pos` (T, 3), the object's position after each step (for comparing trajectories).
     """
     tl = Timeline.of(cfg)
     dt = size.dtype
@@ -234,14 +239,34 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
             ref=ref,
             max_disp=jnp.maximum(carry["max_disp"], disp),
         )
-        return new, (tips, ctrl, force) if record_controls else tips
+        obj_now = d_new.qpos[obj_q:obj_q + 3]
+        return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
     carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
-    if not record_controls:
-        return _verdicts(scene, cfg, tl, plan, ik, carry, ys, m, size)
-    out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0], m, size)
-    out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2])
+    out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0] if record_controls else ys, m, size)
+    if cfg.force_test:
+        out.update(_force_test(scene, cfg, m, carry))
+    if record_controls:
+        out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
     return out
+
+
+def _force_test(scene, cfg, m, c):
+    """The six-axis force test from the rollout's final state (see wrench.py)."""
+    obj_q = scene.object_qpos
+    wrist = np.asarray(scene.wrist_qpos)
+
+    def rel(q):  # the object relative to the hand under "lift", to the world on the table
+        p = q[obj_q:obj_q + 3]
+        return p - q[wrist] if cfg.protocol == "lift" else p
+
+    weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
+    d = c["d"].replace(xfrc_applied=jnp.zeros_like(c["d"].xfrc_applied))
+    margin, passed = force_test(m, d, scene.object_body, rel, cfg.force_required * weight,
+                                cfg.force_cap * weight, cfg.force_steps, cfg.force_slip, MAX_SPEED)
+    ok = ~c["diverged"]
+    return dict(force_margin=jnp.where(ok, margin, 0.0),
+                wrench_test_passed=ok & jnp.all(passed))
 
 
 def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
@@ -261,6 +286,12 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
     else:
         lift_passed = jnp.array(False)
         success = grasp_valid & perturbation_passed & ~diverged
+    chosen = weighted if cfg.normal_weighting == "force" else unit
+    failure = failure_code(
+        cfg.protocol, diverged=diverged, ik_converged=ik["converged"], count=unit.count,
+        min_contacts=cfg.min_contacts, spread_ok=chosen.spread <= cfg.max_spread,
+        normal_ok=chosen.normal_sum_norm <= cfg.max_normal_sum, lift_passed=lift_passed,
+        perturbation_passed=perturbation_passed)
     # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
     # by the box's circumscribed radius so Q1 is comparable across object sizes.
     q1 = ferrari_canny(c["judge_pos"], c["judge_normal"], c["judge_mask"],
@@ -283,6 +314,7 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
         diverged=diverged,
         first_valid_step=c["first_valid"],
         q1=jnp.where(diverged, 0.0, q1),
+        failure=failure,
         fingertip_error=err,
         fingertip_error_xyz=err_xyz,
         total_movement=c["path_len"],

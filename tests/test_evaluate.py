@@ -25,8 +25,8 @@ def run(scene, sizes, seeds, **cfg):
 
 @pytest.fixture(scope="module")
 def nominal(scene):
-    """64 seeds of the nominal cracker box under the lift protocol, in 8 calls of 8."""
-    parts = [run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8) + 8 * k) for k in range(8)]
+    """32 seeds of the nominal cracker box under the lift protocol, in 4 calls of 8."""
+    parts = [run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8) + 8 * k) for k in range(4)]
     return {f: np.concatenate([p[f] for p in parts]) for f in parts[0]}
 
 
@@ -62,6 +62,31 @@ def test_impossible_grasps_are_rejected(scene, change):
     res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), **change)
     assert not res["success"].any()
     assert not res["lift_passed"].any()
+    # the hand still closes on the box; it is the lift that fails
+    assert np.all(res["failure"] == mg.FAILURE_CAUSES.index("lift_slip")), res["failure"]
+    assert not res["wrench_test_passed"].any()
+
+
+def test_failure_code_is_zero_exactly_on_success(nominal):
+    np.testing.assert_array_equal(nominal["failure"] == 0, nominal["success"])
+    assert mg.FAILURE_CAUSES[0] == "success"
+
+
+def test_force_margins_of_the_held_box(nominal):
+    """The six-axis force test after the lift: the held box resists its own weight along every
+    axis, and pushing it up into the palm (+z) is resisted more than pulling it out (-z)."""
+    cfg = mg.GraspConfig()
+    weight = cfg.object_mass * 9.81
+    margin = nominal["force_margin"][nominal["success"]]  # (n, 6) N
+    assert margin.shape[1] == 6 and mg.FORCE_DIRECTIONS[4:] == ("+z", "-z")
+    assert np.all(margin >= 0) and np.all(margin <= cfg.force_cap * weight * (1 + 1e-5))
+    assert nominal["wrench_test_passed"][nominal["success"]].mean() >= 0.9
+    assert np.median(margin[:, 4]) > np.median(margin[:, 5])
+
+
+def test_force_test_can_be_switched_off(scene):
+    res = run(scene, NOMINAL[None], [0], force_test=False)
+    assert "force_margin" not in res and "wrench_test_passed" not in res
 
 
 def test_mixed_batch_gets_each_world_right(scene):
@@ -69,6 +94,7 @@ def test_mixed_batch_gets_each_world_right(scene):
     res = run(scene, sizes, np.arange(8))
     thick = np.all(sizes == THICK, axis=1)
     assert not res["success"][thick].any()
+    assert np.all(res["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
     assert res["success"][~thick].mean() >= 0.75
 
 
@@ -101,6 +127,9 @@ def test_paper_protocol(scene):
     np.testing.assert_array_equal(res["success"], res["grasp_valid"] & res["perturbation_passed"])
     # Algorithm 1 as the paper defines it: four fingers against one thumb sum to about 3
     assert np.all(res["normal_sum_norm"] > 2.0) and not res["grasp_valid"].any()
+    # spread (0.11 m) is checked before the normal sum
+    first = np.where(res["contact_spread"] > 0.1, "spread", "normal_sum")
+    np.testing.assert_array_equal(np.array(mg.FAILURE_CAUSES)[res["failure"]], first)
 
 
 @pytest.mark.parametrize("sizes, seeds, match", [

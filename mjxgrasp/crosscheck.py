@@ -1,0 +1,219 @@
+"""MuJoCo C cross-check: replay MJX rollouts in MuJoCo C and compare the verdicts.
+
+    python -m mjxgrasp.crosscheck --sizes 0.06,0.158,0.21 0.05,0.158,0.21 --seeds 4
+
+For each (size, seed) the MJX rollout is recorded (evaluate.record_rollouts: initial state,
+the control at every step and the force on the object), the same model is compiled by MuJoCo C
+at that object size, mass and friction, and the recorded inputs are replayed open loop with
+mujoco.rollout on every host thread. The protocol's checks are then recomputed from the C
+trajectory (contacts at the judged step, the object's rise over the lift, its displacement under
+the perturbation) and compared with MJX's. The grasp plan and IK are shared (they are inputs),
+so the cross-check tests the physics: collision, the constraint solver and integration.
+The force test after the protocol is not replayed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from mjxgrasp.checks import validate_grasp
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.rollout import Timeline
+from mjxgrasp.scene import Scene, object_mass, validate_sizes
+
+STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+def c_model(scene: Scene, size, mass: float, friction: float) -> mujoco.MjModel:
+    """The scene compiled by MuJoCo C with the object box of full extents `size` (3,) m and
+    mass `mass` kg, and sliding friction `friction` on every hand geom and the object (as
+    evaluate_grasp sets it in MJX)."""
+    spec = mujoco.MjSpec.from_file(str(scene.path))
+    g = spec.geom("object")
+    g.size = np.asarray(size, np.float64) / 2
+    g.mass = float(mass)
+    m = spec.compile()
+    hand = np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
+    m.geom_friction[hand, 0] = friction
+    return m
+
+
+def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
+    """Open-loop replay in MuJoCo C.
+
+    models: one MjModel per world (c_model); qpos0 (B, nq); ctrl (B, T, nu); force (B, T, 3) on
+    the object's centre of mass. Returns qpos (B, T + 1, nq): the start and the state after each
+    step.
+    """
+    m0 = models[0]
+    d = mujoco.MjData(m0)
+    init = []
+    for m, q in zip(models, qpos0):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        s = np.empty(mujoco.mj_stateSize(m, STATE))
+        mujoco.mj_getState(m, d, s, STATE)
+        init.append(s)
+    b, t = ctrl.shape[:2]
+    xfrc = np.zeros((b, t, m0.nbody * 6))
+    xfrc[:, :, scene.object_body * 6:scene.object_body * 6 + 3] = force
+    control = np.concatenate([ctrl, xfrc], axis=2).astype(np.float64)
+    nthread = max(1, min(threads or os.cpu_count() or 1, b))
+    datas = [mujoco.MjData(m0) for _ in range(nthread)]
+    state, _ = mujoco.rollout.rollout(list(models), datas, np.array(init), control,
+                                      control_spec=CONTROL)
+    qpos = state[:, :, 1:1 + m0.nq]  # the state vector starts with time
+    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1)
+
+
+def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
+    """Hand-object contacts of MuJoCo C at configuration qpos (nq,): (pos (N, 3), normal into
+    the object (N, 3)), penetrating contacts only."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(m, d)
+    pos, nrm = [], []
+    for c in d.contact[:d.ncon]:
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if scene.object_geom not in (g1, g2) or c.dist >= 0:
+            continue
+        hand = g2 if g1 == scene.object_geom else g1
+        if scene.geom_finger[hand] < 0:
+            continue
+        n = np.array(c.frame[:3])
+        pos.append(np.array(c.pos))
+        nrm.append(n if g2 == scene.object_geom else -n)
+    return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
+
+
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, ik_converged) -> dict:
+    """The protocol's checks recomputed from C trajectories qpos (B, T + 1, nq).
+
+    MJX judges step t on the state it starts from (contacts and positions of step t are those
+    of qpos[:, t]); the indices below follow that.
+    """
+    tl = Timeline.of(cfg)
+    oq = scene.object_qpos
+    obj = qpos[:, :, oq:oq + 3]
+    rel = obj - qpos[:, :, scene.wrist_qpos] if cfg.protocol == "lift" else obj
+    judge, pert0 = tl.judge - 1, tl.pert0 - 1
+    count, valid = [], []
+    for m, q in zip(models, qpos[:, judge]):
+        pos, nrm = c_contacts(scene, m, q)
+        n = max(len(pos), 1)
+        mask = np.arange(n) < len(pos)
+        pos = np.concatenate([pos, np.zeros((n - len(pos), 3))])
+        nrm = np.concatenate([nrm, np.zeros((n - len(nrm), 3))])
+        v = validate_grasp(pos, nrm, mask, cfg)
+        count.append(int(v.count))
+        valid.append(bool(v.valid))
+    count, valid = np.array(count), np.array(valid)
+    finite = np.all(np.isfinite(qpos), axis=(1, 2))
+    disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
+    perturbation = (disp <= cfg.max_displacement) & finite
+    rise = obj[:, pert0, 2] - obj[:, judge, 2]
+    if cfg.protocol == "lift":
+        lift = (rise >= cfg.lift_height - cfg.max_lift_slip) & finite
+        success = np.asarray(ik_converged) & (count >= cfg.min_contacts) & lift & perturbation
+    else:
+        lift = np.zeros_like(finite)
+        success = valid & perturbation & finite
+    return dict(success=success, contact_count=count, grasp_valid=valid, lift_passed=lift,
+                perturbation_passed=perturbation, object_rise=rise, max_displacement=disp)
+
+
+@dataclasses.dataclass(frozen=True)
+class CrossCheck:
+    """Agreement of MJX and MuJoCo C on the same rollouts.
+
+    n: rollouts compared. agreement: fraction with the same protocol verdict (success).
+    field_agreement: {verdict field: fraction equal} (success, grasp_valid, lift_passed,
+    perturbation_passed, contact_count). max_object_deviation: largest distance between the
+    object's MJX and C positions over all steps and rollouts, m. mjx / c: per-rollout verdicts
+    {field: (n,) array}. deviation: (n,) largest object distance per rollout, m.
+    """
+
+    n: int
+    agreement: float
+    field_agreement: dict
+    max_object_deviation: float
+    mjx: dict
+    c: dict
+    deviation: np.ndarray
+
+    def summary(self) -> dict:
+        """JSON-ready summary (no per-rollout arrays except the disagreeing indices)."""
+        bad = np.flatnonzero(self.mjx["success"] != self.c["success"]).tolist()
+        return dict(n=self.n, agreement=self.agreement, field_agreement=self.field_agreement,
+                    max_object_deviation_m=self.max_object_deviation, disagreeing=bad)
+
+
+FIELDS = ("success", "grasp_valid", "lift_passed", "perturbation_passed", "contact_count")
+
+
+def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
+               threads: int | None = None) -> CrossCheck:
+    """Run the rollouts (object_size (B, 3) m, seeds (B,)) in MJX, replay them in MuJoCo C and
+    compare (see the module docstring). Returns a CrossCheck."""
+    from mjxgrasp.evaluate import record_rollouts, validate_seeds
+
+    cfg = GraspConfig() if cfg is None else cfg
+    size = validate_sizes(object_size)
+    seed = validate_seeds(seeds, size.shape[0])
+    res, rec = record_rollouts(scene, size, seed, cfg)
+    res = res.to_numpy()
+    masses = [float(object_mass(s, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
+              for s in size]
+    models = [c_model(scene, s, mass, cfg.friction) for s, mass in zip(size, masses)]
+    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
+    c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
+    oq = scene.object_qpos
+    dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
+    dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
+    mjx = {f: res[f] for f in FIELDS}
+    agree = {f: float(np.mean(mjx[f] == c[f])) for f in FIELDS}
+    return CrossCheck(n=len(size), agreement=agree["success"], field_agreement=agree,
+                      max_object_deviation=float(dev.max()), mjx=mjx, c=c, deviation=dev)
+
+
+def main(argv=None) -> int:
+    from mjxgrasp.scene import load_scene
+    from mjxgrasp.sweep import parse_sizes
+
+    p = argparse.ArgumentParser(prog="python -m mjxgrasp.crosscheck", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", nargs="+", default=["0.06,0.158,0.21"],
+                   help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
+    p.add_argument("--seeds", type=int, default=8, help="seeds per size (0..N-1)")
+    p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
+    p.add_argument("--friction", type=float, default=GraspConfig.friction)
+    p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
+    p.add_argument("--out", help="write the summary as JSON here")
+    a = p.parse_args(argv)
+    sizes = parse_sizes(a.sizes)
+    size = np.repeat(sizes, a.seeds, axis=0)
+    seeds = np.tile(np.arange(a.seeds), len(sizes))
+    cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass)
+    r = crosscheck(load_scene(), size, seeds, cfg)
+    s = r.summary()
+    print(f"MJX vs MuJoCo C on {r.n} rollouts: verdict agreement {r.agreement:.3f}; "
+          + ", ".join(f"{k} {v:.3f}" for k, v in r.field_agreement.items())
+          + f"; largest object deviation {1000 * r.max_object_deviation:.2f} mm")
+    if a.out:
+        with open(a.out, "w") as f:
+            json.dump(s, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

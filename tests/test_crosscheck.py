@@ -1,0 +1,57 @@
+"""MJX against MuJoCo C: the same rollouts replayed in C give the same verdicts."""
+
+import numpy as np
+import pytest
+
+import mjxgrasp as mg
+from mjxgrasp.crosscheck import c_model, crosscheck
+
+NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return mg.load_scene()
+
+
+@pytest.fixture(scope="module")
+def check(scene):
+    # held grasps of the cracker box and of a thinner box
+    sizes = np.array([NOMINAL, NOMINAL, NOMINAL, [0.05, 0.158, 0.21], [0.05, 0.158, 0.21],
+                      NOMINAL])
+    return crosscheck(scene, sizes, np.arange(6), mg.GraspConfig())
+
+
+def test_c_model_resizes_and_sets_friction(scene):
+    m = c_model(scene, [0.05, 0.1, 0.2], 0.3, 0.7)
+    g, b = scene.object_geom, scene.object_body
+    np.testing.assert_allclose(m.geom_size[g], [0.025, 0.05, 0.1])
+    assert m.body_mass[b] == pytest.approx(0.3)
+    assert m.geom_friction[g, 0] == pytest.approx(0.7)
+    hand = np.flatnonzero(scene.geom_finger >= 0)
+    np.testing.assert_allclose(m.geom_friction[hand, 0], 0.7)
+    assert m.geom_friction[scene.table_geom, 0] == pytest.approx(scene.mj_model.geom_friction[scene.table_geom, 0])
+
+
+def test_mjx_and_c_agree(check):
+    assert check.n == 6
+    assert check.agreement == 1.0, check.summary()
+    assert check.field_agreement["lift_passed"] == 1.0
+    assert check.c["success"].sum() >= 4  # the check compares real grasps, not failures only
+    # the object follows the same path in both engines (within a few mm over 632 steps)
+    assert check.max_object_deviation < 0.005, check.deviation
+
+
+def test_c_verdict_sees_a_dropped_object(scene, check):
+    """The C-side checks are not a copy of MJX's numbers: a rollout whose recorded controls are
+    replayed with an object far too heavy for the grasp fails in C."""
+    from mjxgrasp.crosscheck import c_verdicts, replay
+    from mjxgrasp.evaluate import record_rollouts
+
+    cfg = mg.GraspConfig()
+    res, rec = record_rollouts(scene, NOMINAL[None], [0], cfg)
+    heavy = [c_model(scene, NOMINAL, 8.0, cfg.friction)]
+    q = replay(scene, heavy, rec["qpos0"], rec["ctrl"], rec["force"])
+    c = c_verdicts(scene, cfg, heavy, q, np.asarray(res.ik_converged))
+    assert bool(np.asarray(res.success)[0]) and not c["success"][0]
+    assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
