@@ -3,7 +3,8 @@
 Column names (shared/CONTRACT.md, "Command line"):
   size_x, size_y, size_z (m), seed, then every scalar field (B,) as `<field>`, per-finger fields
   (B, 5) as `<field>_<finger>`, per-finger vectors (B, 5, 3) as `<field>_<finger>_<axis>`
-  (axis x/y/z), other (B, k) fields as `<field>_<i>`. Fields with more dimensions (the
+  (axis x/y/z), the force margins (B, 6) as `force_margin_<px|nx|py|ny|pz|nz>` (N, pushing along
+  +x, -x, ... : wrench.FORCE_DIRECTIONS), other (B, k) fields as `<field>_<i>`. Fields with more dimensions (the
   trajectory (B, T, 5, 3)) are not columns; they are returned separately.
 """
 
@@ -25,10 +26,11 @@ KEY_COLUMNS = (*SIZE_COLUMNS, "seed")
 SCALAR_ORDER = (
     "success", "ik_converged", "ik_residual", "contact_count", "contact_spread",
     "normal_sum_norm", "grasp_valid", "perturbation_passed", "max_displacement", "lift_passed",
-    "diverged", "q1", "failure",
+    "diverged", "q1", "failure", "wrench_test_passed",
 )
 FINGER_ORDER = ("reach_success", "fingertip_error", "total_movement", "movement_efficiency")
 FINGER_AXIS_ORDER = ("fingertip_error_xyz",)
+DIRECTION_LABELS = ("px", "nx", "py", "ny", "pz", "nz")  # wrench.FORCE_DIRECTIONS in column names
 NOT_COLUMNS = ("trajectory",)  # always kept out of the CSV, whatever its shape
 
 
@@ -100,8 +102,9 @@ def flatten_result(result, sizes, seeds, mask=None) -> tuple[dict[str, np.ndarra
             for k, ax in enumerate(AXES):
                 cols[f"{name}_{f}_{ax}"] = finger_axis[name][:, j, k]
     for name, a in other.items():
-        for i in range(a.shape[1]):
-            cols[f"{name}_{i}"] = a[:, i]
+        labels = DIRECTION_LABELS if name == "force_margin" and a.shape[1] == 6 else range(a.shape[1])
+        for i, label in enumerate(labels):
+            cols[f"{name}_{label}"] = a[:, i]
     return {k: v[keep] for k, v in cols.items()}, arrays
 
 

@@ -42,7 +42,8 @@ class GraspConfig:
     impl: str = "jax"  # MJX backend: "jax" (CPU/GPU, differentiable) or "warp" (GPU)
 
     # --- physics of the hand-object contact
-    friction: float = 1.0  # sliding friction of hand and object geoms (paper: lateral 1.0)
+    friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0); their
+    # torsional and rolling coefficients (0.1 m in the MJCF) scale with it
     object_mass: float = 0.411  # kg (YCB cracker box); used when mass_policy == "fixed"
     mass_policy: str = "fixed"  # "fixed": object_mass for every size; "density": scale with volume
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
 from mjxgrasp.rollout import Timeline
 from mjxgrasp.scene import Scene, object_mass, validate_sizes
 
@@ -35,14 +36,16 @@ CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 def c_model(scene: Scene, size, mass: float, friction: float) -> mujoco.MjModel:
     """The scene compiled by MuJoCo C with the object box of full extents `size` (3,) m and
-    mass `mass` kg, and sliding friction `friction` on every hand geom and the object (as
-    evaluate_grasp sets it in MJX)."""
+    mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
+    torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX)."""
     spec = mujoco.MjSpec.from_file(str(scene.path))
     g = spec.geom("object")
     g.size = np.asarray(size, np.float64) / 2
     g.mass = float(mass)
     m = spec.compile()
-    hand = np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
+    hand = friction_geoms(scene)
+    b0 = m.geom_friction[hand, :1]
+    m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
     m.geom_friction[hand, 0] = friction
     return m
 
@@ -165,7 +168,6 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
                threads: int | None = None) -> CrossCheck:
     """Run the rollouts (object_size (B, 3) m, seeds (B,)) in MJX, replay them in MuJoCo C and
     compare (see the module docstring). Returns a CrossCheck."""
-    from mjxgrasp.evaluate import record_rollouts, validate_seeds
 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)

@@ -47,7 +47,8 @@ class GraspResult:
     | failure               | (B,) int32   | first failed check, a code of mjxgrasp.FAILURE_CAUSES; 0 = |
     |                       |              | success                                                    |
     | force_margin          | (B, 6) float | force held along +x -x +y -y +z -z (wrench.FORCE_DIRECTIONS) |
-    |                       |              | before the object slipped, N (None without force_test)    |
+    |                       |              | before the object slipped, N (None without force_test;    |
+    |                       |              | 0 under "lift" when the lift failed)                       |
     | wrench_test_passed    | (B,) bool    | every direction held force_required x m g (or None)        |
     | trajectory            | (B, T, 5, 3) | fingertip positions over close + settle, m (or None)       |
     """
@@ -87,15 +88,30 @@ class GraspResult:
         return out
 
 
+MJMINMU = 1e-5  # MuJoCo's smallest friction coefficient (mjMINMU in engine_core_constraint)
+
 _FLOAT_FIELDS = ("ik_residual", "contact_spread", "normal_sum_norm", "normal_sum_norm_force",
                  "max_displacement", "object_rise", "q1", "fingertip_error", "fingertip_error_xyz",
                  "total_movement", "movement_efficiency", "force_margin")
 
 
 def _with_friction(scene: Scene, m, friction: float):
-    """Sliding friction of every hand geom and the object set to `friction`."""
-    hand = np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
-    return m.replace(geom_friction=m.geom_friction.at[np.array(hand), 0].set(friction))
+    """Sliding friction of every hand geom and the object set to `friction`; their torsional
+    and rolling coefficients scale with it (at friction 0 the contact is frictionless: a
+    cone with zero sliding but nonzero torsional friction is not a physical contact)."""
+    hand = np.array(friction_geoms(scene))
+    base = m.geom_friction[hand]
+    b0 = base[:, :1]
+    scaled = base * (friction / jnp.where(b0 > 0, b0, 1.0))
+    scaled = jnp.where(b0 > 0, scaled, base.at[:, 0].set(friction))
+    # MuJoCo C clamps contact friction to mjMINMU; MJX's elliptic cones divide by it (NaN at 0)
+    scaled = jnp.maximum(scaled, MJMINMU)
+    return m.replace(geom_friction=m.geom_friction.at[hand].set(scaled))
+
+
+def friction_geoms(scene: Scene) -> list[int]:
+    """Geoms whose friction GraspConfig.friction sets: every hand geom and the object."""
+    return np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
 
 
 # Fields that enter the compiled function as traced values, not as part of its static key,

@@ -43,7 +43,8 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
                    failure_names: Sequence[str] | None = None) -> dict[str, int]:
     """Failure causes over all rows given.
 
-    With an integer `failure` column: rollouts per code, named failure_names[code] (else str(code)).
+    With an integer `failure` column: rollouts per nonzero code (0 is success), named
+    failure_names[code] (else str(code)), e.g. mjxgrasp.FAILURE_CAUSES.
     Otherwise non-exclusive counts of: failed (not success), diverged, ik_not_converged,
     too_few_contacts (contact_count < config min_contacts, default 4), grasp_invalid,
     perturbation_failed, lift_failed (skipped under protocol "paper"), for the columns present.
@@ -56,6 +57,8 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
         out = {}
         for code, count in zip(*np.unique(codes, return_counts=True)):
             code = int(code)
+            if code == 0:  # success
+                continue
             name = failure_names[code] if failure_names and 0 <= code < len(failure_names) else str(code)
             out[name] = int(count)
         return out

@@ -245,14 +245,16 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
     out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0] if record_controls else ys, m, size)
     if cfg.force_test:
-        out.update(_force_test(scene, cfg, m, carry))
+        out.update(_force_test(scene, cfg, m, carry, out["lift_passed"]))
     if record_controls:
         out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
     return out
 
 
-def _force_test(scene, cfg, m, c):
-    """The six-axis force test from the rollout's final state (see wrench.py)."""
+def _force_test(scene, cfg, m, c, lift_passed):
+    """The six-axis force test from the rollout's final state (see wrench.py). Under "lift" an
+    object that is not in the hand (lift failed) holds nothing: margins 0, test failed; under
+    "paper" the object is on the table, which takes part (a push down always holds)."""
     obj_q = scene.object_qpos
     wrist = np.asarray(scene.wrist_qpos)
 
@@ -264,7 +266,7 @@ def _force_test(scene, cfg, m, c):
     d = c["d"].replace(xfrc_applied=jnp.zeros_like(c["d"].xfrc_applied))
     margin, passed = force_test(m, d, scene.object_body, rel, cfg.force_required * weight,
                                 cfg.force_cap * weight, cfg.force_steps, cfg.force_slip, MAX_SPEED)
-    ok = ~c["diverged"]
+    ok = ~c["diverged"] & (lift_passed if cfg.protocol == "lift" else True)
     return dict(force_margin=jnp.where(ok, margin, 0.0),
                 wrench_test_passed=ok & jnp.all(passed))
 

@@ -6,7 +6,7 @@ Pure numpy/scipy; nothing here simulates.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import norm
+from scipy.stats import norm, rankdata
 
 # Sizes (m) are compared after rounding to this many decimals (1e-9 m).
 SIZE_DECIMALS = 9
@@ -101,3 +101,37 @@ def size_groups(sizes) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 3)), np.zeros((0,), dtype=np.int64)
     unique, inverse = np.unique(s, axis=0, return_inverse=True)
     return unique, inverse.reshape(-1)
+
+
+def roc_curve(score, label) -> tuple[np.ndarray, np.ndarray]:
+    """ROC of `score` (N,) predicting the bool `label` (N,) (higher score = predicted True).
+
+    Returns (false positive rate, true positive rate), both (K,) from (0, 0) to (1, 1), one point
+    per distinct score threshold (ties move both rates at once). Non-finite scores are dropped.
+    """
+    score, label = np.asarray(score, np.float64), np.asarray(label, bool)
+    keep = np.isfinite(score)
+    score, label = score[keep], label[keep]
+    order = np.argsort(-score, kind="stable")
+    score, label = score[order], label[order]
+    last = np.r_[np.flatnonzero(np.diff(score)), score.size - 1]  # end of each tie group
+    tp = np.cumsum(label)[last] if score.size else np.zeros(0)
+    fp = (last + 1) - tp
+    pos, neg = label.sum(), (~label).sum()
+    tpr = np.r_[0.0, tp / pos] if pos else np.full(tp.size + 1, np.nan)
+    fpr = np.r_[0.0, fp / neg] if neg else np.full(fp.size + 1, np.nan)
+    return fpr, tpr
+
+
+def auc(score, label) -> float:
+    """Area under the ROC curve of `score` for `label`: the probability that a random True row
+    scores above a random False row, ties counting one half (the Mann-Whitney U statistic over
+    n_true * n_false). NaN when either class is empty."""
+    score, label = np.asarray(score, np.float64), np.asarray(label, bool)
+    keep = np.isfinite(score)
+    score, label = score[keep], label[keep]
+    n1, n0 = int(label.sum()), int((~label).sum())
+    if n1 == 0 or n0 == 0:
+        return float("nan")
+    ranks = rankdata(score)
+    return float((ranks[label].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))

@@ -38,6 +38,7 @@ import numpy as np
 
 from mjxgrasp.config import IMPLS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
+from mjxgrasp.failures import FAILURE_CAUSES
 
 AXES = ("x", "y", "z")
 RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed over resumes)
@@ -188,6 +189,16 @@ def _positive_int(text: str) -> int:
         raise ValueError(f"{text!r} is not an integer") from None
     if v < 1:
         raise ValueError(f"must be >= 1, got {v}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise ValueError(f"{text!r} must be >= 0")
     return v
 
 
@@ -477,7 +488,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     session.save()
     tot = session.totals()
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
-                        tot["wall_time_s"], tot["rollouts_per_s"])
+                        tot["wall_time_s"], tot["rollouts_per_s"], failure_names=FAILURE_CAUSES)
     summary.update(
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
@@ -568,6 +579,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
                    help="record fingertip trajectories (trajectories.npz, figures/trajectories.png; "
                         "~14 kB per rollout). Default: on for quick and paper, off for robustness")
+    p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=True,
+                   help="after the protocol, ramp a force along +-x, +-y, +-z until the object "
+                        "slips (force_margin_* columns, wrench_test_passed); --no-force-test "
+                        "skips it (about half the simulation time)")
+    p.add_argument("--crosscheck", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
+                   help="after the study, replay N of its rollouts (spread over the sizes) in "
+                        "MuJoCo C and report the verdict agreement (crosscheck.json and "
+                        "summary.json 'crosscheck'; default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
     return p
@@ -587,6 +606,7 @@ def resolve(args: argparse.Namespace) -> dict:
     cfg = GraspConfig(
         protocol=args.protocol or preset["protocol"], impl=args.impl,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
+    cfg = cfg.replace(force_test=args.force_test)
     if args.friction is not None:
         cfg = cfg.replace(friction=args.friction)
     if args.mass is not None:
@@ -690,6 +710,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
+    if args.crosscheck:
+        summary = _crosscheck(study, summary, out, args.crosscheck)
     from mjxgrasp.report import format_summary
 
     print(format_summary(summary))
@@ -698,6 +720,32 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"(JAX compile {summary['compile_time_s']:.1f} s; simulation "
           f"{rate:.2f} rollouts/s) on {summary['device']}; results in {out}{os.sep}")
     return 0
+
+
+def crosscheck_pairs(sizes, seeds, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Up to n (size, seed) pairs of a study, spread over its sizes: round-robin over the sizes,
+    lowest seeds first. Returns (sizes (k, 3), seeds (k,))."""
+    sizes, seeds = np.asarray(sizes), np.asarray(seeds)
+    k = min(n, len(sizes) * len(seeds))
+    i = np.arange(k)
+    return sizes[i % len(sizes)], seeds[i // len(sizes)]
+
+
+def _crosscheck(study: dict, summary: dict, out: Path, n: int) -> dict:
+    """Replay n rollouts of the study in MuJoCo C; add the agreement to summary.json."""
+    from mjxgrasp.crosscheck import crosscheck
+    from mjxgrasp.results import write_json
+
+    sizes, seeds = crosscheck_pairs(study["sizes"], study["seeds"], n)
+    cc = crosscheck(default_scene(), sizes, seeds, study["cfg"]).summary()
+    cc["pairs"] = [dict(size=[float(v) for v in s], seed=int(k)) for s, k in zip(sizes, seeds)]
+    write_json(out / "crosscheck.json", cc)
+    summary = dict(summary, crosscheck={k: v for k, v in cc.items() if k != "pairs"})
+    write_json(out / "summary.json", summary)
+    print(f"MuJoCo C cross-check of {cc['n']} rollouts: verdict agreement {cc['agreement']:.3f}, "
+          f"largest object deviation {1000 * cc['max_object_deviation_m']:.2f} mm",
+          file=sys.stderr)
+    return summary
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ def test_c_model_resizes_and_sets_friction(scene):
     assert m.geom_friction[g, 0] == pytest.approx(0.7)
     hand = np.flatnonzero(scene.geom_finger >= 0)
     np.testing.assert_allclose(m.geom_friction[hand, 0], 0.7)
+    # torsional and rolling friction scale with the sliding coefficient
+    np.testing.assert_allclose(m.geom_friction[hand, 1:], 0.7 * scene.mj_model.geom_friction[hand, 1:])
     assert m.geom_friction[scene.table_geom, 0] == pytest.approx(scene.mj_model.geom_friction[scene.table_geom, 0])
 
 

@@ -222,8 +222,8 @@ def test_summary_and_table(tmp_path):
     # a failure-code column is counted by name
     coded = dict(rows, failure=np.arange(60) % 3)
     f = summarize(coded, cfg, versions, "cpu", 1, 1, failure_names=("none", "ik", "drop"))["overall"]["failures"]
-    assert f == {"none": 20, "ik": 20, "drop": 20}
-    assert summarize(coded, cfg, versions, "cpu", 1, 1)["overall"]["failures"] == {"0": 20, "1": 20, "2": 20}
+    assert f == {"ik": 20, "drop": 20}  # code 0 is success, not a failure
+    assert summarize(coded, cfg, versions, "cpu", 1, 1)["overall"]["failures"] == {"1": 20, "2": 20}
     assert "all" in format_summary(s)
 
     write_table1(tmp_path / "table1.md", rows, "lift")

@@ -74,3 +74,22 @@ def test_helpers():
     sizes = np.array([[0.06, 0.158, 0.21], [0.05, 0.1, 0.2], [0.06 + 1e-12, 0.158, 0.21]])
     u, inv = size_groups(sizes)
     assert u.shape == (2, 3) and list(inv) == [1, 0, 1]
+
+
+def test_auc_matches_mann_whitney_and_roc_area():
+    from scipy.stats import mannwhitneyu
+
+    from mjxgrasp.stats import auc, roc_curve
+
+    rng = np.random.default_rng(0)
+    label = rng.random(300) < 0.4
+    score = np.round(rng.normal(label * 0.8, 1.0), 1)  # rounded: many ties
+    u = mannwhitneyu(score[label], score[~label]).statistic
+    assert auc(score, label) == pytest.approx(u / (label.sum() * (~label).sum()), rel=1e-12)
+    fpr, tpr = roc_curve(score, label)
+    assert fpr[0] == tpr[0] == 0 and fpr[-1] == tpr[-1] == 1
+    assert np.all(np.diff(fpr) >= 0) and np.all(np.diff(tpr) >= 0)
+    assert np.trapezoid(tpr, fpr) == pytest.approx(auc(score, label), rel=1e-12)
+    assert auc(-score, label) == pytest.approx(1 - auc(score, label))
+    assert np.isnan(auc(score, np.ones(300, bool)))
+    assert auc([1.0, 2.0, np.nan], [False, True, True]) == 1.0

@@ -1,0 +1,117 @@
+"""Do the cheap grasp metrics predict the simulated verdict? ROC curves and AUCs over a study.
+
+    python experiments/metric_agreement.py --results results/robustness     # an existing study
+    python experiments/metric_agreement.py --scale small --out results/agreement   # run one first
+
+Scores (higher = predicted to hold), each against the study's `success`:
+  q1                  Ferrari-Canny epsilon of the judged contacts (analytic, point contacts)
+  -normal_sum_norm    the paper's Algorithm 1 quantity (lower normal sum = "better")
+  contact_count       hand-object contacts at the judged grasp
+  grasp_valid         Algorithm 1's bit (a single-threshold ROC)
+  force_margin_min    smallest of the six force margins (simulated after the protocol, N)
+The AUC is the probability that a random success scores above a random failure (ties count 1/2);
+0.5 is chance. Writes OUT/metric_agreement.md and .json and OUT/figures/metric_roc.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from mjxgrasp.atomic import atomic_write  # noqa: E402
+from mjxgrasp.columns import DIRECTION_LABELS  # noqa: E402
+from mjxgrasp.results import read_results  # noqa: E402
+from mjxgrasp.stats import auc, roc_curve  # noqa: E402
+
+
+def scores(rows) -> dict[str, np.ndarray]:
+    """name -> (N,) score from a results column dict (missing columns are skipped)."""
+    out = {}
+    if "q1" in rows:
+        out["q1"] = np.asarray(rows["q1"], float)
+    if "normal_sum_norm" in rows:
+        out["-normal_sum_norm"] = -np.asarray(rows["normal_sum_norm"], float)
+    if "contact_count" in rows:
+        out["contact_count"] = np.asarray(rows["contact_count"], float)
+    if "grasp_valid" in rows:
+        out["grasp_valid"] = np.asarray(rows["grasp_valid"], float)
+    cols = [f"force_margin_{d}" for d in DIRECTION_LABELS]
+    if all(c in rows for c in cols):
+        out["force_margin_min"] = np.min([np.asarray(rows[c], float) for c in cols], axis=0)
+    return out
+
+
+def agreement(rows) -> dict:
+    label = np.asarray(rows["success"]).astype(bool)
+    table = {}
+    for name, s in scores(rows).items():
+        table[name] = dict(auc=auc(s, label), n=int(np.isfinite(s).sum()),
+                           mean_success=float(np.nanmean(s[label])) if label.any() else None,
+                           mean_failure=float(np.nanmean(s[~label])) if (~label).any() else None)
+    return dict(n=int(label.size), successes=int(label.sum()), metrics=table)
+
+
+def plot(rows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    label = np.asarray(rows["success"]).astype(bool)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for name, s in scores(rows).items():
+        fpr, tpr = roc_curve(s, label)
+        ax.plot(fpr, tpr, drawstyle="steps-post", label=f"{name} (AUC {auc(s, label):.2f})")
+    ax.plot([0, 1], [0, 1], ":", color="grey", lw=1)
+    ax.set(xlabel="false positive rate", ylabel="true positive rate", xlim=(0, 1), ylim=(0, 1),
+           title=f"metrics vs simulated verdict ({label.sum()}/{label.size} held)")
+    ax.legend(loc="lower right", fontsize=8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(rows, out: Path) -> dict:
+    res = agreement(rows)
+    lines = [f"# Metric agreement with the simulated verdict\n",
+             f"{res['n']} rollouts, {res['successes']} held.\n",
+             "| score | AUC | mean (held) | mean (failed) |", "|---|---|---|---|"]
+    for name, e in res["metrics"].items():
+        f = lambda v: "n/a" if v is None or not np.isfinite(v) else f"{v:.4g}"  # noqa: E731
+        lines.append(f"| {name} | {f(e['auc'])} | {f(e['mean_success'])} | {f(e['mean_failure'])} |")
+    atomic_write(out / "metric_agreement.md", "\n".join(lines) + "\n")
+    atomic_write(out / "metric_agreement.json", json.dumps(res, indent=2, allow_nan=True))
+    plot(rows, out / "figures" / "metric_roc.png")
+    return res
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--results", type=Path, help="an existing results folder (results.csv)")
+    p.add_argument("--scale", choices=["small", "full"], help="run experiments/robustness.py first")
+    p.add_argument("--out", type=Path, help="output folder (default: the results folder)")
+    a = p.parse_args(argv)
+    if a.results is None:
+        if a.scale is None:
+            p.error("give --results DIR or --scale small|full")
+        import robustness
+
+        out = a.out or Path("results/metric_agreement")
+        robustness.main(["--scale", a.scale, "--out", str(out)])
+        a.results = out
+    rows = read_results(a.results / "results.csv" if a.results.is_dir() else a.results)
+    res = write(rows, a.out or a.results)
+    for name, e in res["metrics"].items():
+        print(f"{name:18s} AUC {e['auc']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
