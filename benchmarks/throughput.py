@@ -41,14 +41,18 @@ def mjx_throughput(scene, batch, repeats, cfg):
         res = jax.block_until_ready(mg.evaluate_grasp(scene, sizes, seeds + batch * (r + 1), cfg))
         times.append(time.perf_counter() - t0)
     t = min(times)
-    steps = Timeline.of(cfg).total
+    # physics steps per rollout; the force test's six parallel copies count as six steps each
+    steps = Timeline.of(cfg).total + (6 * cfg.force_steps if cfg.force_test else 0)
     mem = None
     stats = jax.devices()[0].memory_stats() or {}
     if "peak_bytes_in_use" in stats:
         mem = stats["peak_bytes_in_use"] / 2**30
     return dict(engine="mjx-jax", batch=batch, compile_s=compile_s, seconds=t,
                 rollouts_per_s=batch / t, steps_per_s=batch * steps / t, peak_gib=mem,
-                success_rate=float(np.mean(np.asarray(res.success))))
+                success_rate=float(np.mean(np.asarray(res.success))),
+                # verdicts of the last batch (seeds batch*repeats ..), to compare variants
+                verdicts="".join("1" if v else "0" for v in np.asarray(res.success)),
+                failures=np.bincount(np.asarray(res.failure), minlength=len(mg.FAILURE_CAUSES)).tolist())
 
 
 def c_replay(scene, n_worlds, cfg, threads):
@@ -93,30 +97,57 @@ def c_replay(scene, n_worlds, cfg, threads):
                      max_rise_difference_m=float(np.max(np.abs(rise - np.asarray(res.object_rise)))))
 
 
+def solver_variant(iterations: int, ls_iterations: int) -> pathlib.Path:
+    """A copy of the packaged models/ whose scene uses other solver iteration counts."""
+    import re
+    import shutil
+    import tempfile
+
+    src = mg.scene.default_scene_path().parent
+    dst = pathlib.Path(tempfile.mkdtemp(prefix="mjxgrasp_models_"))
+    for f in src.glob("*.xml"):
+        shutil.copy(f, dst / f.name)
+    text = (dst / "scene.xml").read_text()
+    text = re.sub(r'iterations="\d+"', f'iterations="{iterations}"', text, count=1)
+    text = re.sub(r'ls_iterations="\d+"', f'ls_iterations="{ls_iterations}"', text, count=1)
+    (dst / "scene.xml").write_text(text)
+    return dst / "scene.xml"
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--batches", type=int, nargs="+", default=[64])
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--c-worlds", type=int, default=16)
     p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=False,
+                   help="include the six-axis force test (720 more step-equivalents per rollout)")
+    p.add_argument("--solver", type=int, nargs=2, metavar=("ITER", "LS"),
+                   help="override the scene's solver iterations and line-search iterations")
+    p.add_argument("--no-c", action="store_true", help="skip the MuJoCo C baseline")
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/throughput_{jax.default_backend()}.json"))
     a = p.parse_args(argv)
-    scene = mg.load_scene()
-    cfg = mg.GraspConfig()
+    scene = mg.load_scene(solver_variant(*a.solver) if a.solver else None)
+    cfg = mg.GraspConfig(force_test=a.force_test)
     dev = jax.devices()[0]
     rows = [mjx_throughput(scene, b, a.repeats, cfg) for b in a.batches]
-    c_rows, check = c_replay(scene, a.c_worlds, cfg, a.threads)
+    if a.no_c:
+        c_rows, check = [], {}
+    else:
+        c_rows, check = c_replay(scene, a.c_worlds, cfg, a.threads)
     rows += c_rows
-    best_c = max(r["steps_per_s"] for r in c_rows)
+    best_c = max([r["steps_per_s"] for r in c_rows] or [float("nan")])
     print(f"device: {dev.platform} {dev.device_kind}; host: {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} threads; steps per rollout {Timeline.of(cfg).total}")
     print(f"{'engine':34s} {'batch':>7s} {'rollouts/s':>11s} {'steps/s':>12s} {'x C pool':>9s} {'compile s':>9s}")
     for r in rows:
         print(f"{r['engine']:34s} {r['batch']:7d} {r['rollouts_per_s']:11.1f} {r['steps_per_s']:12.0f} "
               f"{r['steps_per_s'] / best_c:9.2f} {r.get('compile_s', float('nan')):9.1f}")
-    print(f"C replay lift-verdict agreement with MJX: {check['lift_agreement']:.3f} "
-          f"({check['worlds']} worlds), max rise difference {check['max_rise_difference_m'] * 1000:.2f} mm")
+    if check:
+        print(f"C replay lift-verdict agreement with MJX: {check['lift_agreement']:.3f} "
+              f"({check['worlds']} worlds), max rise difference "
+              f"{check['max_rise_difference_m'] * 1000:.2f} mm")
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(dict(device=f"{dev.platform} {dev.device_kind}", host_threads=os.cpu_count(),
                                      date=time.strftime("%Y-%m-%d"), rows=rows, crosscheck=check,

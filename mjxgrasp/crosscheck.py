@@ -28,7 +28,7 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
 from mjxgrasp.rollout import Timeline
-from mjxgrasp.scene import Scene, object_mass, validate_sizes
+from mjxgrasp.scene import Scene, validate_sizes
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -174,8 +174,8 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     seed = validate_seeds(seeds, size.shape[0])
     res, rec = record_rollouts(scene, size, seed, cfg)
     res = res.to_numpy()
-    masses = [float(object_mass(s, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
-              for s in size]
+    masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
+              cfg.object_mass * float(np.prod(s) / np.prod(scene.nominal_size)) for s in size]
     models = [c_model(scene, s, mass, cfg.friction) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
     c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
