@@ -13,6 +13,7 @@ import numpy as np
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.rollout import rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
+from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
 
 
 @jax.tree_util.register_dataclass
@@ -120,7 +121,7 @@ _DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
 
 
 @functools.lru_cache(maxsize=32)
-def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False):
+def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
     if cfg.impl == "warp":
         raise ValueError("impl='warp' is not available yet in this version; use impl='jax'")
 
@@ -140,7 +141,24 @@ def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False):
                 out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
         return (GraspResult(**out), replay) if record_controls else GraspResult(**out)
 
-    return jax.jit(run)
+    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=2, n_replicated=2))
+
+
+def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
+         record_controls: bool = False):
+    """The compiled rollout on n >= B worlds (the B real ones, then repeats), spread over the
+    local devices; returns the outputs of the B real worlds."""
+    mesh = local_mesh()
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    fn = _compiled(scene, static, record_controls, mesh)
+    b = size.shape[0]
+    pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
+    out = fn(place(size[pad].astype(dtype), mesh, True),
+             place(seed[pad].astype(np.uint32), mesh, True),
+             place(np.asarray(cfg.friction, dtype), mesh, False),
+             place(np.asarray(cfg.object_mass, dtype), mesh, False))
+    return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
 
 
 def validate_seeds(seeds, batch: int) -> np.ndarray:
@@ -174,29 +192,24 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
         raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
-    dtype = jnp.zeros(()).dtype
-    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
-    fn = _compiled(scene, static)
-    b = size.shape[0]
-    n = bucket_size(b)
-    pad = np.arange(n) % b  # padding repeats real rows; it is dropped below
-    res = fn(jnp.asarray(size[pad], dtype), jnp.asarray(seed[pad], jnp.uint32),
-             jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
+    res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
-    if n != b:
-        res = jax.tree_util.tree_map(lambda x: x[:b], res)
     return res
 
 
-def bucket_size(b: int) -> int:
-    """Batch size actually compiled for b worlds: a power of two >= 8, or a multiple of 4096.
+def bucket_size(b: int, n_devices: int = 1) -> int:
+    """Batch size actually compiled for b worlds split evenly over n_devices: each device gets
+    a power of two >= 8 worlds, or a multiple of 4096.
 
-    Padding to a few bucket sizes keeps recompilation rare when callers vary B.
+    Padding to a few bucket sizes keeps recompilation rare when callers vary B. Bucketing per
+    device keeps each device's program one that a single device also runs: a world's result
+    depends on its (size, seed) and on that per-device batch shape (XLA's float rounding), not on
+    how many devices there are.
     """
-    if b <= 4096:
-        return max(8, 1 << (b - 1).bit_length())
-    return -(-b // 4096) * 4096
+    per = -(-b // n_devices)
+    per = max(8, 1 << (per - 1).bit_length()) if per <= 4096 else round_up(per, 4096)
+    return per * n_devices
 
 
 def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None):
@@ -210,13 +223,8 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
-    dtype = jnp.zeros(()).dtype
-    static = cfg.replace(force_test=False,  # not part of the recording
-                         **{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
-    b = size.shape[0]
-    pad = np.arange(bucket_size(b)) % b  # as in evaluate_grasp: few compiled shapes
-    res, replay = _compiled(scene, static, True)(
-        jnp.asarray(size[pad], dtype), jnp.asarray(seed[pad], jnp.uint32),
-        jnp.asarray(cfg.friction, dtype), jnp.asarray(cfg.object_mass, dtype))
-    res = jax.tree_util.tree_map(lambda x: x[:b], dataclasses.replace(res, trajectory=None))
-    return res, {k: np.asarray(v)[:b] for k, v in replay.items()}
+    n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
+    res, replay = _run(scene, size, seed, cfg.replace(force_test=False),  # not recorded
+                       n, record_controls=True)
+    res = dataclasses.replace(res, trajectory=None)
+    return res, {k: np.asarray(v) for k, v in replay.items()}
