@@ -6,11 +6,14 @@ Layout of a results folder DIR:
   DIR/chunks/meta.json                              optional settings fingerprint (resume check)
   DIR/results.csv                                   all chunks merged, sorted, deduplicated (finalize)
   DIR/trajectories.npz                              all trajectories in results.csv order (finalize)
+  DIR/parts/process_K/chunks/...                    process K's chunks in a multi-process study
 
 Every file is written to a temporary name in the same folder, fsync'ed and renamed with
 os.replace, so a crash leaves either a whole chunk or none. A rollout is identified by its
 (size rounded to 1e-9 m, seed); results.csv is sorted by (size_x, size_y, size_z, seed), so a run
-interrupted and resumed gives the same results.csv as one uninterrupted run.
+interrupted and resumed gives the same results.csv as one uninterrupted run, and a study split
+over several processes (each writing its part) gives the same results.csv once merged
+(merge_results).
 
 summarize / write_table1 / format_summary live in mjxgrasp.report and are re-exported here.
 """
@@ -34,6 +37,8 @@ from mjxgrasp.report import format_summary, summarize, write_table1  # noqa: F40
 from mjxgrasp.stats import round_sizes
 
 _CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.csv$")
+_PART_RE = re.compile(r"^process_(\d+)$")
+PARTS = "parts"
 Key = tuple[float, float, float, int]
 
 
@@ -117,15 +122,10 @@ class ResultsWriter:
 
     def _check_meta(self, meta: Mapping) -> None:
         path = self.chunk_dir / "meta.json"
-        new = to_jsonable(meta)
         if path.exists():
-            old = json.loads(path.read_text())
-            if old != json.loads(json.dumps(new)):
-                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-                raise ValueError(f"cannot resume {self.out_dir}: settings differ from the saved "
-                                 f"run in {diff}")
+            check_meta(path, meta, self.out_dir)
         else:
-            write_json(path, new)
+            write_json(path, to_jsonable(meta))
 
     def done_pairs(self) -> set[Key]:
         """(x, y, z, seed) of every rollout already saved, sizes rounded to 1e-9 m."""
@@ -166,47 +166,110 @@ class ResultsWriter:
         """Merge every chunk into DIR/results.csv (sorted by size then seed, one row per rollout;
         the first saved copy wins) and trajectories into DIR/trajectories.npz. Chunks are kept,
         so finalize can run again. Returns the results.csv path."""
-        header: list[str] = []
-        merged: dict[Key, dict[str, str]] = {}
-        for p in self._chunk_files():
-            h, rows = _read_csv(p)
-            header += [c for c in h if c not in header]
-            for k, r in zip(_rows_keys(h, rows), rows):
-                merged.setdefault(k, dict(zip(h, r)))
-        keys = sorted(merged)
-        out_rows = [[merged[k].get(c, "") for c in header] for k in keys]
-        path = atomic_write(self.out_dir / "results.csv", _csv_text(header or list(KEY_COLUMNS), out_rows))
-        self._merge_trajectories(keys, max_trajectories_per_size)
-        return path
+        return _merge(self.out_dir, [self.chunk_dir], max_trajectories_per_size)
 
-    def _merge_trajectories(self, keys: list[Key], per_size: int | None) -> None:
-        files = sorted(self.chunk_dir.glob("traj_*.npz"))
-        if not files:
-            return
-        found: dict[Key, np.ndarray] = {}
-        shape = None
-        for p in files:
-            with np.load(p) as z:
-                traj, ks = z["trajectory"], pair_keys(z["size"], z["seed"])
-            if shape is None:
-                shape = traj.shape[1:]
-            if traj.shape[1:] != shape:
-                warnings.warn(f"{p.name}: trajectory shape {traj.shape[1:]} differs from {shape}; skipped")
-                continue
-            for k, t in zip(ks, traj):
-                found.setdefault(k, t)
-        chosen, count = [], {}
-        for k in keys:  # sorted, so the selection is deterministic
-            if k in found and (per_size is None or count.get(k[:3], 0) < per_size):
-                chosen.append(k)
-                count[k[:3]] = count.get(k[:3], 0) + 1
-        if not chosen:
-            return
-        _atomic_savez(self.out_dir / "trajectories.npz",
-                      trajectory=np.stack([found[k] for k in chosen]),
-                      size=np.array([k[:3] for k in chosen], dtype=np.float64),
-                      seed=np.array([k[3] for k in chosen], dtype=np.int64),
-                      fingers=np.array(FINGERS))
+
+# ----------------------------------------------------------------------------- folders and parts
+def check_meta(path: Path, meta: Mapping, out_dir) -> None:
+    """ValueError naming the differing keys if the settings saved at `path` are not `meta`."""
+    new = json.loads(json.dumps(to_jsonable(meta)))
+    old = json.loads(Path(path).read_text())
+    if old != new:
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        raise ValueError(f"cannot resume {out_dir}: settings differ from the saved run in {diff}")
+
+
+def part_dir(out_dir, process_index: int) -> Path:
+    """DIR/parts/process_K: the results folder process K of a multi-process study writes."""
+    return Path(out_dir) / PARTS / f"process_{int(process_index)}"
+
+
+def chunk_dirs(out_dir) -> list[Path]:
+    """Every chunk folder of a results folder that exists: DIR/chunks, then each
+    DIR/parts/process_K/chunks in the order of K."""
+    out_dir = Path(out_dir)
+    parts = out_dir / PARTS
+    found = [p for p in parts.iterdir() if _PART_RE.match(p.name)] if parts.is_dir() else []
+    found.sort(key=lambda p: int(_PART_RE.match(p.name).group(1)))
+    return [d for d in [out_dir / "chunks", *(p / "chunks" for p in found)] if d.is_dir()]
+
+
+def _chunk_files(chunk_dir: Path) -> list[Path]:
+    files = [p for p in chunk_dir.iterdir() if _CHUNK_RE.match(p.name)]
+    return sorted(files, key=lambda p: int(_CHUNK_RE.match(p.name).group(1)))
+
+
+def saved_pairs(out_dir) -> set[Key]:
+    """(x, y, z, seed) of every rollout saved in any chunk folder of DIR (read only)."""
+    done: set[Key] = set()
+    for d in chunk_dirs(out_dir):
+        for p in _chunk_files(d):
+            done.update(_rows_keys(*_read_csv(p)))
+    return done
+
+
+def has_chunks(out_dir) -> bool:
+    """Whether any chunk folder of DIR holds a result chunk."""
+    return any(_chunk_files(d) for d in chunk_dirs(out_dir))
+
+
+def saved_meta(out_dir) -> list[tuple[Path, dict]]:
+    """(path, settings) of every chunk folder's meta.json in DIR."""
+    return [(d / "meta.json", json.loads((d / "meta.json").read_text()))
+            for d in chunk_dirs(out_dir) if (d / "meta.json").exists()]
+
+
+def merge_results(out_dir, max_trajectories_per_size: int | None = None) -> Path:
+    """finalize() over every chunk folder of DIR (its own and each process's part): writes
+    DIR/results.csv and DIR/trajectories.npz exactly as one process holding all the chunks
+    would. Returns the results.csv path."""
+    return _merge(Path(out_dir), chunk_dirs(out_dir), max_trajectories_per_size)
+
+
+def _merge(out_dir: Path, dirs: list[Path], per_size: int | None) -> Path:
+    header: list[str] = []
+    merged: dict[Key, dict[str, str]] = {}
+    for p in [f for d in dirs for f in _chunk_files(d)]:
+        h, rows = _read_csv(p)
+        header += [c for c in h if c not in header]
+        for k, r in zip(_rows_keys(h, rows), rows):
+            merged.setdefault(k, dict(zip(h, r)))
+    keys = sorted(merged)
+    out_rows = [[merged[k].get(c, "") for c in header] for k in keys]
+    path = atomic_write(out_dir / "results.csv", _csv_text(header or list(KEY_COLUMNS), out_rows))
+    _merge_trajectories(out_dir, dirs, keys, per_size)
+    return path
+
+
+def _merge_trajectories(out_dir: Path, dirs: list[Path], keys: list[Key],
+                        per_size: int | None) -> None:
+    files = [f for d in dirs for f in sorted(d.glob("traj_*.npz"))]
+    if not files:
+        return
+    found: dict[Key, np.ndarray] = {}
+    shape = None
+    for p in files:
+        with np.load(p) as z:
+            traj, ks = z["trajectory"], pair_keys(z["size"], z["seed"])
+        if shape is None:
+            shape = traj.shape[1:]
+        if traj.shape[1:] != shape:
+            warnings.warn(f"{p.name}: trajectory shape {traj.shape[1:]} differs from {shape}; skipped")
+            continue
+        for k, t in zip(ks, traj):
+            found.setdefault(k, t)
+    chosen, count = [], {}
+    for k in keys:  # sorted, so the selection is deterministic
+        if k in found and (per_size is None or count.get(k[:3], 0) < per_size):
+            chosen.append(k)
+            count[k[:3]] = count.get(k[:3], 0) + 1
+    if not chosen:
+        return
+    _atomic_savez(out_dir / "trajectories.npz",
+                  trajectory=np.stack([found[k] for k in chosen]),
+                  size=np.array([k[:3] for k in chosen], dtype=np.float64),
+                  seed=np.array([k[3] for k in chosen], dtype=np.int64),
+                  fingers=np.array(FINGERS))
 
 
 # ----------------------------------------------------------------------------- readers

@@ -240,11 +240,13 @@ def versions() -> dict[str, str]:
 
 
 def device_info() -> dict:
-    """The JAX device the study runs on: device_kind, platform, count."""
+    """The JAX devices the study runs on: device_kind, platform, count (over all processes),
+    local_count (this process's, the batch is split over them) and processes."""
     import jax
 
     d = jax.devices()[0]
-    return {"device_kind": d.device_kind, "platform": d.platform, "count": jax.device_count()}
+    return {"device_kind": d.device_kind, "platform": d.platform, "count": jax.device_count(),
+            "local_count": jax.local_device_count(), "processes": jax.process_count()}
 
 
 def default_out_dir(root="results") -> Path:
@@ -318,15 +320,17 @@ class _CompileClock:
 
 
 class _Session:
-    """Timing of one invocation of run_study, appended to DIR/sweep_runs.json after each chunk."""
+    """Timing of one invocation of run_study, appended to DIR/sweep_runs.json after each chunk
+    (DIR is the process's part folder in a multi-process study)."""
 
-    def __init__(self, out: Path):
+    def __init__(self, out: Path, batch_size: int):
         self.out = out
         self.previous = _load_runs(out)
         self.t0 = time.perf_counter()
         self.rec = {"started": datetime.datetime.now().isoformat(timespec="seconds"),
                     "wall_time_s": 0.0, "first_call_s": None, "compile_time_s": 0.0,
-                    "sim_time_s": 0.0, "sim_rollouts": 0, "completed": False}
+                    "sim_time_s": 0.0, "sim_rollouts": 0, "completed": False,
+                    "batch_size": batch_size, "device_info": device_info()}
 
     def save(self) -> None:
         from mjxgrasp.atomic import write_json
@@ -334,15 +338,33 @@ class _Session:
         self.rec["wall_time_s"] = time.perf_counter() - self.t0
         write_json(self.out / RUNS_FILE, self.previous + [self.rec])
 
-    def totals(self) -> dict:
-        runs = self.previous + [self.rec]
-        sim_t = sum(r.get("sim_time_s", 0.0) for r in runs)
-        sim_n = sum(r.get("sim_rollouts", 0) for r in runs)
-        return {"wall_time_s": sum(r.get("wall_time_s", 0.0) for r in runs),
-                "compile_time_s": sum(r.get("compile_time_s", 0.0) for r in runs),
-                "simulation_time_s": sim_t, "timed_rollouts": sim_n,
-                "rollouts_per_s": sim_n / sim_t if sim_t > 0 else float("nan"),
-                "sessions": len(runs)}
+
+def _sum_runs(runs: list[dict]) -> dict:
+    return {k: sum(r.get(src, 0.0) for r in runs)
+            for k, src in (("wall_time_s", "wall_time_s"), ("compile_time_s", "compile_time_s"),
+                           ("simulation_time_s", "sim_time_s"), ("timed_rollouts", "sim_rollouts"))}
+
+
+def study_totals(out: Path) -> dict:
+    """Timing of a results folder over all its sessions: those of DIR in sequence, plus those of
+    the processes' parts (DIR/parts/process_K), which ran side by side (the slowest counts).
+    rollouts_per_s is then the aggregate rate of all processes."""
+    from mjxgrasp.results import chunk_dirs
+
+    top = _load_runs(out)
+    parts = [_load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
+    sums = [_sum_runs(top), *(_sum_runs(p) for p in parts)]
+    tot = {k: sums[0][k] + max((s[k] for s in sums[1:]), default=0.0)
+           for k in ("wall_time_s", "compile_time_s", "simulation_time_s")}
+    n = sum(s["timed_rollouts"] for s in sums)
+    sim_t = tot["simulation_time_s"]
+    runs = top + [r for p in parts for r in p]
+    return {**tot, "timed_rollouts": n, "rollouts_per_s": n / sim_t if sim_t > 0 else float("nan"),
+            "sessions": len(runs), "processes": max(len(parts), 1),
+            "device_info": next((r["device_info"] for r in reversed(runs) if "device_info" in r),
+                                None),
+            "batch_size": next((r["batch_size"] for r in reversed(runs) if "batch_size" in r),
+                               None)}
 
 
 @functools.lru_cache(maxsize=1)
@@ -377,9 +399,12 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     KeyboardInterrupt (Ctrl-C, or SIGTERM under main()) leaves every saved chunk in place, prints
     how many rollouts are saved, and propagates; run again with resume=True to finish.
     """
-    from mjxgrasp.plots import make_all
-    from mjxgrasp.report import summarize, write_table1
-    from mjxgrasp.results import ResultsWriter, read_results, write_json
+    from mjxgrasp.multihost import (
+        DONE_TIMEOUT_S, START_TIMEOUT_S, barrier, process_info, process_slice,
+    )
+    from mjxgrasp.results import (
+        ResultsWriter, check_meta, has_chunks, pair_keys, part_dir, saved_meta, saved_pairs,
+    )
 
     if not isinstance(cfg, GraspConfig):
         raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
@@ -412,17 +437,30 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
             else seeds.tolist()}
     if extra_meta:
         meta.update(extra_meta)
-    had_meta = (out / "chunks" / "meta.json").exists()
-    writer = ResultsWriter(out, resume=resume, meta=meta)
-    todo = np.flatnonzero(~writer.is_done(all_sizes, all_seeds))
-    n_total, n_skip = len(all_seeds), len(all_seeds) - len(todo)
+    # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
+    # check the folder before any writes (the start barrier), process 0 merges after the last.
+    index, count = process_info()
+    part = out if count == 1 else part_dir(out, index)
+    if not resume and has_chunks(out):
+        raise FileExistsError(f"{out} already holds result chunks; resume them (--resume) or "
+                              "choose another output folder")
+    for path, _ in saved_meta(out):
+        check_meta(path, meta, out)
+    done = saved_pairs(out)
+    barrier(_barrier_name("start", out), START_TIMEOUT_S)
+    had_meta = (part / "chunks" / "meta.json").exists()
+    writer = ResultsWriter(part, resume=resume or count > 1, meta=meta)
+    mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
+    todo = mine[[k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])]]
+    n_total, n_skip = len(mine), len(mine) - len(todo)
+    who = f"process {index} of {count}: " if count > 1 else ""
     if resume and n_skip:
-        say(f"mjxgrasp.sweep: resuming {out}: {n_skip} of {n_total} rollouts already saved, "
+        say(f"mjxgrasp.sweep: {who}resuming {out}: {n_skip} of {n_total} rollouts already saved, "
             f"{len(todo)} to run")
 
     if scene is None:
         scene = default_scene()
-    session = _Session(out)
+    session = _Session(part, batch_size)
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     bar = None
     if progress:
@@ -430,7 +468,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
 
         # Rate and ETA from the simulation time only (tqdm's own would count the compile).
         bar = tqdm(total=n_total, initial=n_skip, unit="rollout", file=sys.stderr,
-                   dynamic_ncols=True, desc="rollouts",
+                   dynamic_ncols=True, desc=f"{who}rollouts",
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
                               "[{elapsed}{postfix}]")
         bar.set_postfix_str("first batch: jit compile, minutes on a CPU" if batches else "done")
@@ -466,45 +504,104 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         if bar is not None:
             bar.close()
         session.save()
-        say(f"\nmjxgrasp.sweep: interrupted; {writer.n_done} of {n_total} rollouts are saved in "
-            f"{out / 'chunks'}. Run the same study again with resume (--resume --out {out}) to "
-            "run only the missing ones.")
+        say(f"\nmjxgrasp.sweep: {who}interrupted; {n_skip + session.rec['sim_rollouts']} of "
+            f"{n_total} rollouts are saved under {out}. Run the same study again with resume "
+            f"(--resume --out {out}) to run only the missing ones.")
         raise
     except BaseException:
         if bar is not None:
             bar.close()
         if not had_meta and writer.n_done == 0:  # nothing saved: leave no settings fingerprint
-            (out / "chunks" / "meta.json").unlink(missing_ok=True)
+            (part / "chunks" / "meta.json").unlink(missing_ok=True)
         raise
     if bar is not None:
         bar.close()
+    if count == 1:
+        return _finish(out, cfg, sizes, meta, extra_meta, session)
+    session.rec["completed"] = True
+    session.save()
+    barrier(_barrier_name("done", out), DONE_TIMEOUT_S)
+    summary = _finish(out, cfg, sizes, meta, extra_meta) if index == 0 else None
+    barrier(_barrier_name("merged", out), DONE_TIMEOUT_S)  # the others end once the folder is whole
+    if summary is None:
+        summary = json.loads((out / "summary.json").read_text())
+    return summary
 
-    writer.finalize()
+
+def _barrier_name(stage: str, out: Path) -> str:
+    _BARRIERS[stage] = _BARRIERS.get(stage, 0) + 1  # a barrier name serves once
+    return f"mjxgrasp.sweep:{stage}:{_BARRIERS[stage]}:{out.name}"
+
+
+_BARRIERS: dict[str, int] = {}
+
+
+def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
+            extra_meta: dict | None, session: _Session | None = None) -> dict:
+    """Merge the saved chunks of DIR (and its parts) into results.csv, trajectories.npz,
+    table1.md, figures/ and, last, summary.json; return the summary."""
+    from mjxgrasp.plots import make_all
+    from mjxgrasp.report import summarize, write_table1
+    from mjxgrasp.results import merge_results, read_results, write_json
+
+    merge_results(out)
     rows = read_results(out)
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
-    dev = device_info()
-    session.rec["completed"] = True
-    session.save()
-    tot = session.totals()
+    if session is not None:
+        session.rec["completed"] = True
+        session.save()
+    tot = study_totals(out)
+    dev = tot["device_info"] or device_info()
+    n_seeds = meta["seeds"]["n"] if isinstance(meta["seeds"], dict) else len(meta["seeds"])
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
-                        tot["wall_time_s"], tot["rollouts_per_s"], failure_names=FAILURE_CAUSES)
+                        tot["wall_time_s"], tot["rollouts_per_s"],
+                        failure_names=FAILURE_CAUSES)
     summary.update(
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
         wall_time_note="seconds from the start of run_study to the last figure, summed over "
-                       "the sessions of an interrupted and resumed study",
+                       "the sessions of an interrupted and resumed study (processes that ran "
+                       "side by side: the slowest)",
         compile_time_s=tot["compile_time_s"],
         compile_time_note="seconds of JAX tracing, lowering and compilation inside the "
                           "evaluate_grasp calls, summed over sessions",
         simulation_time_s=tot["simulation_time_s"],
         sessions=tot["sessions"],
+        processes=tot["processes"],
         study={"sizes": np.round(sizes, 9).tolist(), "seeds": meta["seeds"],
-               "n_pairs": n_total, "batch_size": batch_size, "protocol": cfg.protocol,
-               **(extra_meta or {})},
+               "n_pairs": len(sizes) * n_seeds, "batch_size": tot["batch_size"],
+               "protocol": cfg.protocol, **(extra_meta or {})},
     )
     write_json(out / "summary.json", summary)  # last: its presence marks a finished study
     return summary
+
+
+def merge_study(out) -> dict:
+    """Write the results folder DIR from its saved chunks (DIR/chunks and every process's part,
+    DIR/parts/process_K): results.csv, trajectories.npz, table1.md, figures/, summary.json, the
+    same as one process running the whole study would. The study's settings come from the saved
+    meta.json files; ValueError if they disagree or a rollout of the study is missing."""
+    from mjxgrasp.results import pair_keys, saved_meta, saved_pairs
+
+    out = Path(out)
+    metas = saved_meta(out)
+    if not metas:
+        raise ValueError(f"{out} holds no saved study (no chunks/meta.json in it or its parts)")
+    meta = metas[0][1]
+    for path, other in metas[1:]:
+        if other != meta:
+            raise ValueError(f"{path} records other settings than {metas[0][0]}")
+    cfg = GraspConfig(**meta["config"])
+    sizes = np.asarray(meta["sizes"], dtype=np.float64).reshape(-1, 3)
+    s = meta["seeds"]
+    seeds = np.arange(s["first"], s["first"] + s["n"]) if isinstance(s, dict) else np.asarray(s)
+    missing = set(pair_keys(*study_pairs(sizes, seeds))) - saved_pairs(out)
+    if missing:
+        raise ValueError(f"{out}: {len(missing)} of {len(sizes) * len(seeds)} rollouts are not "
+                         f"saved yet; run the study again with --resume --out {out}")
+    extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
+    return _finish(out, cfg, sizes, meta, extra or None)
 
 
 # ----------------------------------------------------------------------------- command line
@@ -587,6 +684,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="after the study, replay N of its rollouts (spread over the sizes) in "
                         "MuJoCo C and report the verdict agreement (crosscheck.json and "
                         "summary.json 'crosscheck'; default 0)")
+    g = p.add_argument_group(
+        "several processes (hosts)",
+        "Start the same command once per host (e.g. srun under SLURM, mpirun): each process "
+        "evaluates its slice of the (size, seed) pairs on its own devices into "
+        "DIR/parts/process_K/, and process 0 merges the parts into DIR when all are done. "
+        "jax.distributed is started when these options, $JAX_COORDINATOR_ADDRESS / "
+        "$JAX_NUM_PROCESSES / $JAX_PROCESS_ID, or a SLURM or Open MPI launch of several tasks "
+        "say so; --out is then required.")
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="address of process 0, which the others connect to (a free port there)")
+    g.add_argument("--num-processes", type=_arg(_positive_int, "count"), metavar="N",
+                   help="number of processes in the study")
+    g.add_argument("--process-id", type=_arg(_seed_start, "index"), metavar="K",
+                   help="this process's index, 0..N-1")
+    g.add_argument("--merge", type=Path, metavar="DIR",
+                   help="only merge the saved parts of the study in DIR into its results "
+                        "(results.csv, summary.json, table1.md, figures/); runs nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
     return p
@@ -678,6 +792,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.merge is not None:
+        return _merge_main(parser, args.merge)
     if args.resume and args.out is None:
         parser.error("--resume needs --out DIR (the folder of the study to continue)")
     if args.impl == "warp":
@@ -690,13 +806,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         study = resolve(args)
     except ValueError as e:
         parser.error(str(e))
+    from mjxgrasp import multihost
+    from mjxgrasp.results import has_chunks
+
     out = Path(study["out"])
-    if (out / "chunks").is_dir() and any((out / "chunks").glob("chunk_*.csv")) and not args.resume:
+    if not args.resume and has_chunks(out):
         parser.error(f"argument --out: {out} already holds results; add --resume to continue "
                      "that study, or choose another folder")
     cfg = study["cfg"]
     _enable_compilation_cache()
-    print(f"mjxgrasp.sweep: {len(study['sizes'])} size(s) x {len(study['seeds'])} seed(s) = "
+    try:
+        index, count = multihost.initialize(args.coordinator, args.num_processes, args.process_id)
+    except ValueError as e:
+        parser.error(f"several processes: {e}")
+    if count > 1 and args.out is None:
+        parser.error("--out DIR is required with several processes (they share one folder)")
+    who = f" (process {index} of {count})" if count > 1 else ""
+    print(f"mjxgrasp.sweep{who}: {len(study['sizes'])} size(s) x {len(study['seeds'])} seed(s) = "
           f"{len(study['sizes']) * len(study['seeds'])} rollouts, protocol {cfg.protocol}, "
           f"batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
     try:
@@ -710,8 +836,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
+    finally:
+        multihost.shutdown()
+    if index != 0:
+        return 0  # process 0 prints the summary of the merged study
     if args.crosscheck:
         summary = _crosscheck(study, summary, out, args.crosscheck)
+    return _print_summary(summary, out)
+
+
+def _merge_main(parser: argparse.ArgumentParser, out: Path) -> int:
+    try:
+        summary = merge_study(out)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"{parser.prog}: error: {e}", file=sys.stderr)
+        return 2
+    return _print_summary(summary, out)
+
+
+def _print_summary(summary: dict, out: Path) -> int:
     from mjxgrasp.report import format_summary
 
     print(format_summary(summary))
