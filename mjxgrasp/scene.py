@@ -142,7 +142,8 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
     pad = np.array([m.geom_size[np.flatnonzero((m.geom_bodyid == m.site_bodyid[s])
                                                & (geom_finger >= 0))[0], 0] for s in tip])
 
-    mx = mjx.put_model(m)
+    # MJX defaults to jax.devices()[0], which only process 0 of several can address.
+    mx = mjx.put_model(m, device=jax.local_devices()[0])
     return Scene(
         mj_model=m,
         mjx_model=mx,

@@ -451,7 +451,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     had_meta = (part / "chunks" / "meta.json").exists()
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta)
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
-    todo = mine[[k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])]]
+    todo = mine[np.array([k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])],
+                         dtype=bool)]
     n_total, n_skip = len(mine), len(mine) - len(todo)
     who = f"process {index} of {count}: " if count > 1 else ""
     if resume and n_skip:
@@ -836,8 +837,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
-    finally:
-        multihost.shutdown()
+    # Only here: on an error, shutting down would wait for the others first (and hide the
+    # traceback); exiting lets the coordination service tell them that this process is gone.
+    multihost.shutdown()
     if index != 0:
         return 0  # process 0 prints the summary of the merged study
     if args.crosscheck:
