@@ -11,8 +11,14 @@ is saved at once as its own chunk (mjxgrasp.results.ResultsWriter), so an interr
 most the batch in flight; --resume runs only the missing pairs. At the end the folder holds
 results.csv, summary.json, table1.md and figures/*.png (shared/CONTRACT.md, "Command line").
 
+Each batch is split over the process's local devices (mjxgrasp.sharding). Several processes
+(hosts) run one study when jax.distributed is started (--coordinator/--num-processes/--process-id,
+$JAX_COORDINATOR_ADDRESS/$JAX_NUM_PROCESSES/$JAX_PROCESS_ID, or a SLURM/Open MPI launch; see
+mjxgrasp.multihost): process K runs its slice of the pairs into DIR/parts/process_K and process 0
+merges the parts into DIR once all are done; `--merge DIR` redoes that merge alone.
+
 Library use: `run_study(sizes, seeds, cfg, out, batch_size, resume)` is the loop the CLI runs; the
-experiments/ scripts build on it.
+experiments/ scripts build on it. `merge_study(out)` is --merge.
 """
 
 from __future__ import annotations
@@ -686,13 +692,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "MuJoCo C and report the verdict agreement (crosscheck.json and "
                         "summary.json 'crosscheck'; default 0)")
     g = p.add_argument_group(
-        "several processes (hosts)",
+        "several processes (hosts)", textwrap.fill(
         "Start the same command once per host (e.g. srun under SLURM, mpirun): each process "
         "evaluates its slice of the (size, seed) pairs on its own devices into "
         "DIR/parts/process_K/, and process 0 merges the parts into DIR when all are done. "
         "jax.distributed is started when these options, $JAX_COORDINATOR_ADDRESS / "
         "$JAX_NUM_PROCESSES / $JAX_PROCESS_ID, or a SLURM or Open MPI launch of several tasks "
-        "say so; --out is then required.")
+        "say so; --out is then required.", 78))
     g.add_argument("--coordinator", metavar="HOST:PORT",
                    help="address of process 0, which the others connect to (a free port there)")
     g.add_argument("--num-processes", type=_arg(_positive_int, "count"), metavar="N",

@@ -264,8 +264,8 @@ def test_four_devices_give_the_one_device_results(subprocess_runs):
     one, four = (np.load(subprocess_runs / f) for f in ("dev1.npz", "dev4.npz"))
     assert int(one["n_devices"]) == 1 and int(four["n_devices"]) == 4
     assert set(one.files) == set(four.files) and "trajectory" in one.files
-    for k in one.files:
-        assert one[k].shape == four[k].shape and one[k].shape[:1] in ((6,), ()), k
+    for k in sorted(set(one.files) - {"n_devices"}):
+        assert one[k].shape == four[k].shape and one[k].shape[0] == 6, k
         assert one[k].dtype == four[k].dtype, k
         np.testing.assert_array_equal(one[k], four[k], err_msg=k)
 
