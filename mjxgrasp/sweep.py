@@ -363,7 +363,7 @@ def _evaluate(scene, sizes, seeds, cfg) -> dict:
 
 def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool = False,
               progress: bool = True, *, scene=None, max_chunks: int | None = None,
-              extra_meta: dict | None = None, quiet: bool = False) -> dict:
+              extra_meta: dict | None = None, quiet: bool = False, render: bool = True) -> dict:
     """Simulate every (size, seed) pair and write a complete results folder; return summary.json's dict.
 
     sizes: (S, 3) full box extents, m (duplicates dropped). seeds: an int N (seeds 0..N-1) or a 1-D integer array; each
@@ -372,7 +372,9 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     already in `out` and run only missing pairs (settings must match). progress: tqdm bar on stderr.
     scene: from load_scene() (default_scene() if None). max_chunks: stop (as on Ctrl-C, raising
     KeyboardInterrupt) after saving that many chunks in this call, for tests. extra_meta: more
-    JSON-able settings stored in the resume fingerprint. quiet: no messages on stderr.
+    JSON-able settings stored in the resume fingerprint. quiet: no messages on stderr. render:
+    phase strips of one successful and one failed rollout per size (figures/phases_*.png,
+    mjxgrasp.render.render_study); without OpenGL they are skipped with a warning.
 
     KeyboardInterrupt (Ctrl-C, or SIGTERM under main()) leaves every saved chunk in place, prints
     how many rollouts are saved, and propagates; run again with resume=True to finish.
@@ -483,6 +485,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     rows = read_results(out)
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
+    if render:
+        _render_pictures(out, rows, cfg, scene)
     dev = device_info()
     session.rec["completed"] = True
     session.save()
@@ -505,6 +509,19 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     )
     write_json(out / "summary.json", summary)  # last: its presence marks a finished study
     return summary
+
+
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene) -> None:
+    """figures/phases_*.png; a failure (no OpenGL, above all) warns instead of ending the study."""
+    import warnings
+
+    try:
+        from mjxgrasp.render import render_study
+
+        render_study(out, rows, cfg, scene)
+    except Exception as e:  # pictures are an extra: the results folder is complete without them
+        warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=2)
 
 
 # ----------------------------------------------------------------------------- command line
@@ -588,6 +605,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "MuJoCo C and report the verdict agreement (crosscheck.json and "
                         "summary.json 'crosscheck'; default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-render", action="store_true",
+                   help="no phase pictures (figures/phases_*.png: one successful and one failed "
+                        "rollout per size, replayed in MuJoCo C and rendered headless)")
     p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
     return p
 
@@ -703,7 +723,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
                                 resume=args.resume, progress=not args.no_progress,
-                                max_chunks=args.max_chunks)
+                                max_chunks=args.max_chunks, render=not args.no_render)
     except KeyboardInterrupt:
         print(f"To finish it: {_resume_command(argv, out)}", file=sys.stderr)
         return 130

@@ -22,6 +22,8 @@
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.78 0.7" rgb2="0.74 0.7 0.62"
       width="256" height="256"/>
     <material name="table" texture="grid" texrepeat="8 8"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.93 0.95 0.98" rgb2="0.62 0.68 0.76"
+      width="64" height="64"/>
   </asset>
 
   <worldbody>
@@ -29,7 +31,10 @@
     <geom name="table" type="plane" size="0.6 0.6 0.02" material="table" contype="0"
       conaffinity="2" condim="6" friction="1 0.1 0.1" solref="-10000 -200"
       solimp="0.99 0.999 0.001"/>
-    <camera name="grasp" pos="0.42 -0.48 0.42" xyaxes="0.75 0.66 0 -0.30 0.34 0.89"/>
+    <!-- grasp: the phase pictures' view (mjxgrasp.render), from the -y side a little behind the
+         fingers' -x face, looking at (-0.03, 0, 0.22): table, box and the lifted hand stay in
+         frame for boxes 0.03 to 0.12 m thick. -->
+    <camera name="grasp" pos="-0.15 -0.6 0.34" xyaxes="0.981 -0.196 0 0.038 0.189 0.981" fovy="45"/>
   </worldbody>
 
   <keyframe>

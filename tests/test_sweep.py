@@ -178,11 +178,12 @@ def full_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def resumed_run(tmp_path_factory, full_run):
     out = tmp_path_factory.mktemp("sweep") / "resumed"
-    assert main([*CLI, "--out", str(out), "--max-chunks", "1", "--no-progress"]) == 130
+    assert main([*CLI, "--out", str(out), "--max-chunks", "1", "--no-progress",
+                 "--no-render"]) == 130
     chunks = sorted(p.name for p in (out / "chunks").glob("chunk_*.csv"))
     partial = read_results(out / "chunks" / chunks[0]) if chunks else None
     assert not (out / "results.csv").exists()
-    assert main([*CLI, "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert main([*CLI, "--out", str(out), "--resume", "--no-progress", "--no-render"]) == 0
     return out, chunks, partial
 
 
@@ -241,6 +242,36 @@ def test_figures_are_pngs(full_run):
         assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
+def test_phase_pictures(full_run):
+    """One strip per size and outcome that occurred (mjxgrasp.render.render_study)."""
+    from mjxgrasp.render import size_tag
+
+    rows = read_results(full_run)
+    want = set()
+    for s in SIZES:
+        sel = np.isclose(rows["size_x"], s[0])
+        for outcome, ok in (("success", True), ("failure", False)):
+            if np.any(rows["success"][sel] == ok):
+                want.add(f"phases_{size_tag(s)}_{outcome}.png")
+    got = {p.name for p in (full_run / "figures").glob("phases_*.png")}
+    assert got == want and want
+    for name in got:
+        assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rendering_failure_only_warns(tmp_path, monkeypatch):
+    import mjxgrasp.render
+    from mjxgrasp.offscreen import RenderError
+    from mjxgrasp.sweep import _render_pictures
+
+    def no_gl(*a, **k):
+        raise RenderError("no OpenGL context")
+
+    monkeypatch.setattr(mjxgrasp.render, "render_study", no_gl)
+    with pytest.warns(RuntimeWarning, match="no phase pictures"):
+        _render_pictures(tmp_path, {}, GraspConfig(), None)
+
+
 def test_resume_gives_the_uninterrupted_rows(full_run, resumed_run):
     out, chunks_after_interrupt, partial = resumed_run
     assert len(chunks_after_interrupt) == 1 and len(partial["seed"]) == 2
@@ -273,6 +304,6 @@ def test_resume_refuses_other_settings(full_run, capsys):
 def test_resume_of_a_finished_study_runs_nothing(full_run):
     before = (full_run / "results.csv").read_text()
     n_chunks = len(list((full_run / "chunks").glob("chunk_*.csv")))
-    assert main([*CLI, "--out", str(full_run), "--resume", "--no-progress"]) == 0
+    assert main([*CLI, "--out", str(full_run), "--resume", "--no-progress", "--no-render"]) == 0
     assert len(list((full_run / "chunks").glob("chunk_*.csv"))) == n_chunks
     assert (full_run / "results.csv").read_text() == before

@@ -1,0 +1,75 @@
+"""Pictures from rendered frames: a labelled phase strip (one PNG) and an animated GIF (Pillow)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+GAP = 4  # px between panels
+PAD = 6  # px around text
+BACKGROUND = (255, 255, 255)
+TEXT = (20, 20, 20)
+GOOD, BAD = (20, 120, 40), (180, 30, 30)  # title colour of a success and of a failure
+
+
+def _font(size: int):
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: a fixed bitmap font
+        return ImageFont.load_default()
+
+
+def _text_height(font) -> int:
+    box = font.getbbox("Ag")
+    return box[3] - box[1] + 2 * PAD
+
+
+def phase_strip(frames: Sequence[np.ndarray], labels: Sequence[str], title: str = "",
+                success: bool | None = None) -> Image.Image:
+    """Frames (each (H, W, 3) uint8, one size) side by side, each with its label below, and
+    `title` above (green for a success, red for a failure, black if success is None)."""
+    if not frames or len(frames) != len(labels):
+        raise ValueError(f"need one label per frame: {len(frames)} frames, {len(labels)} labels")
+    h, w = frames[0].shape[:2]
+    if any(f.shape != frames[0].shape for f in frames):
+        raise ValueError("frames must all have one shape")
+    small, big = _font(max(10, h // 16)), _font(max(12, h // 13))
+    top = _text_height(big) if title else 0
+    bottom = _text_height(small)
+    n = len(frames)
+    out = Image.new("RGB", (n * w + (n - 1) * GAP, top + h + bottom), BACKGROUND)
+    draw = ImageDraw.Draw(out)
+    if title:
+        color = TEXT if success is None else (GOOD if success else BAD)
+        draw.text((PAD, PAD), title, fill=color, font=big)
+    for i, (f, label) in enumerate(zip(frames, labels)):
+        x = i * (w + GAP)
+        out.paste(Image.fromarray(np.asarray(f, np.uint8)), (x, top))
+        tw = draw.textlength(label, font=small)
+        draw.text((x + (w - tw) / 2, top + h + PAD), label, fill=TEXT, font=small)
+    return out
+
+
+def caption(frame: np.ndarray, text: str) -> np.ndarray:
+    """The frame (H, W, 3) uint8 with `text` on a light band along its top edge."""
+    img = Image.fromarray(np.asarray(frame, np.uint8))
+    font = _font(max(10, img.height // 16))
+    draw = ImageDraw.Draw(img)
+    draw.rectangle((0, 0, img.width, _text_height(font)), fill=BACKGROUND)
+    draw.text((PAD, PAD), text, fill=TEXT, font=font)
+    return np.asarray(img)
+
+
+def write_gif(frames: Sequence[np.ndarray], path, fps: float = 15.0) -> Path:
+    """An animated GIF of frames (each (H, W, 3) uint8) at fps frames per second, looping."""
+    path = Path(path)
+    imgs = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
+    # one adaptive palette for all frames keeps the colours from flickering
+    pal = imgs[len(imgs) // 2].quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    imgs = [im.quantize(palette=pal, dither=Image.Dither.NONE) for im in imgs]
+    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=round(1000 / fps), loop=0,
+                 optimize=False)
+    return path
