@@ -34,6 +34,17 @@ from mjxgrasp.rollout import CLOSE_FRACTION, Timeline
 from mjxgrasp.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.strip import caption, phase_strip, write_gif
 
+# What each failure code of FAILURE_CAUSES means, for picture titles
+CAUSE_TEXT = {
+    "diverged": "the simulation diverged",
+    "ik": "fingertip IK missed its tolerance",
+    "no_contact": "no hand-object contact when judged",
+    "too_few_contacts": "too few contacts when judged",
+    "spread": "contacts spread too wide (Algorithm 1)",
+    "normal_sum": "contact normals do not cancel (Algorithm 1)",
+    "lift_slip": "the object slipped out during the lift",
+    "perturbation": "the perturbation displaced the object (Algorithm 2)",
+}
 MAX_WORLDS = 8  # worlds per MJX recording: every batch <= 8 shares one compiled function
 GIF_STRIDE = 8  # simulation steps (1/240 s) per GIF frame
 GIF_FPS = 20.0  # 8 steps per frame at 20 fps plays at 2/3 real time
@@ -81,8 +92,9 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
     for i in range(0, len(size), MAX_WORLDS):
         s, k = size[i:i + MAX_WORLDS], seed[i:i + MAX_WORLDS]
         res, rec = record_rollouts(scene, s, k, cfg)
-        ms = [c_model(scene, x, float(object_mass(x, cfg.object_mass, cfg.mass_policy,
-                                                  scene.nominal_size)), cfg.friction) for x in s]
+        mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
+                for x in s.astype(np.float32)]  # MJX's precision
+        ms = [c_model(scene, x, w, cfg.friction) for x, w in zip(s, mass)]
         qpos.append(replay(scene, ms, rec["qpos0"], rec["ctrl"], rec["force"]))
         models += ms
         mjx.append(res.to_numpy())
@@ -100,7 +112,8 @@ def size_tag(size) -> str:
 def verdict_text(rp: Replay, i: int) -> str:
     """World i's verdict: 'success' or 'failure: <cause>', and the C replay's if it differs."""
     ok = bool(rp.mjx["success"][i])
-    text = "success" if ok else f"failure: {FAILURE_CAUSES[int(rp.mjx['failure'][i])]}"
+    cause = FAILURE_CAUSES[int(rp.mjx["failure"][i])]
+    text = "success" if ok else f"failure: {cause} ({CAUSE_TEXT.get(cause, cause)})"
     if bool(rp.c["success"][i]) != ok:
         text += f" (MuJoCo C replay: {'success' if rp.c['success'][i] else 'failure'})"
     return text
@@ -122,21 +135,28 @@ def render_phases(scene: Scene, rp: Replay, i: int, cam: Offscreen,
         q = rp.qpos[i, t]
         marks = c_contacts(scene, m, q) if contacts else None
         frames.append(cam.rgb(m, _state(m, q), marks))
-        labels.append(f"{name} ({len(marks[0])} contacts)" if contacts else name)
+        n = 0 if marks is None else len(marks[0])
+        labels.append(f"{name} ({n} contact{'' if n == 1 else 's'})" if contacts else name)
     return frames, labels
+
+
+def phase_at(cfg: GraspConfig, t: int) -> str:
+    """Name of the phase that step t (0-based) belongs to (rollout.py's phases)."""
+    tl = Timeline.of(cfg)
+    ends = (("approach", tl.close0), ("close", tl.close0 + cfg.close_steps), ("settle", tl.judge),
+            ("lift", tl.lift1), ("hold", tl.pert0), ("perturbation", tl.total))
+    return next((name for name, end in ends if t < end), "done")
 
 
 def render_video(scene: Scene, rp: Replay, i: int, cam: Offscreen, contacts: bool = False,
                  stride: int = GIF_STRIDE) -> list[np.ndarray]:
     """World i's trajectory every `stride` steps as captioned frames ((H, W, 3) uint8 each)."""
-    steps = phase_steps(rp.cfg)
     m, frames = rp.models[i], []
     for t in range(0, rp.qpos.shape[1], stride):
         q = rp.qpos[i, t]
-        phase = [n for n, s in steps.items() if s <= t][-1:] or ["approach"]
         marks = c_contacts(scene, m, q) if contacts else None
         frames.append(caption(cam.rgb(m, _state(m, q), marks),
-                              f"{t / 240:.2f} s  {phase[0]}"))
+                              f"{t * m.opt.timestep:.2f} s  {phase_at(rp.cfg, t)}"))
     return frames
 
 
@@ -220,7 +240,7 @@ def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) 
 def main(argv=None) -> int:
     """python -m mjxgrasp.render: phase strips (and GIFs) of chosen rollouts."""
     from mjxgrasp.scene import load_scene
-    from mjxgrasp.sweep import parse_sizes
+    from mjxgrasp.sweep import _enable_compilation_cache, parse_sizes
 
     p = argparse.ArgumentParser(prog="python -m mjxgrasp.render", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -243,6 +263,7 @@ def main(argv=None) -> int:
         cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass)
     except ValueError as e:
         p.error(str(e))
+    _enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile
     size = np.repeat(sizes, len(seeds), axis=0)
     seed = np.tile(seeds, len(sizes))
     rows = render_rollouts(load_scene(), size, seed, cfg, a.out, gif=a.gif, contacts=a.contacts,

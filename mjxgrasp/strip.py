@@ -22,6 +22,15 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+def _fitting_font(texts, size: int, width: float):
+    """The largest font of at most `size` px in which every text fits in `width` px."""
+    font = _font(size)
+    while size > 8 and max(font.getlength(t) for t in texts) > width:
+        size -= 1
+        font = _font(size)
+    return font
+
+
 def _text_height(font) -> int:
     box = font.getbbox("Ag")
     return box[3] - box[1] + 2 * PAD
@@ -36,10 +45,11 @@ def phase_strip(frames: Sequence[np.ndarray], labels: Sequence[str], title: str 
     h, w = frames[0].shape[:2]
     if any(f.shape != frames[0].shape for f in frames):
         raise ValueError("frames must all have one shape")
-    small, big = _font(max(10, h // 16)), _font(max(12, h // 13))
+    n = len(frames)
+    small = _fitting_font(labels, max(10, h // 16), w - 2 * PAD)
+    big = _fitting_font([title], max(12, h // 13), n * w - 2 * PAD)
     top = _text_height(big) if title else 0
     bottom = _text_height(small)
-    n = len(frames)
     out = Image.new("RGB", (n * w + (n - 1) * GAP, top + h + bottom), BACKGROUND)
     draw = ImageDraw.Draw(out)
     if title:

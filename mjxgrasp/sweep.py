@@ -486,7 +486,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
     if render:
-        _render_pictures(out, rows, cfg, scene)
+        _render_pictures(out, rows, cfg, scene, say)
     dev = device_info()
     session.rec["completed"] = True
     session.save()
@@ -511,14 +511,19 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     return summary
 
 
-def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene) -> None:
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print) -> None:
     """figures/phases_*.png; a failure (no OpenGL, above all) warns instead of ending the study."""
     import warnings
 
     try:
         from mjxgrasp.render import render_study
 
-        render_study(out, rows, cfg, scene)
+        say("mjxgrasp.sweep: phase pictures (the recording for the replay compiles once: "
+            "minutes on a CPU the first time; --no-render skips them)")
+        t = time.perf_counter()
+        n = len(render_study(out, rows, cfg, scene))
+        say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
+            f"({time.perf_counter() - t:.1f} s: MJX recording, MuJoCo C replay, rendering)")
     except Exception as e:  # pictures are an extra: the results folder is complete without them
         warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
                       RuntimeWarning, stacklevel=2)

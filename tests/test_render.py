@@ -14,11 +14,14 @@ from PIL import Image
 import mjxgrasp as mg
 from mjxgrasp.crosscheck import c_model
 from mjxgrasp.offscreen import Offscreen, gl_backend
-from mjxgrasp.render import phase_steps, replay_rollouts, size_tag, study_picks, write_pictures
+from mjxgrasp.render import (
+    phase_at, phase_steps, replay_rollouts, size_tag, study_picks, write_pictures,
+)
 from mjxgrasp.strip import GAP
 
 SIZES = np.array([[x, 0.158, 0.21] for x in (0.06, 0.06, 0.05, 0.08, 0.12, 0.03)])
 SEEDS = np.array([0, 1, 0, 0, 0, 0])
+HEAVY = 3.0  # kg: the held boxes above slip out of the hand during the lift (a traced setting)
 
 
 @pytest.fixture(scope="module")
@@ -107,6 +110,11 @@ def test_phase_steps():
     assert list(lift.values()) == sorted(lift.values())
     paper = phase_steps(mg.GraspConfig(protocol="paper"))
     assert "lifted" not in paper and len(paper) == 4
+    cfg = mg.GraspConfig()
+    assert [phase_at(cfg, t) for t in (0, lift["pre-grasp"], lift["grasp held"],
+                                       lift["lifted"], lift["after perturbation"])] == [
+        "approach", "close", "settle", "hold", "done"]
+    assert phase_at(mg.GraspConfig(protocol="paper"), paper["grasp held"] + 1) == "perturbation"
 
 
 def test_study_picks():
@@ -127,14 +135,23 @@ def replayed(scene):
     return replay_rollouts(scene, SIZES, SEEDS, mg.GraspConfig())
 
 
-def test_replay_reproduces_the_verdict_of_evaluate_grasp(scene, replayed):
-    res = mg.evaluate_grasp(scene, SIZES, SEEDS, mg.GraspConfig()).to_numpy()
-    assert res["success"].any() and not res["success"].all(), res["success"]
-    np.testing.assert_array_equal(replayed.c["success"], res["success"])
-    np.testing.assert_array_equal(replayed.mjx["success"], res["success"])
-    np.testing.assert_array_equal(replayed.mjx["failure"], res["failure"])
-    last = phase_steps(mg.GraspConfig())["after perturbation"]
-    assert replayed.qpos.shape[:2] == (len(SEEDS), last + 1)
+@pytest.mark.parametrize("heavy", [False, True])
+def test_replay_reproduces_the_verdict_of_evaluate_grasp(scene, replayed, heavy):
+    """Successes, IK failures and (too heavy a box) boxes slipping out in the lift alike."""
+    if heavy:
+        sizes, seeds, cfg = SIZES[:3], SEEDS[:3], mg.GraspConfig(object_mass=HEAVY)
+        rp = replay_rollouts(scene, sizes, seeds, cfg)
+    else:
+        sizes, seeds, cfg, rp = SIZES, SEEDS, mg.GraspConfig(), replayed
+    res = mg.evaluate_grasp(scene, sizes, seeds, cfg).to_numpy()
+    causes = {mg.FAILURE_CAUSES[k] for k in res["failure"]}
+    assert causes == ({"lift_slip"} if heavy else {"success", "ik"}), causes
+    np.testing.assert_array_equal(rp.c["success"], res["success"])
+    np.testing.assert_array_equal(rp.c["lift_passed"], res["lift_passed"])
+    np.testing.assert_array_equal(rp.mjx["success"], res["success"])
+    np.testing.assert_array_equal(rp.mjx["failure"], res["failure"])
+    last = phase_steps(cfg)["after perturbation"]
+    assert rp.qpos.shape[:2] == (len(seeds), last + 1)
 
 
 def test_phase_strip_and_gif(scene, replayed, tmp_path):
@@ -149,11 +166,12 @@ def test_phase_strip_and_gif(scene, replayed, tmp_path):
     for r in rows:
         img = np.asarray(Image.open(r["png"]).convert("RGB"))
         assert img.shape[1] == n * w + (n - 1) * GAP and img.shape[0] > h
+        mid = img.shape[0] // 2  # a row through the frames, below the title, above the labels
         for k in range(n):  # panels separated by blank gaps, each a real picture
             x = k * (w + GAP)
             assert img[:, x:x + w].std() > 20
             if k < n - 1:
-                assert np.all(img[:, x + w:x + w + GAP] == 255)
+                assert np.all(img[mid - 20:mid + 20, x + w:x + w + GAP] == 255)
     gif = write_pictures(scene, replayed, tmp_path, which=[ok], names=["ok"], width=w, height=h,
                          gif=True)[0]["gif"]
     with Image.open(gif) as im:
