@@ -16,10 +16,7 @@ GOOD, BAD = (20, 120, 40), (180, 30, 30)  # title colour of a success and of a f
 
 
 def _font(size: int):
-    try:
-        return ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1: a fixed bitmap font
-        return ImageFont.load_default()
+    return ImageFont.load_default(size=size)  # Pillow's bundled scalable font (>= 10.1)
 
 
 def _fitting_font(texts, size: int, width: float):
