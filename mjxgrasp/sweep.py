@@ -391,7 +391,7 @@ def _evaluate(scene, sizes, seeds, cfg) -> dict:
 
 def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool = False,
               progress: bool = True, *, scene=None, max_chunks: int | None = None,
-              extra_meta: dict | None = None, quiet: bool = False) -> dict:
+              extra_meta: dict | None = None, quiet: bool = False, render: bool = True) -> dict:
     """Simulate every (size, seed) pair and write a complete results folder; return summary.json's dict.
 
     sizes: (S, 3) full box extents, m (duplicates dropped). seeds: an int N (seeds 0..N-1) or a 1-D integer array; each
@@ -400,7 +400,9 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     already in `out` and run only missing pairs (settings must match). progress: tqdm bar on stderr.
     scene: from load_scene() (default_scene() if None). max_chunks: stop (as on Ctrl-C, raising
     KeyboardInterrupt) after saving that many chunks in this call, for tests. extra_meta: more
-    JSON-able settings stored in the resume fingerprint. quiet: no messages on stderr.
+    JSON-able settings stored in the resume fingerprint. quiet: no messages on stderr. render:
+    phase strips of one successful and one failed rollout per size (figures/phases_*.png,
+    mjxgrasp.render.render_study); without OpenGL they are skipped with a warning.
 
     KeyboardInterrupt (Ctrl-C, or SIGTERM under main()) leaves every saved chunk in place, prints
     how many rollouts are saved, and propagates; run again with resume=True to finish.
@@ -524,11 +526,13 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     if bar is not None:
         bar.close()
     if count == 1:
-        return _finish(out, cfg, sizes, meta, extra_meta, session)
+        return _finish(out, cfg, sizes, meta, extra_meta, session, render=render, scene=scene,
+                       say=say)
     session.rec["completed"] = True
     session.save()
     barrier(_barrier_name("done", out), DONE_TIMEOUT_S)
-    summary = _finish(out, cfg, sizes, meta, extra_meta) if index == 0 else None
+    summary = (_finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say)
+               if index == 0 else None)
     barrier(_barrier_name("merged", out), DONE_TIMEOUT_S)  # the others end once the folder is whole
     if summary is None:
         summary = json.loads((out / "summary.json").read_text())
@@ -544,9 +548,11 @@ _BARRIERS: dict[str, int] = {}
 
 
 def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
-            extra_meta: dict | None, session: _Session | None = None) -> dict:
+            extra_meta: dict | None, session: _Session | None = None, *, render: bool = False,
+            scene=None, say=print) -> dict:
     """Merge the saved chunks of DIR (and its parts) into results.csv, trajectories.npz,
-    table1.md, figures/ and, last, summary.json; return the summary."""
+    table1.md, figures/ (with the phase pictures if render) and, last, summary.json; return
+    the summary."""
     from mjxgrasp.plots import make_all
     from mjxgrasp.report import summarize, write_table1
     from mjxgrasp.results import merge_results, read_results, write_json
@@ -555,6 +561,8 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     rows = read_results(out)
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
+    if render:
+        _render_pictures(out, rows, cfg, scene, say)
     if session is not None:
         session.rec["completed"] = True
         session.save()
@@ -609,6 +617,24 @@ def merge_study(out) -> dict:
                          f"saved yet; run the study again with --resume --out {out}")
     extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
     return _finish(out, cfg, sizes, meta, extra or None)
+
+
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print) -> None:
+    """figures/phases_*.png; a failure (no OpenGL, above all) warns instead of ending the study."""
+    import warnings
+
+    try:
+        from mjxgrasp.render import render_study
+
+        say("mjxgrasp.sweep: phase pictures (the recording for the replay compiles once: "
+            "minutes on a CPU the first time; --no-render skips them)")
+        t = time.perf_counter()
+        n = len(render_study(out, rows, cfg, scene))
+        say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
+            f"({time.perf_counter() - t:.1f} s: MJX recording, MuJoCo C replay, rendering)")
+    except Exception as e:  # pictures are an extra: the results folder is complete without them
+        warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=2)
 
 
 # ----------------------------------------------------------------------------- command line
@@ -709,6 +735,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only merge the saved parts of the study in DIR into its results "
                         "(results.csv, summary.json, table1.md, figures/); runs nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-render", action="store_true",
+                   help="no phase pictures (figures/phases_*.png: one successful and one failed "
+                        "rollout per size, replayed in MuJoCo C and rendered headless)")
     p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
     return p
 
@@ -836,7 +865,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
                                 resume=args.resume, progress=not args.no_progress,
-                                max_chunks=args.max_chunks)
+                                max_chunks=args.max_chunks, render=not args.no_render)
     except KeyboardInterrupt:
         print(f"To finish it: {_resume_command(argv, out)}", file=sys.stderr)
         return 130
