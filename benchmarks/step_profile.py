@@ -141,15 +141,21 @@ def main(argv=None):
         m_c = mujoco.MjModel.from_xml_path(str(scene.path))
         edit(m_c)
         for b in a.batches:
-            r = dict(variant=name, **time_variant(m_c, qpos, qvel, ctrl, b, a.steps))
+            try:
+                r = dict(variant=name, **time_variant(m_c, qpos, qvel, ctrl, b, a.steps))
+            except Exception as e:  # e.g. MJX 3.17 fails on a model with contacts disabled
+                rows.append(dict(variant=name, batch=b, error=f"{type(e).__name__}: {e}"))
+                print(f"{name:40s} B={b:6d} failed: {rows[-1]['error'][:100]}", flush=True)
+                continue
             rows.append(r)
             print(f"{name:40s} B={b:6d} {r['ms_per_step']:8.2f} ms/step {r['steps_per_s']:11.0f} "
                   f"steps/s  compile {r['compile_s']:5.1f} s  contacts {r['contacts_active']}/"
                   f"{r['contact_slots']} efc {r['efc_rows']} finite {r['finite']}", flush=True)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(dict(device=f"{dev.platform} {dev.device_kind}",
-                                     date=time.strftime("%Y-%m-%d"), phase=a.phase, rows=rows),
-                                indent=2))
+            # written after every row, so a run cut short keeps what it measured
+            a.out.parent.mkdir(parents=True, exist_ok=True)
+            a.out.write_text(json.dumps(dict(device=f"{dev.platform} {dev.device_kind}",
+                                             date=time.strftime("%Y-%m-%d"), phase=a.phase,
+                                             rows=rows), indent=2))
     print(f"wrote {a.out}")
 
 

@@ -225,7 +225,7 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
 def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) -> list[Path]:
     """The sweep's pictures: out/figures/phases_<size>_<success|failure>.png for the rollouts
     study_picks(rows) chooses. Returns the paths written."""
-    from mjxgrasp.sweep import default_scene
+    from mjxgrasp.study import default_scene
 
     picks = study_picks(rows)
     if not picks:

@@ -31,7 +31,7 @@ from mjxgrasp.evaluate import bucket_size
 from mjxgrasp.results import part_dir, read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.sharding import pad_index
-from mjxgrasp import sweep
+from mjxgrasp import study, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 WORKER = ROOT / "tests" / "shard_worker.py"
@@ -145,7 +145,7 @@ class _ThreadProcesses:
 @pytest.fixture(scope="module")
 def fake_reference(tmp_path_factory):
     mp = pytest.MonkeyPatch()
-    mp.setattr(sweep, "_evaluate", fake_evaluate)
+    mp.setattr(study, "_evaluate", fake_evaluate)
     out = tmp_path_factory.mktemp("fake") / "single"
     sweep.run_study(out=out, **FAKE_STUDY)
     yield out
@@ -166,7 +166,7 @@ def _same_folder(a: Path, b: Path):
 
 def test_three_processes_merge_to_the_single_process_folder(fake_reference, tmp_path,
                                                             monkeypatch):
-    monkeypatch.setattr(sweep, "_evaluate", fake_evaluate)
+    monkeypatch.setattr(study, "_evaluate", fake_evaluate)
     out = tmp_path / "multi"
     got = _ThreadProcesses(3).run(lambda: sweep.run_study(out=out, **FAKE_STUDY))
     _same_folder(out, fake_reference)
@@ -192,7 +192,7 @@ def test_three_processes_merge_to_the_single_process_folder(fake_reference, tmp_
 
 
 def test_multi_process_folder_refuses_a_fresh_run_and_other_settings(fake_reference, monkeypatch):
-    monkeypatch.setattr(sweep, "_evaluate", fake_evaluate)
+    monkeypatch.setattr(study, "_evaluate", fake_evaluate)
     with pytest.raises(FileExistsError):
         _ThreadProcesses(2).run(lambda: sweep.run_study(out=fake_reference, **FAKE_STUDY))
     other = FAKE_STUDY | dict(cfg=GraspConfig(record_trajectory=True, friction=0.5))

@@ -262,7 +262,7 @@ def test_phase_pictures(full_run):
 def test_rendering_failure_only_warns(tmp_path, monkeypatch):
     import mjxgrasp.render
     from mjxgrasp.offscreen import RenderError
-    from mjxgrasp.sweep import _render_pictures
+    from mjxgrasp.study import _render_pictures
 
     def no_gl(*a, **k):
         raise RenderError("no OpenGL context")

@@ -1,0 +1,119 @@
+"""Object-size specifications: `X,Y,Z`, `cracker` and `grid:AXIS=VALUES,...` texts -> (S, 3) arrays.
+
+Used by the sweep's --sizes option and the experiments; every extent is checked against the
+supported range [SIZE_MIN, SIZE_MAX] m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from mjxgrasp.constants import CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
+
+AXES = ("x", "y", "z")
+
+
+def parse_float(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{what}: {text!r} is not finite")
+    return v
+
+
+def check_extent(v: float, what: str) -> float:
+    if not SIZE_MIN <= v <= SIZE_MAX:
+        raise ValueError(f"{what}: {v:g} m is outside the supported range [{SIZE_MIN}, {SIZE_MAX}] m "
+                         "(sizes are full extents in metres)")
+    return v
+
+
+def parse_grid(spec: str) -> np.ndarray:
+    """Sizes (N, 3) m of a grid spec `grid:AXIS=VALUES,AXIS=VALUES,...`.
+
+    AXIS is x, y or z; VALUES is `START:STOP:N` (N evenly spaced values, both ends included),
+    a single value `V`, or a list `V1/V2/...`. Axes not named keep the cracker box's extent
+    (0.060, 0.158, 0.210 m). The product is ordered x-major (x slowest, then y, then z).
+    """
+    if not spec.startswith("grid:"):
+        raise ValueError(f"grid spec must start with 'grid:', got {spec!r}")
+    body = spec[len("grid:"):]
+    if not body.strip():
+        raise ValueError("grid spec names no axis; e.g. grid:x=0.04:0.10:4")
+    values = {a: [float(v)] for a, v in zip(AXES, CRACKER_BOX_SIZE)}
+    seen = set()
+    for part in body.split(","):
+        axis, eq, rhs = part.strip().partition("=")
+        axis = axis.strip().lower()
+        if not eq or axis not in AXES:
+            raise ValueError(f"grid spec {spec!r}: {part!r} is not AXIS=VALUES with AXIS x, y or z")
+        if axis in seen:
+            raise ValueError(f"grid spec {spec!r}: axis {axis} given twice")
+        seen.add(axis)
+        what = f"grid axis {axis}"
+        if ":" in rhs:
+            fields = rhs.split(":")
+            if len(fields) != 3:
+                raise ValueError(f"{what}: {rhs!r} is not START:STOP:N")
+            start, stop = parse_float(fields[0], what), parse_float(fields[1], what)
+            try:
+                n = int(fields[2])
+            except ValueError:
+                raise ValueError(f"{what}: count {fields[2]!r} in {rhs!r} is not an integer") from None
+            if n < 1:
+                raise ValueError(f"{what}: count must be >= 1, got {n}")
+            if n > 1000:
+                raise ValueError(f"{what}: count must be <= 1000, got {n}")
+            if n == 1 and start != stop:
+                raise ValueError(f"{what}: START:STOP:1 needs START == STOP, got {rhs!r}")
+            vals = np.linspace(start, stop, n).tolist()
+        else:
+            vals = [parse_float(v, what) for v in rhs.split("/")]
+        values[axis] = [check_extent(round(v, 9), what) for v in vals]
+    grid = np.array(np.meshgrid(values["x"], values["y"], values["z"], indexing="ij"))
+    return grid.reshape(3, -1).T.astype(np.float64)
+
+
+def parse_size(text: str) -> np.ndarray:
+    """One size `X,Y,Z` (full extents, m) as a (3,) float64 array."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise ValueError(f"size {text!r} is not X,Y,Z (three numbers in metres, comma separated)")
+    return np.array([check_extent(parse_float(p, f"size {text!r}"), f"size {text!r} ({a})")
+                     for p, a in zip(parts, AXES)], dtype=np.float64)
+
+
+def unique_rows(rows) -> np.ndarray:
+    """Sizes with duplicates (to 1e-9 m) dropped, first occurrence kept, as (N, 3) float64."""
+    out, seen = [], set()
+    for r in rows:
+        key = tuple(np.round(np.asarray(r, dtype=np.float64), 9))
+        if key not in seen:
+            seen.add(key)
+            out.append(key)
+    if not out:
+        raise ValueError("no object size given")
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
+
+
+def parse_size_token(token: str) -> np.ndarray:
+    """Sizes (N, 3) m of one token: `X,Y,Z`, a grid spec (parse_grid) or `cracker`."""
+    token = token.strip()
+    if token.startswith("grid:"):
+        return parse_grid(token)
+    if token.lower() == "cracker":
+        return np.array([CRACKER_BOX_SIZE], dtype=np.float64)
+    return parse_size(token)[None]
+
+
+def parse_sizes(tokens: str | Sequence[str]) -> np.ndarray:
+    """Sizes (N, 3) m from tokens, each `X,Y,Z`, a grid spec (parse_grid) or `cracker`; a string
+    is split on whitespace. Duplicates (to 1e-9 m) are dropped, first occurrence kept."""
+    if isinstance(tokens, str):
+        tokens = tokens.split()
+    return unique_rows([r for t in tokens if t.strip() for r in parse_size_token(t)])
