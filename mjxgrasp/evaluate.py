@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from typing import Optional
 
 import jax
@@ -149,6 +150,12 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
     """The compiled rollout on n >= B worlds (the B real ones, then repeats), spread over the
     local devices; returns the outputs of the B real worlds."""
     mesh = local_mesh()
+    n_dev = mesh_size(mesh)
+    chunk = _cpu_chunk() * n_dev
+    if chunk and jax.default_backend() == "cpu" and n > chunk:
+        outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls)
+                for i in range(0, size.shape[0], chunk)]
+        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
     dtype = np.dtype(jnp.zeros(()).dtype)
     static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
     fn = _compiled(scene, static, record_controls, mesh)
@@ -159,6 +166,16 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
              place(np.asarray(cfg.friction, dtype), mesh, False),
              place(np.asarray(cfg.object_mass, dtype), mesh, False))
     return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
+
+
+def _cpu_chunk() -> int:
+    """Worlds per device and call on the CPU backend (MJXGRASP_CPU_CHUNK, default 8; 0: no limit).
+
+    With jax 0.10.2 on a 2-core CPU, executing the compiled rollout for 16 or more worlds per
+    call hung for good right after the compile (every thread in a futex wait; single-threaded
+    Eigen did not help), while 8 worlds never did; so larger CPU batches run as several calls
+    of 8, which costs nothing on a CPU (the worlds run one after another anyway)."""
+    return int(os.environ.get("MJXGRASP_CPU_CHUNK", "8"))
 
 
 def validate_seeds(seeds, batch: int) -> np.ndarray:

@@ -161,3 +161,14 @@ def test_q1_is_reported_and_finite(nominal):
     resist a torque about y in one direction; the grasp holds by the paper's 0.1 m spinning and
     rolling friction. tests/test_quality.py checks the metric itself against scipy.)"""
     assert np.all(np.isfinite(nominal["q1"])) and np.all(nominal["q1"] >= 0)
+
+
+def test_large_cpu_batch_runs_in_chunks_of_eight(scene):
+    """On the CPU a batch of more than 8 worlds runs as calls of 8 (evaluate._cpu_chunk); every
+    row equals what a batch of its own chunk gives."""
+    sizes = np.array([NOMINAL, [0.05, 0.158, 0.21], NOMINAL] * 4)
+    seeds = np.arange(12) + 100
+    whole = run(scene, sizes, seeds)
+    parts = [run(scene, sizes[:8], seeds[:8]), run(scene, sizes[8:], seeds[8:])]
+    for f in whole:
+        np.testing.assert_array_equal(whole[f], np.concatenate([p[f] for p in parts]), err_msg=f)
