@@ -25,6 +25,7 @@ import mujoco.rollout
 import numpy as np
 
 import mjxgrasp as mg
+from mjxgrasp.crosscheck import CONTROL, replay_inputs
 from mjxgrasp.evaluate import record_rollouts
 from mjxgrasp.rollout import Timeline
 
@@ -59,22 +60,9 @@ def c_replay(scene, n_worlds, cfg, threads):
     res, rec = record_rollouts(scene, np.tile(mg.CRACKER_BOX_SIZE, (n_worlds, 1)),
                                np.arange(n_worlds), cfg)
     m = scene.mj_model
-    d = mujoco.MjData(m)
-    spec_state = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    spec_ctrl = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    init = []
-    for q in rec["qpos0"]:
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = q
-        mujoco.mj_forward(m, d)
-        s = np.empty(mujoco.mj_stateSize(m, spec_state))
-        mujoco.mj_getState(m, d, s, spec_state)
-        init.append(s)
-    init = np.array(init)
-    T = rec["ctrl"].shape[1]
-    xfrc = np.zeros((n_worlds, T, m.nbody * 6))
-    xfrc[:, :, scene.object_body * 6: scene.object_body * 6 + 3] = rec["force"]
-    control = np.concatenate([rec["ctrl"], xfrc], axis=2).astype(np.float64)
+    spec_ctrl = CONTROL
+    init, control = replay_inputs(scene, [m] * n_worlds, rec["qpos0"], rec["ctrl"], rec["force"])
+    T = control.shape[1]
     out = []
     for nthread in sorted({1, threads}):
         reps = 1 if nthread == 1 else max(1, (16 * nthread) // n_worlds)

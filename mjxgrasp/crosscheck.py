@@ -50,15 +50,11 @@ def c_model(scene: Scene, size, mass: float, friction: float) -> mujoco.MjModel:
     return m
 
 
-def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
-    """Open-loop replay in MuJoCo C.
-
-    models: one MjModel per world (c_model); qpos0 (B, nq); ctrl (B, T, nu); force (B, T, 3) on
-    the object's centre of mass. Returns qpos (B, T + 1, nq): the start and the state after each
-    step.
-    """
-    m0 = models[0]
-    d = mujoco.MjData(m0)
+def replay_inputs(scene: Scene, models, qpos0, ctrl, force):
+    """mujoco.rollout's inputs for a replay: initial states (B, nstate) (FULLPHYSICS, after
+    mj_forward at qpos0) and controls (B, T, nu + 6 nbody) (ctrl, then xfrc_applied with `force`
+    (B, T, 3) on the object)."""
+    d = mujoco.MjData(models[0])
     init = []
     for m, q in zip(models, qpos0):
         mujoco.mj_resetData(m, d)
@@ -68,12 +64,24 @@ def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None)
         mujoco.mj_getState(m, d, s, STATE)
         init.append(s)
     b, t = ctrl.shape[:2]
-    xfrc = np.zeros((b, t, m0.nbody * 6))
+    xfrc = np.zeros((b, t, models[0].nbody * 6))
     xfrc[:, :, scene.object_body * 6:scene.object_body * 6 + 3] = force
-    control = np.concatenate([ctrl, xfrc], axis=2).astype(np.float64)
+    return np.array(init), np.concatenate([ctrl, xfrc], axis=2).astype(np.float64)
+
+
+def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
+    """Open-loop replay in MuJoCo C.
+
+    models: one MjModel per world (c_model); qpos0 (B, nq); ctrl (B, T, nu); force (B, T, 3) on
+    the object's centre of mass. Returns qpos (B, T + 1, nq): the start and the state after each
+    step.
+    """
+    m0 = models[0]
+    init, control = replay_inputs(scene, models, qpos0, ctrl, force)
+    b = control.shape[0]
     nthread = max(1, min(threads or os.cpu_count() or 1, b))
     datas = [mujoco.MjData(m0) for _ in range(nthread)]
-    state, _ = mujoco.rollout.rollout(list(models), datas, np.array(init), control,
+    state, _ = mujoco.rollout.rollout(list(models), datas, init, control,
                                       control_spec=CONTROL)
     qpos = state[:, :, 1:1 + m0.nq]  # the state vector starts with time
     return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1)

@@ -75,24 +75,20 @@ def _arg(parse, name: str):
     return f
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise ValueError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise ValueError(f"must be >= 1, got {v}")
-    return v
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not an integer") from None
+        if v < lo:
+            raise ValueError(f"must be >= {lo}, got {v}")
+        return v
+    return parse
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise ValueError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise ValueError(f"{text!r} must be >= 0")
-    return v
+_positive_int = _int_at_least(1)
+_nonneg_int = _int_at_least(0)
 
 
 def _seed_start(text: str) -> int:
