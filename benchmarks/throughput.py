@@ -30,35 +30,65 @@ from mjxgrasp.evaluate import record_rollouts
 from mjxgrasp.rollout import Timeline
 
 
-def mjx_throughput(scene, batch, repeats, cfg):
+def mjx_throughput(scene, batch, repeats, cfg, chunk=0):
+    """Full rollouts per second of evaluate_grasp at `batch` worlds. With chunk > 0 a batch runs
+    as batch / chunk calls of `chunk` worlds, dispatched back to back (one compiled shape)."""
     sizes = np.tile(mg.CRACKER_BOX_SIZE, (batch, 1))
+    step = chunk if 0 < chunk < batch else batch
+
+    def run(seeds):
+        parts = [mg.evaluate_grasp(scene, sizes[i:i + step], seeds[i:i + step], cfg)
+                 for i in range(0, batch, step)]
+        jax.block_until_ready(parts)
+        return parts
+
     seeds = np.arange(batch)
     t0 = time.perf_counter()
-    jax.block_until_ready(mg.evaluate_grasp(scene, sizes, seeds, cfg))
+    run(seeds)
     compile_s = time.perf_counter() - t0
     times = []
     for r in range(repeats):
         t0 = time.perf_counter()
-        res = jax.block_until_ready(mg.evaluate_grasp(scene, sizes, seeds + batch * (r + 1), cfg))
+        parts = run(seeds + batch * (r + 1))
         times.append(time.perf_counter() - t0)
     t = min(times)
+    success = np.concatenate([np.asarray(p.success) for p in parts])
+    failure = np.concatenate([np.asarray(p.failure) for p in parts])
     # physics steps per rollout; the force test's six parallel copies count as six steps each
     steps = Timeline.of(cfg).total + (6 * cfg.force_steps if cfg.force_test else 0)
     mem = None
     stats = jax.devices()[0].memory_stats() or {}
     if "peak_bytes_in_use" in stats:
         mem = stats["peak_bytes_in_use"] / 2**30
-    return dict(engine="mjx-jax", batch=batch, compile_s=compile_s, seconds=t,
-                rollouts_per_s=batch / t, steps_per_s=batch * steps / t, peak_gib=mem,
-                success_rate=float(np.mean(np.asarray(res.success))),
+    return dict(engine=f"mjx-{cfg.impl}", batch=batch, chunk=step, compile_s=compile_s - t,
+                first_call_s=compile_s, seconds=t, rollouts_per_s=batch / t,
+                steps_per_s=batch * steps / t, steps_per_rollout=steps, peak_gib=mem,
+                success_rate=float(np.mean(success)),
                 # verdicts of the last batch (seeds batch*repeats ..), to compare variants
-                verdicts="".join("1" if v else "0" for v in np.asarray(res.success)),
-                failures=np.bincount(np.asarray(res.failure), minlength=len(mg.FAILURE_CAUSES)).tolist())
+                verdicts="".join("1" if v else "0" for v in success[:4096]),
+                failures=np.bincount(failure, minlength=len(mg.FAILURE_CAUSES)).tolist())
 
 
-def c_replay(scene, n_worlds, cfg, threads):
+def c_inputs(scene, n_worlds, cfg, path=None):
+    """MJX-recorded replay inputs of n_worlds nominal rollouts (seeds 0..n-1) and their MJX lift
+    verdicts, read from `path` (.npz) when it exists, else recorded (and saved there if given).
+    A file recorded on the CPU spares a GPU run the recording's own compile."""
+    if path is not None and pathlib.Path(path).exists():
+        z = np.load(path)
+        if len(z["lift_passed"]) >= n_worlds:
+            return {k: z[k][:n_worlds] for k in z.files}
     res, rec = record_rollouts(scene, np.tile(mg.CRACKER_BOX_SIZE, (n_worlds, 1)),
                                np.arange(n_worlds), cfg)
+    out = dict(rec, lift_passed=np.asarray(res.lift_passed), object_rise=np.asarray(res.object_rise))
+    if path is not None:
+        pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, **{k: out[k] for k in ("qpos0", "ctrl", "force", "lift_passed",
+                                                          "object_rise")})
+    return out
+
+
+def c_replay(scene, n_worlds, cfg, threads, inputs_path=None):
+    rec = c_inputs(scene, n_worlds, cfg, inputs_path)
     m = scene.mj_model
     spec_ctrl = CONTROL
     init, control = replay_inputs(scene, [m] * n_worlds, rec["qpos0"], rec["ctrl"], rec["force"])
@@ -80,9 +110,9 @@ def c_replay(scene, n_worlds, cfg, threads):
     z = state[:n_worlds, :, oq + 2]
     rise = z[:, tl.pert0 - 1] - z[:, tl.judge - 1]
     c_lift = rise >= cfg.lift_height - cfg.max_lift_slip
-    agree = float(np.mean(c_lift == np.asarray(res.lift_passed)))
+    agree = float(np.mean(c_lift == rec["lift_passed"]))
     return out, dict(worlds=n_worlds, lift_agreement=agree,
-                     max_rise_difference_m=float(np.max(np.abs(rise - np.asarray(res.object_rise)))))
+                     max_rise_difference_m=float(np.max(np.abs(rise - rec["object_rise"]))))
 
 
 def solver_variant(iterations: int, ls_iterations: int) -> pathlib.Path:
@@ -113,35 +143,54 @@ def main(argv=None):
     p.add_argument("--solver", type=int, nargs=2, metavar=("ITER", "LS"),
                    help="override the scene's solver iterations and line-search iterations")
     p.add_argument("--no-c", action="store_true", help="skip the MuJoCo C baseline")
+    p.add_argument("--c-inputs", type=pathlib.Path,
+                   help=".npz of recorded replay inputs: read if it exists, else written")
+    p.add_argument("--impls", nargs="+", default=["jax"], choices=mg.config.IMPLS,
+                   help="MJX backends to time, one after another")
+    p.add_argument("--chunk", type=int, default=0,
+                   help="worlds per compiled call (0: the whole batch in one call)")
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/throughput_{jax.default_backend()}.json"))
     a = p.parse_args(argv)
     scene = mg.load_scene(solver_variant(*a.solver) if a.solver else None)
-    cfg = mg.GraspConfig(force_test=a.force_test)
     dev = jax.devices()[0]
-    rows = [mjx_throughput(scene, b, a.repeats, cfg) for b in a.batches]
-    if a.no_c:
-        c_rows, check = [], {}
-    else:
-        c_rows, check = c_replay(scene, a.c_worlds, cfg, a.threads)
-    rows += c_rows
+    rows, check = [], {}
+
+    def write():  # after every row, so a run stopped at its time limit keeps what it measured
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps(dict(
+            device=f"{dev.platform} {dev.device_kind}", host_threads=os.cpu_count(),
+            date=time.strftime("%Y-%m-%d"), solver=a.solver, force_test=a.force_test,
+            rows=rows, crosscheck=check,
+            versions={k: v.__version__ for k, v in dict(jax=jax, mujoco=mujoco, mjxgrasp=mg).items()}),
+            indent=2))
+
+    base = mg.GraspConfig(force_test=a.force_test)
+    if not a.no_c:  # first: the ratio needs it even if the MJX rows run out of time
+        c_rows, check = c_replay(scene, a.c_worlds, base, a.threads, a.c_inputs)
+        rows += c_rows
+        write()
+    for impl in a.impls:
+        for b in a.batches:
+            rows.append(mjx_throughput(scene, b, a.repeats, base.replace(impl=impl), a.chunk))
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "verdicts"}), flush=True)
+            write()
+    c_rows = [r for r in rows if r["engine"].startswith("mujoco-c")]
     best_c = max([r["steps_per_s"] for r in c_rows] or [float("nan")])
     print(f"device: {dev.platform} {dev.device_kind}; host: {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} threads; steps per rollout {Timeline.of(cfg).total}")
-    print(f"{'engine':34s} {'batch':>7s} {'rollouts/s':>11s} {'steps/s':>12s} {'x C pool':>9s} {'compile s':>9s}")
+          f"{os.cpu_count()} threads; steps per rollout {Timeline.of(base).total}"
+          f"{' + 6 x %d (force test)' % base.force_steps if base.force_test else ''}")
+    print(f"{'engine':34s} {'batch':>7s} {'rollouts/s':>11s} {'steps/s':>12s} {'x C pool':>9s} "
+          f"{'compile s':>9s} {'peak GiB':>8s}")
     for r in rows:
         print(f"{r['engine']:34s} {r['batch']:7d} {r['rollouts_per_s']:11.1f} {r['steps_per_s']:12.0f} "
-              f"{r['steps_per_s'] / best_c:9.2f} {r.get('compile_s', float('nan')):9.1f}")
+              f"{r['steps_per_s'] / best_c:9.2f} {r.get('compile_s', float('nan')):9.1f} "
+              f"{r.get('peak_gib') or float('nan'):8.2f}")
     if check:
         print(f"C replay lift-verdict agreement with MJX: {check['lift_agreement']:.3f} "
               f"({check['worlds']} worlds), max rise difference "
               f"{check['max_rise_difference_m'] * 1000:.2f} mm")
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(dict(device=f"{dev.platform} {dev.device_kind}", host_threads=os.cpu_count(),
-                                     date=time.strftime("%Y-%m-%d"), rows=rows, crosscheck=check,
-                                     versions={k: v.__version__ for k, v in
-                                               dict(jax=jax, mujoco=mujoco, mjxgrasp=mg).items()}),
-                                indent=2))
+    write()
     print(f"wrote {a.out}")
 
 

@@ -5,6 +5,17 @@
     res = mg.evaluate_grasp(scene, sizes, seeds, mg.GraspConfig())
 """
 
+import os as _os
+
+# XLA:CPU's multi-threaded Eigen pool can wedge for good while a compiled vmapped rollout
+# executes (every thread parked in a futex wait right after the compile; seen on 2-core machines,
+# also reported for other vmapped JAX programs: PyAutoLabs/PyAutoFit#1528). Single-threaded Eigen
+# avoids it and costs little here (the worlds' small matrices gain nothing from a pool). It only
+# takes effect if set before JAX starts its CPU backend; an explicit setting is kept.
+if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
+    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "")
+                                + " --xla_cpu_multi_thread_eigen=false").strip()
+
 from mjxgrasp.checks import GraspValidity, validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import (

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.rollout import rollout
+from mjxgrasp.rollout import plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
 
@@ -120,20 +120,44 @@ def friction_geoms(scene: Scene) -> list[int]:
 # so that studies over friction and mass reuse one compilation.
 _DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
 
+# The only fields the grasp plan and its IK read (planner.plan_grasp, rollout.plan_and_solve):
+# the planning stage is compiled per these alone, so configs that differ in protocol, phases,
+# force test or thresholds share it.
+PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance")
+
+
+def plan_config(cfg: GraspConfig) -> GraspConfig:
+    """The default config with cfg's PLAN_FIELDS: the static key of the planning stage."""
+    return GraspConfig().replace(**{f: getattr(cfg, f) for f in PLAN_FIELDS})
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
+    """jit of size (n, 3) -> rollout.plan_and_solve of every world (plan, path, IK summary).
+
+    The plan and the IK are the larger part of the rollout's compile time and do not depend on
+    the physics settings, so they are compiled apart from the simulation. The hand's kinematics
+    do not depend on the object's size or mass: the unbatched model serves every world."""
+
+    def run(size):
+        return jax.vmap(lambda s: plan_and_solve(scene, scene.mjx_model, s, pcfg))(size)
+
+    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=1, n_replicated=0))
+
 
 @functools.lru_cache(maxsize=32)
 def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
     if cfg.impl == "warp":
         raise ValueError("impl='warp' is not available yet in this version; use impl='jax'")
 
-    def run(size, seed, friction, mass):
+    def run(size, seed, planned, friction, mass):
         base = _with_friction(scene, scene.mjx_model, friction)
         m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
 
-        def one(mw, s, k):
-            return rollout(scene, mw, s, k, cfg, record_controls)
+        def one(mw, s, k, p):
+            return rollout(scene, mw, s, k, cfg, record_controls, planned=p)
 
-        out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
+        out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0))(m, size, seed, planned)
         out.pop("judge_contacts")
         if record_controls:
             replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force", "object_pos")}
@@ -142,7 +166,30 @@ def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mes
                 out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
         return (GraspResult(**out), replay) if record_controls else GraspResult(**out)
 
-    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=2, n_replicated=2))
+    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=2))
+
+
+def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh):
+    """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
+    of at most _plan_chunk() worlds per device so that one compiled shape serves every larger
+    batch. Each call takes the next rows of every device's block, so the result keeps the
+    block layout that the simulation stage is split by."""
+    fn = _compiled_plan(scene, plan_config(cfg), mesh)
+    n_dev = mesh_size(mesh)
+    per = size.shape[0] // n_dev
+    c = _plan_chunk()
+    if per <= c or per % c:
+        return fn(place(size, mesh, True))
+    blocks = np.arange(size.shape[0]).reshape(n_dev, per)
+    idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
+    outs = [fn(place(size[ix], mesh, True)) for ix in idx]
+    order = np.argsort(np.concatenate(idx))
+    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[order], *outs)
+
+
+def _plan_chunk() -> int:
+    """Worlds per device in one call of the planning stage: 4096 (8 on the CPU backend)."""
+    return 8 if jax.default_backend() == "cpu" else 4096
 
 
 def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
@@ -161,8 +208,10 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
     fn = _compiled(scene, static, record_controls, mesh)
     b = size.shape[0]
     pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
-    out = fn(place(size[pad].astype(dtype), mesh, True),
+    size_n = size[pad].astype(dtype)
+    out = fn(place(size_n, mesh, True),
              place(seed[pad].astype(np.uint32), mesh, True),
+             _plan(scene, size_n, cfg, mesh),
              place(np.asarray(cfg.friction, dtype), mesh, False),
              place(np.asarray(cfg.object_mass, dtype), mesh, False))
     return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out

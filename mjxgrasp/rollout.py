@@ -134,16 +134,18 @@ def _path_point(path, s):
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
-            record_controls: bool = False):
+            record_controls: bool = False, planned=None):
     """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult).
 
+    `planned` is plan_and_solve's output for this world when it was computed beforehand
+    (evaluate.py does, in a separately compiled stage); None computes it here.
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
     `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
     `object_pos` (T, 3), the object's position after each step (for comparing trajectories).
     """
     tl = Timeline.of(cfg)
     dt = size.dtype
-    plan, path, ik = plan_and_solve(scene, m, size, cfg)
+    plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned
     q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
     q_over = ik["q_overshoot"]
     wrist_start, wrist = plan["wrist_start"], plan["wrist"]

@@ -17,16 +17,23 @@ def _load(name):
 
 
 def test_throughput_smoke(tmp_path):
-    out = tmp_path / "t.json"
+    out, inputs = tmp_path / "t.json", tmp_path / "c_inputs.npz"
     # --force-test: the default GraspConfig, so the compile is shared with test_evaluate
-    _load("throughput").main(["--batches", "8", "--repeats", "1", "--c-worlds", "2",
-                              "--threads", "2", "--force-test", "--out", str(out)])
+    args = ["--batches", "8", "--repeats", "1", "--c-worlds", "2", "--threads", "2",
+            "--force-test", "--c-inputs", str(inputs), "--out", str(out)]
+    _load("throughput").main(args)
     r = json.loads(out.read_text())
     engines = [row["engine"] for row in r["rows"]]
-    assert engines[0] == "mjx-jax" and any(e.startswith("mujoco-c") for e in engines)
+    assert engines.count("mjx-jax") == 1 and any(e.startswith("mujoco-c") for e in engines)
     assert all(row["rollouts_per_s"] > 0 for row in r["rows"])
-    assert len(r["rows"][0]["verdicts"]) == 8
+    mjx_row = r["rows"][engines.index("mjx-jax")]
+    assert len(mjx_row["verdicts"]) == 8 and mjx_row["steps_per_rollout"] > 600
     assert r["crosscheck"]["lift_agreement"] == 1.0
+    # the recorded replay inputs are saved and read back: the second run records nothing
+    assert inputs.exists()
+    import mjxgrasp as mg
+    rec = _load("throughput").c_inputs(None, 2, mg.GraspConfig(), inputs)  # no scene: no recording
+    assert rec["ctrl"].shape[0] == 2 and rec["lift_passed"].all()
 
 
 def test_step_profile_smoke(tmp_path):
