@@ -100,7 +100,7 @@ def fake_evaluate(scene, sizes, seeds, cfg):
 
 SIZES = ((0.05, 0.158, 0.21), CRACKER_BOX_SIZE)
 FAKE_STUDY = dict(sizes=SIZES, seeds=5, cfg=GraspConfig(record_trajectory=True), batch_size=3,
-                  progress=False, quiet=True, scene=object())
+                  progress=False, quiet=True, scene=object(), render=False)
 
 
 class _ThreadProcesses:
@@ -203,7 +203,7 @@ def test_multi_process_folder_refuses_a_fresh_run_and_other_settings(fake_refere
 
 # ----------------------------------------------------------------------------- real rollouts, subprocesses
 CLI = ["--sizes", *(",".join(map(str, s)) for s in SIZES), "--seeds", "2", "--batch-size", "2",
-       "--protocol", "lift", "--trajectory", "--no-progress"]
+       "--protocol", "lift", "--trajectory", "--no-progress", "--no-render"]
 
 
 def _env(**extra) -> dict:
