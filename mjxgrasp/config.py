@@ -39,7 +39,14 @@ class GraspConfig:
 
     # --- protocol and backend
     protocol: str = "lift"  # "lift": held off the table (physical verdict); "paper": on the table
-    impl: str = "jax"  # MJX backend: "jax" (CPU/GPU, differentiable) or "warp" (GPU)
+    impl: str = "jax"  # MJX backend: "jax" (CPU/GPU, differentiable) or "warp" (MuJoCo Warp:
+    # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra)
+    # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
+    # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
+    # is reported in GraspResult.overflow (and as diverged); raise these then.
+    warp_contacts: int = 0  # contact slots per world (naconmax = warp_contacts x B); 0: the
+    # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
+    warp_njmax: int = 0  # constraint rows per world; 0: as many as impl="jax" allocates (252)
 
     # --- physics of the hand-object contact
     friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0); their
@@ -90,6 +97,8 @@ class GraspConfig:
     def __post_init__(self) -> None:
         _choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
+        _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
+        _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
         _positive("friction", self.friction, allow_zero=True)

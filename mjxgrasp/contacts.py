@@ -22,23 +22,42 @@ class HandContacts(NamedTuple):
     force: jax.Array  # (N,) normal force, N (0 where masked)
 
 
-def hand_contacts(scene: Scene, d: mjx.Data) -> HandContacts:
-    """Every active contact between a hand geom and the object, from `d` after a step."""
-    c = d._impl.contact
+def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None) -> HandContacts:
+    """Every active contact between a hand geom and the object, from `d` after a step.
+
+    MJX-JAX Data (slots None): its N contact slots are this world's. MJX-Warp Data keeps the
+    contacts of all worlds in one buffer: `slots` (K,) int32 are this world's entries in it, -1
+    for an empty one (warp_backend.world_contacts); N is then K.
+    """
+    if slots is None:
+        c = d._impl.contact
+        geom, dist, frame, pos = c.geom, c.dist, c.frame, c.pos
+        adr = np.asarray(c.efc_address)
+        live = True
+    else:
+        i = d._impl
+        j = jnp.maximum(slots, 0)
+        geom, dist = i.contact__geom[j], i.contact__dist[j]
+        frame, pos = i.contact__frame[j], i.contact__pos[j]
+        adr = i.contact__efc_address[j, 0]  # the normal row: efc rows are per world
+        live = slots >= 0
+    efc_force = d._impl.efc_force if slots is None else d._impl.efc__force
     geom_finger = jnp.asarray(scene.geom_finger)
-    g1, g2 = c.geom[:, 0], c.geom[:, 1]
+    g1, g2 = geom[:, 0], geom[:, 1]
     obj = scene.object_geom
     hand_geom = jnp.where(g1 == obj, g2, g1)
     is_pair = (g1 == obj) | (g2 == obj)
     finger = jnp.where(is_pair, geom_finger[jnp.maximum(hand_geom, 0)], -1)
-    mask = is_pair & (finger >= 0) & (c.dist < 0)
+    mask = live & is_pair & (finger >= 0) & (dist < 0)
     # MuJoCo's frame[0] points from geom1 to geom2: into the object when the object is geom2.
-    n = c.frame[:, 0, :]
+    n = frame[:, 0, :]
     normal = jnp.where((g2 == obj)[:, None], n, -n)
-    adr = np.asarray(c.efc_address)
-    force = jnp.where(adr >= 0, d._impl.efc_force[np.maximum(adr, 0)], 0.0)
+    if slots is None:
+        force = jnp.where(adr >= 0, efc_force[np.maximum(adr, 0)], 0.0)
+    else:  # an address past njmax (an overflow, reported) must not wrap around
+        force = jnp.where(adr >= 0, efc_force[jnp.clip(adr, 0, efc_force.shape[0] - 1)], 0.0)
     force = jnp.where(mask, force, 0.0)
-    return HandContacts(pos=c.pos, normal=normal, mask=mask, finger=finger.astype(jnp.int32),
+    return HandContacts(pos=pos, normal=normal, mask=mask, finger=finger.astype(jnp.int32),
                         force=force)
 
 

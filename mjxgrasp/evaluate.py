@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import warnings
 from typing import Optional
 
 import jax
@@ -15,6 +16,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.rollout import rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
+from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, warp_model
 
 
 @jax.tree_util.register_dataclass
@@ -53,6 +55,9 @@ class GraspResult:
     |                       |              | 0 under "lift" when the lift failed)                       |
     | wrench_test_passed    | (B,) bool    | every direction held force_required x m g (or None)        |
     | trajectory            | (B, T, 5, 3) | fingertip positions over close + settle, m (or None)       |
+    | overflow              | (B,) bool    | impl="warp" only (None under "jax"): MJX-Warp's contact or |
+    |                       |              | constraint buffers overflowed in this world (contacts were |
+    |                       |              | dropped); it is also `diverged`. See GraspConfig.warp_*    |
     """
 
     success: jax.Array
@@ -79,6 +84,7 @@ class GraspResult:
     force_margin: Optional[jax.Array] = None
     wrench_test_passed: Optional[jax.Array] = None
     trajectory: Optional[jax.Array] = None
+    overflow: Optional[jax.Array] = None
 
     def to_numpy(self) -> dict:
         """The fields as a dict of numpy arrays (trajectory omitted when not recorded)."""
@@ -124,16 +130,30 @@ _DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
 @functools.lru_cache(maxsize=32)
 def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
     if cfg.impl == "warp":
-        raise ValueError("impl='warp' is not available yet in this version; use impl='jax'")
+        require_warp("GraspConfig.impl")
 
     def run(size, seed, friction, mass):
         base = _with_friction(scene, scene.mjx_model, friction)
         m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
+        if cfg.impl == "jax":
+            def one(mw, s, k):
+                return rollout(scene, mw, s, k, cfg, record_controls)
 
-        def one(mw, s, k):
-            return rollout(scene, mw, s, k, cfg, record_controls)
+            out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
+        else:
+            # the IK keeps the MJX-JAX model; the steps run on an MJX-Warp model with the same
+            # friction and object fields. Under shard_map, size holds this device's worlds:
+            # one warp call (its own contact buffer) per device.
+            n = size.shape[0]
+            cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
+            wbase = _with_friction(scene, warp_model(scene), friction)
+            mw, w_axes = batch_models(scene, size, mass, cfg.mass_policy, m=wbase)
 
-        out = jax.vmap(one, in_axes=(in_axes, 0, 0))(m, size, seed)
+            def one(mj, mwarp, s, k, w):
+                return rollout(scene, mj, s, k, cfg, record_controls, WarpSim(mwarp, w, cap))
+
+            out = jax.vmap(one, in_axes=(in_axes, w_axes, 0, 0, 0))(
+                m, mw, size, seed, jnp.arange(n, dtype=jnp.int32))
         out.pop("judge_contacts")
         if record_controls:
             replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force", "object_pos")}
@@ -201,6 +221,9 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
       object_size: (B, 3) full box extents in m, each in [0.01, 0.30]; x is the grasp axis.
       seeds: (B,) integers in [0, 2**31): the seed fixes every random draw of its rollout.
       cfg: GraspConfig (static: a new config compiles a new function, cached afterwards).
+        impl="warp" runs the physics on MuJoCo Warp (needs warp-lang); a rollout whose
+        contacts overflowed its buffers is flagged in GraspResult.overflow, counted as
+        diverged, and a RuntimeWarning says how many.
     Returns:
       GraspResult with leading dimension B.
     """
@@ -212,7 +235,22 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
+    _warn_overflow(res, cfg)
     return res
+
+
+def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
+    """A RuntimeWarning when MJX-Warp buffers overflowed in some world (impl="warp")."""
+    if res.overflow is None:
+        return
+    k = int(np.count_nonzero(np.asarray(res.overflow)))
+    if k:
+        warnings.warn(
+            f"impl='warp': {k} of {res.overflow.shape[0]} rollouts overflowed MJX-Warp's contact "
+            f"or constraint buffers (GraspConfig.warp_contacts={cfg.warp_contacts}, "
+            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity); they are reported "
+            "as diverged (GraspResult.overflow). Raise those settings.",
+            RuntimeWarning, stacklevel=3)
 
 
 def bucket_size(b: int, n_devices: int = 1) -> int:
@@ -244,4 +282,5 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     res, replay = _run(scene, size, seed, cfg.replace(force_test=False),  # not recorded
                        n, record_controls=True)
     res = dataclasses.replace(res, trajectory=None)
+    _warn_overflow(res, cfg)
     return res, {k: np.asarray(v) for k, v in replay.items()}

@@ -9,6 +9,8 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
 Everything runs in one lax.scan; the phase is a function of the step index. With
 cfg.force_test the six-axis force test (wrench.py) then starts from the final state.
+Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
+(warp_backend.py: contacts of all worlds in one buffer, overflow reporting).
 """
 
 from __future__ import annotations
@@ -25,11 +27,13 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
-from mjxgrasp.failures import failure_code
+from mjxgrasp.failures import FAILURE_CODES, failure_code
 from mjxgrasp.ik import fingertip_fn, solve_fingertips
 from mjxgrasp.quality import ferrari_canny
-from mjxgrasp.scene import Scene, resting_object_qpos
-from mjxgrasp.wrench import force_test
+from mjxgrasp.scene import BATCHED_FIELDS, Scene, resting_object_qpos
+from mjxgrasp.warp_backend import (WarpSim, buffer_overflow, empty_data, tile_fields,
+                                   with_state, world_contacts)
+from mjxgrasp.wrench import DIRECTION_VECTORS, force_test
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
@@ -134,8 +138,12 @@ def _path_point(path, s):
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
-            record_controls: bool = False):
+            record_controls: bool = False, sim: WarpSim | None = None):
     """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult).
+
+    `m` is this world's MJX-JAX model (IK, plan, verdicts). With `sim` (impl="warp") the steps
+    run on sim.m (MJX-Warp) and the dict also holds `overflow` () bool: a contact or constraint
+    buffer overflowed (see warp_backend); such a world is reported as diverged.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
     `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
@@ -157,15 +165,17 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
     qpos0 = qpos0.at[scene.finger_qpos].set(q_open)
     qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
-    d0 = mjx.make_data(m)
+    ms = m if sim is None else sim.m  # the model the physics steps with
+    d0 = mjx.make_data(m) if sim is None else empty_data(scene, sim.cap.naconmax, sim.cap.njmax)
     d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
                     .at[scene.finger_act].set(q_open))
-    d0 = mjx.forward(m, d0)
+    d0 = mjx.forward(ms, d0)
     tips0 = d0.site_xpos[scene.tip_site]
 
     zeros5 = jnp.zeros(5, dt)
-    n_con = d0._impl.contact.dist.shape[0]
-    carry0 = dict(
+    n_con = d0._impl.contact.dist.shape[0] if sim is None else sim.cap.hand_slots
+    warp_carry = {} if sim is None else dict(overflow=jnp.array(False))
+    carry0 = dict(**warp_carry,
         d=d0, alpha=zeros5, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
         tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
         judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
@@ -195,15 +205,22 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         force = jax.random.uniform(jax.random.fold_in(key, t), (3,), dt,
                                    -cfg.perturb_force, cfg.perturb_force)
         force = jnp.where(t >= tl.pert0, force, 0.0)
-        d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
-                                      .set(force)))
+        d_new = mjx.step(ms, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
+                                       .set(force)))
         ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
               & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
+        warp_new, slots = {}, None
+        if sim is not None:
+            wc = world_contacts(scene, d_new, sim.world, sim.cap)
+            slots = wc.slots
+            warp_new["overflow"] = carry["overflow"] | buffer_overflow(d_new) | wc.truncated
+            ok = ok & ~warp_new["overflow"]  # dropped contacts: nothing after is trusted
         diverged = carry["diverged"] | ~ok
         # a diverged world is frozen at its last finite state so nothing non-finite spreads
-        d_new = jax.tree_util.tree_map(lambda a, b: jnp.where(diverged, a, b), d, d_new)
+        # (Data.where: MJX-Warp's shared contact buffer must keep no per-world dimension)
+        d_new = d_new.where(diverged, d)
 
-        con = hand_contacts(scene, d_new)
+        con = hand_contacts(scene, d_new, slots)
         touching = finger_touching(con)
         tips = d_new.site_xpos[scene.tip_site]
         overshooting = t >= tl.close0 + n_close
@@ -225,7 +242,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
 
         new = dict(
-            d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid, tip_prev=tips,
+            **warp_new, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid, tip_prev=tips,
             tip_start=jnp.where(t == tl.close0 - 1, tips, carry["tip_start"]),
             path_len=carry["path_len"] + jnp.where(closing, step_len, 0.0),
             tip_judge=jnp.where(at_judge, tips, carry["tip_judge"]),
@@ -244,17 +261,25 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
 
     carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
     out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0] if record_controls else ys, m, size)
+    if sim is not None:
+        out["overflow"] = carry["overflow"]
     if cfg.force_test:
-        out.update(_force_test(scene, cfg, m, carry, out["lift_passed"]))
+        out.update(_force_test(scene, cfg, m, carry, out["lift_passed"], sim))
+        if sim is not None:
+            out = _fold_overflow(out, out.pop("force_overflow"))
     if record_controls:
         out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
     return out
 
 
-def _force_test(scene, cfg, m, c, lift_passed):
+def _force_test(scene, cfg, m, c, lift_passed, sim=None):
     """The six-axis force test from the rollout's final state (see wrench.py). Under "lift" an
     object that is not in the hand (lift failed) holds nothing: margins 0, test failed; under
-    "paper" the object is on the table, which takes part (a push down always holds)."""
+    "paper" the object is on the table, which takes part (a push down always holds).
+
+    Under impl="warp" the six copies of a world are six MJX-Warp worlds: they step in Data with
+    6 x naconmax contact slots, each with its own copy of the world's object fields, and
+    `force_overflow` () bool says whether any copy overflowed a buffer."""
     obj_q = scene.object_qpos
     wrist = np.asarray(scene.wrist_qpos)
 
@@ -264,11 +289,36 @@ def _force_test(scene, cfg, m, c, lift_passed):
 
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
     d = c["d"].replace(xfrc_applied=jnp.zeros_like(c["d"].xfrc_applied))
-    margin, passed = force_test(m, d, scene.object_body, rel, cfg.force_required * weight,
-                                cfg.force_cap * weight, cfg.force_steps, cfg.force_slip, MAX_SPEED)
+    args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
+            cfg.force_steps, cfg.force_slip, MAX_SPEED)
     ok = ~c["diverged"] & (lift_passed if cfg.protocol == "lift" else True)
+    if sim is None:
+        margin, passed = force_test(m, d, *args)
+        extra = {}
+    else:
+        n = len(DIRECTION_VECTORS)
+        d = with_state(empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax), d)
+        m6, axes = tile_fields(sim.m, BATCHED_FIELDS, n)
+        margin, passed, over = force_test(m6, d, *args, model_axes=axes,
+                                          overflow_fn=buffer_overflow)
+        extra = dict(force_overflow=jnp.any(over))
     return dict(force_margin=jnp.where(ok, margin, 0.0),
-                wrench_test_passed=ok & jnp.all(passed))
+                wrench_test_passed=ok & jnp.all(passed), **extra)
+
+
+def _fold_overflow(out, over):
+    """Mark a world whose force test overflowed MJX-Warp's buffers as overflowed and diverged,
+    with every verdict a diverged world gets (its trajectory up to the test is kept)."""
+    over = over & ~out["diverged"]
+    out = dict(out)
+    out["overflow"] = out["overflow"] | over
+    out["diverged"] = out["diverged"] | over
+    for k in ("success", "perturbation_passed", "lift_passed", "wrench_test_passed"):
+        out[k] = out[k] & ~over
+    out["failure"] = jnp.where(over, FAILURE_CODES["diverged"], out["failure"])
+    out["q1"] = jnp.where(over, 0.0, out["q1"])
+    out["force_margin"] = jnp.where(over, 0.0, out["force_margin"])
+    return out
 
 
 def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):

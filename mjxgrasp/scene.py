@@ -217,7 +217,9 @@ def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -
     return m.replace(
         geom_size=m.geom_size.at[g].set(half),
         geom_rbound=m.geom_rbound.at[g].set(jnp.linalg.norm(half)),
-        geom_aabb=m.geom_aabb.at[g].set(jnp.concatenate([jnp.zeros(3, half.dtype), half])),
+        # (6,) per geom in MJX-JAX, (2, 3) in MJX-Warp: centre offset, then half extents
+        geom_aabb=m.geom_aabb.at[g].set(jnp.concatenate([jnp.zeros(3, half.dtype), half])
+                                        .reshape(m.geom_aabb.shape[1:])),
         body_mass=m.body_mass.at[b].set(mass),
         body_subtreemass=m.body_subtreemass + dm * jnp.asarray(anc, m.body_subtreemass.dtype),
         body_inertia=m.body_inertia.at[b].set(inertia),
@@ -238,7 +240,7 @@ def batch_models(scene: Scene, object_size, mass: float | None = None,
     Args:
       object_size: (B, 3) full extents, m.
       mass: object mass in kg (default: the scene's); scaled by volume if policy == "density".
-      m: the MJX model to start from (default: scene.mjx_model).
+      m: the MJX model to start from (default: scene.mjx_model; an MJX-Warp model works too).
     Returns:
       (model, in_axes): model with the BATCHED_FIELDS stacked along a leading B axis, every
       other field shared; in_axes is the matching tree (0 on those fields, None elsewhere).

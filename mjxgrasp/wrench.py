@@ -45,7 +45,8 @@ def force_profile(k, steps: int, required, cap):
 
 
 def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array], jax.Array],
-               required, cap, steps: int, slip: float, max_speed: float = 50.0):
+               required, cap, steps: int, slip: float, max_speed: float = 50.0,
+               model_axes=None, overflow_fn: Callable[[mjx.Data], jax.Array] | None = None):
     """Ramp a force on `body` along each of the six DIRECTION_VECTORS, from state `d`.
 
     Args:
@@ -56,18 +57,24 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
       cap: largest force (N) applied; a direction that never slips has margin = cap.
       steps: static length of the test per direction (all six run in parallel).
       slip: displacement (m) of rel_fn from its start that counts as slipping.
+      model_axes: None: `m` is shared by the six copies. Else `m` already holds six copies
+        along axis 0 of the fields marked 0 in this in_axes tree (MJX-Warp:
+        warp_backend.tile_fields).
+      overflow_fn: Data after a step -> () bool, a buffer overflow (MJX-Warp); with it a third
+        output (6,) bool says whether each copy overflowed before it stopped.
     Returns:
       margin (6,) N: the largest force applied before the object slipped (or the simulation
-      diverged) in each direction; passed (6,) bool: no slip through the hold at `required`.
+      diverged) in each direction; passed (6,) bool: no slip through the hold at `required`;
+      (with overflow_fn) overflow (6,) bool.
     """
     dt = d.qpos.dtype
     rise, hold, _ = phase_steps(steps)
     ref = rel_fn(d.qpos)
     dirs = jnp.asarray(DIRECTION_VECTORS, dt)
 
-    def one(u):
+    def one(m, u):
         def step(c, k):
-            dk, margin, slipped = c
+            dk, margin, slipped = c[:3]
             f = force_profile(k, steps, required, cap).astype(dt)
             d_new = mjx.step(m, dk.replace(xfrc_applied=dk.xfrc_applied.at[body, :3].set(f * u)))
             ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
@@ -76,12 +83,15 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
             slip_now = slipped | ~ok | ~(moved <= slip)
             margin = jnp.where(slip_now, margin, f)
             # a slipped or diverged copy stops changing: its answer is in, and nothing
-            # non-finite can leak out of it
-            d_new = jax.tree_util.tree_map(lambda a, b: jnp.where(slip_now, a, b), dk, d_new)
-            return (d_new, margin, slip_now), slip_now
+            # non-finite can leak out of it (Data.where: MJX-Warp's shared contact buffer
+            # keeps no per-copy dimension)
+            extra = () if overflow_fn is None else (c[3] | (~slipped & overflow_fn(d_new)),)
+            d_new = d_new.where(slip_now, dk)
+            return (d_new, margin, slip_now, *extra), slip_now
 
         c0 = (d, jnp.zeros((), dt), jnp.array(False))
-        (_, margin, _), slipped = jax.lax.scan(step, c0, jnp.arange(steps))
-        return margin, ~slipped[rise + hold - 1]
+        c0 += () if overflow_fn is None else (jnp.array(False),)
+        c, slipped = jax.lax.scan(step, c0, jnp.arange(steps))
+        return (c[1], ~slipped[rise + hold - 1], *c[3:])
 
-    return jax.vmap(one)(dirs)
+    return jax.vmap(one, in_axes=(model_axes, 0))(m, dirs)

@@ -1,0 +1,204 @@
+"""What GraspConfig(impl="warp") needs beyond impl="jax": MJX's MuJoCo Warp backend.
+
+The IK and the grasp plan keep running on the MJX-JAX model (they differentiate through
+forward kinematics); every physics step (the rollout and the force test) runs on an MJX-Warp
+model and Data built from the same MjModel, with the same friction and per-world object fields.
+
+Two things differ from MJX-JAX inside the vmapped per-world function:
+  * Contacts are not per world. MJX-Warp writes the contacts of all B worlds into one buffer of
+    `naconmax` slots (d._impl.contact__*, unbatched under vmap, `nacon` of them in use, each
+    tagged with contact__worldid). `WorldContacts` sorts that buffer by world once per step
+    (unbatched: computed once for all worlds) and each world then gathers its own K slots
+    through its world index, so a step costs O(naconmax log naconmax + B K), not O(B naconmax).
+    Constraint rows (efc_*) are per world, njmax of them.
+  * Buffers can overflow: more contacts than naconmax, rows than njmax (MJX-Warp then drops
+    contacts or rows and sets bits of the per-world d._impl.overflow), or more hand-object
+    contacts in a world than the K slots gathered. `overflowed` reads both; the rollout
+    reports such a world in GraspResult.overflow and as diverged.
+Data fields without a per-world batch dimension (contacts) must never get one: merge Data with
+Data.where, never with a tree_map over every leaf.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from mjxgrasp.scene import Scene
+
+# MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
+# njmax_nnz, broadphase and narrowphase > naconmax, CCD > naccdmax). The solver's iteration
+# limits (ITERATIONS, LS_ITERATIONS) also set bits; they are not overflows of a buffer.
+OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
+
+
+def warp_available() -> bool:
+    """True when MJX can run impl="warp" here (warp-lang importable by MJX)."""
+    try:
+        from mujoco.mjx import warp as mjxw  # noqa: PLC0415
+    except Exception:  # noqa: BLE001
+        return False
+    return bool(getattr(mjxw, "WARP_INSTALLED", False))
+
+
+def require_warp(name: str = "impl") -> None:
+    """ValueError naming `name` unless impl="warp" can run here."""
+    if not warp_available():
+        raise ValueError(f"{name}='warp' needs warp-lang (pip install -e '.[warp]'; "
+                         "an NVIDIA GPU, or the CPU for small batches); use impl='jax'")
+
+
+@functools.lru_cache(maxsize=8)
+def warp_model(scene: Scene) -> mjx.Model:
+    """The scene's MJX-Warp model (float32) on this process's first local device."""
+    require_warp()
+    with jax.ensure_compile_time_eval():
+        m = mjx.put_model(scene.mj_model, impl="warp", device=jax.local_devices()[0])
+    # No printf from the kernels (once per world and step on a GPU): overflows are read from
+    # d._impl.overflow and reported per rollout; the solver's iteration limits are not errors.
+    return m.replace(opt=m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0)))
+
+
+@functools.lru_cache(maxsize=8)
+def _contact_pairs(scene: Scene) -> tuple[int, int]:
+    """(all contact slots, hand-object slots) that MJX-JAX allocates for the scene: each geom
+    pair its collision function's most contacts."""
+    from mujoco.mjx._src import collision_driver as cd  # noqa: PLC0415
+
+    m, obj = scene.mj_model, scene.object_geom
+    n_all = n_hand = 0
+    for key, pairs in cd._geom_groups(m).items():
+        ncon = cd._COLLISION_FUNC[key.types].ncon
+        for g1, g2, _ in pairs:
+            n_all += ncon
+            other = g2 if g1 == obj else g1
+            if obj in (g1, g2) and scene.geom_finger[other] >= 0:
+                n_hand += ncon
+    return n_all, n_hand
+
+
+@functools.lru_cache(maxsize=8)
+def _default_njmax(scene: Scene) -> int:
+    with jax.ensure_compile_time_eval():
+        return int(mjx.make_data(scene.mjx_model)._impl.efc_force.shape[0])
+
+
+class Capacity(NamedTuple):
+    """Static buffer sizes of one compiled batch of `nworld` worlds."""
+
+    nworld: int  # worlds per warp call (per device)
+    naconmax: int  # contact slots shared by all worlds
+    njmax: int  # constraint rows per world
+    hand_slots: int  # K: hand-object contacts gathered per world per step
+
+
+def capacity(scene: Scene, nworld: int, contacts_per_world: int = 0, njmax: int = 0) -> Capacity:
+    """Buffer sizes for `nworld` worlds; 0 picks MJX-JAX's per-world sizes (every contact the
+    model can generate, one slot each, and the constraint rows they need)."""
+    n_all, n_hand = _contact_pairs(scene)
+    per = contacts_per_world or n_all
+    return Capacity(nworld=int(nworld), naconmax=int(per) * int(nworld),
+                    njmax=int(njmax or _default_njmax(scene)), hand_slots=n_hand)
+
+
+@functools.lru_cache(maxsize=16)
+def _template(scene: Scene, njmax: int) -> mjx.Data:
+    # One contact slot: the naconmax-sized fields are broadcast from it inside the trace
+    # (`empty_data`), so no buffer of B-dependent size is ever a constant of the program.
+    require_warp()
+    with jax.ensure_compile_time_eval():
+        return mjx.make_data(scene.mj_model, impl="warp", naconmax=1, njmax=njmax,
+                         device=jax.local_devices()[0])
+
+
+def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
+    """Fresh MJX-Warp Data (the model's qpos0) with `naconmax` contact slots for all worlds
+    and `njmax` constraint rows per world; per-world fields have no batch dimension."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
+
+    t = _template(scene, njmax)
+
+    def grow(path, x):
+        if tree_path_to_attr_str(path).startswith("contact__") and x.shape[:1] == (1,):
+            return jnp.broadcast_to(x, (naconmax,) + x.shape[1:])
+        return x
+
+    d = jax.tree_util.tree_map_with_path(grow, t)
+    return d.replace(_impl=d._impl.replace(naconmax=int(naconmax), naccdmax=int(naconmax)))
+
+
+def with_state(d: mjx.Data, state: mjx.Data) -> mjx.Data:
+    """`d` (e.g. empty_data with other buffer sizes) with every per-world field of `state`:
+    the simulation state carries over, the shared contact buffer stays `d`'s."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
+    from mujoco.mjx.warp import types as mjxw_types  # noqa: PLC0415
+
+    per_world = mjxw_types._BATCH_DIM["Data"]
+    leaves, tree = jax.tree_util.tree_flatten_with_path(d)
+    src = jax.tree_util.tree_leaves(state)  # same fields; their static sizes may differ
+    out = [y if per_world.get(tree_path_to_attr_str(p), True) else x
+           for (p, x), y in zip(leaves, src, strict=True)]
+    return jax.tree_util.tree_unflatten(tree, out)
+
+
+class WorldContacts(NamedTuple):
+    """One world's hand-object contacts in the shared buffer."""
+
+    slots: jax.Array  # (K,) int32 buffer index of each gathered contact, -1 for an empty slot
+    truncated: jax.Array  # () bool: the world had more than K active hand-object contacts
+
+
+def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -> WorldContacts:
+    """The active (penetrating) hand-object contacts of world `world` (int32 scalar, batched
+    under vmap) in MJX-Warp Data `d` after a step, in buffer order.
+
+    The sort by world runs on the unbatched contact buffer, so under vmap it is computed once
+    for all worlds; only the final gathers (K per world) are batched.
+    """
+    i = d._impl
+    n = cap.naconmax
+    g1, g2 = i.contact__geom[:, 0], i.contact__geom[:, 1]
+    obj = scene.object_geom
+    other = jnp.where(g1 == obj, g2, g1)
+    geom_finger = jnp.asarray(scene.geom_finger)
+    hand = ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+    live = jnp.arange(n) < jnp.minimum(i.nacon[0], n)
+    key = jnp.where(live & hand & (i.contact__dist < 0), i.contact__worldid, cap.nworld)
+    order = jnp.argsort(key, stable=True).astype(jnp.int32)
+    ranks = jnp.arange(cap.nworld, dtype=key.dtype)
+    start = jnp.searchsorted(key[order], ranks, side="left").astype(jnp.int32)
+    stop = jnp.searchsorted(key[order], ranks, side="right").astype(jnp.int32)
+    s, count = start[world], stop[world] - start[world]
+    k = jnp.arange(cap.hand_slots, dtype=jnp.int32)
+    slots = jnp.where(k < count, order[jnp.minimum(s + k, n - 1)], -1)
+    return WorldContacts(slots=slots, truncated=count > cap.hand_slots)
+
+
+def buffer_overflow(d: mjx.Data) -> jax.Array:
+    """() bool per world: MJX-Warp dropped contacts or constraint rows of this world so far
+    (its overflow bits are sticky until the Data is reset)."""
+    return (d._impl.overflow & OVERFLOW_BITS) != 0
+
+
+def tile_fields(m: mjx.Model, fields, n: int):
+    """(model, in_axes) with `fields` repeated n times along a new leading axis, for a vmap of
+    n copies of one world: MJX-Warp maps worlds to rows of a batched model field by index, so
+    each copy must carry its own world's rows (a model field closed over would be shared as
+    row w % B of the flattened batch, the wrong world)."""
+    tiled = {f: jnp.broadcast_to(getattr(m, f), (n,) + getattr(m, f).shape) for f in fields}
+    axes = jax.tree_util.tree_map(lambda _: None, m).replace(**{f: 0 for f in fields})
+    return m.replace(**tiled), axes
+
+
+
+class WarpSim(NamedTuple):
+    """What the per-world rollout steps with under impl="warp" (rollout.rollout's `sim`)."""
+
+    m: mjx.Model  # this world's MJX-Warp model (object fields batched by the outer vmap)
+    world: jax.Array  # () int32, this world's index in the warp call (0..nworld-1)
+    cap: Capacity
