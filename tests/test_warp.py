@@ -1,0 +1,186 @@
+"""impl="warp" (MJX's MuJoCo Warp backend) on the CPU: the physical verdicts, agreement with
+impl="jax", the per-world contact gathering and the overflow reporting.
+
+Skipped without warp-lang. One compiled function per backend serves the module (8 worlds, the
+default config; object_mass is traced, so the 20 kg box reuses it). The unit tests of the
+contact buffer step a few worlds directly and compile in seconds once warp's kernels are cached.
+"""
+
+import dataclasses
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("warp")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from mujoco import mjx  # noqa: E402
+
+import mjxgrasp as mg  # noqa: E402
+from mjxgrasp import warp_backend as wb  # noqa: E402
+from mjxgrasp.contacts import hand_contacts  # noqa: E402
+
+NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
+THICK = np.array([0.25, 0.158, 0.21])  # far wider than the thumb can span: fails as "ik"
+MIXED = np.array([NOMINAL, NOMINAL, THICK, NOMINAL, NOMINAL * [0.8, 1, 1], THICK,
+                  NOMINAL * [1, 0.8, 0.9], NOMINAL])
+SEEDS = np.arange(8)
+HEAVY = 20.0  # kg: slips out of the hand when lifted ("lift_slip")
+
+
+@pytest.fixture(scope="module")
+def scene():
+    if not wb.warp_available():
+        pytest.skip("MJX cannot use warp here")
+    return mg.load_scene()
+
+
+def run(scene, sizes, impl, **cfg):
+    res = mg.evaluate_grasp(scene, sizes, SEEDS[:len(sizes)], mg.GraspConfig(impl=impl, **cfg))
+    return res.to_numpy()
+
+
+@pytest.fixture(scope="module")
+def results(scene):
+    """{(impl, case): result} for the mixed batch and the heavy box, both backends."""
+    out = {}
+    for impl in ("warp", "jax"):
+        out[impl, "mixed"] = run(scene, MIXED, impl)
+        out[impl, "heavy"] = run(scene, np.tile(NOMINAL, (8, 1)), impl, object_mass=HEAVY)
+    return out
+
+
+def test_nominal_box_is_lifted_and_held(results):
+    res = results["warp", "mixed"]
+    nominal = np.all(MIXED == NOMINAL, axis=1)
+    assert res["success"][nominal].all(), res["failure"]
+    assert res["lift_passed"][nominal].all()
+    assert np.all(res["object_rise"][nominal] > 0.08)  # it really left the table
+    assert np.all(res["max_displacement"][nominal] <= 0.02)
+    assert np.all(res["contact_count"][nominal] >= 4)
+    assert not res["diverged"].any() and not res["overflow"].any()
+    assert res["wrench_test_passed"][nominal].all()
+
+
+def test_impossible_grasps_fail_for_their_reason(results):
+    mixed, heavy = results["warp", "mixed"], results["warp", "heavy"]
+    thick = np.all(MIXED == THICK, axis=1)
+    assert np.all(mixed["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
+    assert not heavy["success"].any() and not heavy["lift_passed"].any()
+    assert np.all(heavy["failure"] == mg.FAILURE_CAUSES.index("lift_slip")), heavy["failure"]
+    assert np.all(heavy["object_rise"] < 0.05)
+
+
+def test_verdicts_agree_with_jax(results):
+    """Same sizes and seeds: the same verdict and failure cause in every rollout, and metrics of
+    the same grasp close (the two backends' solvers differ, so not bit for bit)."""
+    for case in ("mixed", "heavy"):
+        w, j = results["warp", case], results["jax", case]
+        np.testing.assert_array_equal(w["failure"], j["failure"], err_msg=case)
+        np.testing.assert_array_equal(w["success"], j["success"], err_msg=case)
+        np.testing.assert_array_equal(w["ik_converged"], j["ik_converged"], err_msg=case)
+        # the IK and the plan run on the MJX-JAX model under both backends
+        np.testing.assert_array_equal(w["ik_residual"], j["ik_residual"], err_msg=case)
+        np.testing.assert_allclose(w["object_rise"], j["object_rise"], atol=0.01, err_msg=case)
+        np.testing.assert_allclose(w["fingertip_error"], j["fingertip_error"], atol=0.003,
+                                   err_msg=case)
+    w, j = results["warp", "mixed"], results["jax", "mixed"]
+    held = w["success"]
+    # Force margins of the held boxes: the ramp's slip step differs between the solvers by a
+    # few of its 0.5 N steps, but +z (pushing the box into the palm) depends on the box's size
+    # (the 0.8 x and 0.7 boxes hold about 25 N, the nominal one the cap): each world's six
+    # copies stepped with that world's own object.
+    dw, dj = w["force_margin"][held], j["force_margin"][held]
+    assert np.median(np.abs(dw - dj)) <= 1.0, (dw, dj)
+    np.testing.assert_allclose(dw[:, 4], dj[:, 4], atol=1.5)
+    assert np.ptp(dj[:, 4]) > 10  # the sizes do give different +z margins
+
+
+def _worlds(scene, heights, naconmax, hand_slots=None):
+    """Step len(heights) worlds once with the object centre at those heights (m): on the table
+    (0.105 rests on it) it has no hand contacts, raised into the open hand it has some."""
+    m = wb.warp_model(scene)
+    d0 = wb.empty_data(scene, naconmax, 252)
+    cap = wb.Capacity(nworld=len(heights), naconmax=naconmax, njmax=252,
+                      hand_slots=hand_slots or wb.capacity(scene, 1).hand_slots)
+    q = jnp.asarray(scene.home_qpos, jnp.float32)
+    oz = scene.object_qpos + 2
+
+    def one(z, w):
+        d = mjx.step(m, d0.replace(qpos=q.at[oz].set(z), ctrl=jnp.asarray(scene.home_ctrl)))
+        wc = wb.world_contacts(scene, d, w, cap)
+        con = hand_contacts(scene, d, wc.slots)
+        return wc.slots, wc.truncated, wb.buffer_overflow(d), con.mask, d
+
+    return jax.jit(jax.vmap(one))(jnp.asarray(heights, jnp.float32),
+                                  jnp.arange(len(heights), dtype=jnp.int32))
+
+
+# m: 1 mm into the table (4 box-table contacts), in the hand, in the table, in the hand
+HEIGHTS = [0.104, 0.26, 0.104, 0.245]
+
+
+def test_each_world_gathers_its_own_hand_contacts(scene):
+    slots, truncated, overflow, mask, d = _worlds(scene, HEIGHTS, 38 * len(HEIGHTS))
+    slots, mask = np.asarray(slots), np.asarray(mask)
+    i = d._impl
+    n = int(i.nacon[0])
+    worldid, geom = np.asarray(i.contact__worldid)[:n], np.asarray(i.contact__geom)[:n]
+    dist = np.asarray(i.contact__dist)[:n]
+    obj = scene.object_geom
+    other = np.where(geom[:, 0] == obj, geom[:, 1], geom[:, 0])
+    hand = (geom == obj).any(axis=1) & (scene.geom_finger[other] >= 0) & (dist < 0)
+    assert not np.asarray(overflow).any() and not np.asarray(truncated).any()
+    for w, z in enumerate(HEIGHTS):
+        want = np.flatnonzero(hand & (worldid == w))
+        got = slots[w][slots[w] >= 0]
+        np.testing.assert_array_equal(np.sort(got), want, err_msg=f"world {w}")
+        assert mask[w].sum() == len(want)
+        assert (len(want) > 0) == (z > 0.2), (w, len(want))  # raised boxes touch the hand
+
+
+def test_overflow_is_detected(scene):
+    # 12 contacts (4 per box on the table, 2 per box in the hand) in 8 slots
+    _, truncated, overflow, _, d = _worlds(scene, HEIGHTS, 8)
+    assert int(d._impl.nacon[0]) > 8
+    assert np.asarray(overflow).all()  # one buffer for all worlds: every world is flagged
+    # enough slots, but room for one hand contact per world: only the worlds in the hand
+    _, truncated, overflow, _, _ = _worlds(scene, HEIGHTS, 38 * len(HEIGHTS), hand_slots=1)
+    assert not np.asarray(overflow).any()
+    np.testing.assert_array_equal(np.asarray(truncated), np.array(HEIGHTS) > 0.2)
+
+
+def test_overflow_warning():
+    """evaluate_grasp warns with the count of overflowed rollouts, and stays quiet without."""
+    from mjxgrasp import evaluate
+
+    cfg = mg.GraspConfig(impl="warp", warp_contacts=2)
+    fields = [f.name for f in dataclasses.fields(evaluate.GraspResult)]
+    res = evaluate.GraspResult(**{f: np.zeros(2) for f in fields[:21]},
+                               overflow=np.array([True, False]))
+    with pytest.warns(RuntimeWarning, match="1 of 2 rollouts overflowed"):
+        evaluate._warn_overflow(res, cfg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        evaluate._warn_overflow(dataclasses.replace(res, overflow=np.zeros(2, bool)), cfg)
+
+
+@pytest.mark.skipif(not os.environ.get("MJXGRASP_SLOW_TESTS"),
+                    reason="compiles a second warp rollout (minutes); set MJXGRASP_SLOW_TESTS=1")
+def test_too_few_contact_slots_make_rollouts_diverged(scene):
+    short = dict(approach_steps=20, close_steps=20, settle_steps=5, lift_steps=5, hold_steps=5,
+                 perturb_steps=5, force_steps=10, ik_iterations=5)
+    with pytest.warns(RuntimeWarning, match="overflowed"):
+        res = run(scene, np.tile(NOMINAL, (2, 1)), "warp", warp_contacts=2, **short)
+    assert res["overflow"].all() and res["diverged"].all() and not res["success"].any()
+    assert np.all(res["failure"] == mg.FAILURE_CAUSES.index("diverged"))
+
+
+@pytest.mark.parametrize("kw, match", [(dict(warp_contacts=-1), "warp_contacts"),
+                                       (dict(warp_njmax=1.5), "warp_njmax")])
+def test_bad_warp_config_raises(kw, match):
+    with pytest.raises(ValueError, match=match):
+        mg.GraspConfig(impl="warp", **kw)
