@@ -3,10 +3,11 @@
     python benchmarks/throughput.py --batches 1024 4096 --out benchmarks/results/throughput.json
 
 MJX: full grasp rollouts (plan, IK, approach, close, lift, perturbation) of the cracker box,
-batch by batch; the first call's time is reported as compile time. MuJoCo C: the controls and
-object forces of `--c-worlds` MJX rollouts are recorded and replayed open-loop with
-mujoco.rollout, on one thread and on every host thread, so both engines integrate the same
-model through the same inputs. The replay also gives a small cross-check: the lift verdict
+batch by batch; the first call's time is reported as compile time. `--impl warp` steps on MJX's
+MuJoCo Warp backend (--warp-contacts / --warp-njmax size its buffers: GraspConfig.warp_*).
+MuJoCo C: the controls and object forces of `--c-worlds` MJX rollouts are recorded and
+replayed open-loop with mujoco.rollout, on one thread and on every host thread, so both engines
+integrate the same model through the same inputs. The replay also gives a small cross-check: the lift verdict
 recomputed from the C trajectories.
 """
 
@@ -25,6 +26,7 @@ import mujoco.rollout
 import numpy as np
 
 import mjxgrasp as mg
+from mjxgrasp.config import IMPLS
 from mjxgrasp.crosscheck import CONTROL, replay_inputs
 from mjxgrasp.evaluate import record_rollouts
 from mjxgrasp.rollout import Timeline
@@ -48,7 +50,8 @@ def mjx_throughput(scene, batch, repeats, cfg):
     stats = jax.devices()[0].memory_stats() or {}
     if "peak_bytes_in_use" in stats:
         mem = stats["peak_bytes_in_use"] / 2**30
-    return dict(engine="mjx-jax", batch=batch, compile_s=compile_s, seconds=t,
+    overflow = 0 if res.overflow is None else int(np.count_nonzero(np.asarray(res.overflow)))
+    return dict(engine=f"mjx-{cfg.impl}", batch=batch, overflowed=overflow, compile_s=compile_s, seconds=t,
                 rollouts_per_s=batch / t, steps_per_s=batch * steps / t, peak_gib=mem,
                 success_rate=float(np.mean(np.asarray(res.success))),
                 # verdicts of the last batch (seeds batch*repeats ..), to compare variants
@@ -113,11 +116,17 @@ def main(argv=None):
     p.add_argument("--solver", type=int, nargs=2, metavar=("ITER", "LS"),
                    help="override the scene's solver iterations and line-search iterations")
     p.add_argument("--no-c", action="store_true", help="skip the MuJoCo C baseline")
+    p.add_argument("--impl", choices=IMPLS, default="jax", help="MJX backend (default jax)")
+    p.add_argument("--warp-contacts", type=int, default=0, metavar="N",
+                   help="impl warp: contact slots per world (0: the model's full capacity, 38)")
+    p.add_argument("--warp-njmax", type=int, default=0, metavar="N",
+                   help="impl warp: constraint rows per world (0: as impl jax, 252)")
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/throughput_{jax.default_backend()}.json"))
     a = p.parse_args(argv)
     scene = mg.load_scene(solver_variant(*a.solver) if a.solver else None)
-    cfg = mg.GraspConfig(force_test=a.force_test)
+    cfg = mg.GraspConfig(force_test=a.force_test, impl=a.impl, warp_contacts=a.warp_contacts,
+                         warp_njmax=a.warp_njmax)
     dev = jax.devices()[0]
     rows = [mjx_throughput(scene, b, a.repeats, cfg) for b in a.batches]
     if a.no_c:

@@ -229,11 +229,9 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
         raise ValueError("seeds must be integers in [0, 2**31)")
     if cfg.impl == "warp":  # fail before anything is written
-        try:
-            import mujoco_warp  # noqa: F401
-        except Exception:
-            raise ValueError("impl='warp' needs an NVIDIA GPU and the gpu extra "
-                             "(pip install -e '.[gpu]'); use impl='jax'") from None
+        from mjxgrasp.warp_backend import require_warp  # noqa: PLC0415 (imports jax)
+
+        require_warp("cfg.impl")
     batch_size = int(batch_size)
     out = Path(out)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))

@@ -169,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
                         "object on the table) (default: the preset's)")
     p.add_argument("--impl", choices=IMPLS, default="jax",
-                   help="MJX backend: 'jax' (CPU or GPU) or 'warp' (NVIDIA GPU) (default jax)")
+                   help="MJX backend: 'jax' (CPU or GPU) or 'warp' (MuJoCo Warp: NVIDIA GPU, "
+                        "or small CPU batches; needs warp-lang) (default jax)")
     p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
                    help="worlds simulated per call; the study is split into batches of B (the last "
                         "one padded) and each finished batch is saved at once. Bigger is faster "
@@ -311,11 +312,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.resume and args.out is None:
         parser.error("--resume needs --out DIR (the folder of the study to continue)")
     if args.impl == "warp":
-        try:
-            import mujoco_warp  # noqa: F401
-        except Exception:
-            parser.error("argument --impl: 'warp' needs an NVIDIA GPU and the gpu extra "
-                         "(pip install -e '.[gpu]'); use --impl jax")
+        from mjxgrasp.warp_backend import warp_available  # noqa: PLC0415 (imports jax)
+
+        if not warp_available():
+            parser.error("argument --impl: 'warp' needs warp-lang (pip install -e '.[warp]'); "
+                         "use --impl jax")
     try:
         study = resolve(args)
     except ValueError as e:
