@@ -156,6 +156,20 @@ def test_run_study_rejects_bad_arguments_before_writing(tmp_path, kw, word):
     assert not (tmp_path / "x").exists()
 
 
+def test_warp_without_warp_lang_is_refused_early(tmp_path, monkeypatch, capsys):
+    """Where MJX cannot use warp-lang, impl warp fails before anything is written."""
+    import mjxgrasp.warp_backend as wb
+
+    monkeypatch.setattr(wb, "warp_available", lambda: False)
+    with pytest.raises(SystemExit) as e:
+        main(["--impl", "warp", "--out", str(tmp_path / "cli")])
+    assert e.value.code == 2 and "--impl" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="warp-lang"):
+        run_study(sizes=[CRACKER_BOX_SIZE], seeds=2, cfg=GraspConfig(impl="warp"), batch_size=2,
+                  out=tmp_path / "lib", progress=False)
+    assert not (tmp_path / "cli").exists() and not (tmp_path / "lib").exists()
+
+
 # ----------------------------------------------------------------------------- end to end (one config)
 
 SIZES = ((0.05, 0.158, 0.21), CRACKER_BOX_SIZE)
