@@ -138,20 +138,25 @@ def _path_point(path, s):
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
-            record_controls: bool = False, sim: WarpSim | None = None):
+            record_controls: bool = False, planned=None, sim: WarpSim | None = None):
     """Run one grasp attempt; returns a dict of per-world results (see evaluate.GraspResult).
 
-    `m` is this world's MJX-JAX model (IK, plan, verdicts). With `sim` (impl="warp") the steps
-    run on sim.m (MJX-Warp) and the dict also holds `overflow` () bool: a contact or constraint
-    buffer overflowed (see warp_backend); such a world is reported as diverged.
+    `planned` is plan_and_solve's output for this world when it was computed beforehand
+    (evaluate.py does, in a separately compiled stage); None computes it here.
+    With `sim` (impl="warp") `m` is this world's MJX-Warp model and `planned` is required (the
+    IK differentiates through MJX-JAX kinematics); the dict then also holds `overflow` () bool:
+    a contact or constraint buffer overflowed (see warp_backend); such a world is diverged.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
     `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
     `object_pos` (T, 3), the object's position after each step (for comparing trajectories).
     """
+    if sim is not None and planned is None:
+        raise ValueError("rollout: sim (impl='warp') needs `planned` (plan_and_solve on the "
+                         "MJX-JAX model)")
     tl = Timeline.of(cfg)
     dt = size.dtype
-    plan, path, ik = plan_and_solve(scene, m, size, cfg)
+    plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned
     q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
     q_over = ik["q_overshoot"]
     wrist_start, wrist = plan["wrist_start"], plan["wrist"]
@@ -165,11 +170,10 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
     qpos0 = qpos0.at[scene.finger_qpos].set(q_open)
     qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
-    ms = m if sim is None else sim.m  # the model the physics steps with
     d0 = mjx.make_data(m) if sim is None else empty_data(scene, sim.cap.naconmax, sim.cap.njmax)
     d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
                     .at[scene.finger_act].set(q_open))
-    d0 = mjx.forward(ms, d0)
+    d0 = mjx.forward(m, d0)
     tips0 = d0.site_xpos[scene.tip_site]
 
     zeros5 = jnp.zeros(5, dt)
@@ -205,8 +209,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         force = jax.random.uniform(jax.random.fold_in(key, t), (3,), dt,
                                    -cfg.perturb_force, cfg.perturb_force)
         force = jnp.where(t >= tl.pert0, force, 0.0)
-        d_new = mjx.step(ms, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
-                                       .set(force)))
+        d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
+                                      .set(force)))
         ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
               & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
         warp_new, slots = {}, None
@@ -242,7 +246,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
 
         new = dict(
-            **warp_new, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid, tip_prev=tips,
+            **warp_new, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid,
+            tip_prev=tips,
             tip_start=jnp.where(t == tl.close0 - 1, tips, carry["tip_start"]),
             path_len=carry["path_len"] + jnp.where(closing, step_len, 0.0),
             tip_judge=jnp.where(at_judge, tips, carry["tip_judge"]),
@@ -298,7 +303,7 @@ def _force_test(scene, cfg, m, c, lift_passed, sim=None):
     else:
         n = len(DIRECTION_VECTORS)
         d = with_state(empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax), d)
-        m6, axes = tile_fields(sim.m, BATCHED_FIELDS, n)
+        m6, axes = tile_fields(m, BATCHED_FIELDS, n)
         margin, passed, over = force_test(m6, d, *args, model_axes=axes,
                                           overflow_fn=buffer_overflow)
         extra = dict(force_overflow=jnp.any(over))

@@ -197,8 +197,8 @@ def tile_fields(m: mjx.Model, fields, n: int):
 
 
 class WarpSim(NamedTuple):
-    """What the per-world rollout steps with under impl="warp" (rollout.rollout's `sim`)."""
+    """What the per-world rollout needs under impl="warp" besides its MJX-Warp model
+    (rollout.rollout's `sim`)."""
 
-    m: mjx.Model  # this world's MJX-Warp model (object fields batched by the outer vmap)
     world: jax.Array  # () int32, this world's index in the warp call (0..nworld-1)
     cap: Capacity
