@@ -4,10 +4,10 @@
 
 MJX: full grasp rollouts (plan, IK, approach, close, lift, perturbation) of the cracker box,
 batch by batch; the first call's time is reported as compile time. `--impls warp` steps on
-MJX's MuJoCo Warp backend (--warp-contacts / --warp-njmax size its buffers: GraspConfig.warp_*). MuJoCo C: the controls and
-object forces of `--c-worlds` MJX rollouts are recorded and replayed open-loop with
-mujoco.rollout, on one thread and on every host thread, so both engines integrate the same
-model through the same inputs. The replay also gives a small cross-check: the lift verdict
+MJX's MuJoCo Warp backend (--warp-contacts / --warp-njmax size its buffers: GraspConfig.warp_*).
+MuJoCo C: the controls and object forces of `--c-worlds` MJX rollouts are recorded and
+replayed open-loop with mujoco.rollout, on one thread and on every host thread, so both engines
+integrate the same model through the same inputs. The replay also gives a small cross-check: the lift verdict
 recomputed from the C trajectories.
 """
 
