@@ -1,20 +1,21 @@
 """What GraspConfig(impl="warp") needs beyond impl="jax": MJX's MuJoCo Warp backend.
 
-The IK and the grasp plan keep running on the MJX-JAX model (they differentiate through
-forward kinematics); every physics step (the rollout and the force test) runs on an MJX-Warp
-model and Data built from the same MjModel, with the same friction and per-world object fields.
+The IK and the grasp plan keep running on the MJX-JAX model in evaluate.py's planning stage
+(they differentiate through forward kinematics); every physics step (the rollout and the force
+test) runs on an MJX-Warp model and Data built from the same MjModel, with the same friction
+and per-world object fields (scene.batch_models works on either).
 
 Two things differ from MJX-JAX inside the vmapped per-world function:
   * Contacts are not per world. MJX-Warp writes the contacts of all B worlds into one buffer of
     `naconmax` slots (d._impl.contact__*, unbatched under vmap, `nacon` of them in use, each
-    tagged with contact__worldid). `WorldContacts` sorts that buffer by world once per step
+    tagged with contact__worldid). `world_contacts` sorts that buffer by world once per step
     (unbatched: computed once for all worlds) and each world then gathers its own K slots
     through its world index, so a step costs O(naconmax log naconmax + B K), not O(B naconmax).
     Constraint rows (efc_*) are per world, njmax of them.
   * Buffers can overflow: more contacts than naconmax, rows than njmax (MJX-Warp then drops
     contacts or rows and sets bits of the per-world d._impl.overflow), or more hand-object
-    contacts in a world than the K slots gathered. `overflowed` reads both; the rollout
-    reports such a world in GraspResult.overflow and as diverged.
+    contacts in a world than the K slots gathered (`buffer_overflow`, WorldContacts.truncated);
+    the rollout reports such a world in GraspResult.overflow and as diverged.
 Data fields without a per-world batch dimension (contacts) must never get one: merge Data with
 Data.where, never with a tree_map over every leaf.
 """
@@ -113,7 +114,7 @@ def _template(scene: Scene, njmax: int) -> mjx.Data:
     require_warp()
     with jax.ensure_compile_time_eval():
         return mjx.make_data(scene.mj_model, impl="warp", naconmax=1, njmax=njmax,
-                         device=jax.local_devices()[0])
+                             device=jax.local_devices()[0])
 
 
 def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
