@@ -3,10 +3,11 @@
     python benchmarks/throughput.py --batches 1024 4096 --out benchmarks/results/throughput.json
 
 MJX: full grasp rollouts (plan, IK, approach, close, lift, perturbation) of the cracker box,
-batch by batch; the first call's time is reported as compile time. MuJoCo C: the controls and
-object forces of `--c-worlds` MJX rollouts are recorded and replayed open-loop with
-mujoco.rollout, on one thread and on every host thread, so both engines integrate the same
-model through the same inputs. The replay also gives a small cross-check: the lift verdict
+batch by batch; the first call's time is reported as compile time. `--impls warp` steps on
+MJX's MuJoCo Warp backend (--warp-contacts / --warp-njmax size its buffers: GraspConfig.warp_*).
+MuJoCo C: the controls and object forces of `--c-worlds` MJX rollouts are recorded and
+replayed open-loop with mujoco.rollout, on one thread and on every host thread, so both engines
+integrate the same model through the same inputs. The replay also gives a small cross-check: the lift verdict
 recomputed from the C trajectories.
 """
 
@@ -60,7 +61,9 @@ def mjx_throughput(scene, batch, repeats, cfg, chunk=0):
     stats = jax.devices()[0].memory_stats() or {}
     if "peak_bytes_in_use" in stats:
         mem = stats["peak_bytes_in_use"] / 2**30
-    return dict(engine=f"mjx-{cfg.impl}", batch=batch, chunk=step, compile_s=compile_s - t,
+    overflow = sum(0 if p.overflow is None else int(np.count_nonzero(np.asarray(p.overflow)))
+                   for p in parts)
+    return dict(engine=f"mjx-{cfg.impl}", batch=batch, chunk=step, overflowed=overflow, compile_s=compile_s - t,
                 first_call_s=compile_s, seconds=t, rollouts_per_s=batch / t,
                 steps_per_s=batch * steps / t, steps_per_rollout=steps, peak_gib=mem,
                 success_rate=float(np.mean(success)),
@@ -147,6 +150,10 @@ def main(argv=None):
                    help=".npz of recorded replay inputs: read if it exists, else written")
     p.add_argument("--impls", nargs="+", default=["jax"], choices=mg.config.IMPLS,
                    help="MJX backends to time, one after another")
+    p.add_argument("--warp-contacts", type=int, default=0, metavar="N",
+                   help="impl warp: contact slots per world (0: the model's full capacity, 38)")
+    p.add_argument("--warp-njmax", type=int, default=0, metavar="N",
+                   help="impl warp: constraint rows per world (0: as impl jax, 252)")
     p.add_argument("--chunk", type=int, default=0,
                    help="worlds per compiled call (0: the whole batch in one call)")
     p.add_argument("--out", type=pathlib.Path,
@@ -165,7 +172,8 @@ def main(argv=None):
             versions={k: v.__version__ for k, v in dict(jax=jax, mujoco=mujoco, mjxgrasp=mg).items()}),
             indent=2))
 
-    base = mg.GraspConfig(force_test=a.force_test)
+    base = mg.GraspConfig(force_test=a.force_test, warp_contacts=a.warp_contacts,
+                          warp_njmax=a.warp_njmax)
     if not a.no_c:  # first: the ratio needs it even if the MJX rows run out of time
         c_rows, check = c_replay(scene, a.c_worlds, base, a.threads, a.c_inputs)
         rows += c_rows
