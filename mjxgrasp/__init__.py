@@ -7,11 +7,14 @@
 
 import os as _os
 
-# XLA:CPU's multi-threaded Eigen pool can wedge for good while a compiled vmapped rollout
-# executes (every thread parked in a futex wait right after the compile; seen on 2-core machines,
-# also reported for other vmapped JAX programs: PyAutoLabs/PyAutoFit#1528). Single-threaded Eigen
-# avoids it and costs little here (the worlds' small matrices gain nothing from a pool). It only
-# takes effect if set before JAX starts its CPU backend; an explicit setting is kept.
+# XLA:CPU hangs for good when jaxlib 0.10's LAPACK kernels re-enter its intra-op thread pool
+# (mjxgrasp/_cpu_linalg.py): lower CPU linear algebra without them.
+from mjxgrasp import _cpu_linalg  # noqa: E402, F401  (before anything is compiled)
+
+# Single-threaded Eigen on XLA:CPU as well: another project traced a hang of the same kind (a
+# kernel fanning out into the pool it runs on) and measured this flag removing it
+# (PyAutoLabs/PyAutoFit#1528); it costs nothing measurable here. It only takes effect if set
+# before JAX parses its flags; an explicit setting is kept.
 if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "")
                                 + " --xla_cpu_multi_thread_eigen=false").strip()
