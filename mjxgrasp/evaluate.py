@@ -58,6 +58,10 @@ class GraspResult:
     | overflow              | (B,) bool    | impl="warp" only (None under "jax"): MJX-Warp's contact or |
     |                       |              | constraint buffers overflowed in this world (contacts were |
     |                       |              | dropped); it is also `diverged`. See GraspConfig.warp_*    |
+    | peak_contacts         | (B,) int32   | impl="warp" only: most active contacts (every pair, table  |
+    |                       |              | included) this world had in one step of the protocol       |
+    | peak_rows             | (B,) int32   | impl="warp" only: most constraint rows in one step; with   |
+    |                       |              | peak_contacts, what warp_contacts / warp_njmax must hold   |
     """
 
     success: jax.Array
@@ -85,6 +89,8 @@ class GraspResult:
     wrench_test_passed: Optional[jax.Array] = None
     trajectory: Optional[jax.Array] = None
     overflow: Optional[jax.Array] = None
+    peak_contacts: Optional[jax.Array] = None
+    peak_rows: Optional[jax.Array] = None
 
     def to_numpy(self) -> dict:
         """The fields as a dict of numpy arrays (trajectory omitted when not recorded)."""
@@ -226,17 +232,24 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
                 for i in range(0, size.shape[0], chunk)]
         return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
     dtype = np.dtype(jnp.zeros(()).dtype)
-    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
-    fn = _compiled(scene, static, record_controls, mesh)
     b = size.shape[0]
     pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
     size_n = size[pad].astype(dtype)
-    out = fn(place(size_n, mesh, True),
-             place(seed[pad].astype(np.uint32), mesh, True),
-             _plan(scene, size_n, cfg, mesh),
-             place(np.asarray(cfg.friction, dtype), mesh, False),
-             place(np.asarray(cfg.object_mass, dtype), mesh, False))
+    out = _simulate(scene, size_n, seed[pad], _plan(scene, size_n, cfg, mesh), cfg, mesh,
+                    record_controls)
     return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
+
+
+def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: GraspConfig,
+              mesh, record_controls: bool = False):
+    """The compiled simulation stage on every row of size (n, 3) with its plan (_plan)."""
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    fn = _compiled(scene, static, record_controls, mesh)
+    return fn(place(np.asarray(size, dtype), mesh, True),
+              place(np.asarray(seed).astype(np.uint32), mesh, True), planned,
+              place(np.asarray(cfg.friction, dtype), mesh, False),
+              place(np.asarray(cfg.object_mass, dtype), mesh, False))
 
 
 def _cpu_chunk() -> int:

@@ -31,8 +31,8 @@ from mjxgrasp.failures import FAILURE_CODES, failure_code
 from mjxgrasp.ik import fingertip_fn, solve_fingertips
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import BATCHED_FIELDS, Scene, resting_object_qpos
-from mjxgrasp.warp_backend import (WarpSim, buffer_overflow, empty_data, tile_fields,
-                                   with_state, world_contacts)
+from mjxgrasp.warp_backend import (WarpSim, buffer_overflow, empty_data, freeze_state,
+                                   tile_fields, with_state, world_contacts_rows, world_usage)
 from mjxgrasp.wrench import DIRECTION_VECTORS, force_test
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
@@ -178,7 +178,9 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
 
     zeros5 = jnp.zeros(5, dt)
     n_con = d0._impl.contact.dist.shape[0] if sim is None else sim.cap.hand_slots
-    warp_carry = {} if sim is None else dict(overflow=jnp.array(False))
+    warp_carry = {} if sim is None else dict(overflow=jnp.array(False),
+                                             peak_contacts=jnp.array(0, jnp.int32),
+                                             peak_rows=jnp.array(0, jnp.int32))
     carry0 = dict(**warp_carry,
         d=d0, alpha=zeros5, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
         tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
@@ -215,14 +217,18 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
               & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
         warp_new, slots = {}, None
         if sim is not None:
-            wc = world_contacts(scene, d_new, sim.world, sim.cap)
+            wc = world_contacts_rows(scene, d_new, sim.cap)
             slots = wc.slots
             warp_new["overflow"] = carry["overflow"] | buffer_overflow(d_new) | wc.truncated
             ok = ok & ~warp_new["overflow"]  # dropped contacts: nothing after is trusted
+            n_con, n_rows = world_usage(d_new, sim.cap)
+            warp_new["peak_contacts"] = jnp.maximum(carry["peak_contacts"], n_con)
+            warp_new["peak_rows"] = jnp.maximum(carry["peak_rows"], n_rows)
         diverged = carry["diverged"] | ~ok
-        # a diverged world is frozen at its last finite state so nothing non-finite spreads
-        # (Data.where: MJX-Warp's shared contact buffer must keep no per-world dimension)
-        d_new = d_new.where(diverged, d)
+        # a diverged world is frozen at its last finite state so nothing non-finite spreads.
+        # MJX-Warp: only the state fields (the rest is recomputed from them at the next step;
+        # the shared contact buffer must keep no per-world dimension); MJX-JAX: all of Data.
+        d_new = d_new.where(diverged, d) if sim is None else freeze_state(d_new, d, diverged)
 
         con = hand_contacts(scene, d_new, slots)
         touching = finger_touching(con)
@@ -267,7 +273,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
     out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0] if record_controls else ys, m, size)
     if sim is not None:
-        out["overflow"] = carry["overflow"]
+        out.update(overflow=carry["overflow"], peak_contacts=carry["peak_contacts"],
+                   peak_rows=carry["peak_rows"])
     if cfg.force_test:
         out.update(_force_test(scene, cfg, m, carry, out["lift_passed"], sim))
         if sim is not None:
@@ -305,7 +312,7 @@ def _force_test(scene, cfg, m, c, lift_passed, sim=None):
         d = with_state(empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax), d)
         m6, axes = tile_fields(m, BATCHED_FIELDS, n)
         margin, passed, over = force_test(m6, d, *args, model_axes=axes,
-                                          overflow_fn=buffer_overflow)
+                                          overflow_fn=buffer_overflow, freeze_fn=freeze_state)
         extra = dict(force_overflow=jnp.any(over))
     return dict(force_margin=jnp.where(ok, margin, 0.0),
                 wrench_test_passed=ok & jnp.all(passed), **extra)

@@ -120,9 +120,13 @@ def _template(scene: Scene, njmax: int) -> mjx.Data:
 def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
     """Fresh MJX-Warp Data (the model's qpos0) with `naconmax` contact slots for all worlds
     and `njmax` constraint rows per world; per-world fields have no batch dimension."""
-    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
+    return grow_contacts(_template(scene, njmax), naconmax)
 
-    t = _template(scene, njmax)
+
+def grow_contacts(t: mjx.Data, naconmax: int) -> mjx.Data:
+    """MJX-Warp Data `t` made with one contact slot, its contact fields broadcast to
+    `naconmax` slots inside the trace."""
+    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
 
     def grow(path, x):
         if tree_path_to_attr_str(path).startswith("contact__") and x.shape[:1] == (1,):
@@ -131,6 +135,20 @@ def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
 
     d = jax.tree_util.tree_map_with_path(grow, t)
     return d.replace(_impl=d._impl.replace(naconmax=int(naconmax), naccdmax=int(naconmax)))
+
+
+# What the next step is computed from: a world frozen in these stays at its last finite state.
+STATE_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "time")
+
+
+def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:
+    """`d_new` with the state fields (STATE_FIELDS) of `d` where `frozen` (() bool, per world).
+
+    Everything else MuJoCo recomputes from these at the next step, so a frozen world steps
+    from its last finite state again; selecting these few fields instead of the whole Data
+    (Data.where) moves a few hundred bytes a world per step instead of ~75 kB."""
+    return d_new.replace(**{f: jnp.where(frozen, getattr(d, f), getattr(d_new, f))
+                            for f in STATE_FIELDS})
 
 
 def with_state(d: mjx.Data, state: mjx.Data) -> mjx.Data:
@@ -178,6 +196,53 @@ def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -
     k = jnp.arange(cap.hand_slots, dtype=jnp.int32)
     slots = jnp.where(k < count, order[jnp.minimum(s + k, n - 1)], -1)
     return WorldContacts(slots=slots, truncated=count > cap.hand_slots)
+
+
+# MuJoCo's constraint types of contact rows (mjtConstraint): frictionless, pyramidal, elliptic.
+_CONTACT_ROW_TYPES = (5, 6, 7)
+
+
+def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContacts:
+    """`world_contacts` read through this world's own constraint rows instead of a sort.
+
+    MuJoCo Warp gives every active contact (dist < margin - gap, here dist < 0) a contiguous
+    block of its world's efc rows and records the buffer index in efc__id; the block's first
+    row is the contact's efc_address[0]. So a world finds its contacts among its njmax rows,
+    O(B njmax) for all worlds and no global sort; every contact that has rows is found (one
+    whose rows did not fit is an overflow, reported by buffer_overflow). Called per world
+    under vmap; the slots are in row order, not buffer order.
+    """
+    i = d._impl
+    cid, first = _contact_rows(d, cap)
+    g1, g2 = i.contact__geom[cid, 0], i.contact__geom[cid, 1]
+    obj = scene.object_geom
+    other = jnp.where(g1 == obj, g2, g1)
+    geom_finger = jnp.asarray(scene.geom_finger)
+    hand = ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+    keep = first & hand & (i.contact__dist[cid] < 0)
+    count = jnp.sum(keep, dtype=jnp.int32)
+    (idx,) = jnp.nonzero(keep, size=cap.hand_slots, fill_value=-1)
+    slots = jnp.where(idx >= 0, cid[jnp.maximum(idx, 0)], -1).astype(jnp.int32)
+    return WorldContacts(slots=slots, truncated=count > cap.hand_slots)
+
+
+def _contact_rows(d: mjx.Data, cap: Capacity):
+    """(njmax,) buffer index each efc row refers to, and (njmax,) bool: the row is the first
+    row of a contact (one True per contact of this world that has rows)."""
+    i = d._impl
+    rows = jnp.arange(cap.njmax, dtype=jnp.int32)
+    cid = jnp.clip(i.efc__id, 0, cap.naconmax - 1)
+    typ = i.efc__type
+    is_contact = functools.reduce(jnp.logical_or, [typ == c for c in _CONTACT_ROW_TYPES])
+    first = is_contact & (rows < i.nefc) & (i.contact__efc_address[cid, 0] == rows)
+    return cid, first
+
+
+def world_usage(d: mjx.Data, cap: Capacity) -> tuple[jax.Array, jax.Array]:
+    """(contacts, rows) this world uses after a step: its active contacts of every pair (table
+    included) and its constraint rows; () int32 each, per world under vmap. Their peaks over a
+    rollout say how small GraspConfig.warp_contacts / warp_njmax can be."""
+    return jnp.sum(_contact_rows(d, cap)[1], dtype=jnp.int32), d._impl.nefc.astype(jnp.int32)
 
 
 def buffer_overflow(d: mjx.Data) -> jax.Array:

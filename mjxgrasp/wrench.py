@@ -46,7 +46,8 @@ def force_profile(k, steps: int, required, cap):
 
 def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array], jax.Array],
                required, cap, steps: int, slip: float, max_speed: float = 50.0,
-               model_axes=None, overflow_fn: Callable[[mjx.Data], jax.Array] | None = None):
+               model_axes=None, overflow_fn: Callable[[mjx.Data], jax.Array] | None = None,
+               freeze_fn: Callable[[mjx.Data, mjx.Data, jax.Array], mjx.Data] | None = None):
     """Ramp a force on `body` along each of the six DIRECTION_VECTORS, from state `d`.
 
     Args:
@@ -62,6 +63,8 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
         warp_backend.tile_fields).
       overflow_fn: Data after a step -> () bool, a buffer overflow (MJX-Warp); with it a third
         output (6,) bool says whether each copy overflowed before it stopped.
+      freeze_fn: (new, old, frozen) -> Data, how a stopped copy keeps its state; default
+        new.where(frozen, old) (MJX-Warp: warp_backend.freeze_state).
     Returns:
       margin (6,) N: the largest force applied before the object slipped (or the simulation
       diverged) in each direction; passed (6,) bool: no slip through the hold at `required`;
@@ -86,7 +89,8 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
             # non-finite can leak out of it (Data.where: MJX-Warp's shared contact buffer
             # keeps no per-copy dimension)
             extra = () if overflow_fn is None else (c[3] | (~slipped & overflow_fn(d_new)),)
-            d_new = d_new.where(slip_now, dk)
+            d_new = (d_new.where(slip_now, dk) if freeze_fn is None
+                     else freeze_fn(d_new, dk, slip_now))
             return (d_new, margin, slip_now, *extra), slip_now
 
         c0 = (d, jnp.zeros((), dt), jnp.array(False))

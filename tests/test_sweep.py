@@ -216,9 +216,9 @@ def test_results_csv(full_run):
         for ax in "xyz":
             assert f"fingertip_error_xyz_{f}_{ax}" in rows
     # every GraspResult field but the trajectory is a column, as itself or per finger
-    # (overflow exists under impl="warp" only: None here)
+    # (overflow and the peaks exist under impl="warp" only: None here)
     for field in dataclasses.fields(GraspResult):
-        if field.name not in ("trajectory", "overflow"):
+        if field.name not in ("trajectory", "overflow", "peak_contacts", "peak_rows"):
             assert any(c == field.name or c.startswith(field.name + "_") for c in rows), field.name
     assert rows["success"].dtype == bool and rows["contact_count"].dtype == np.int64
     assert np.all(np.isfinite(rows["ik_residual"]))
