@@ -1,5 +1,6 @@
-"""Fingertip IK: Jacobians against mj_jacSite, success on reachable targets, honest residuals
-(recomputed with MuJoCo C kinematics), unreachable targets, batching, input checks.
+"""Fingertip IK: per-finger kinematics and Jacobians against mj_kinematics / mj_jacSite, success
+on reachable targets, honest residuals (recomputed with MuJoCo C kinematics), unreachable
+targets, batching, input checks.
 
 solve_ik is compiled twice per module (one batch of N_REACH + extra problems, and B = 1).
 """
@@ -11,13 +12,15 @@ import numpy as np
 import pytest
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.finger_kinematics import read_chains, tip_kinematics
 from mjxgrasp.ik import IKResult, fingertip_fn, solve_ik
 from mjxgrasp.scene import load_scene
 
 N_REACH = 200  # random reachable problems
 SUCCESS_TOL = 1e-4  # m
 JAC_TOL = 1e-6  # m/rad
+FK_TOL = 2e-6  # m and m/rad, float32 per-finger kinematics vs MuJoCo C float64
 RESIDUAL_ATOL = 2e-7  # m, MJX float32 kinematics vs MuJoCo C float64
 N_SPECIAL = 4  # home targets, 0.5 m away, inside the palm, scattered far
 N_AT_LIMITS = 16  # reachable, with about half of the joints at a limit
@@ -117,6 +120,70 @@ def test_jacobian_matches_mj_jacsite(scene):
             other[FINGER_JOINT_SLICES[FINGERS[k]]] = False
             assert np.all(jac[i, k][:, other] == 0)
     print(f"Jacobian max error vs mj_jacSite: {worst:.3g}")
+
+
+def test_finger_kinematics_match_mujoco_c(scene):
+    """Tip positions vs mj_kinematics and per-finger Jacobians vs mj_jacSite, at random angles
+    within the limits (and some on them) with the wrist away from home."""
+    m = scene.mj_model
+    rng = np.random.default_rng(11)
+    qs = random_q(scene, rng, 32)
+    qs[:4] = np.where(rng.random((4, 21)) < 0.5, scene.finger_lower, scene.finger_upper)
+    base = scene.home_qpos.copy()
+    base[scene.wrist_qpos] = [0.07, -0.04, 0.35]
+    fn = jax.jit(jax.vmap(lambda q: tip_kinematics(scene, jnp.asarray(base, jnp.float32), q)))
+    p, jac = map(np.asarray, fn(jnp.asarray(qs, jnp.float32)))  # (32, 5, 3), (32, 5, 3, 21)
+    d = mujoco.MjData(m)
+    jacp = np.zeros((3, m.nv))
+    worst_p = worst_j = 0.0
+    for i, q in enumerate(qs):
+        d.qpos[:] = base
+        d.qpos[scene.finger_qpos] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        np.testing.assert_allclose(p[i], d.site_xpos[scene.tip_site], atol=FK_TOL, rtol=0)
+        worst_p = max(worst_p, np.abs(p[i] - d.site_xpos[scene.tip_site]).max())
+        for k, s in enumerate(scene.tip_site):
+            mujoco.mj_jacSite(m, d, jacp, None, s)
+            sl = FINGER_JOINT_SLICES[FINGERS[k]]
+            want = jacp[:, scene.finger_dof[sl]]
+            np.testing.assert_allclose(jac[i, k][:, sl], want, atol=FK_TOL, rtol=0,
+                                       err_msg=f"tip {k} q {i}")
+            worst_j = max(worst_j, np.abs(jac[i, k][:, sl] - want).max())
+            other = np.ones(21, bool)
+            other[sl] = False
+            assert np.all(jac[i, k][:, other] == 0)
+    print(f"per-finger kinematics max error vs MuJoCo C: position {worst_p:.3g} m, "
+          f"Jacobian {worst_j:.3g} m/rad")
+
+
+def _hand_xml(thumb_yaw_type: str) -> str:
+    """A bare five-finger hand on a slide: the scene's joint and site names, 1 cm links."""
+    def chain(f, joints):
+        xml = ""
+        for j in joints:
+            kind = thumb_yaw_type if j == "thumb_yaw" else "hinge"
+            xml += f'<body pos="0 0 0.01"><joint name="{j}" type="{kind}"/><geom size="0.005"/>'
+        return xml + f'<site name="{f}_tip"/>' + "</body>" * len(joints)
+
+    fingers = "".join(chain(f, [j for j in FINGER_JOINTS if j.startswith(f)]) for f in FINGERS)
+    return (f'<mujoco><worldbody><body name="palm"><joint name="wrist_z" type="slide"/>'
+            f'<geom size="0.01"/>{fingers}</body></worldbody></mujoco>')
+
+
+def test_finger_kinematics_reject_other_joint_types():
+    def ids(m, kind, names):
+        return [mujoco.mj_name2id(m, kind, n) for n in names]
+
+    for kind, ok in (("hinge", True), ("ball", False)):
+        m = mujoco.MjModel.from_xml_string(_hand_xml(kind))
+        tips = ids(m, mujoco.mjtObj.mjOBJ_SITE, TIP_SITES)
+        qadr = m.jnt_qposadr[ids(m, mujoco.mjtObj.mjOBJ_JOINT, FINGER_JOINTS)]
+        if ok:
+            assert read_chains(m, tips, qadr).fingers.hinge.sum() == 21
+        else:
+            with pytest.raises(ValueError, match="'thumb_yaw' is a ball joint"):
+                read_chains(m, tips, qadr)
 
 
 def test_reachable_targets_solved(scene, problems):
