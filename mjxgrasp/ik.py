@@ -8,8 +8,9 @@ then the step is projected onto the box. Several starts run in parallel (the giv
 middle of the joint ranges); a finger whose steps keep being rejected before it meets the
 tolerance (a local minimum, typically against two limits) restarts from a random configuration
 inside the limits. Each finger keeps the first start that meets the tolerance, else the best
-point of the descents from q0 and mid-range. Jacobians are exact, by forward-mode
-differentiation through MJX kinematics (tests compare them with mj_jacSite).
+point of the descents from q0 and mid-range. Tip positions and Jacobians come from each
+finger's own chain (finger_kinematics.py, analytic; tests compare them with mj_kinematics and
+mj_jacSite); fingertip_fn, MJX kinematics of the whole model, is kept as the reference.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.finger_kinematics import tip_kinematics
 from mjxgrasp.scene import Scene
 
 _LAMBDA0 = 1e-4  # m^2, initial damping (J J^T is ~1e-2 m^2 for a 0.1 m finger)
@@ -78,10 +80,10 @@ def _limits(scene: Scene, dtype) -> tuple[jax.Array, jax.Array]:
     return jnp.asarray(lo_d), jnp.asarray(hi_d)
 
 
-def solve_fingertips(scene: Scene, m: mjx.Model, qpos_base: jax.Array, targets: jax.Array,
-                     q0: jax.Array, iterations: int, tolerance: float) -> IKResult:
-    """Solve one problem: targets (5, 3) world tip positions from q0 (21,); pure JAX."""
-    tips = fingertip_fn(scene, m, qpos_base)
+def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0: jax.Array,
+                     iterations: int, tolerance: float) -> IKResult:
+    """Solve one problem: targets (5, 3) world tip positions from q0 (21,), every other joint
+    at qpos_base (nq,); pure JAX."""
     lo, hi = _limits(scene, targets.dtype)
     q0 = jnp.clip(q0.astype(targets.dtype), lo, hi)
     starts = jnp.stack([q0, (lo + hi) / 2])  # (S, 21)
@@ -89,7 +91,7 @@ def solve_fingertips(scene: Scene, m: mjx.Model, qpos_base: jax.Array, targets: 
     slices = [FINGER_JOINT_SLICES[f] for f in FINGERS]
 
     def evaluate(q):  # (21,) -> tip errors (5, 3), Jacobian (5, 3, 21)
-        p, J = tips(q), jax.jacfwd(tips)(q)
+        p, J = tip_kinematics(scene, qpos_base, q)
         return targets - p, J
 
     eval_s = jax.vmap(evaluate)
@@ -189,12 +191,11 @@ def _check_array(x, name: str, shape_tail: tuple[int, ...]) -> np.ndarray:
 
 @functools.lru_cache(maxsize=16)
 def _compiled_solve_ik(scene: Scene, iterations: int, tolerance: float):
-    m = scene.mjx_model
     qbase = jnp.asarray(scene.home_qpos)
 
     def one(targets, q0):
-        return solve_fingertips(scene, m, qbase.astype(targets.dtype), targets, q0,
-                                iterations, tolerance)
+        return solve_fingertips(scene, qbase.astype(targets.dtype), targets, q0, iterations,
+                                tolerance)
 
     return jax.jit(jax.vmap(one))
 

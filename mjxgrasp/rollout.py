@@ -28,7 +28,8 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
 from mjxgrasp.failures import FAILURE_CODES, failure_code
-from mjxgrasp.ik import fingertip_fn, solve_fingertips
+from mjxgrasp.finger_kinematics import tip_kinematics
+from mjxgrasp.ik import solve_fingertips
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import BATCHED_FIELDS, Scene, resting_object_qpos
 from mjxgrasp.warp_backend import (WarpSim, buffer_overflow, empty_data, tile_fields,
@@ -82,7 +83,10 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     press the fingertip along the inward normal only (dq = K^-1 J^T n f, with f such that the
     commanded tip displacement along n is cfg.squeeze), so the squeeze neither slides nor rolls
     the pad along the surface. The overshoot pose extends that offset by max_overshoot.
+    Tip positions and Jacobians come from the fingers' own chains (finger_kinematics.py): `m`
+    is not read, the hand's kinematics being the same in every world's model.
     """
+    del m
     dt = size.dtype
     wrist = planner.plan_grasp(scene, size, cfg)["wrist"]  # the same for every thumb depth
     qbase = jnp.asarray(scene.home_qpos, dt)
@@ -90,7 +94,7 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     qbase = qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
 
     def ik(targets, q0):
-        return solve_fingertips(scene, m, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
+        return solve_fingertips(scene, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
 
     def attempt(depth):
         plan = planner.plan_grasp(scene, size, cfg, depth)
@@ -107,7 +111,7 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     plan, pre, sols = jax.tree_util.tree_map(lambda x: x[pick], (plans, pres, solss))
     q_contact = sols.q[-1]
 
-    J = jax.jacfwd(fingertip_fn(scene, m, qbase))(q_contact)  # (5, 3, 21)
+    J = tip_kinematics(scene, qbase, q_contact)[1]  # (5, 3, 21)
     kp = jnp.asarray(scene.mj_model.actuator_gainprm[scene.finger_act, 0], dt)  # (21,) N m/rad
     lo = jnp.asarray(scene.finger_lower, dt)
     hi = jnp.asarray(scene.finger_upper, dt)
@@ -144,7 +148,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     `planned` is plan_and_solve's output for this world when it was computed beforehand
     (evaluate.py does, in a separately compiled stage); None computes it here.
     With `sim` (impl="warp") `m` is this world's MJX-Warp model and `planned` is required (the
-    IK differentiates through MJX-JAX kinematics); the dict then also holds `overflow` () bool:
+    planning stage computes it); the dict then also holds `overflow` () bool:
     a contact or constraint buffer overflowed (see warp_backend); such a world is diverged.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
