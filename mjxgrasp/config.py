@@ -10,7 +10,7 @@ import dataclasses
 import math
 
 PROTOCOLS = ("lift", "paper")
-IMPLS = ("jax", "warp")
+IMPLS = ("auto", "jax", "warp")
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 
@@ -39,14 +39,20 @@ class GraspConfig:
 
     # --- protocol and backend
     protocol: str = "lift"  # "lift": held off the table (physical verdict); "paper": on the table
-    impl: str = "jax"  # MJX backend: "jax" (CPU/GPU, differentiable) or "warp" (MuJoCo Warp:
-    # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra)
+    impl: str = "auto"  # MJX backend: "jax" (CPU/GPU, differentiable), "warp" (MuJoCo Warp:
+    # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
+    # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
+    # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
-    warp_contacts: int = 0  # contact slots per world (naconmax = warp_contacts x B); 0: the
+    # Defaults sized from what grasps use (issue 14: a mixed batch of boxes 30-120 mm, frictions
+    # 0.3-1, masses 0.2-5 kg peaked at 11 active contacts, table ones included, and 68 rows in a
+    # world, CPU, 2026-12-15; GraspResult.peak_contacts / peak_rows report them per rollout).
+    warp_contacts: int = 16  # contact slots per world (naconmax = warp_contacts x B); 0: the
     # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
-    warp_njmax: int = 0  # constraint rows per world; 0: as many as impl="jax" allocates (252)
+    warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
+    # 0: as many as impl="jax" allocates (252)
 
     # --- physics of the hand-object contact
     friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0); their

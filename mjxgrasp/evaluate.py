@@ -16,7 +16,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.rollout import plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
-from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, warp_model
+from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, resolve_impl, warp_model
 
 
 @jax.tree_util.register_dataclass
@@ -294,6 +294,7 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     cfg = GraspConfig() if cfg is None else cfg
     if not isinstance(cfg, GraspConfig):
         raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
+    cfg = resolve_impl(cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
     res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
@@ -312,7 +313,7 @@ def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
         warnings.warn(
             f"impl='warp': {k} of {res.overflow.shape[0]} rollouts overflowed MJX-Warp's contact "
             f"or constraint buffers (GraspConfig.warp_contacts={cfg.warp_contacts}, "
-            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity); they are reported "
+            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity: 38 and 252); they are reported "
             "as diverged (GraspResult.overflow). Raise those settings.",
             RuntimeWarning, stacklevel=3)
 
@@ -339,7 +340,7 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     object's centre of mass (xfrc_applied of the object body) and the object's position after
     each step. The force test (if any) is not part of the recording.
     """
-    cfg = GraspConfig() if cfg is None else cfg
+    cfg = resolve_impl(GraspConfig() if cfg is None else cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
     n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp

@@ -228,9 +228,10 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     seeds = _seed_array(seeds)
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
         raise ValueError("seeds must be integers in [0, 2**31)")
-    if cfg.impl == "warp":  # fail before anything is written
-        from mjxgrasp.warp_backend import require_warp  # noqa: PLC0415 (imports jax)
+    from mjxgrasp.warp_backend import require_warp, resolve_impl  # noqa: PLC0415 (imports jax)
 
+    cfg = resolve_impl(cfg)  # summary.json and the resume fingerprint name the backend that ran
+    if cfg.impl == "warp":  # fail before anything is written
         require_warp("cfg.impl")
     batch_size = int(batch_size)
     out = Path(out)

@@ -168,9 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="success verdict: 'lift' (object lifted off the table and held through "
                         "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
                         "object on the table) (default: the preset's)")
-    p.add_argument("--impl", choices=IMPLS, default="jax",
-                   help="MJX backend: 'jax' (CPU or GPU) or 'warp' (MuJoCo Warp: NVIDIA GPU, "
-                        "or small CPU batches; needs warp-lang) (default jax)")
+    p.add_argument("--impl", choices=IMPLS, default="auto",
+                   help="MJX backend: 'jax' (CPU or GPU), 'warp' (MuJoCo Warp: NVIDIA GPU, "
+                        "or small CPU batches; needs warp-lang) or 'auto': warp on a GPU where "
+                        "warp-lang is installed, else jax (default auto; summary.json's config "
+                        "says which ran)")
     p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
                    help="worlds simulated per call; the study is split into batches of B (the last "
                         "one padded) and each finished batch is saved at once. Bigger is faster "

@@ -54,6 +54,15 @@ def require_warp(name: str = "impl") -> None:
                          "an NVIDIA GPU, or the CPU for small batches); use impl='jax'")
 
 
+def resolve_impl(cfg):
+    """cfg (GraspConfig) with impl "auto" replaced by the backend that runs: "warp" where JAX's
+    default backend is a GPU and warp-lang is installed, else "jax"."""
+    if cfg.impl != "auto":
+        return cfg
+    fast = jax.default_backend() == "gpu" and warp_available()
+    return cfg.replace(impl="warp" if fast else "jax")
+
+
 @functools.lru_cache(maxsize=8)
 def warp_model(scene: Scene) -> mjx.Model:
     """The scene's MJX-Warp model (float32) on this process's first local device."""
@@ -103,8 +112,10 @@ def capacity(scene: Scene, nworld: int, contacts_per_world: int = 0, njmax: int 
     model can generate, one slot each, and the constraint rows they need)."""
     n_all, n_hand = _contact_pairs(scene)
     per = contacts_per_world or n_all
+    # a world with more hand-object contacts than it has slots on average is truncated and
+    # reported (WorldContacts.truncated), never silently cut
     return Capacity(nworld=int(nworld), naconmax=int(per) * int(nworld),
-                    njmax=int(njmax or _default_njmax(scene)), hand_slots=n_hand)
+                    njmax=int(njmax or _default_njmax(scene)), hand_slots=min(n_hand, int(per)))
 
 
 @functools.lru_cache(maxsize=16)

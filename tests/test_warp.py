@@ -113,7 +113,9 @@ def _worlds(scene, heights, naconmax, hand_slots=None):
         d = mjx.step(m, d0.replace(qpos=q.at[oz].set(z), ctrl=jnp.asarray(scene.home_ctrl)))
         wc = wb.world_contacts(scene, d, w, cap)
         con = hand_contacts(scene, d, wc.slots)
-        return wc.slots, wc.truncated, wb.buffer_overflow(d), con.mask, d
+        rows = wb.world_contacts_rows(scene, d, cap)  # what the rollout uses
+        return (wc.slots, wc.truncated, wb.buffer_overflow(d), con.mask, d,
+                (rows.slots, rows.truncated, wb.world_usage(d, cap)))
 
     return jax.jit(jax.vmap(one))(jnp.asarray(heights, jnp.float32),
                                   jnp.arange(len(heights), dtype=jnp.int32))
@@ -124,8 +126,9 @@ HEIGHTS = [0.104, 0.26, 0.104, 0.245]
 
 
 def test_each_world_gathers_its_own_hand_contacts(scene):
-    slots, truncated, overflow, mask, d = _worlds(scene, HEIGHTS, 38 * len(HEIGHTS))
-    slots, mask = np.asarray(slots), np.asarray(mask)
+    slots, truncated, overflow, mask, d, (rows, rows_truncated, usage) = _worlds(
+        scene, HEIGHTS, 38 * len(HEIGHTS))
+    slots, mask, rows = np.asarray(slots), np.asarray(mask), np.asarray(rows)
     i = d._impl
     n = int(i.nacon[0])
     worldid, geom = np.asarray(i.contact__worldid)[:n], np.asarray(i.contact__geom)[:n]
@@ -138,19 +141,26 @@ def test_each_world_gathers_its_own_hand_contacts(scene):
         want = np.flatnonzero(hand & (worldid == w))
         got = slots[w][slots[w] >= 0]
         np.testing.assert_array_equal(np.sort(got), want, err_msg=f"world {w}")
+        # the same contacts found through the world's own constraint rows, without the sort
+        np.testing.assert_array_equal(np.sort(rows[w][rows[w] >= 0]), want, err_msg=f"world {w}")
+        # usage: every active contact of the world (table ones too); rows: 6 each (condim 6)
+        # and any joint-limit rows
+        n_all = np.sum((worldid == w) & (dist < 0))
+        assert int(usage[0][w]) == n_all and int(usage[1][w]) >= 6 * n_all, (w, usage)
         assert mask[w].sum() == len(want)
         assert (len(want) > 0) == (z > 0.2), (w, len(want))  # raised boxes touch the hand
 
 
 def test_overflow_is_detected(scene):
     # 12 contacts (4 per box on the table, 2 per box in the hand) in 8 slots
-    _, truncated, overflow, _, d = _worlds(scene, HEIGHTS, 8)
+    _, truncated, overflow, _, d, _ = _worlds(scene, HEIGHTS, 8)
     assert int(d._impl.nacon[0]) > 8
     assert np.asarray(overflow).all()  # one buffer for all worlds: every world is flagged
     # enough slots, but room for one hand contact per world: only the worlds in the hand
-    _, truncated, overflow, _, _ = _worlds(scene, HEIGHTS, 38 * len(HEIGHTS), hand_slots=1)
+    _, truncated, overflow, _, _, rows = _worlds(scene, HEIGHTS, 38 * len(HEIGHTS), hand_slots=1)
     assert not np.asarray(overflow).any()
     np.testing.assert_array_equal(np.asarray(truncated), np.array(HEIGHTS) > 0.2)
+    np.testing.assert_array_equal(np.asarray(rows[1]), np.array(HEIGHTS) > 0.2)
 
 
 def test_overflow_warning():
