@@ -164,7 +164,8 @@ def time_stages(scene, batch, cfg, repeats=1):
     size = mixed_sizes(batch).astype(dtype)
     seed = np.arange(batch, dtype=np.uint32)
     row = dict(batch=batch, impl=cfg.impl, force_test=cfg.force_test,
-               warp_contacts=cfg.warp_contacts, warp_njmax=cfg.warp_njmax)
+               warp_contacts=cfg.warp_contacts, warp_njmax=cfg.warp_njmax,
+               physics=getattr(cfg, "physics", "paper"))
     t0 = time.perf_counter()
     planned = jax.block_until_ready(ev._plan(scene, size, cfg, mesh))
     row["plan_first_s"] = time.perf_counter() - t0
@@ -197,6 +198,13 @@ def time_stages(scene, batch, cfg, repeats=1):
     row["failures"] = np.bincount(np.asarray(res.failure), minlength=len(mg.FAILURE_CAUSES)).tolist()
     row["overflowed"] = 0 if res.overflow is None else int(np.sum(np.asarray(res.overflow)))
     row["verdicts"] = "".join("1" if v else "0" for v in np.asarray(res.success))
+    row["failure_codes"] = "".join(str(int(v)) for v in np.asarray(res.failure))
+    for f in ("peak_contacts", "peak_rows"):
+        v = getattr(res, f, None)
+        if v is not None:
+            v = np.asarray(v)
+            row[f + "_max"], row[f + "_p99"] = int(v.max()), float(np.percentile(v, 99))
+            row[f + "_mean"] = float(v.mean())
     stats = jax.devices()[0].memory_stats() or {}
     row["peak_gib"] = stats.get("peak_bytes_in_use", 0) / 2**30
     return row
@@ -212,7 +220,8 @@ def main(argv=None):
                    help="buffer sizes for the pieces table (repeatable); default 38 252")
     p.add_argument("--only", nargs="*", help="substrings of variant names to run")
     p.add_argument("--stage-configs", nargs="+", default=["default"],
-                   help="'default' or contacts:njmax (warp buffer sizes), each force test off/on")
+                   help="'default' or GraspConfig fields as 'physics=fast,warp_contacts=16' "
+                        "(impl is warp), each with the force test as --force-test says")
     p.add_argument("--force-test", choices=["off", "on", "both"], default="both",
                    help="stages table: the simulation stage without and/or with the force test")
     p.add_argument("--threads", type=int, default=os.cpu_count())
@@ -251,10 +260,12 @@ def main(argv=None):
                     except Exception as e:  # keep going: one failing piece must not end the run
                         add(dict(table="pieces", batch=b, piece=piece, error=repr(e)[:400]))
     if "stages" in a.tables:
+        from agreement import parse_config  # noqa: PLC0415
+
         for spec in a.stage_configs:
-            per, nj = (0, 0) if spec == "default" else map(int, spec.split(":"))
+            base = mg.GraspConfig() if spec == "default" else parse_config(spec)
             for ft in {"off": (False,), "on": (True,), "both": (False, True)}[a.force_test]:
-                cfg = mg.GraspConfig(impl="warp", force_test=ft, warp_contacts=per, warp_njmax=nj)
+                cfg = base.replace(impl="warp", force_test=ft)
                 for b in a.batches:
                     try:
                         add(dict(table="stages", **time_stages(scene, b, cfg)))

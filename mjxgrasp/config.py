@@ -11,6 +11,7 @@ import math
 
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
+PHYSICS = ("paper", "fast")  # mjxgrasp.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 
@@ -43,6 +44,8 @@ class GraspConfig:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
     # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
     # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
+    physics: str = "paper"  # solver profile (mjxgrasp.physics): "paper" (the scene's settings) or
+    # "fast" (looser stopping tolerance; same contact model; passed the verdict gate)
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
@@ -103,6 +106,7 @@ class GraspConfig:
     def __post_init__(self) -> None:
         _choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
+        _choice("physics", self.physics, PHYSICS)
         _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
         _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)

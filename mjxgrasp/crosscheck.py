@@ -27,6 +27,7 @@ import numpy as np
 from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
+from mjxgrasp.physics import apply_physics
 from mjxgrasp.rollout import Timeline
 from mjxgrasp.scene import Scene, validate_sizes
 
@@ -34,10 +35,12 @@ STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
-def c_model(scene: Scene, size, mass: float, friction: float) -> mujoco.MjModel:
+def c_model(scene: Scene, size, mass: float, friction: float,
+            physics: str = "paper") -> mujoco.MjModel:
     """The scene compiled by MuJoCo C with the object box of full extents `size` (3,) m and
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
-    torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX)."""
+    torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
+    physics profile `physics` (mjxgrasp.physics, as MJX gets it)."""
     spec = mujoco.MjSpec.from_file(str(scene.path))
     g = spec.geom("object")
     g.size = np.asarray(size, np.float64) / 2
@@ -47,7 +50,7 @@ def c_model(scene: Scene, size, mass: float, friction: float) -> mujoco.MjModel:
     b0 = m.geom_friction[hand, :1]
     m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
     m.geom_friction[hand, 0] = friction
-    return m
+    return apply_physics(m, physics)
 
 
 def replay_inputs(scene: Scene, models, qpos0, ctrl, force):
@@ -184,7 +187,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     res = res.to_numpy()
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
               cfg.object_mass * float(np.prod(s) / np.prod(scene.nominal_size)) for s in size]
-    models = [c_model(scene, s, mass, cfg.friction) for s, mass in zip(size, masses)]
+    models = [c_model(scene, s, mass, cfg.friction, cfg.physics) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
     c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
     oq = scene.object_qpos

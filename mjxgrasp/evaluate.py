@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.rollout import plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
@@ -157,6 +158,17 @@ def _compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
     return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=1, n_replicated=0))
 
 
+@functools.lru_cache(maxsize=8)
+def jax_model(scene: Scene, physics: str = "paper"):
+    """The scene's MJX-JAX model under physics profile `physics` (scene.mjx_model for "paper")."""
+    if physics == "paper":
+        return scene.mjx_model
+    from mujoco import mjx  # noqa: PLC0415
+
+    with jax.ensure_compile_time_eval():
+        return mjx.put_model(physics_mj_model(scene, physics), device=jax.local_devices()[0])
+
+
 @functools.lru_cache(maxsize=32)
 def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
     if cfg.impl == "warp":
@@ -164,7 +176,7 @@ def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mes
 
     def run(size, seed, planned, friction, mass):
         if cfg.impl == "jax":
-            base = _with_friction(scene, scene.mjx_model, friction)
+            base = _with_friction(scene, jax_model(scene, cfg.physics), friction)
             m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
 
             def one(mw, s, k, p):
@@ -177,7 +189,7 @@ def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mes
             # holds this device's worlds: one warp call (its own contact buffer) per device.
             n = size.shape[0]
             cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
-            base = _with_friction(scene, warp_model(scene), friction)
+            base = _with_friction(scene, warp_model(scene, cfg.physics), friction)
             m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
 
             def one(mw, s, k, p, w):

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.config import IMPLS, PROTOCOLS, GraspConfig
+from mjxgrasp.config import IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
 from mjxgrasp.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
     AXES, parse_float, parse_grid, parse_size, parse_size_token, parse_sizes, unique_rows)
@@ -173,6 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "or small CPU batches; needs warp-lang) or 'auto': warp on a GPU where "
                         "warp-lang is installed, else jax (default auto; summary.json's config "
                         "says which ran)")
+    p.add_argument("--physics", choices=PHYSICS, default="paper",
+                   help="solver profile (mjxgrasp.physics): 'paper' (the scene's settings) or "
+                        "'fast' (looser solver tolerance, same contact model) (default paper)")
     p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
                    help="worlds simulated per call; the study is split into batches of B (the last "
                         "one padded) and each finished batch is saved at once. Bigger is faster "
@@ -235,7 +238,7 @@ def resolve(args: argparse.Namespace) -> dict:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
     seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
     cfg = GraspConfig(
-        protocol=args.protocol or preset["protocol"], impl=args.impl,
+        protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
     cfg = cfg.replace(force_test=args.force_test)
     if args.friction is not None:

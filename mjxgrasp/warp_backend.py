@@ -64,11 +64,15 @@ def resolve_impl(cfg):
 
 
 @functools.lru_cache(maxsize=8)
-def warp_model(scene: Scene) -> mjx.Model:
-    """The scene's MJX-Warp model (float32) on this process's first local device."""
+def warp_model(scene: Scene, physics: str = "paper") -> mjx.Model:
+    """The scene's MJX-Warp model (float32) under physics profile `physics` on this process's
+    first local device."""
+    from mjxgrasp.physics import physics_mj_model  # noqa: PLC0415
+
     require_warp()
     with jax.ensure_compile_time_eval():
-        m = mjx.put_model(scene.mj_model, impl="warp", device=jax.local_devices()[0])
+        m = mjx.put_model(physics_mj_model(scene, physics), impl="warp",
+                          device=jax.local_devices()[0])
     # No printf from the kernels (once per world and step on a GPU): overflows are read from
     # d._impl.overflow and reported per rollout; the solver's iteration limits are not errors.
     return m.replace(opt=m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0)))

@@ -1,0 +1,45 @@
+"""Physics profiles: named solver settings applied to the scene's MjModel before either engine
+sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
+
+  paper  the scene as written (condim 6 elliptic cones, Newton 30 iterations / 20 line-search,
+         tolerance 1e-8): the seed paper's contact model, and the reference
+  fast   the same contact model with the solver's stopping rule loosened (tolerance 1e-5,
+         MuJoCo's own default; line-search tolerance 0.1): the solver may stop once every world
+         has converged to that tolerance. It passed the verdict gate on the CPU (MuJoCo C replays
+         of 48 mixed worlds: success agreement 100% with the paper profile, object paths within
+         7.4 mm; benchmarks/physics_screen.py); its GPU speed is measured by
+         benchmarks/warp_profile.py. Cones, condim and iteration caps are not in it: each broke
+         the gate (condim 4 dropped every held box, 10 iterations diverged).
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+
+import mujoco
+
+PHYSICS = ("paper", "fast")
+
+# MjOption fields each profile sets (the scene's own values for "paper")
+PROFILES: dict[str, dict[str, float]] = {
+    "paper": {},
+    "fast": {"tolerance": 1e-5, "ls_tolerance": 0.1},
+}
+
+
+def apply_physics(m: mujoco.MjModel, physics: str) -> mujoco.MjModel:
+    """Set the options of profile `physics` on `m` in place; returns m."""
+    if physics not in PROFILES:
+        raise ValueError(f"physics must be one of {PHYSICS}, got {physics!r}")
+    for k, v in PROFILES[physics].items():
+        setattr(m.opt, k, v)
+    return m
+
+
+@functools.lru_cache(maxsize=16)
+def physics_mj_model(scene, physics: str) -> mujoco.MjModel:
+    """scene.mj_model itself for "paper", else a copy with the profile applied (cached)."""
+    if physics == "paper":
+        return scene.mj_model
+    return apply_physics(copy.copy(scene.mj_model), physics)
