@@ -42,3 +42,53 @@ def test_step_profile_smoke(tmp_path):
                                 "--out", str(out)])
     rows = json.loads(out.read_text())["rows"]
     assert len(rows) == 1 and rows[0]["finite"] and rows[0]["contacts_active"] >= 4
+
+
+def test_agreement_compares_worlds_one_by_one():
+    ag = _load("agreement")
+    import mjxgrasp as mg
+    cfg = ag.parse_config("impl=warp,warp_contacts=8,force_test=false,friction=0.5")
+    assert (cfg.impl, cfg.warp_contacts, cfg.force_test, cfg.friction) == ("warp", 8, False, 0.5)
+    with pytest.raises(ValueError, match="nope"):
+        ag.parse_config("nope=1")
+    sizes, fr, ms, seeds = ag.mixed_batch(24)
+    assert len(set(zip(fr, ms))) == 12 and sizes.min() >= 0.03 and sizes[:, 0].max() <= 0.12
+    import numpy as np
+    n, t = 6, 5
+    path = np.zeros((n, t, 3))
+    a = dict(success=np.array([1, 1, 0, 0, 1, 0], bool), failure=np.array([0, 0, 2, 7, 0, 7]),
+             object_pos=path, seconds=np.asarray(1.0))
+    moved = path.copy()
+    moved[1, 3] = [0, 0, 0.004]  # an agreeing world whose object went 4 mm elsewhere
+    moved[4, 2] = [0, 0, 0.09]  # the world that disagrees
+    b = dict(success=np.array([1, 1, 0, 0, 0, 0], bool), failure=np.array([0, 0, 2, 7, 7, 7]),
+             object_pos=moved, seconds=np.asarray(2.0))
+    r = ag.compare(a, b)
+    assert r["success_agreement"] == pytest.approx(5 / 6)
+    assert r["failure_agreement"] == pytest.approx(5 / 6)
+    assert r["success_confusion"] == [[3, 0], [1, 2]] and r["disagreeing"] == [4]
+    lift_slip = mg.FAILURE_CAUSES.index("lift_slip")
+    assert r["failure_confusion"][0][lift_slip] == 1 and r["failure_confusion"][lift_slip][lift_slip] == 2
+    assert r["max_path_difference_agreeing_m"] == pytest.approx(0.004)
+    assert r["max_path_difference_m"] == pytest.approx(0.09)
+
+
+def test_physics_screen_smoke(tmp_path):
+    out = tmp_path / "s.json"
+    # the recording shares evaluate's compile with the crosscheck tests (force test off)
+    _load("physics_screen").main(["--worlds", "2", "--threads", "2", "--only", "no palm",
+                                  "--out", str(out)])
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["variant"].split()[0] for r in rows] == ["paper", "no"]
+    assert rows[0]["agree_paper_c"] == 1.0 and rows[0]["agree_mjx"] == 1.0
+    assert rows[0]["solver_iterations_mean"] >= 1 and rows[0]["rows_max"] > 0
+
+
+@pytest.mark.skipif(importlib.util.find_spec("warp") is None, reason="needs warp-lang")
+def test_warp_profile_smoke(tmp_path):
+    out = tmp_path / "w.json"
+    _load("warp_profile").main(["--batches", "2", "--steps", "1", "2", "--tables", "pieces",
+                                "--pieces", "state_freeze_rows", "--out", str(out)])
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 1 and rows[0]["finite"] and rows[0]["overflowed"] == 0
+    assert rows[0]["nefc_max"] >= 6 * 4  # the judged grasp: several condim-6 contacts a world
