@@ -256,7 +256,7 @@ def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: Gr
               mesh, record_controls: bool = False):
     """The compiled simulation stage on every row of size (n, 3) with its plan (_plan)."""
     dtype = np.dtype(jnp.zeros(()).dtype)
-    static = cfg.replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
+    static = resolve_impl(cfg).replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
     fn = _compiled(scene, static, record_controls, mesh)
     return fn(place(np.asarray(size, dtype), mesh, True),
               place(np.asarray(seed).astype(np.uint32), mesh, True), planned,
