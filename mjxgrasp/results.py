@@ -170,10 +170,35 @@ class ResultsWriter:
 
 
 # ----------------------------------------------------------------------------- folders and parts
+def _comparable(old: dict, new: dict) -> tuple[dict, dict]:
+    """The two fingerprints as compared on resume: a GraspConfig field that the saved config
+    lacks (written before the field existed) counts as equal where the new value is the
+    field's default (the behaviour the old version had), and the warp-only buffer sizes do not
+    count where both ran impl "jax"."""
+    import dataclasses  # noqa: PLC0415
+
+    from mjxgrasp.config import GraspConfig  # noqa: PLC0415
+
+    oc, nc = old.get("config"), new.get("config")
+    if not (isinstance(oc, dict) and isinstance(nc, dict)):
+        return old, new
+    defaults = {f.name: f.default for f in dataclasses.fields(GraspConfig)}
+    oc, nc = dict(oc), dict(nc)
+    for k in [k for k in nc if k not in oc and k in defaults]:
+        if nc[k] == defaults[k]:
+            del nc[k]
+    if oc.get("impl") == nc.get("impl") == "jax":
+        for c in (oc, nc):
+            for k in [k for k in c if k.startswith("warp_")]:
+                del c[k]
+    return dict(old, config=oc), dict(new, config=nc)
+
+
 def check_meta(path: Path, meta: Mapping, out_dir) -> None:
     """ValueError naming the differing keys if the settings saved at `path` are not `meta`."""
     new = json.loads(json.dumps(to_jsonable(meta)))
     old = json.loads(Path(path).read_text())
+    old, new = _comparable(old, new)
     if old != new:
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         raise ValueError(f"cannot resume {out_dir}: settings differ from the saved run in {diff}")

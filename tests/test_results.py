@@ -238,3 +238,24 @@ def test_summary_and_table(tmp_path):
     rate = rows["success"].mean()
     assert f"{100 * rate:.1f}%" in text and "Wilson" in text
     assert math.isfinite(s["overall"]["ci_low"])
+
+
+def test_resume_accepts_a_fingerprint_from_before_new_settings(tmp_path):
+    """A study saved before a GraspConfig field existed resumes where the new value is that
+    field's default; warp buffer sizes do not matter where both ran impl jax; a real change of
+    a setting is still refused."""
+    import dataclasses
+    import json
+
+    from mjxgrasp.config import GraspConfig
+    from mjxgrasp.results import check_meta
+
+    cfg = dataclasses.asdict(GraspConfig(impl="jax"))
+    saved = dict(config={k: v for k, v in cfg.items() if k != "physics"}, sizes=[[0.06, 0.158, 0.21]])
+    saved["config"].update(warp_contacts=0, warp_njmax=0)  # the old defaults
+    path = tmp_path / "meta.json"
+    path.write_text(json.dumps(saved))
+    check_meta(path, dict(config=cfg, sizes=[[0.06, 0.158, 0.21]]), tmp_path)
+    for change in (dict(physics="fast"), dict(friction=0.5), dict(impl="warp")):
+        with pytest.raises(ValueError, match="config"):
+            check_meta(path, dict(config=dict(cfg, **change), sizes=[[0.06, 0.158, 0.21]]), tmp_path)
