@@ -57,3 +57,35 @@ def test_c_verdict_sees_a_dropped_object(scene, check):
     c = c_verdicts(scene, cfg, heavy, q, np.asarray(res.ik_converged))
     assert bool(np.asarray(res.success)[0]) and not c["success"][0]
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
+
+
+def test_mjx_and_c_models_agree(scene):
+    """Issue 16: the MJX model evaluate_grasp integrates (evaluate._compiled: _with_friction,
+    then batch_models) and mjx.put_model of crosscheck.c_model have the same physics fields for
+    a resized, reweighted box at another friction. The C drop of the 0.065 x 0.17 x 0.20 m box
+    (friction 0.8, 0.9 kg) that float32 MJX holds is not a model difference: MJX in float64
+    follows the tightly converged C path to 0.00 mm (experiments/engine_agreement.py)."""
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    from mjxgrasp.evaluate import _with_friction, jax_model
+    from mjxgrasp.scene import BATCHED_FIELDS, batch_models
+
+    size, mass, friction = np.array([0.065, 0.17, 0.20]), 0.9, 0.8
+    base = _with_friction(scene, jax_model(scene, "paper"), jnp.float32(friction))
+    m, _ = batch_models(scene, jnp.asarray(size[None], jnp.float32), jnp.float32(mass), "fixed",
+                        m=base)
+    c = mjx.put_model(c_model(scene, size, mass, friction))
+    for f in ("geom_size", "geom_rbound", "geom_aabb", "geom_friction", "geom_solref",
+              "geom_solimp", "geom_condim", "geom_margin", "geom_gap", "geom_priority",
+              "geom_solmix", "body_mass", "body_subtreemass", "body_inertia", "body_iquat",
+              "body_ipos", "body_invweight0", "dof_invweight0", "dof_damping", "dof_armature",
+              "qpos0"):
+        a = np.asarray(getattr(m, f))
+        a = a[0] if f in BATCHED_FIELDS else a
+        np.testing.assert_allclose(a, np.asarray(getattr(c, f)), rtol=1e-6, atol=1e-7,
+                                   err_msg=f)
+    for f in ("timestep", "tolerance", "ls_tolerance", "impratio", "gravity", "iterations",
+              "ls_iterations", "cone", "solver", "integrator", "disableflags", "enableflags"):
+        np.testing.assert_allclose(np.asarray(getattr(m.opt, f)), np.asarray(getattr(c.opt, f)),
+                                   err_msg=f"opt.{f}")
