@@ -8,8 +8,11 @@ sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
          has converged to that tolerance. It passed the verdict gate on the CPU (MuJoCo C replays
          of 48 mixed worlds: success agreement 100% with the paper profile, object paths within
          7.4 mm; benchmarks/physics_screen.py); its GPU speed is measured by
-         benchmarks/warp_profile.py. Cones, condim and iteration caps are not in it: each broke
-         the gate (condim 4 dropped every held box, 10 iterations diverged).
+         benchmarks/warp_profile.py. On a marginal grip it can err toward holding: C at 1e-5
+         holds the 0.065 x 0.17 x 0.20 m box (friction 0.8, 0.9 kg) that C converged to 1e-14
+         and float64 MJX drop (experiments/engine_agreement.py), so "paper" is the default.
+         Cones, condim and iteration caps are not in it: each broke the gate (condim 4 dropped
+         every held box, 10 iterations diverged).
 """
 
 from __future__ import annotations
