@@ -34,13 +34,11 @@ from mjxgrasp.evaluate import record_rollouts
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from agreement import mixed_batch  # noqa: E402
+from step_profile import condim_edit, no_palm_edit  # noqa: E402
 
 
 def variants(scene):
     """name -> edit(m) of a compiled MjModel in place."""
-    ho = [g for g in range(scene.mj_model.ngeom) if scene.geom_finger[g] >= 0] + [scene.object_geom]
-    palm = [g for g in range(scene.mj_model.ngeom) if scene.geom_finger[g] == 5]
-
     def opt(**kw):
         def f(m):
             for k, v in kw.items():
@@ -48,11 +46,7 @@ def variants(scene):
         return f
 
     def condim(c, cone=None):
-        def f(m):
-            m.geom_condim[ho] = c
-            if cone is not None:
-                m.opt.cone = cone
-        return f
+        return condim_edit(scene, c, cone)
 
     def both(*fs):
         def f(m):
@@ -60,10 +54,7 @@ def variants(scene):
                 g(m)
         return f
 
-    def no_palm(m):
-        m.geom_contype[palm] = 0
-        m.geom_conaffinity[palm] = 0
-
+    no_palm = no_palm_edit(scene)
     pyr = mujoco.mjtCone.mjCONE_PYRAMIDAL
     return {
         "paper (condim 6 elliptic, Newton 30/20, tol 1e-8)": lambda m: None,

@@ -33,10 +33,29 @@ def _hand_object_geoms(scene):
     return [g for g in range(scene.mj_model.ngeom) if scene.geom_finger[g] >= 0] + [scene.object_geom]
 
 
+def condim_edit(scene, c, cone=None):
+    """edit(m): contact dimension c on every hand and object geom (and cone, if given)."""
+    ho = _hand_object_geoms(scene)
+
+    def f(m):
+        m.geom_condim[ho] = c
+        if cone is not None:
+            m.opt.cone = cone
+    return f
+
+
+def no_palm_edit(scene):
+    """edit(m): the palm collides with nothing."""
+    palm = [g for g in range(scene.mj_model.ngeom) if scene.geom_finger[g] == 5]
+
+    def f(m):
+        m.geom_contype[palm] = 0
+        m.geom_conaffinity[palm] = 0
+    return f
+
+
 def variants(scene):
     """name -> function editing a fresh copy of the C model in place."""
-    palm = [g for g in range(scene.mj_model.ngeom) if scene.geom_finger[g] == 5]
-    ho = _hand_object_geoms(scene)
 
     def base(m):
         pass
@@ -50,15 +69,9 @@ def variants(scene):
         m.opt.solver = mujoco.mjtSolver.mjSOL_CG
 
     def condim(c, cone=None):
-        def f(m):
-            m.geom_condim[ho] = c
-            if cone is not None:
-                m.opt.cone = cone
-        return f
+        return condim_edit(scene, c, cone)
 
-    def no_palm(m):
-        m.geom_contype[palm] = 0
-        m.geom_conaffinity[palm] = 0
+    no_palm = no_palm_edit(scene)
 
     def flags(bits):
         def f(m):
