@@ -136,9 +136,21 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--phase", default="judge", choices=["approach_end", "judge", "lifted"])
     p.add_argument("--only", nargs="*", help="substrings of variant names to run")
+    p.add_argument("--impl", choices=["jax", "warp"], default="jax",
+                   help="warp: the same variants as MJX-Warp steps (benchmarks/warp_profile.py's "
+                        "variants table, which also has the per-step pieces and the stages)")
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/step_profile_{jax.default_backend()}.json"))
     a = p.parse_args(argv)
+    if a.impl == "warp":
+        import sys  # noqa: PLC0415
+
+        sys.path.insert(0, str(pathlib.Path(__file__).parent))
+        import warp_profile  # noqa: PLC0415 (this folder)
+
+        return warp_profile.main(["--tables", "variants", "--batches", *map(str, a.batches),
+                                  "--steps", str(max(1, a.steps // 5)), str(a.steps),
+                                  "--out", str(a.out), *(["--only", *a.only] if a.only else [])])
     scene = mg.load_scene()
     z = np.load(DATA)
     k = list(z["phases"]).index(a.phase)
