@@ -58,8 +58,12 @@ class GraspConfig:
     # 0: as many as impl="jax" allocates (252)
 
     # --- physics of the hand-object contact
-    friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0); their
-    # torsional and rolling coefficients (0.1 m in the MJCF) scale with it
+    friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0)
+    # m, torsional (spinning) and rolling friction of hand and object; None: the MJCF's (0.1 m,
+    # the paper's) scaled with `friction` (so 0.1 at friction 1, 0 at friction 0). Traced like
+    # friction: no recompile. MuJoCo's own defaults are 0.005 and 0.0001 (sweep --mujoco-friction)
+    torsional_friction: float | None = None
+    rolling_friction: float | None = None
     object_mass: float = 0.411  # kg (YCB cracker box); used when mass_policy == "fixed"
     mass_policy: str = "fixed"  # "fixed": object_mass for every size; "density": scale with volume
 
@@ -112,6 +116,9 @@ class GraspConfig:
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
         _positive("friction", self.friction, allow_zero=True)
+        for name in ("torsional_friction", "rolling_friction"):
+            if getattr(self, name) is not None:
+                _positive(name, getattr(self, name), allow_zero=True)
         _positive("object_mass", self.object_mass)
         _int_in("min_contacts", self.min_contacts, 1, 64)
         _positive("max_spread", self.max_spread)

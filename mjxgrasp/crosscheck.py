@@ -35,12 +35,13 @@ STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
-def c_model(scene: Scene, size, mass: float, friction: float,
-            physics: str = "paper") -> mujoco.MjModel:
+def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "paper",
+            torsional: float | None = None, rolling: float | None = None) -> mujoco.MjModel:
     """The scene compiled by MuJoCo C with the object box of full extents `size` (3,) m and
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
     torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
-    physics profile `physics` (mjxgrasp.physics, as MJX gets it)."""
+    physics profile `physics` (mjxgrasp.physics, as MJX gets it); `torsional` / `rolling` (m)
+    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction)."""
     spec = mujoco.MjSpec.from_file(str(scene.path))
     g = spec.geom("object")
     g.size = np.asarray(size, np.float64) / 2
@@ -50,6 +51,9 @@ def c_model(scene: Scene, size, mass: float, friction: float,
     b0 = m.geom_friction[hand, :1]
     m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
     m.geom_friction[hand, 0] = friction
+    for k, v in ((1, torsional), (2, rolling)):
+        if v is not None:
+            m.geom_friction[hand, k] = v
     return apply_physics(m, physics)
 
 
@@ -187,7 +191,8 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     res = res.to_numpy()
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
               cfg.object_mass * float(np.prod(s) / np.prod(scene.nominal_size)) for s in size]
-    models = [c_model(scene, s, mass, cfg.friction, cfg.physics) for s, mass in zip(size, masses)]
+    models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
+                      cfg.rolling_friction) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
     c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
     oq = scene.object_qpos

@@ -110,15 +110,27 @@ _FLOAT_FIELDS = ("ik_residual", "contact_spread", "normal_sum_norm", "normal_sum
                  "total_movement", "movement_efficiency", "force_margin")
 
 
-def _with_friction(scene: Scene, m, friction: float):
-    """Sliding friction of every hand geom and the object set to `friction`; their torsional
-    and rolling coefficients scale with it (at friction 0 the contact is frictionless: a
+def contact_friction(cfg: GraspConfig) -> np.ndarray:
+    """(3,) the traced friction input of the simulation stage: sliding, torsional, rolling;
+    -1 for a coefficient that scales with the sliding one (cfg's None)."""
+    t, r = cfg.torsional_friction, cfg.rolling_friction
+    return np.array([cfg.friction, -1.0 if t is None else t, -1.0 if r is None else r])
+
+
+def _with_friction(scene: Scene, m, friction):
+    """Friction of every hand geom and the object: `friction` is the sliding coefficient, or
+    (3,) sliding, torsional (m), rolling (m) with -1 where a coefficient scales with the
+    sliding one, keeping the MJCF's ratio (at friction 0 the contact is then frictionless: a
     cone with zero sliding but nonzero torsional friction is not a physical contact)."""
+    c = jnp.reshape(jnp.asarray(friction), (-1,))
+    slide = c[0]
     hand = np.array(friction_geoms(scene))
     base = m.geom_friction[hand]
     b0 = base[:, :1]
-    scaled = base * (friction / jnp.where(b0 > 0, b0, 1.0))
-    scaled = jnp.where(b0 > 0, scaled, base.at[:, 0].set(friction))
+    scaled = base * (slide / jnp.where(b0 > 0, b0, 1.0))
+    scaled = jnp.where(b0 > 0, scaled, base.at[:, 0].set(slide))
+    for k in range(1, min(3, c.shape[0])):  # absolute torsional / rolling coefficients
+        scaled = scaled.at[:, k].set(jnp.where(c[k] >= 0, c[k], scaled[:, k]))
     # MuJoCo C clamps contact friction to mjMINMU; MJX's elliptic cones divide by it (NaN at 0)
     scaled = jnp.maximum(scaled, MJMINMU)
     return m.replace(geom_friction=m.geom_friction.at[hand].set(scaled))
@@ -131,7 +143,8 @@ def friction_geoms(scene: Scene) -> list[int]:
 
 # Fields that enter the compiled function as traced values, not as part of its static key,
 # so that studies over friction and mass reuse one compilation.
-_DYNAMIC_FIELDS = ("friction", "object_mass", "record_trajectory")
+_DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_mass",
+                   "record_trajectory")
 
 # The only fields the grasp plan and its IK read (planner.plan_grasp, rollout.plan_and_solve):
 # the planning stage is compiled per these alone, so configs that differ in protocol, phases,
@@ -260,7 +273,7 @@ def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: Gr
     fn = _compiled(scene, static, record_controls, mesh)
     return fn(place(np.asarray(size, dtype), mesh, True),
               place(np.asarray(seed).astype(np.uint32), mesh, True), planned,
-              place(np.asarray(cfg.friction, dtype), mesh, False),
+              place(contact_friction(cfg).astype(dtype), mesh, False),
               place(np.asarray(cfg.object_mass, dtype), mesh, False))
 
 

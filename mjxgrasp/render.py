@@ -94,7 +94,8 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
         res, rec = record_rollouts(scene, s, k, cfg)
         mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
                 for x in s.astype(np.float32)]  # MJX's precision
-        ms = [c_model(scene, x, w, cfg.friction, cfg.physics) for x, w in zip(s, mass)]
+        ms = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
+                      cfg.rolling_friction) for x, w in zip(s, mass)]
         qpos.append(replay(scene, ms, rec["qpos0"], rec["ctrl"], rec["force"]))
         models += ms
         mjx.append(res.to_numpy())

@@ -188,6 +188,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "pairs not saved yet; the study's settings must be the same")
     p.add_argument("--friction", type=_arg(_nonneg_float, "friction"), metavar="MU",
                    help="sliding friction of hand and object geoms (default 1.0, the paper's)")
+    p.add_argument("--torsional-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
+                   help="torsional (spinning) friction of hand and object, m (default: the "
+                        "paper's 0.1 scaled with --friction)")
+    p.add_argument("--rolling-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
+                   help="rolling friction of hand and object, m (default: the paper's 0.1 "
+                        "scaled with --friction)")
+    p.add_argument("--mujoco-friction", action="store_true",
+                   help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
+                        "torsional 0.005, rolling 0.0001 (other friction flags override)")
     p.add_argument("--mass", type=_arg(_positive_float, "mass"), metavar="KG",
                    help="object mass in kg, the same for every size (default 0.411, the cracker box)")
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
@@ -241,8 +250,14 @@ def resolve(args: argparse.Namespace) -> dict:
         protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
     cfg = cfg.replace(force_test=args.force_test)
+    if args.mujoco_friction:
+        cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:
         cfg = cfg.replace(friction=args.friction)
+    if args.torsional_friction is not None:
+        cfg = cfg.replace(torsional_friction=args.torsional_friction)
+    if args.rolling_friction is not None:
+        cfg = cfg.replace(rolling_friction=args.rolling_friction)
     if args.mass is not None:
         cfg = cfg.replace(object_mass=args.mass)
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
