@@ -89,3 +89,27 @@ def test_mjx_and_c_models_agree(scene):
               "ls_iterations", "cone", "solver", "integrator", "disableflags", "enableflags"):
         np.testing.assert_allclose(np.asarray(getattr(m.opt, f)), np.asarray(getattr(c.opt, f)),
                                    err_msg=f"opt.{f}")
+
+
+def test_torsional_and_rolling_friction_reach_both_engines(scene):
+    """GraspConfig.torsional_friction / rolling_friction set the same coefficients in the MJX
+    model (evaluate._with_friction, traced) and in MuJoCo C's (c_model); None scales the MJCF's
+    with the sliding friction."""
+    import jax.numpy as jnp
+
+    from mjxgrasp.evaluate import _with_friction, contact_friction, friction_geoms
+
+    hand = friction_geoms(scene)
+    for cfg in (mg.GraspConfig(friction=0.6), mg.GraspConfig(friction=0.6, torsional_friction=0.005,
+                                                                rolling_friction=0.0001)):
+        m = _with_friction(scene, scene.mjx_model, jnp.asarray(contact_friction(cfg), jnp.float32))
+        c = c_model(scene, NOMINAL, 0.4, cfg.friction, "paper", cfg.torsional_friction,
+                    cfg.rolling_friction)
+        np.testing.assert_allclose(np.asarray(m.geom_friction)[hand], c.geom_friction[hand],
+                                   rtol=1e-6)
+        want_t = 0.6 * 0.1 if cfg.torsional_friction is None else 0.005
+        want_r = 0.6 * 0.1 if cfg.rolling_friction is None else 0.0001
+        np.testing.assert_allclose(c.geom_friction[hand, 1:], [[want_t, want_r]] * len(hand),
+                                   rtol=1e-6)
+    with pytest.raises(ValueError, match="torsional_friction"):
+        mg.GraspConfig(torsional_friction=-0.1)

@@ -172,3 +172,22 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene):
     parts = [run(scene, sizes[:8], seeds[:8]), run(scene, sizes[8:], seeds[8:])]
     for f in whole:
         np.testing.assert_array_equal(whole[f], np.concatenate([p[f] for p in parts]), err_msg=f)
+
+
+def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
+    """Absolute torsional / rolling friction: the paper's 0.1 m given explicitly is the
+    default at friction 1 exactly; MuJoCo's defaults (0.005, 0.0001 m) drop the thumb-over grasp
+    (it holds through rolling friction); neither recompiles."""
+    from mjxgrasp import evaluate
+
+    misses = evaluate._compiled.cache_info().misses
+    boxes = np.tile(NOMINAL, (8, 1))
+    paper = run(scene, boxes, np.arange(8), torsional_friction=0.1, rolling_friction=0.1)
+    np.testing.assert_array_equal(paper["success"], nominal["success"][:8])
+    np.testing.assert_allclose(paper["object_rise"], nominal["object_rise"][:8], atol=1e-6)
+    mujoco_default = run(scene, boxes, np.arange(8), torsional_friction=0.005,
+                         rolling_friction=0.0001)
+    assert evaluate._compiled.cache_info().misses == misses
+    assert nominal["success"][:8].all() and not mujoco_default["success"].any()
+    assert np.all(mujoco_default["failure"] == mg.FAILURE_CAUSES.index("lift_slip"))
+    assert np.all(mujoco_default["object_rise"] < 0.05)
