@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from mujoco import mjx
 
@@ -213,8 +214,10 @@ def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -
     return WorldContacts(slots=slots, truncated=count > cap.hand_slots)
 
 
-# MuJoCo's constraint types of contact rows (mjtConstraint): frictionless, pyramidal, elliptic.
-_CONTACT_ROW_TYPES = (5, 6, 7)
+# the constraint types of contact rows
+_CONTACT_ROW_TYPES = tuple(int(c) for c in (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
+                                            mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
+                                            mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC))
 
 
 def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContacts:
