@@ -52,18 +52,12 @@ def _warp_model(m_c: mujoco.MjModel, graph_mode=None) -> mjx.Model:
     return m.replace(opt=m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0)))
 
 
-def _template(m_c, njmax):
-    with jax.ensure_compile_time_eval():
-        return mjx.make_data(m_c, impl="warp", naconmax=1, njmax=njmax,
-                             device=jax.local_devices()[0])
-
-
 def make_runner(scene, m_c, batch, per_world, njmax, piece, steps, graph_mode=None):
     """jit(qpos, qvel, ctrl (B, .)) -> summary after `steps` steps with the given piece set."""
     m = _warp_model(m_c, graph_mode)
     cap = wb.Capacity(nworld=batch, naconmax=per_world * batch, njmax=njmax,
                       hand_slots=wb.capacity(scene, 1).hand_slots)
-    tmpl = _template(m_c, njmax)
+    tmpl = wb.template_data(m_c, njmax)
     cfg = mg.GraspConfig()
 
     def world(qpos, qvel, ctrl, w):

@@ -206,7 +206,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
 
 def main(argv=None) -> int:
     from mjxgrasp.scene import load_scene
-    from mjxgrasp.sweep import parse_sizes
+    from mjxgrasp.sizespec import parse_sizes
 
     p = argparse.ArgumentParser(prog="python -m mjxgrasp.crosscheck", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -226,7 +226,7 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
 def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) -> list[Path]:
     """The sweep's pictures: out/figures/phases_<size>_<success|failure>.png for the rollouts
     study_picks(rows) chooses. Returns the paths written."""
-    from mjxgrasp.study import default_scene
+    from mjxgrasp.scene import default_scene
 
     picks = study_picks(rows)
     if not picks:
@@ -241,7 +241,8 @@ def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) 
 def main(argv=None) -> int:
     """python -m mjxgrasp.render: phase strips (and GIFs) of chosen rollouts."""
     from mjxgrasp.scene import load_scene
-    from mjxgrasp.sweep import _enable_compilation_cache, parse_sizes
+    from mjxgrasp.compile_cache import enable_compilation_cache
+    from mjxgrasp.sizespec import parse_sizes
 
     p = argparse.ArgumentParser(prog="python -m mjxgrasp.render", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -264,7 +265,7 @@ def main(argv=None) -> int:
         cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass)
     except ValueError as e:
         p.error(str(e))
-    _enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile
+    enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile
     size = np.repeat(sizes, len(seeds), axis=0)
     seed = np.tile(seeds, len(sizes))
     rows = render_rollouts(load_scene(), size, seed, cfg, a.out, gif=a.gif, contacts=a.contacts,

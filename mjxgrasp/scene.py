@@ -100,6 +100,13 @@ def load_scene(path: str | pathlib.Path | None = None) -> Scene:
     return _load_scene(str(path.resolve()), path.stat().st_mtime_ns)
 
 
+@functools.lru_cache(maxsize=1)
+def default_scene() -> Scene:
+    """load_scene() once per process: a Scene keys evaluate_grasp's compile cache by identity, so
+    reusing it lets every study of this process share one compilation per config and batch size."""
+    return load_scene()
+
+
 @functools.lru_cache(maxsize=8)
 def _load_scene(path_str: str, mtime_ns: int) -> Scene:
     del mtime_ns  # part of the cache key only

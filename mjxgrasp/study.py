@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import functools
 import importlib.metadata
 import json
 import math
@@ -173,13 +172,11 @@ def study_totals(out: Path) -> dict:
                                None)}
 
 
-@functools.lru_cache(maxsize=1)
 def default_scene():
-    """load_scene() once per process: a Scene keys evaluate_grasp's compile cache by identity, so
-    reusing it lets every study of this process share one compilation per config and batch size."""
-    from mjxgrasp.scene import load_scene
+    """scene.default_scene(), imported on first use (this module stays free of jax)."""
+    from mjxgrasp.scene import default_scene as _default_scene
 
-    return load_scene()
+    return _default_scene()
 
 
 def _evaluate(scene, sizes, seeds, cfg) -> dict:

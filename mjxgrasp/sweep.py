@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
 from mjxgrasp.config import IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
 from mjxgrasp.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
@@ -300,26 +301,6 @@ def sigterm_as_interrupt():
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
-
-
-def _enable_compilation_cache() -> None:
-    """Keep compiled rollouts on disk so that the next run skips the minutes-long jit compile.
-
-    The folder is $JAX_COMPILATION_CACHE_DIR if set, else ~/.cache/mjxgrasp/jax;
-    MJXGRASP_NO_COMPILE_CACHE=1 turns this off.
-    """
-    if os.environ.get("MJXGRASP_NO_COMPILE_CACHE") == "1":
-        return
-    import jax
-
-    path = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(
-        Path.home() / ".cache" / "mjxgrasp" / "jax")
-    try:
-        Path(path).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
-    except (OSError, AttributeError) as e:  # a read-only home, an older jax: run uncached
-        print(f"mjxgrasp.sweep: compilation cache off ({e})", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

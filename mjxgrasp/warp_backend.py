@@ -28,7 +28,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.scene import Scene
@@ -123,14 +122,20 @@ def capacity(scene: Scene, nworld: int, contacts_per_world: int = 0, njmax: int 
                     njmax=int(njmax or _default_njmax(scene)), hand_slots=min(n_hand, int(per)))
 
 
-@functools.lru_cache(maxsize=16)
-def _template(scene: Scene, njmax: int) -> mjx.Data:
+def template_data(mj_model: mujoco.MjModel, njmax: int) -> mjx.Data:
+    """MJX-Warp Data of `mj_model` with one contact slot and `njmax` rows (grow_contacts makes
+    the slots), on this process's first local device."""
     # One contact slot: the naconmax-sized fields are broadcast from it inside the trace
     # (`empty_data`), so no buffer of B-dependent size is ever a constant of the program.
     require_warp()
     with jax.ensure_compile_time_eval():
-        return mjx.make_data(scene.mj_model, impl="warp", naconmax=1, njmax=njmax,
+        return mjx.make_data(mj_model, impl="warp", naconmax=1, njmax=njmax,
                              device=jax.local_devices()[0])
+
+
+@functools.lru_cache(maxsize=16)
+def _template(scene: Scene, njmax: int) -> mjx.Data:
+    return template_data(scene.mj_model, njmax)
 
 
 def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
@@ -181,6 +186,14 @@ def with_state(d: mjx.Data, state: mjx.Data) -> mjx.Data:
     return jax.tree_util.tree_unflatten(tree, out)
 
 
+def _hand_object(scene: Scene, g1: jax.Array, g2: jax.Array) -> jax.Array:
+    """bool, same shape: the geom pair (g1, g2) is a hand geom and the object."""
+    obj = scene.object_geom
+    other = jnp.where(g1 == obj, g2, g1)
+    geom_finger = jnp.asarray(scene.geom_finger)
+    return ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+
+
 class WorldContacts(NamedTuple):
     """One world's hand-object contacts in the shared buffer."""
 
@@ -197,11 +210,7 @@ def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -
     """
     i = d._impl
     n = cap.naconmax
-    g1, g2 = i.contact__geom[:, 0], i.contact__geom[:, 1]
-    obj = scene.object_geom
-    other = jnp.where(g1 == obj, g2, g1)
-    geom_finger = jnp.asarray(scene.geom_finger)
-    hand = ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+    hand = _hand_object(scene, i.contact__geom[:, 0], i.contact__geom[:, 1])
     live = jnp.arange(n) < jnp.minimum(i.nacon[0], n)
     key = jnp.where(live & hand & (i.contact__dist < 0), i.contact__worldid, cap.nworld)
     order = jnp.argsort(key, stable=True).astype(jnp.int32)
@@ -232,11 +241,7 @@ def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContac
     """
     i = d._impl
     cid, first = _contact_rows(d, cap)
-    g1, g2 = i.contact__geom[cid, 0], i.contact__geom[cid, 1]
-    obj = scene.object_geom
-    other = jnp.where(g1 == obj, g2, g1)
-    geom_finger = jnp.asarray(scene.geom_finger)
-    hand = ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+    hand = _hand_object(scene, i.contact__geom[cid, 0], i.contact__geom[cid, 1])
     keep = first & hand & (i.contact__dist[cid] < 0)
     count = jnp.sum(keep, dtype=jnp.int32)
     (idx,) = jnp.nonzero(keep, size=cap.hand_slots, fill_value=-1)
