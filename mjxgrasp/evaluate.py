@@ -14,7 +14,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.physics import physics_mj_model
-from mjxgrasp.rollout import plan_and_solve, rollout
+from mjxgrasp.rollout import fold_force_overflow, force_test_stage, plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
 from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, resolve_impl, warp_model
@@ -182,44 +182,77 @@ def jax_model(scene: Scene, physics: str = "paper"):
         return mjx.put_model(physics_mj_model(scene, physics), device=jax.local_devices()[0])
 
 
+def _world_models(scene: Scene, cfg: GraspConfig, size, friction, mass):
+    """Every world's model (MJX-JAX or MJX-Warp as cfg.impl says) with its object size, mass
+    and the contact friction; returns (models, in_axes) as batch_models does."""
+    model = jax_model(scene, cfg.physics) if cfg.impl == "jax" else warp_model(scene, cfg.physics)
+    return batch_models(scene, size, mass, cfg.mass_policy,
+                        m=_with_friction(scene, model, friction))
+
+
+def _sim(scene: Scene, cfg: GraspConfig, n: int):
+    """None under impl="jax"; under "warp" a function of the world index that gives that
+    world's WarpSim (one MJX-Warp call over the n worlds of this device)."""
+    if cfg.impl == "jax":
+        return None
+    cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
+    return lambda w: WarpSim(w, cap)
+
+
 @functools.lru_cache(maxsize=32)
 def _compiled(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
+    """jit of the simulation stage: (size, seed, planned, friction, mass) -> (GraspResult without
+    the force test's fields, final states[, replay]). cfg.force_test is not part of it."""
     if cfg.impl == "warp":
         require_warp("GraspConfig.impl")
 
     def run(size, seed, planned, friction, mass):
-        if cfg.impl == "jax":
-            base = _with_friction(scene, jax_model(scene, cfg.physics), friction)
-            m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
+        # The plan and IK came from the planning stage (MJX-JAX). Under impl="warp" every step
+        # runs on an MJX-Warp model with the same friction and object fields; under shard_map,
+        # size holds this device's worlds: one warp call (its own contact buffer) per device.
+        n = size.shape[0]
+        m, in_axes = _world_models(scene, cfg, size, friction, mass)
+        sim = _sim(scene, cfg, n)
 
-            def one(mw, s, k, p):
-                return rollout(scene, mw, s, k, cfg, record_controls, planned=p)
+        def one(mw, s, k, p, w):
+            return rollout(scene, mw, s, k, cfg, record_controls, planned=p,
+                           sim=None if sim is None else sim(w))
 
-            out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0))(m, size, seed, planned)
-        else:
-            # The plan and IK came from the planning stage (MJX-JAX); every step runs on an
-            # MJX-Warp model with the same friction and object fields. Under shard_map, size
-            # holds this device's worlds: one warp call (its own contact buffer) per device.
-            n = size.shape[0]
-            cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
-            base = _with_friction(scene, warp_model(scene, cfg.physics), friction)
-            m, in_axes = batch_models(scene, size, mass, cfg.mass_policy, m=base)
-
-            def one(mw, s, k, p, w):
-                return rollout(scene, mw, s, k, cfg, record_controls, planned=p,
-                               sim=WarpSim(w, cap))
-
-            out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
-                m, size, seed, planned, jnp.arange(n, dtype=jnp.int32))
+        out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
+            m, size, seed, planned, jnp.arange(n, dtype=jnp.int32))
         out.pop("judge_contacts")
+        state = out.pop("final_state")
         if record_controls:
             replay = {k: out.pop(k) for k in ("qpos0", "ctrl", "force", "object_pos")}
         for f in _FLOAT_FIELDS:  # nothing non-finite leaks out of a diverged world
             if f in out:
                 out[f] = jnp.where(jnp.isfinite(out[f]), out[f], 0.0)
-        return (GraspResult(**out), replay) if record_controls else GraspResult(**out)
+        res = GraspResult(**out)
+        return (res, state, replay) if record_controls else (res, state)
 
     return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=2))
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_force(scene: Scene, cfg: GraspConfig, mesh=None):
+    """jit of the force test stage: (size, final states, lift_passed, diverged, friction, mass)
+    -> dict(force_margin (n, 6), wrench_test_passed (n,)[, force_overflow (n,)])."""
+
+    def run(size, state, lift_passed, diverged, friction, mass):
+        n = size.shape[0]
+        m, in_axes = _world_models(scene, cfg, size, friction, mass)
+        sim = _sim(scene, cfg, n)
+
+        def one(mw, st, lp, dv, w):
+            return force_test_stage(scene, cfg, mw, st, lp, dv,
+                                    None if sim is None else sim(w))
+
+        out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
+            m, state, lift_passed, diverged, jnp.arange(n, dtype=jnp.int32))
+        out["force_margin"] = jnp.where(jnp.isfinite(out["force_margin"]), out["force_margin"], 0.0)
+        return out
+
+    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=4, n_replicated=2))
 
 
 def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh):
@@ -267,14 +300,31 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
 
 def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: GraspConfig,
               mesh, record_controls: bool = False):
-    """The compiled simulation stage on every row of size (n, 3) with its plan (_plan)."""
+    """The compiled simulation stage on every row of size (n, 3) with its plan (_plan), then
+    (cfg.force_test) the compiled force test stage from the final states."""
     dtype = np.dtype(jnp.zeros(()).dtype)
     static = resolve_impl(cfg).replace(**{f: getattr(GraspConfig, f) for f in _DYNAMIC_FIELDS})
-    fn = _compiled(scene, static, record_controls, mesh)
-    return fn(place(np.asarray(size, dtype), mesh, True),
-              place(np.asarray(seed).astype(np.uint32), mesh, True), planned,
-              place(contact_friction(cfg).astype(dtype), mesh, False),
-              place(np.asarray(cfg.object_mass, dtype), mesh, False))
+    size = place(np.asarray(size, dtype), mesh, True)
+    friction = place(contact_friction(cfg).astype(dtype), mesh, False)
+    mass = place(np.asarray(cfg.object_mass, dtype), mesh, False)
+    out = _compiled(scene, static.replace(force_test=False), record_controls, mesh)(
+        size, place(np.asarray(seed).astype(np.uint32), mesh, True), planned, friction, mass)
+    res, state = out[:2]
+    if cfg.force_test:
+        force = _compiled_force(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
+                                                     friction, mass)
+        res = _with_force_test(res, force)
+    return (res, out[2]) if record_controls else res
+
+
+def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
+    """res with the force test's fields; under impl="warp" a world whose test overflowed a
+    buffer gets every verdict a diverged world gets (rollout.fold_force_overflow)."""
+    fields = dict(force_margin=force["force_margin"], wrench_test_passed=force["wrench_test_passed"])
+    if "force_overflow" not in force:
+        return dataclasses.replace(res, **fields)
+    out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
+    return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
 
 
 def _cpu_chunk() -> int:
@@ -357,20 +407,25 @@ def bucket_size(b: int, n_devices: int = 1) -> int:
     return per * n_devices
 
 
-def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None):
-    """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks).
+def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None, *,
+                    force_test: bool = False):
+    """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks, pictures).
 
     Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3), object_pos
     (B, T, 3))): the initial state, the control applied at each of the T steps, the force on the
     object's centre of mass (xfrc_applied of the object body) and the object's position after
-    each step. The force test (if any) is not part of the recording.
+    each step, as numpy arrays. The force test is not part of the recording; it runs (its own
+    compiled stage, after the recorded rollout) only with force_test=True and cfg.force_test,
+    so that the result is evaluate_grasp's whole result (the sweep records this way when it
+    draws pictures: one compile serves both).
     """
     cfg = resolve_impl(GraspConfig() if cfg is None else cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
     n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
-    res, replay = _run(scene, size, seed, cfg.replace(force_test=False),  # not recorded
-                       n, record_controls=True)
-    res = dataclasses.replace(res, trajectory=None)
+    run_cfg = cfg if force_test else cfg.replace(force_test=False)
+    res, replay = _run(scene, size, seed, run_cfg, n, record_controls=True)
+    if not cfg.record_trajectory:
+        res = dataclasses.replace(res, trajectory=None)
     _warn_overflow(res, cfg)
     return res, {k: np.asarray(v) for k, v in replay.items()}

@@ -88,21 +88,26 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(sizes, "sizes")
     seed = validate_seeds(seeds, size.shape[0])
-    models, qpos, mjx = [], [], []
+    mjx, rec = [], []
     for i in range(0, len(size), MAX_WORLDS):
-        s, k = size[i:i + MAX_WORLDS], seed[i:i + MAX_WORLDS]
-        res, rec = record_rollouts(scene, s, k, cfg)
-        mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
-                for x in s.astype(np.float32)]  # MJX's precision
-        ms = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
-                      cfg.rolling_friction) for x, w in zip(s, mass)]
-        qpos.append(replay(scene, ms, rec["qpos0"], rec["ctrl"], rec["force"]))
-        models += ms
+        res, r = record_rollouts(scene, size[i:i + MAX_WORLDS], seed[i:i + MAX_WORLDS], cfg)
         mjx.append(res.to_numpy())
-    mjx = {f: np.concatenate([r[f] for r in mjx]) for f in mjx[0]}
-    qpos = np.concatenate(qpos)
+        rec.append(r)
+    cat = lambda rows: {f: np.concatenate([r[f] for r in rows]) for f in rows[0]}  # noqa: E731
+    return replay_recorded(scene, cfg, size, seed, cat(mjx), cat(rec))
+
+
+def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: dict) -> Replay:
+    """Replay recorded rollouts in MuJoCo C: size (B, 3) m, seed (B,), mjx {GraspResult field:
+    (B, ...)} and rec record_rollouts' recording (qpos0, ctrl, force (B, ...)); returns a Replay."""
+    size = np.asarray(size, np.float64)
+    mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
+            for x in size.astype(np.float32)]  # MJX's precision
+    models = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
+                      cfg.rolling_friction) for x, w in zip(size, mass)]
+    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
     c = c_verdicts(scene, cfg, models, qpos, mjx["ik_converged"])
-    return Replay(cfg, size, seed, models, qpos, mjx, c)
+    return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c)
 
 
 def size_tag(size) -> str:
@@ -223,19 +228,40 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
     return picks
 
 
-def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) -> list[Path]:
+def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None,
+                 recorded: dict | None = None) -> list[Path]:
     """The sweep's pictures: out/figures/phases_<size>_<success|failure>.png for the rollouts
-    study_picks(rows) chooses. Returns the paths written."""
+    study_picks(rows) chooses. recorded: {(size key, seed): (mjx row, recording row)} of
+    rollouts the study recorded as it ran them (study.py), replayed without recording them
+    again; the other picks are recorded now. Returns the paths written."""
     from mjxgrasp.scene import default_scene
 
     picks = study_picks(rows)
     if not picks:
         return []
-    names = [f"phases_{size_tag(s)}_{outcome}" for s, _, outcome in picks]
-    done = render_rollouts(scene or default_scene(), np.array([s for s, _, _ in picks]),
-                           np.array([k for _, k, _ in picks]), cfg, Path(out) / "figures",
-                           names=names)
+    scene = scene or default_scene()
+    recorded = recorded or {}
+    names = {k: f"phases_{size_tag(s)}_{outcome}" for k, (s, _, outcome) in enumerate(picks)}
+    have = [k for k, (s, seed, _) in enumerate(picks) if (pick_key(s), seed) in recorded]
+    todo = [k for k in names if k not in have]
+    done = []
+    if have:
+        rows_ = [recorded[pick_key(picks[k][0]), picks[k][1]] for k in have]
+        stack = lambda ds: {f: np.stack([d[f] for d in ds]) for f in ds[0]}  # noqa: E731
+        rp = replay_recorded(scene, cfg, np.array([picks[k][0] for k in have]),
+                             np.array([picks[k][1] for k in have]),
+                             stack([r[0] for r in rows_]), stack([r[1] for r in rows_]))
+        done += write_pictures(scene, rp, Path(out) / "figures", names=[names[k] for k in have])
+    if todo:
+        done += render_rollouts(scene, np.array([picks[k][0] for k in todo]),
+                                np.array([picks[k][1] for k in todo]), cfg, Path(out) / "figures",
+                                names=[names[k] for k in todo])
     return [r["png"] for r in done]
+
+
+def pick_key(size) -> tuple:
+    """A box size (3,) as the key study_picks and the study's recording agree on."""
+    return tuple(np.round(np.asarray(size, np.float64), 9).tolist())
 
 
 def main(argv=None) -> int:

@@ -8,7 +8,8 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   lift      ("lift" protocol) the wrist rises lift_height, then holds
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
 Everything runs in one lax.scan; the phase is a function of the step index. With
-cfg.force_test the six-axis force test (wrench.py) then starts from the final state.
+cfg.force_test the six-axis force test (wrench.py, `force_test_stage`, compiled apart by
+evaluate.py) then starts from the final state.
 Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
 (warp_backend.py: contacts of all worlds in one buffer, overflow reporting).
 """
@@ -32,8 +33,8 @@ from mjxgrasp.finger_kinematics import tip_kinematics
 from mjxgrasp.ik import solve_fingertips
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import BATCHED_FIELDS, Scene, resting_object_qpos
-from mjxgrasp.warp_backend import (WarpSim, buffer_overflow, empty_data, freeze_state,
-                                   tile_fields, with_state, world_contacts_rows, world_usage)
+from mjxgrasp.warp_backend import (STATE_FIELDS, WarpSim, buffer_overflow, empty_data,
+                                   freeze_state, tile_fields, world_contacts_rows, world_usage)
 from mjxgrasp.wrench import DIRECTION_VECTORS, force_test
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
@@ -150,6 +151,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     With `sim` (impl="warp") `m` is this world's MJX-Warp model and `planned` is required (the
     planning stage computes it); the dict then also holds `overflow` () bool:
     a contact or constraint buffer overflowed (see warp_backend); such a world is diverged.
+    `final_state` (a dict of the Data fields qpos, qvel, act, qacc_warmstart, time, ctrl) is
+    where the force test (force_test_stage) starts; cfg.force_test is not read here.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
     `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
@@ -279,23 +282,28 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None:
         out.update(overflow=carry["overflow"], peak_contacts=carry["peak_contacts"],
                    peak_rows=carry["peak_rows"])
-    if cfg.force_test:
-        out.update(_force_test(scene, cfg, m, carry, out["lift_passed"], sim))
-        if sim is not None:
-            out = _fold_overflow(out, out.pop("force_overflow"))
+    # what the force test (force_test, compiled apart) starts from; ctrl stays as last applied
+    out["final_state"] = {f: getattr(carry["d"], f) for f in (*STATE_FIELDS, "ctrl")}
     if record_controls:
         out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
     return out
 
 
-def _force_test(scene, cfg, m, c, lift_passed, sim=None):
-    """The six-axis force test from the rollout's final state (see wrench.py). Under "lift" an
-    object that is not in the hand (lift failed) holds nothing: margins 0, test failed; under
-    "paper" the object is on the table, which takes part (a push down always holds).
+def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
+                     lift_passed: jax.Array, diverged: jax.Array, sim: WarpSim | None = None):
+    """The six-axis force test (wrench.py) of one world from its rollout's final state.
 
-    Under impl="warp" the six copies of a world are six MJX-Warp worlds: they step in Data with
-    6 x naconmax contact slots, each with its own copy of the world's object fields, and
-    `force_overflow` () bool says whether any copy overflowed a buffer."""
+    `state` is rollout's `final_state` (qpos, qvel, act, qacc_warmstart, time, ctrl): everything
+    MuJoCo computes a step from, so the test starts where the rollout ended; it is compiled
+    apart from the rollout, and a config without the test shares the rollout's compile.
+    Under "lift" an object that is not in the hand (lift failed) holds nothing: margins 0, test
+    failed; under "paper" the object is on the table, which takes part (a push down always holds).
+
+    Under impl="warp" (`sim`) the six copies of a world are six MJX-Warp worlds: they step in
+    Data with 6 x naconmax contact slots, each with its own copy of the world's object fields.
+    Returns dict(force_margin (6,) N, wrench_test_passed () bool[, force_overflow () bool: a
+    copy overflowed a buffer, under warp]).
+    """
     obj_q = scene.object_qpos
     wrist = np.asarray(scene.wrist_qpos)
 
@@ -304,16 +312,15 @@ def _force_test(scene, cfg, m, c, lift_passed, sim=None):
         return p - q[wrist] if cfg.protocol == "lift" else p
 
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
-    d = c["d"].replace(xfrc_applied=jnp.zeros_like(c["d"].xfrc_applied))
     args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
             cfg.force_steps, cfg.force_slip, MAX_SPEED)
-    ok = ~c["diverged"] & (lift_passed if cfg.protocol == "lift" else True)
+    ok = ~diverged & (lift_passed if cfg.protocol == "lift" else True)
     if sim is None:
-        margin, passed = force_test(m, d, *args)
+        margin, passed = force_test(m, mjx.make_data(m).replace(**state), *args)
         extra = {}
     else:
         n = len(DIRECTION_VECTORS)
-        d = with_state(empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax), d)
+        d = empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax).replace(**state)
         m6, axes = tile_fields(m, BATCHED_FIELDS, n)
         margin, passed, over = force_test(m6, d, *args, model_axes=axes,
                                           overflow_fn=buffer_overflow, freeze_fn=freeze_state)
@@ -322,7 +329,7 @@ def _force_test(scene, cfg, m, c, lift_passed, sim=None):
                 wrench_test_passed=ok & jnp.all(passed), **extra)
 
 
-def _fold_overflow(out, over):
+def fold_force_overflow(out: dict, over) -> dict:
     """Mark a world whose force test overflowed MJX-Warp's buffers as overflowed and diverged,
     with every verdict a diverged world gets (its trajectory up to the test is kept)."""
     over = over & ~out["diverged"]

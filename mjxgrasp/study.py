@@ -186,6 +186,37 @@ def _evaluate(scene, sizes, seeds, cfg) -> dict:
     return res.to_numpy()  # blocks until the batch is done
 
 
+def _evaluate_recording(scene, sizes, seeds, cfg) -> tuple[dict, dict]:
+    """_evaluate, with the recording a MuJoCo C replay needs (evaluate.record_rollouts, force
+    test included): the phase pictures then replay these rollouts instead of recording them
+    again, which would compile another program."""
+    from mjxgrasp.evaluate import record_rollouts
+
+    res, rec = record_rollouts(scene, sizes, seeds, cfg, force_test=True)
+    return res.to_numpy(), rec
+
+
+class _PictureRollouts:
+    """Per (object size, outcome), the recorded rollout of the lowest seed run so far: the
+    rollouts render.study_picks will choose, when this session ran them."""
+
+    def __init__(self):
+        self.best: dict = {}  # (size key, outcome) -> (seed, mjx row, recording row)
+
+    def add(self, result: dict, rec: dict, sizes, seeds, mask) -> None:
+        from mjxgrasp.render import pick_key
+
+        for i in np.flatnonzero(mask):
+            key = (pick_key(sizes[i]), bool(result["success"][i]))
+            if key not in self.best or seeds[i] < self.best[key][0]:
+                self.best[key] = (int(seeds[i]), {f: v[i] for f, v in result.items()},
+                                  {f: v[i] for f, v in rec.items()})
+
+    def recorded(self) -> dict:
+        """{(size key, seed): (mjx row, recording row)} for render.render_study."""
+        return {(k[0], seed): (res, rec) for k, (seed, res, rec) in self.best.items()}
+
+
 def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool = False,
               progress: bool = True, *, scene=None, max_chunks: int | None = None,
               extra_meta: dict | None = None, quiet: bool = False, render: bool = True) -> dict:
@@ -278,6 +309,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
                               "[{elapsed}{postfix}]")
         bar.set_postfix_str("first batch: jit compile, minutes on a CPU" if batches else "done")
     chunks = 0
+    # the process that draws the pictures records its rollouts for them as it runs them
+    pictures = _PictureRollouts() if render and index == 0 else None
     try:
         for bi, idx in enumerate(batches):
             pad = batch_size - len(idx)
@@ -286,7 +319,11 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
             b_sizes, b_seeds = all_sizes[take], all_seeds[take]
             t = time.perf_counter()
             with _CompileClock() as clock:
-                result = _evaluate(scene, b_sizes, b_seeds, cfg)
+                if pictures is None:
+                    result = _evaluate(scene, b_sizes, b_seeds, cfg)
+                else:
+                    result, rec = _evaluate_recording(scene, b_sizes, b_seeds, cfg)
+                    pictures.add(result, rec, b_sizes, b_seeds, mask)
             dt, dc = time.perf_counter() - t, clock.seconds()
             writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
             rec = session.rec
@@ -323,11 +360,13 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         bar.close()
     if count == 1:
         return _finish(out, cfg, sizes, meta, extra_meta, session, render=render, scene=scene,
+                       recorded=pictures.recorded() if pictures else None,
                        say=say)
     session.rec["completed"] = True
     session.save()
     barrier(_barrier_name("done", out), DONE_TIMEOUT_S)
-    summary = (_finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say)
+    summary = (_finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say,
+                       recorded=pictures.recorded() if pictures else None)
                if index == 0 else None)
     barrier(_barrier_name("merged", out), DONE_TIMEOUT_S)  # the others end once the folder is whole
     if summary is None:
@@ -345,7 +384,7 @@ _BARRIERS: dict[str, int] = {}
 
 def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
             extra_meta: dict | None, session: _Session | None = None, *, render: bool = False,
-            scene=None, say=print) -> dict:
+            scene=None, say=print, recorded: dict | None = None) -> dict:
     """Merge the saved chunks of DIR (and its parts) into results.csv, trajectories.npz,
     table1.md, figures/ (with the phase pictures if render) and, last, summary.json; return
     the summary."""
@@ -358,7 +397,7 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
     if render:
-        _render_pictures(out, rows, cfg, scene, say)
+        _render_pictures(out, rows, cfg, scene, say, recorded)
     if session is not None:
         session.rec["completed"] = True
         session.save()
@@ -415,19 +454,20 @@ def merge_study(out) -> dict:
     return _finish(out, cfg, sizes, meta, extra or None)
 
 
-def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print) -> None:
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
+                     recorded: dict | None = None) -> None:
     """figures/phases_*.png; a failure (no OpenGL, above all) warns instead of ending the study."""
     import warnings
 
     try:
         from mjxgrasp.render import render_study
 
-        say("mjxgrasp.sweep: phase pictures (the recording for the replay compiles once: "
-            "minutes on a CPU the first time; --no-render skips them)")
+        say("mjxgrasp.sweep: phase pictures (MuJoCo C replays of rollouts recorded as the study "
+            "ran them; --no-render skips them)")
         t = time.perf_counter()
-        n = len(render_study(out, rows, cfg, scene))
+        n = len(render_study(out, rows, cfg, scene, recorded))
         say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
-            f"({time.perf_counter() - t:.1f} s: MJX recording, MuJoCo C replay, rendering)")
+            f"({time.perf_counter() - t:.1f} s: MuJoCo C replay, rendering)")
     except Exception as e:  # pictures are an extra: the results folder is complete without them
         warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
                       RuntimeWarning, stacklevel=2)

@@ -172,20 +172,6 @@ def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:
                             for f in STATE_FIELDS})
 
 
-def with_state(d: mjx.Data, state: mjx.Data) -> mjx.Data:
-    """`d` (e.g. empty_data with other buffer sizes) with every per-world field of `state`:
-    the simulation state carries over, the shared contact buffer stays `d`'s."""
-    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
-    from mujoco.mjx.warp import types as mjxw_types  # noqa: PLC0415
-
-    per_world = mjxw_types._BATCH_DIM["Data"]
-    leaves, tree = jax.tree_util.tree_flatten_with_path(d)
-    src = jax.tree_util.tree_leaves(state)  # same fields; their static sizes may differ
-    out = [y if per_world.get(tree_path_to_attr_str(p), True) else x
-           for (p, x), y in zip(leaves, src, strict=True)]
-    return jax.tree_util.tree_unflatten(tree, out)
-
-
 def _hand_object(scene: Scene, g1: jax.Array, g2: jax.Array) -> jax.Array:
     """bool, same shape: the geom pair (g1, g2) is a hand geom and the object."""
     obj = scene.object_geom

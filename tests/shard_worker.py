@@ -1,9 +1,11 @@
-"""Subprocess of tests/test_sharding.py: evaluate_grasp on a fixed batch, saved as .npz.
+"""Subprocess of tests/test_sharding.py: one computation on a fixed batch, saved as .npz.
 
-    python tests/shard_worker.py OUT.npz B
+    python tests/shard_worker.py OUT.npz B [evaluate|plan]
 
-Run with XLA_FLAGS=--xla_force_host_platform_device_count=N to spread the batch over N CPU
-devices; the saved arrays must not depend on N.
+evaluate: evaluate_grasp (default config, trajectories on); plan: the planning stage alone
+(evaluate._plan: planner and IK, sharded like the simulation, a small compile). Run with
+XLA_FLAGS=--xla_force_host_platform_device_count=N to spread the batch over N CPU devices; the
+saved arrays must not depend on N.
 """
 
 import os
@@ -25,11 +27,31 @@ def batch(b: int) -> tuple[np.ndarray, np.ndarray]:
     return sizes, np.arange(100, 100 + b) * 7
 
 
-def main(out: str, b: int) -> None:
-    sizes, seeds = batch(b)
-    res = mg.evaluate_grasp(mg.load_scene(), sizes, seeds, mg.GraspConfig(record_trajectory=True))
-    np.savez(out, n_devices=len(jax.local_devices()), **res.to_numpy())
+def plan_rows(b: int) -> dict:
+    """evaluate._plan of batch(b)'s sizes, padded and placed as evaluate_grasp does, flattened
+    to named arrays of the b real rows."""
+    from mjxgrasp import evaluate as ev
+    from mjxgrasp.sharding import local_mesh, mesh_size, pad_index
+
+    sizes, _ = batch(b)
+    mesh = local_mesh()
+    n = ev.bucket_size(b, mesh_size(mesh))
+    size_n = sizes[pad_index(b, n)].astype(np.float32)
+    plan, path, summary = ev._plan(mg.load_scene(), size_n, mg.GraspConfig(), mesh)
+    out = {f"plan_{k}": v for k, v in plan.items()} | {f"ik_{k}": v for k, v in summary.items()}
+    return {k: np.asarray(v)[:b] for k, v in (out | {"path": path}).items()}
+
+
+def main(out: str, b: int, what: str = "evaluate") -> None:
+    if what == "plan":
+        arrays = plan_rows(b)
+    else:
+        sizes, seeds = batch(b)
+        res = mg.evaluate_grasp(mg.load_scene(), sizes, seeds,
+                                mg.GraspConfig(record_trajectory=True))
+        arrays = res.to_numpy()
+    np.savez(out, n_devices=len(jax.local_devices()), **arrays)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]))
+    main(sys.argv[1], int(sys.argv[2]), *sys.argv[3:])

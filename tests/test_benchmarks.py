@@ -1,4 +1,7 @@
-"""The benchmarks run end to end at a tiny scale (smoke tests: no timing is asserted)."""
+"""The benchmarks run end to end at a tiny scale (smoke tests: no timing is asserted).
+
+The smoke tests that compile programs of their own (a bare-step scan, the benchmark's own
+timing loops, MJX-Warp kernels) are marked slow: .ci/run runs them, the README's command not."""
 
 import importlib.util
 import json
@@ -16,6 +19,7 @@ def _load(name):
     return mod
 
 
+@pytest.mark.slow
 def test_throughput_smoke(tmp_path):
     out, inputs = tmp_path / "t.json", tmp_path / "c_inputs.npz"
     # --force-test: the default GraspConfig, so the compile is shared with test_evaluate
@@ -36,6 +40,7 @@ def test_throughput_smoke(tmp_path):
     assert rec["ctrl"].shape[0] == 2 and rec["lift_passed"].all()
 
 
+@pytest.mark.slow
 def test_step_profile_smoke(tmp_path):
     out = tmp_path / "p.json"
     _load("step_profile").main(["--batches", "2", "--steps", "2", "--only", "base",
@@ -84,6 +89,7 @@ def test_physics_screen_smoke(tmp_path):
     assert rows[0]["solver_iterations_mean"] >= 1 and rows[0]["rows_max"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("warp") is None, reason="needs warp-lang")
 def test_warp_profile_smoke(tmp_path):
     out = tmp_path / "w.json"

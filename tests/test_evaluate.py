@@ -84,9 +84,17 @@ def test_force_margins_of_the_held_box(nominal):
     assert np.median(margin[:, 4]) > np.median(margin[:, 5])
 
 
-def test_force_test_can_be_switched_off(scene):
-    res = run(scene, NOMINAL[None], [0], force_test=False)
+def test_force_test_can_be_switched_off(scene, nominal):
+    """Without the force test the rollout is the same compiled program (the test is a stage
+    of its own): no new compile, the same verdicts as with it."""
+    from mjxgrasp import evaluate
+
+    sims = evaluate._compiled.cache_info().currsize
+    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), force_test=False)
+    assert evaluate._compiled.cache_info().currsize == sims
     assert "force_margin" not in res and "wrench_test_passed" not in res
+    for f in res:  # the first call of the nominal fixture: seeds 0-7
+        np.testing.assert_array_equal(res[f], nominal[f][:8], err_msg=f)
 
 
 def test_mixed_batch_gets_each_world_right(scene):

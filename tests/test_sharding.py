@@ -1,16 +1,19 @@
 """Sharding a batch over devices and a study over processes.
 
 No compilation: the padding and slicing arithmetic, and the multi-process sweep logic (parts,
-merge, resume) with a fake rollout and threads standing in for processes.
+merge, resume) with a fake rollout (tests/fakes.py) and threads standing in for processes; the
+CLI as two real jax.distributed processes over 127.0.0.1 with the fake rollout
+(tests/fake_sweep.py).
 
-Subprocesses (one module fixture, the expensive part): evaluate_grasp on 4 CPU devices
-(XLA_FLAGS=--xla_force_host_platform_device_count=4) against 1 device for B = 6, and the sweep
-CLI as two jax.distributed processes over 127.0.0.1 against one process. They share the
-persistent compilation cache (.jax_cache, tests/conftest.py): the 1-device program is the one
-tests/test_sweep.py compiles (default config, bucket 8), the 4-device one is its own compile, and
-process 1 of the distributed run always compiles afresh (JAX's CPU cache key holds the device
-ids, and only process 0 writes the cache). So the three compiling runs go first, side by side,
-then the two that load from the cache.
+Small compiles: the planning stage (planner and IK, sharded as the simulation is) on 4 CPU
+devices (XLA_FLAGS=--xla_force_host_platform_device_count=4) against 1 device.
+
+Marked slow (run by .ci/run, not by the README's test command): evaluate_grasp on 4 CPU devices
+against 1 device for B = 6, and the real sweep CLI as two jax.distributed processes against one
+process. They share the persistent compilation cache (.jax_cache, tests/conftest.py): the
+1-device program is the default config's, the 4-device one is its own compile, and process 1 of
+the distributed run always compiles afresh (JAX's CPU cache key holds the device ids, and only
+process 0 writes the cache).
 """
 
 import json
@@ -33,8 +36,11 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.sharding import pad_index
 from mjxgrasp import study, sweep
 
+from fakes import fake_evaluate
+
 ROOT = Path(__file__).resolve().parents[1]
 WORKER = ROOT / "tests" / "shard_worker.py"
+FAKE_SWEEP = ROOT / "tests" / "fake_sweep.py"
 
 
 # ----------------------------------------------------------------------------- arithmetic
@@ -77,26 +83,6 @@ def test_no_distributed_start_without_a_launch():
 
 
 # ----------------------------------------------------------------------------- sweep logic, fake rollouts
-T_FAKE = 3
-
-
-def fake_evaluate(scene, sizes, seeds, cfg):
-    """Stands in for evaluate_grasp: every value a function of its row's (size, seed) only."""
-    s = np.asarray(seeds, dtype=np.float64)[:, None]
-    x = np.asarray(sizes, dtype=np.float64)[:, :1]
-    per_finger = x + 1e-3 * np.arange(5) + 1e-5 * s  # (B, 5)
-    return {
-        "success": seeds % 3 != 0, "ik_converged": seeds % 2 == 0, "ik_residual": 1e-6 * s[:, 0],
-        "contact_count": (seeds % 7).astype(np.int32), "contact_spread": x[:, 0] * 0.5,
-        "normal_sum_norm": 0.1 * s[:, 0], "grasp_valid": seeds % 2 == 1,
-        "perturbation_passed": np.ones(len(seeds), bool), "max_displacement": 1e-4 * s[:, 0],
-        "lift_passed": seeds % 3 != 0, "diverged": np.zeros(len(seeds), bool),
-        "reach_success": per_finger < 1.0, "fingertip_error": per_finger,
-        "fingertip_error_xyz": np.repeat(per_finger[:, :, None], 3, axis=2),
-        "total_movement": 2 * per_finger, "movement_efficiency": 0.9 + 0 * per_finger,
-        "trajectory": np.broadcast_to(per_finger[:, None, :, None], (len(seeds), T_FAKE, 5, 3)),
-    }
-
 
 SIZES = ((0.05, 0.158, 0.21), CRACKER_BOX_SIZE)
 FAKE_STUDY = dict(sizes=SIZES, seeds=5, cfg=GraspConfig(record_trajectory=True), batch_size=3,
@@ -239,19 +225,62 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _distributed(d: Path, script: list, **env) -> dict:
+    """The study CLI as two jax.distributed processes over 127.0.0.1 into d/dist."""
+    coord = f"127.0.0.1:{_free_port()}"
+    dist = [*script, *CLI, "--out", str(d / "dist"), "--coordinator", coord,
+            "--num-processes", "2"]
+    return {"dist0": _start([*dist, "--process-id", "0"], d / "dist0.log", **env),
+            "dist1": _start([*dist, "--process-id", "1"], d / "dist1.log", **env)}
+
+
+def _check_distributed(dist: Path, single: Path, log1: Path) -> None:
+    _same_folder(dist, single)
+    assert len(read_results(dist)["seed"]) == 4
+    summary = json.loads((dist / "summary.json").read_text())
+    assert summary["processes"] == 2 and summary["device_info"]["processes"] == 2
+    for k in (0, 1):  # each process ran its two pairs into its own part
+        part = read_results(part_dir(dist, k) / "chunks" / "chunk_00000.csv")
+        assert len(part["seed"]) == 2
+    assert "process 1 of 2" in log1.read_text()
+
+
+def test_two_fake_processes_merge_to_the_single_process_folder(tmp_path):
+    """Real processes and jax.distributed, fake physics: the CLI's process handling."""
+    script = [str(FAKE_SWEEP)]
+    _wait(_distributed(tmp_path, script) | {
+        "single": _start([*script, *CLI, "--out", str(tmp_path / "single")],
+                         tmp_path / "single.log")}, tmp_path)
+    _check_distributed(tmp_path / "dist", tmp_path / "single", tmp_path / "dist1.log")
+
+
+def test_plan_stage_on_four_devices_gives_the_one_device_plan(tmp_path):
+    """The planning stage is split over devices as the simulation is (shard_rows, padding,
+    block layout): 4 devices give the 1-device plan bit for bit."""
+    _wait({"plan4": _start([str(WORKER), str(tmp_path / "plan4.npz"), "6", "plan"],
+                           tmp_path / "plan4.log",
+                           XLA_FLAGS="--xla_force_host_platform_device_count=4"),
+           "plan1": _start([str(WORKER), str(tmp_path / "plan1.npz"), "6", "plan"],
+                           tmp_path / "plan1.log")}, tmp_path)
+    one, four = (np.load(tmp_path / f) for f in ("plan1.npz", "plan4.npz"))
+    assert int(one["n_devices"]) == 1 and int(four["n_devices"]) == 4
+    assert set(one.files) == set(four.files) and {"path", "plan_contact"} <= set(one.files)
+    for k in sorted(set(one.files) - {"n_devices"}):
+        assert one[k].shape[0] == 6, k
+        np.testing.assert_array_equal(one[k], four[k], err_msg=k)
+    # the two box sizes got different plans: the rows were not mixed up
+    assert not np.allclose(one["plan_contact"][0], one["plan_contact"][1])
+
+
 @pytest.fixture(scope="module")
 def subprocess_runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("sharding")
     t0 = time.perf_counter()
     # 1: the study as two processes (process 0 compiles the 1-device program and writes the
     #    cache, process 1 compiles its own) beside the 4-device evaluate_grasp
-    coord = f"127.0.0.1:{_free_port()}"
-    dist = ["-m", "mjxgrasp.sweep", *CLI, "--out", str(d / "dist"), "--coordinator", coord,
-            "--num-processes", "2"]
-    _wait({"dist0": _start([*dist, "--process-id", "0"], d / "dist0.log"),
-           "dist1": _start([*dist, "--process-id", "1"], d / "dist1.log"),
-           "dev4": _start([str(WORKER), str(d / "dev4.npz"), "6"], d / "dev4.log",
-                          XLA_FLAGS="--xla_force_host_platform_device_count=4")}, d)
+    procs = _distributed(d, ["-m", "mjxgrasp.sweep"])
+    _wait(procs | {"dev4": _start([str(WORKER), str(d / "dev4.npz"), "6"], d / "dev4.log",
+                                  XLA_FLAGS="--xla_force_host_platform_device_count=4")}, d)
     # 2: the same study in one process, and the 1-device evaluate_grasp (both from the cache)
     _wait({"single": _start(["-m", "mjxgrasp.sweep", *CLI, "--out", str(d / "single")],
                             d / "single.log"),
@@ -260,6 +289,7 @@ def subprocess_runs(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_four_devices_give_the_one_device_results(subprocess_runs):
     one, four = (np.load(subprocess_runs / f) for f in ("dev1.npz", "dev4.npz"))
     assert int(one["n_devices"]) == 1 and int(four["n_devices"]) == 4
@@ -270,13 +300,7 @@ def test_four_devices_give_the_one_device_results(subprocess_runs):
         np.testing.assert_array_equal(one[k], four[k], err_msg=k)
 
 
+@pytest.mark.slow
 def test_two_processes_merge_to_the_single_process_folder(subprocess_runs):
-    dist, single = subprocess_runs / "dist", subprocess_runs / "single"
-    _same_folder(dist, single)
-    assert len(read_results(dist)["seed"]) == 4
-    summary = json.loads((dist / "summary.json").read_text())
-    assert summary["processes"] == 2 and summary["device_info"]["processes"] == 2
-    for k in (0, 1):  # each process ran its two pairs into its own part
-        part = read_results(part_dir(dist, k) / "chunks" / "chunk_00000.csv")
-        assert len(part["seed"]) == 2
-    assert "process 1 of 2" in (subprocess_runs / "dist1.log").read_text()
+    _check_distributed(subprocess_runs / "dist", subprocess_runs / "single",
+                       subprocess_runs / "dist1.log")

@@ -2,7 +2,8 @@
 
 Every simulating test uses ONE configuration (protocol lift, trajectories on, batch size 2, the
 default phase lengths) so evaluate_grasp compiles once per pytest session (~2-3 min on a 2-core
-CPU); the parsing and error tests simulate nothing.
+CPU); the parsing and error tests simulate nothing, and the resume tests run the CLI on the fake
+rollout of tests/fakes.py.
 """
 
 import dataclasses
@@ -184,21 +185,43 @@ PER_FINGER = ("reach_success", "fingertip_error", "total_movement", "movement_ef
 
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
+    """The CLI end to end, pictures included; render.render_rollouts (which records rollouts
+    anew) is counted: the study's own recording should serve every picture."""
+    import mjxgrasp.render
+
+    calls = []
+    real = mjxgrasp.render.render_rollouts
+    mp = pytest.MonkeyPatch()
+    mp.setattr(mjxgrasp.render, "render_rollouts", lambda *a, **k: calls.append(a) or real(*a, **k))
     out = tmp_path_factory.mktemp("sweep") / "full"
     assert main([*CLI, "--out", str(out)]) == 0
+    mp.undo()
+    (out.parent / "rerecorded.json").write_text(json.dumps(len(calls)))
     return out
 
 
 @pytest.fixture(scope="module")
-def resumed_run(tmp_path_factory, full_run):
-    out = tmp_path_factory.mktemp("sweep") / "resumed"
-    assert main([*CLI, "--out", str(out), "--max-chunks", "1", "--no-progress",
-                 "--no-render"]) == 130
+def fake_runs(tmp_path_factory):
+    """The same CLI study on the fake rollout (tests/fakes.py: the resume logic is what these
+    tests test, not the physics): once uninterrupted, once stopped after its first chunk (as on
+    Ctrl-C) and resumed. Returns (full, resumed, chunks after the interrupt, their rows)."""
+    from fakes import fake_evaluate
+
+    from mjxgrasp import study
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(study, "_evaluate", fake_evaluate)
+    d = tmp_path_factory.mktemp("sweep")
+    full, out = d / "full", d / "resumed"
+    quiet = ["--no-progress", "--no-render"]
+    assert main([*CLI, "--out", str(full), *quiet]) == 0
+    assert main([*CLI, "--out", str(out), "--max-chunks", "1", *quiet]) == 130
     chunks = sorted(p.name for p in (out / "chunks").glob("chunk_*.csv"))
     partial = read_results(out / "chunks" / chunks[0]) if chunks else None
     assert not (out / "results.csv").exists()
-    assert main([*CLI, "--out", str(out), "--resume", "--no-progress", "--no-render"]) == 0
-    return out, chunks, partial
+    assert main([*CLI, "--out", str(out), "--resume", *quiet]) == 0
+    yield full, out, chunks, partial
+    mp.undo()
 
 
 def test_results_csv(full_run):
@@ -270,6 +293,8 @@ def test_phase_pictures(full_run):
                 want.add(f"phases_{size_tag(s)}_{outcome}.png")
     got = {p.name for p in (full_run / "figures").glob("phases_*.png")}
     assert got == want and want
+    # the pictures replayed the study's own recordings: nothing was recorded (compiled) again
+    assert json.loads((full_run.parent / "rerecorded.json").read_text()) == 0
     for name in got:
         assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -287,8 +312,8 @@ def test_rendering_failure_only_warns(tmp_path, monkeypatch):
         _render_pictures(tmp_path, {}, GraspConfig(), None)
 
 
-def test_resume_gives_the_uninterrupted_rows(full_run, resumed_run):
-    out, chunks_after_interrupt, partial = resumed_run
+def test_resume_gives_the_uninterrupted_rows(fake_runs):
+    full_run, out, chunks_after_interrupt, partial = fake_runs
     assert len(chunks_after_interrupt) == 1 and len(partial["seed"]) == 2
     assert len(list((out / "chunks").glob("chunk_*.csv"))) == 2  # only the missing pairs ran
     assert (out / "results.csv").read_text() == (full_run / "results.csv").read_text()
