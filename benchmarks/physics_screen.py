@@ -80,7 +80,7 @@ def record(scene, n, path=None):
     sizes, fr, ms, seeds = mixed_batch(n)
     cfg = mg.GraspConfig(force_test=False)
     keys = ("qpos0", "ctrl", "force", "object_pos")
-    out = {k: [None] * n for k in keys + ("success", "failure", "ik_converged")}
+    out = {k: [None] * n for k in keys + ("success", "failure", "plan_usable")}
     for f, m in sorted(set(zip(fr, ms))):
         idx = np.flatnonzero((fr == f) & (ms == m))
         res, rec = record_rollouts(scene, sizes[idx], seeds[idx],
@@ -89,7 +89,7 @@ def record(scene, n, path=None):
         for j, i in enumerate(idx):
             for k in keys:
                 out[k][i] = rec[k][j]
-            for k in ("success", "failure", "ik_converged"):
+            for k in ("success", "failure", "plan_usable"):
                 out[k][i] = r[k][j]
     out = {k: np.asarray(v) for k, v in out.items()}
     out.update(sizes=sizes, friction=fr, mass=ms, seeds=seeds)
@@ -114,7 +114,7 @@ def replay_variant(scene, rec, edit, threads):
     seconds = time.perf_counter() - t0
     nq = models[0].nq
     qpos = np.concatenate([rec["qpos0"][:, None], state[:, :, 1:1 + nq]], axis=1)
-    v = c_verdicts(scene, cfg, models, qpos, rec["ik_converged"])
+    v = c_verdicts(scene, cfg, models, qpos, rec["plan_usable"])
     # solver effort: one world's replay, step by step (mujoco.rollout keeps no per-step stats)
     iters, rows = [], []
     for w in range(min(8, len(models))):

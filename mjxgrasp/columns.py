@@ -24,7 +24,7 @@ KEY_COLUMNS = (*SIZE_COLUMNS, "seed")
 
 # Preferred column order for the known fields; unknown fields follow in the order given.
 SCALAR_ORDER = (
-    "success", "ik_converged", "ik_residual", "contact_count", "contact_spread",
+    "success", "ik_converged", "ik_residual", "plan_usable", "contact_count", "contact_spread",
     "normal_sum_norm", "grasp_valid", "perturbation_passed", "max_displacement", "lift_passed",
     "diverged", "q1", "failure", "wrench_test_passed",
 )

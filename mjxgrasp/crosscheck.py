@@ -114,8 +114,12 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
     return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
 
 
-def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, ik_converged) -> dict:
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, plan_usable) -> dict:
     """The protocol's checks recomputed from C trajectories qpos (B, T + 1, nq).
+
+    plan_usable (B,) bool: MJX's GraspResult.plan_usable (the plan is an input of the replay);
+    under "lift" the verdict is physical, as MJX's: an unusable plan fails, an IK that merely
+    missed its tolerance does not.
 
     MJX judges step t on the state it starts from (contacts and positions of step t are those
     of qpos[:, t]); the indices below follow that.
@@ -142,7 +146,7 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, ik_converged) -> di
     rise = obj[:, pert0, 2] - obj[:, judge, 2]
     if cfg.protocol == "lift":
         lift = (rise >= cfg.lift_height - cfg.max_lift_slip) & finite
-        success = np.asarray(ik_converged) & (count >= cfg.min_contacts) & lift & perturbation
+        success = np.asarray(plan_usable) & (count >= cfg.min_contacts) & lift & perturbation
     else:
         lift = np.zeros_like(finite)
         success = valid & perturbation & finite
@@ -194,7 +198,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
-    c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
+    c = c_verdicts(scene, cfg, models, qpos, res["plan_usable"])
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)

@@ -27,10 +27,13 @@ class GraspResult:
 
     | field                 | shape        | meaning                                                   |
     |-----------------------|--------------|-----------------------------------------------------------|
-    | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol)          |
+    | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol); under   |
+    |                       |              | "lift" physical: a missed IK tolerance alone does not fail |
     | reach_success         | (B, 5) bool  | fingertip within reach_threshold (0.1 m) of its target    |
     | ik_converged          | (B,) bool    | pre-grasp and contact-target IK met ik_tolerance          |
     | ik_residual           | (B,) float   | largest fingertip IK error of those solves, m             |
+    | plan_usable           | (B,) bool    | every contact target within its pad radius (scene.        |
+    |                       |              | pad_radius) of the IK's tip; False fails the grasp as "ik" |
     | contact_count         | (B,) int32   | hand-object contact points when the grasp is judged        |
     | contact_spread        | (B,) float   | max distance of a contact from their centroid, m           |
     | normal_sum_norm       | (B,) float   | norm of the sum of unit contact normals                    |
@@ -69,6 +72,7 @@ class GraspResult:
     reach_success: jax.Array
     ik_converged: jax.Array
     ik_residual: jax.Array
+    plan_usable: jax.Array
     contact_count: jax.Array
     contact_spread: jax.Array
     normal_sum_norm: jax.Array

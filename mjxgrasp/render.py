@@ -37,7 +37,7 @@ from mjxgrasp.strip import caption, phase_strip, write_gif
 # What each failure code of FAILURE_CAUSES means, for picture titles
 CAUSE_TEXT = {
     "diverged": "the simulation diverged",
-    "ik": "fingertip IK missed its tolerance",
+    "ik": "the grasp plan is out of the hand's reach",
     "no_contact": "no hand-object contact when judged",
     "too_few_contacts": "too few contacts when judged",
     "spread": "contacts spread too wide (Algorithm 1)",
@@ -101,7 +101,7 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
         mjx.append(res.to_numpy())
     mjx = {f: np.concatenate([r[f] for r in mjx]) for f in mjx[0]}
     qpos = np.concatenate(qpos)
-    c = c_verdicts(scene, cfg, models, qpos, mjx["ik_converged"])
+    c = c_verdicts(scene, cfg, models, qpos, mjx["plan_usable"])
     return Replay(cfg, size, seed, models, qpos, mjx, c)
 
 

@@ -45,8 +45,9 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
 
     With an integer `failure` column: rollouts per nonzero code (0 is success), named
     failure_names[code] (else str(code)), e.g. mjxgrasp.FAILURE_CAUSES.
-    Otherwise non-exclusive counts of: failed (not success), diverged, ik_not_converged,
-    too_few_contacts (contact_count < config min_contacts, default 4), grasp_invalid,
+    Otherwise non-exclusive counts of: failed (not success), diverged, ik (the plan unusable,
+    or under "lift" the IK off its tolerance in a failed grasp: a held grasp whose IK missed
+    the tolerance is no failure), too_few_contacts (contact_count < config min_contacts, default 4), grasp_invalid,
     perturbation_failed, lift_failed (skipped under protocol "paper"), for the columns present.
     """
     config = dict(config or {})
@@ -67,8 +68,14 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
         out["failed"] = int(n - np.count_nonzero(_bool(rows["success"])))
     if "diverged" in rows:
         out["diverged"] = int(np.count_nonzero(_bool(rows["diverged"])))
-    if "ik_converged" in rows:
-        out["ik_not_converged"] = int(n - np.count_nonzero(_bool(rows["ik_converged"])))
+    if config.get("protocol") != "paper" and ("ik_converged" in rows or "plan_usable" in rows):
+        ik = np.zeros(n, bool)
+        if "plan_usable" in rows:
+            ik |= ~_bool(rows["plan_usable"])
+        if "ik_converged" in rows:
+            missed = ~_bool(rows["ik_converged"])
+            ik |= missed & ~_bool(rows["success"]) if "success" in rows else missed
+        out["ik"] = int(np.count_nonzero(ik))
     if "contact_count" in rows:
         cc = np.asarray(rows["contact_count"], dtype=np.float64)
         out["too_few_contacts"] = int(np.count_nonzero(~(cc >= config.get("min_contacts", 4))))

@@ -127,6 +127,9 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     summary = dict(
         converged=pre.converged & sols.converged[-1],
         residual=jnp.maximum(pre.residual, sols.residual[-1]),
+        # usable: every contact target within a pad radius of where the IK put its tip (the
+        # pad then still presses on the planned face, whatever the tolerance)
+        usable=jnp.all(sols.tip_error[-1] <= jnp.asarray(scene.pad_radius, dt)),
         q_overshoot=jnp.clip(q_contact + dq * extend, lo, hi),
     )
     return plan, path, summary
@@ -349,14 +352,15 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
     moved = jnp.linalg.norm(c["tip_judge"] - c["tip_start"], axis=-1)
     if cfg.protocol == "lift":
         lift_passed = (c["rise"] >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
-        success = (ik["converged"] & (unit.count >= cfg.min_contacts) & lift_passed
+        success = (ik["usable"] & (unit.count >= cfg.min_contacts) & lift_passed
                    & perturbation_passed & ~diverged)
     else:
         lift_passed = jnp.array(False)
         success = grasp_valid & perturbation_passed & ~diverged
     chosen = weighted if cfg.normal_weighting == "force" else unit
     failure = failure_code(
-        cfg.protocol, diverged=diverged, ik_converged=ik["converged"], count=unit.count,
+        cfg.protocol, diverged=diverged, ik_converged=ik["converged"],
+        plan_usable=ik["usable"], count=unit.count,
         min_contacts=cfg.min_contacts, spread_ok=chosen.spread <= cfg.max_spread,
         normal_ok=chosen.normal_sum_norm <= cfg.max_normal_sum, lift_passed=lift_passed,
         perturbation_passed=perturbation_passed)
@@ -370,6 +374,7 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
         reach_success=err < cfg.reach_threshold,
         ik_converged=ik["converged"],
         ik_residual=ik["residual"],
+        plan_usable=ik["usable"],
         contact_count=unit.count,
         contact_spread=unit.spread,
         normal_sum_norm=unit.normal_sum_norm,

@@ -54,7 +54,7 @@ def test_c_verdict_sees_a_dropped_object(scene, check):
     res, rec = record_rollouts(scene, NOMINAL[None], [0], cfg)
     heavy = [c_model(scene, NOMINAL, 8.0, cfg.friction)]
     q = replay(scene, heavy, rec["qpos0"], rec["ctrl"], rec["force"])
-    c = c_verdicts(scene, cfg, heavy, q, np.asarray(res.ik_converged))
+    c = c_verdicts(scene, cfg, heavy, q, np.asarray(res.plan_usable))
     assert bool(np.asarray(res.success)[0]) and not c["success"][0]
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
 

@@ -11,6 +11,7 @@ import mjxgrasp as mg
 
 NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
 THICK = np.array([0.25, 0.158, 0.21])  # far wider than the thumb can span
+QUICK = np.array([0.07, 0.158, 0.21])  # the quick start's box: its IK misses 1e-5 m
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +97,21 @@ def test_mixed_batch_gets_each_world_right(scene):
     assert not res["success"][thick].any()
     assert np.all(res["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
     assert res["success"][~thick].mean() >= 0.75
+
+
+def test_the_verdict_is_physical_not_the_ik_tolerance(scene):
+    """The quick start's 70 mm box: the IK misses ik_tolerance (1e-5 m) by a fraction of a
+    millimetre, well inside the pads' radius, and the box is held: a success. A plan the hand
+    cannot reach (THICK) is still an "ik" failure."""
+    res = run(scene, np.array([QUICK, QUICK, THICK]), [0, 1, 0])
+    held = slice(0, 2)
+    assert not res["ik_converged"][held].any()
+    assert np.all(res["ik_residual"][held] > mg.GraspConfig().ik_tolerance)
+    assert np.all(res["ik_residual"][held] < scene.pad_radius.min())
+    assert res["plan_usable"][held].all() and res["lift_passed"][held].all()
+    assert res["success"][held].all(), res["failure"]
+    assert not res["plan_usable"][2] and not res["success"][2]
+    assert res["failure"][2] == mg.FAILURE_CAUSES.index("ik")
 
 
 def test_same_seed_and_size_give_the_same_result(scene):
