@@ -14,6 +14,7 @@ IMPLS = ("auto", "jax", "warp")
 PHYSICS = ("paper", "fast")  # mjxgrasp.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
+GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.planner
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
@@ -84,6 +85,11 @@ class GraspConfig:
     reach_threshold: float = 0.1  # m, the paper's Table I "success" radius
 
     # --- grasp plan
+    # "thumb_over": the inverted hand beside the box, the thumb reaching over the top to the far
+    # face (holds by torsional / rolling friction, Q1 = 0); "opposition": the hand tilted over
+    # the box, the thumb against the fingers at their centroid's height (force closure with
+    # Coulomb friction alone). Static: part of the compile key (planner.py)
+    grasp_strategy: str = "thumb_over"
     squeeze: float = 0.008  # m, how far the fingertip targets sit inside the surface
     pregrasp_clearance: float = 0.015  # m, fingertip offset outward from the contact target
     max_overshoot: float = 0.02  # m, how far a finger without contact keeps going inward
@@ -115,6 +121,7 @@ class GraspConfig:
         _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
+        _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
         _positive("friction", self.friction, allow_zero=True)
         for name in ("torsional_friction", "rolling_friction"):
             if getattr(self, name) is not None:

@@ -28,6 +28,7 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
 from mjxgrasp.physics import apply_physics
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import Timeline
 from mjxgrasp.scene import Scene, validate_sizes
 
@@ -41,12 +42,15 @@ def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "pa
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
     torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
     physics profile `physics` (mjxgrasp.physics, as MJX gets it); `torsional` / `rolling` (m)
-    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction)."""
+    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
+    palm is mounted as in scene.mj_model (planner.strategy_scene)."""
     spec = mujoco.MjSpec.from_file(str(scene.path))
     g = spec.geom("object")
     g.size = np.asarray(size, np.float64) / 2
     g.mass = float(mass)
     m = spec.compile()
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
     hand = friction_geoms(scene)
     b0 = m.geom_friction[hand, :1]
     m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
@@ -191,6 +195,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     res, rec = record_rollouts(scene, size, seed, cfg)
     res = res.to_numpy()
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else

@@ -14,6 +14,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.physics import physics_mj_model
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
@@ -153,7 +154,8 @@ _DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object
 # The only fields the grasp plan and its IK read (planner.plan_grasp, rollout.plan_and_solve):
 # the planning stage is compiled per these alone, so configs that differ in protocol, phases,
 # force test or thresholds share it.
-PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance")
+PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance",
+               "grasp_strategy")
 
 
 def plan_config(cfg: GraspConfig) -> GraspConfig:
@@ -326,6 +328,7 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     cfg = resolve_impl(cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
     res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
@@ -372,6 +375,7 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     cfg = resolve_impl(GraspConfig() if cfg is None else cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
     res, replay = _run(scene, size, seed, cfg.replace(force_test=False),  # not recorded
                        n, record_controls=True)

@@ -1,5 +1,8 @@
 """Grasp planning from the object's size: wrist pose and fingertip targets, in the world frame.
 
+Two strategies (GraspConfig.grasp_strategy): "thumb_over" (below) and "opposition" (at the end
+of this docstring).
+
 The box stands centred on the table (x: grasp axis, y: width, z: height). The inverted hand
 sits on the -x side with its palm facing +x: the four fingers press on the -x face, the thumb
 reaches over the top and presses on the +x face. Fingertip sites are the centres of the pads'
@@ -10,10 +13,22 @@ pose: the tips sit `pregrasp_clearance` (on average) outside the -x face, the pa
 (room for the thumb to cross it). The thumb aims `THUMB_DEPTH` below the top edge, the deepest
 its layout reaches on a 6 cm box without its inner phalanges touching the top edge; the fingers' targets keep their open-pose height, clamped into
 the face and above the table.
+
+"opposition": the hand is mounted tilted by OPPOSITION_TILT about the world y axis
+(strategy_scene), its palm over the box facing down and +x, the fingers pointing down and back
+(-x) and the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
+the thumb on the +x face, all at one height, OPPOSITION_DEPTH below the top: opposed point
+contacts, in force closure with Coulomb friction alone. The wrist and the IK's start pose come
+from OPPOSITION_TABLE, measured offline with MuJoCo C kinematics (per box thickness: a pose whose
+thumb and fingertips are level, their pads facing the faces, the hand clear of the box above the
+contacts and the curling joints farthest from their upper limits, so that the squeeze has room).
+Boxes thicker than the table's range are still attempted; what the hand cannot span leaves the
+IK off its targets by more than a pad radius and fails as "ik".
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 
@@ -21,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGERS
@@ -36,6 +52,25 @@ THUMB_DEPTH = 0.03  # m, thumb target below the box top (the nominal box's)
 # Depths tried in this order by the rollout; the first whose IK converges is used (thinner boxes
 # need the thumb deeper, wider ones shallower).
 THUMB_DEPTHS = (0.03, 0.04, 0.05, 0.035)
+STRATEGIES = ("thumb_over", "opposition")  # config.GRASP_STRATEGIES
+
+# --- "opposition"
+OPPOSITION_TILT = np.pi / 4  # rad, the palm turned about world y (fingers down and toward -x)
+OPPOSITION_DEPTH = 0.03  # m, the contacts below the box top
+# Per box thickness w (m): the box centre's x and the contacts' z relative to the wrist (m) and
+# the IK start (thumb yaw, roll, pitch, flexor, dip; each finger's yaw, pitch, flexor, dip; rad).
+OPPOSITION_TABLE = dict(
+    w=(0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09),
+    x=(-0.0022, -0.0088, -0.0054, 0.0013, -0.0086, -0.0019, -0.0118),
+    z=(-0.1528, -0.1553, -0.1551, -0.1556, -0.1567, -0.1563, -0.1556),
+    thumb=((0, 0, 0.262, 0.393, 0.524), (0, 0, 0.393, 0.131, 0.524), (0, 0, 0.262, 0.262, 0.524),
+           (0, 0, 0.131, 0.262, 0.524), (0, 0, 0.262, 0.131, 0.524), (0, 0, 0.131, 0.131, 0.524),
+           (0, 0, 0.131, 0.262, 0.524)),
+    finger=((0, 0.818, 0.524, 0.524), (0, 0.655, 0.524, 0.524), (0, 0.655, 0.524, 0.524),
+            (0, 0.655, 0.524, 0.524), (0, 0.491, 0.524, 0.524), (0, 0.491, 0.524, 0.524),
+            (0, 0.327, 0.524, 0.524)),
+)
+
 APPROACH_HEIGHT = 0.06  # m, the hand starts this far above its pre-grasp pose
 TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 
@@ -48,6 +83,36 @@ class HandGeometry:
     tip_open: np.ndarray  # (5, 3) tip sites at q_open relative to the wrist position, m
     pivot: np.ndarray  # (5, 3) each finger's pitch joint (thumb: its pitch joint), same frame, m
     pad: np.ndarray  # (5,) pad radii, m
+
+
+def _quat_y(angle: float) -> np.ndarray:
+    return np.array([np.cos(angle / 2), 0.0, np.sin(angle / 2), 0.0])
+
+
+@functools.lru_cache(maxsize=8)
+def strategy_scene(scene: Scene, strategy: str) -> Scene:
+    """The scene with the hand mounted for `strategy` (GraspConfig.grasp_strategy): the same
+    scene for "thumb_over"; for "opposition" a copy whose palm is turned OPPOSITION_TILT about
+    the world y axis (MuJoCo C and MJX models alike; crosscheck.c_model copies the palm's
+    orientation from scene.mj_model). A scene already mounted for `strategy` is returned as is."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    if scene.mount == strategy:
+        return scene
+    if scene.mount != "thumb_over":
+        raise ValueError(f"scene: mounted for {scene.mount!r}; pass the scene of load_scene()")
+    m = copy.copy(scene.mj_model)
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    q = np.zeros(4)
+    mujoco.mju_mulQuat(q, _quat_y(OPPOSITION_TILT), m.body_quat[palm].copy())
+    m.body_quat[palm] = q
+    return dataclasses.replace(scene, mj_model=m, mjx_model=mjx.put_model(m), mount=strategy)
+
+
+def plan_depths(cfg: GraspConfig) -> tuple[float, ...]:
+    """Depths (m) of the contacts below the box top that the rollout tries, in order: the
+    thumb's (THUMB_DEPTHS) or, for "opposition", every contact's."""
+    return (OPPOSITION_DEPTH,) if cfg.grasp_strategy == "opposition" else THUMB_DEPTHS
 
 
 @functools.lru_cache(maxsize=8)
@@ -69,7 +134,9 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
                thumb_depth: float | jax.Array = THUMB_DEPTH) -> dict:
     """Plan one grasp of a box of full extents `size` (3,) m resting centred on the table.
 
-    `thumb_depth` (m) is how far below the top edge the thumb's target lies.
+    `thumb_depth` (m) is how far below the top edge the thumb's target lies (for "opposition":
+    every target; plan_depths lists the depths tried). `scene` must be mounted for
+    cfg.grasp_strategy (strategy_scene).
 
     Returns a dict of arrays:
       wrist (3,): pre-grasp wrist position (slide joints), m
@@ -81,6 +148,8 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
         their pitch joint, which is nearly the inward normal), m
       q_open (21,): open finger pose the IK starts from, rad
     """
+    if cfg.grasp_strategy == "opposition":
+        return _plan_opposition(scene, size, cfg, thumb_depth)
     geo = hand_geometry(scene)
     dt = size.dtype
     w, depth, h = size[0], size[1], size[2]
@@ -125,4 +194,53 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
         squeeze=targets(cfg.squeeze),
         overshoot=targets(cfg.squeeze + cfg.max_overshoot),
         q_open=jnp.asarray(geo.q_open, dt),
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _opposition_y(scene: Scene) -> np.ndarray:
+    """(5,) tip y relative to the wrist at the table's middle pose, m (the curls move the tips
+    in the x-z plane only)."""
+    m = scene.mj_model
+    d = mujoco.MjData(m)
+    k = len(OPPOSITION_TABLE["w"]) // 2
+    d.qpos[:] = scene.home_qpos
+    d.qpos[scene.wrist_qpos] = 0.0
+    d.qpos[scene.finger_qpos] = np.concatenate([OPPOSITION_TABLE["thumb"][k]]
+                                               + [OPPOSITION_TABLE["finger"][k]] * 4)
+    mujoco.mj_kinematics(m, d)
+    return d.site_xpos[scene.tip_site, 1].copy()
+
+
+def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> dict:
+    """plan_grasp for "opposition" (see the module docstring); the same dict."""
+    if scene.mount != "opposition":
+        raise ValueError("scene: plan 'opposition' on strategy_scene(scene, 'opposition')")
+    dt = size.dtype
+    w, width, h = size[0], size[1], size[2]
+    pad = jnp.asarray(scene.pad_radius, dt)
+    tab = {k: jnp.asarray(np.asarray(v, np.float64), dt) for k, v in OPPOSITION_TABLE.items()}
+
+    def interp(col):  # table column (7,) -> value at this thickness (clamped at the ends)
+        return jnp.interp(w, tab["w"], col)
+
+    y = jnp.asarray(_opposition_y(scene), dt)
+    zc = jnp.maximum(h - depth, pad.max() + TABLE_MARGIN)  # the contacts' height
+    wy = -y[1:].mean()  # the fingers centred on the face
+    wrist = jnp.stack([-interp(tab["x"]), wy, zc - interp(tab["z"])])
+    ty = jnp.clip(wy + y, -width / 2 + pad, width / 2 - pad)
+    x = jnp.concatenate([(w / 2 + pad[0])[None], -w / 2 - pad[1:]])
+    contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (5,))], axis=1)
+    inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
+    q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(tab["thumb"])]
+                             + [jax.vmap(interp, in_axes=1)(tab["finger"])] * 4)
+    return dict(
+        wrist=wrist,
+        wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),
+        contact=contact,
+        inward=inward,
+        pregrasp=contact - cfg.pregrasp_clearance * inward,
+        squeeze=contact + cfg.squeeze * inward,
+        overshoot=contact + (cfg.squeeze + cfg.max_overshoot) * inward,
+        q_open=q_open,
     )

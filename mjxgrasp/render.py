@@ -30,6 +30,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.crosscheck import c_contacts, c_model, c_verdicts, replay
 from mjxgrasp.failures import FAILURE_CAUSES
 from mjxgrasp.offscreen import Offscreen
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import CLOSE_FRACTION, Timeline
 from mjxgrasp.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.strip import caption, phase_strip, write_gif
@@ -88,6 +89,7 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(sizes, "sizes")
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     models, qpos, mjx = [], [], []
     for i in range(0, len(size), MAX_WORLDS):
         s, k = size[i:i + MAX_WORLDS], seed[i:i + MAX_WORLDS]

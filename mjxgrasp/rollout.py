@@ -87,28 +87,38 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     is not read, the hand's kinematics being the same in every world's model.
     """
     del m
+    scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     dt = size.dtype
-    wrist = planner.plan_grasp(scene, size, cfg)["wrist"]  # the same for every thumb depth
-    qbase = jnp.asarray(scene.home_qpos, dt)
-    qbase = qbase.at[scene.wrist_qpos].set(wrist)
-    qbase = qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
 
-    def ik(targets, q0):
-        return solve_fingertips(scene, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
+    def qbase_of(wrist):
+        qbase = jnp.asarray(scene.home_qpos, dt)
+        qbase = qbase.at[scene.wrist_qpos].set(wrist)
+        return qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
+
+    # thumb_over: one wrist for every thumb depth; opposition: the wrist follows the depth
+    fixed = (qbase_of(planner.plan_grasp(scene, size, cfg)["wrist"])
+             if cfg.grasp_strategy == "thumb_over" else None)
 
     def attempt(depth):
         plan = planner.plan_grasp(scene, size, cfg, depth)
+        qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
+
+        def ik(targets, q0):
+            return solve_fingertips(scene, qbase, targets, q0, cfg.ik_iterations,
+                                    cfg.ik_tolerance)
+
         pre = ik(plan["pregrasp"], plan["q_open"])
         s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # pre-grasp -> contact
         line = plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
         return plan, pre, jax.vmap(ik, in_axes=(0, None))(line, pre.q)
 
-    # every candidate thumb depth at once; keep the first that the IK solves, else the closest
-    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.THUMB_DEPTHS, dt))
+    # every candidate depth at once; keep the first that the IK solves, else the closest
+    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.plan_depths(cfg), dt))
     ok = pres.converged & solss.converged[:, -1]
     err = jnp.maximum(pres.residual, solss.residual[:, -1])
     pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmin(err))
     plan, pre, sols = jax.tree_util.tree_map(lambda x: x[pick], (plans, pres, solss))
+    qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
     q_contact = sols.q[-1]
 
     J = tip_kinematics(scene, qbase, q_contact)[1]  # (5, 3, 21)
@@ -161,6 +171,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None and planned is None:
         raise ValueError("rollout: sim (impl='warp') needs `planned` (plan_and_solve on the "
                          "MJX-JAX model)")
+    scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     tl = Timeline.of(cfg)
     dt = size.dtype
     plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned

@@ -70,6 +70,9 @@ class Scene:
     nominal_size: np.ndarray  # (3,) object full extents in the file, m
     nominal_mass: float  # kg
     pad_radius: np.ndarray  # (5,) radius of each distal phalanx capsule, m
+    # how the hand is mounted on the wrist: "thumb_over" as in the file; planner.strategy_scene
+    # gives the scene of another GraspConfig.grasp_strategy (the palm tilted, planner.py)
+    mount: str = "thumb_over"
 
     @property
     def home_fingers(self) -> np.ndarray:

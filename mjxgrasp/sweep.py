@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
-from mjxgrasp.config import IMPLS, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
 from mjxgrasp.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
     AXES, parse_float, parse_grid, parse_size, parse_size_token, parse_sizes, unique_rows)
@@ -198,6 +198,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mujoco-friction", action="store_true",
                    help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
                         "torsional 0.005, rolling 0.0001 (other friction flags override)")
+    p.add_argument("--strategy", choices=GRASP_STRATEGIES, default="thumb_over",
+                   help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
+                        "over the top, the default) or opposition (the hand tilted over the "
+                        "box, thumb against the fingers at one height: force closure)")
     p.add_argument("--mass", type=_arg(_positive_float, "mass"), metavar="KG",
                    help="object mass in kg, the same for every size (default 0.411, the cracker box)")
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
@@ -250,7 +254,7 @@ def resolve(args: argparse.Namespace) -> dict:
     cfg = GraspConfig(
         protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
-    cfg = cfg.replace(force_test=args.force_test)
+    cfg = cfg.replace(force_test=args.force_test, grasp_strategy=args.strategy)
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:

@@ -129,6 +129,11 @@ def test_presets_resolve():
     assert len(np.unique(rob["sizes"][:, 0])) > 1 and len(np.unique(rob["sizes"][:, 1])) > 1
     q = resolve(p.parse_args(["--no-trajectory", "--sizes", "cracker", "grid:x=0.05/0.06"]))
     assert not q["cfg"].record_trajectory and len(q["sizes"]) == 2
+    assert quick["cfg"].grasp_strategy == "thumb_over"
+    opp = resolve(p.parse_args(["--strategy", "opposition", "--mujoco-friction"]))
+    assert opp["cfg"].grasp_strategy == "opposition" and opp["cfg"].torsional_friction == 0.005
+    with pytest.raises(SystemExit):
+        p.parse_args(["--strategy", "pinch"])
 
 
 def test_resume_command():
