@@ -19,9 +19,10 @@ the face and above the table.
 (-x) and the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
 the thumb on the +x face, all at one height, OPPOSITION_DEPTH below the top: opposed point
 contacts, in force closure with Coulomb friction alone. The wrist and the IK's start pose come
-from OPPOSITION_TABLE, measured offline with MuJoCo C kinematics (per box thickness: a pose whose
-thumb and fingertips are level, their pads facing the faces, the hand clear of the box above the
-contacts and the curling joints farthest from their upper limits, so that the squeeze has room).
+from OPPOSITION_TABLE, measured offline with MuJoCo C kinematics (experiments/
+opposition_table.py; per box thickness: a pose whose thumb and fingertips are level, their pads
+facing the faces, the hand clear of the box above the contacts and the curling joints farthest
+from their upper limits, so that the squeeze has room).
 Boxes thicker than the table's range are still attempted; what the hand cannot span leaves the
 IK off its targets by more than a pad radius and fails as "ik".
 """
