@@ -28,6 +28,7 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
 from mjxgrasp.physics import apply_physics
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import Timeline
 from mjxgrasp.scene import Scene, validate_sizes
 
@@ -41,12 +42,15 @@ def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "pa
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
     torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
     physics profile `physics` (mjxgrasp.physics, as MJX gets it); `torsional` / `rolling` (m)
-    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction)."""
+    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
+    palm is mounted as in scene.mj_model (planner.strategy_scene)."""
     spec = mujoco.MjSpec.from_file(str(scene.path))
     g = spec.geom("object")
     g.size = np.asarray(size, np.float64) / 2
     g.mass = float(mass)
     m = spec.compile()
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
     hand = friction_geoms(scene)
     b0 = m.geom_friction[hand, :1]
     m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
@@ -114,8 +118,12 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
     return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
 
 
-def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, ik_converged) -> dict:
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, plan_usable) -> dict:
     """The protocol's checks recomputed from C trajectories qpos (B, T + 1, nq).
+
+    plan_usable (B,) bool: MJX's GraspResult.plan_usable (the plan is an input of the replay);
+    under "lift" the verdict is physical, as MJX's: an unusable plan fails, an IK that merely
+    missed its tolerance does not.
 
     MJX judges step t on the state it starts from (contacts and positions of step t are those
     of qpos[:, t]); the indices below follow that.
@@ -142,7 +150,7 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, ik_converged) -> di
     rise = obj[:, pert0, 2] - obj[:, judge, 2]
     if cfg.protocol == "lift":
         lift = (rise >= cfg.lift_height - cfg.max_lift_slip) & finite
-        success = np.asarray(ik_converged) & (count >= cfg.min_contacts) & lift & perturbation
+        success = np.asarray(plan_usable) & (count >= cfg.min_contacts) & lift & perturbation
     else:
         lift = np.zeros_like(finite)
         success = valid & perturbation & finite
@@ -187,6 +195,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     res, rec = record_rollouts(scene, size, seed, cfg)
     res = res.to_numpy()
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
@@ -194,7 +203,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
-    c = c_verdicts(scene, cfg, models, qpos, res["ik_converged"])
+    c = c_verdicts(scene, cfg, models, qpos, res["plan_usable"])
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)

@@ -14,6 +14,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.physics import physics_mj_model
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import fold_force_overflow, force_test_stage, plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
@@ -27,10 +28,13 @@ class GraspResult:
 
     | field                 | shape        | meaning                                                   |
     |-----------------------|--------------|-----------------------------------------------------------|
-    | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol)          |
+    | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol); under   |
+    |                       |              | "lift" physical: a missed IK tolerance alone does not fail |
     | reach_success         | (B, 5) bool  | fingertip within reach_threshold (0.1 m) of its target    |
     | ik_converged          | (B,) bool    | pre-grasp and contact-target IK met ik_tolerance          |
     | ik_residual           | (B,) float   | largest fingertip IK error of those solves, m             |
+    | plan_usable           | (B,) bool    | every contact target within its pad radius (scene.        |
+    |                       |              | pad_radius) of the IK's tip; False fails the grasp as "ik" |
     | contact_count         | (B,) int32   | hand-object contact points when the grasp is judged        |
     | contact_spread        | (B,) float   | max distance of a contact from their centroid, m           |
     | normal_sum_norm       | (B,) float   | norm of the sum of unit contact normals                    |
@@ -69,6 +73,7 @@ class GraspResult:
     reach_success: jax.Array
     ik_converged: jax.Array
     ik_residual: jax.Array
+    plan_usable: jax.Array
     contact_count: jax.Array
     contact_spread: jax.Array
     normal_sum_norm: jax.Array
@@ -149,7 +154,8 @@ _DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object
 # The only fields the grasp plan and its IK read (planner.plan_grasp, rollout.plan_and_solve):
 # the planning stage is compiled per these alone, so configs that differ in protocol, phases,
 # force test or thresholds share it.
-PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance")
+PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance",
+               "grasp_strategy")
 
 
 def plan_config(cfg: GraspConfig) -> GraspConfig:
@@ -372,6 +378,7 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     cfg = resolve_impl(cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
     res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
@@ -422,6 +429,7 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     cfg = resolve_impl(GraspConfig() if cfg is None else cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
     run_cfg = cfg if force_test else cfg.replace(force_test=False)
     res, replay = _run(scene, size, seed, run_cfg, n, record_controls=True)

@@ -30,6 +30,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.crosscheck import c_contacts, c_model, c_verdicts, replay
 from mjxgrasp.failures import FAILURE_CAUSES
 from mjxgrasp.offscreen import Offscreen
+from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import CLOSE_FRACTION, Timeline
 from mjxgrasp.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.strip import caption, phase_strip, write_gif
@@ -37,7 +38,7 @@ from mjxgrasp.strip import caption, phase_strip, write_gif
 # What each failure code of FAILURE_CAUSES means, for picture titles
 CAUSE_TEXT = {
     "diverged": "the simulation diverged",
-    "ik": "fingertip IK missed its tolerance",
+    "ik": "the grasp plan is out of the hand's reach",
     "no_contact": "no hand-object contact when judged",
     "too_few_contacts": "too few contacts when judged",
     "spread": "contacts spread too wide (Algorithm 1)",
@@ -100,13 +101,14 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
 def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: dict) -> Replay:
     """Replay recorded rollouts in MuJoCo C: size (B, 3) m, seed (B,), mjx {GraspResult field:
     (B, ...)} and rec record_rollouts' recording (qpos0, ctrl, force (B, ...)); returns a Replay."""
+    scene = strategy_scene(scene, cfg.grasp_strategy)
     size = np.asarray(size, np.float64)
     mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
             for x in size.astype(np.float32)]  # MJX's precision
     models = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for x, w in zip(size, mass)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-    c = c_verdicts(scene, cfg, models, qpos, mjx["ik_converged"])
+    c = c_verdicts(scene, cfg, models, qpos, mjx["plan_usable"])
     return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c)
 
 
