@@ -158,7 +158,8 @@ class CrossCheck:
     field_agreement: {verdict field: fraction equal} (success, grasp_valid, lift_passed,
     perturbation_passed, contact_count). max_object_deviation: largest distance between the
     object's MJX and C positions over all steps and rollouts, m. mjx / c: per-rollout verdicts
-    {field: (n,) array}. deviation: (n,) largest object distance per rollout, m.
+    {field: (n,) array} (mjx also holds MJX's fragile, verdict_margin, hold_contacts and failure).
+    deviation: (n,) largest object distance per rollout, m.
     """
 
     n: int
@@ -174,6 +175,26 @@ class CrossCheck:
         bad = np.flatnonzero(self.mjx["success"] != self.c["success"]).tolist()
         return dict(n=self.n, agreement=self.agreement, field_agreement=self.field_agreement,
                     max_object_deviation_m=self.max_object_deviation, disagreeing=bad)
+
+
+def agreement_summary(size, seed, mjx: dict, c: dict, deviation) -> dict:
+    """JSON-ready agreement of MJX and MuJoCo C on replayed rollouts: size (B, 3) m, seed (B,),
+    mjx {GraspResult field: (B,)} (with fragile where computed), c (c_verdicts), deviation (B,)
+    largest object distance, m. Keys: n, agreement (success), disagreeing [{size, seed,
+    mjx_success, c_success, fragile}], fragile (flagged rollouts), agreement_unflagged (None
+    when every rollout is flagged), max_object_deviation_m (over the agreeing rollouts)."""
+    ms, cs = np.asarray(mjx["success"], bool), np.asarray(c["success"], bool)
+    flag = np.asarray(mjx.get("fragile", np.zeros_like(ms)), bool)
+    same = ms == cs
+    dev = np.asarray(deviation, float)
+    return dict(
+        n=int(len(ms)), agreement=float(same.mean()) if len(ms) else None,
+        disagreeing=[dict(size=[float(v) for v in size[i]], seed=int(seed[i]),
+                          mjx_success=bool(ms[i]), c_success=bool(cs[i]), fragile=bool(flag[i]))
+                     for i in np.flatnonzero(~same)],
+        fragile=int(flag.sum()),
+        agreement_unflagged=float(same[~flag].mean()) if (~flag).any() else None,
+        max_object_deviation_m=float(dev[same].max(initial=0.0)))
 
 
 FIELDS = ("success", "grasp_valid", "lift_passed", "perturbation_passed", "contact_count")
@@ -198,7 +219,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
-    mjx = {f: res[f] for f in FIELDS}
+    mjx = {f: res[f] for f in FIELDS + ("fragile", "verdict_margin", "hold_contacts", "failure")}
     agree = {f: float(np.mean(mjx[f] == c[f])) for f in FIELDS}
     return CrossCheck(n=len(size), agreement=agree["success"], field_agreement=agree,
                       max_object_deviation=float(dev.max()), mjx=mjx, c=c, deviation=dev)

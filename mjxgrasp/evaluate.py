@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.margin import fragile, verdict_margin
 from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.rollout import plan_and_solve, rollout
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
@@ -51,6 +52,12 @@ class GraspResult:
     | movement_efficiency   | (B, 5) float | straight-line displacement / (path length + 1e-6)          |
     | failure               | (B,) int32   | first failed check, a code of mjxgrasp.FAILURE_CAUSES; 0 = |
     |                       |              | success                                                    |
+    | hold_contacts         | (B,) int32   | fewest hand-object contacts in a step after the judged     |
+    |                       |              | grasp (lift, hold, perturbation); 0: let go, caught again  |
+    | verdict_margin        | (B,) float   | smallest normalised distance of a verdict quantity from    |
+    |                       |              | its threshold, >= 0 for a success (mjxgrasp.margin)        |
+    | fragile               | (B,) bool    | the verdict may flip in another engine or precision:       |
+    |                       |              | |verdict_margin| < 0.1, or held after losing its grip      |
     | force_margin          | (B, 6) float | force held along +x -x +y -y +z -z (wrench.FORCE_DIRECTIONS) |
     |                       |              | before the object slipped, N (None without force_test;    |
     |                       |              | 0 under "lift" when the lift failed)                       |
@@ -86,6 +93,9 @@ class GraspResult:
     total_movement: jax.Array
     movement_efficiency: jax.Array
     failure: jax.Array
+    hold_contacts: jax.Array
+    verdict_margin: Optional[jax.Array] = None  # set by with_margins (outside the compiled rollout)
+    fragile: Optional[jax.Array] = None
     force_margin: Optional[jax.Array] = None
     wrench_test_passed: Optional[jax.Array] = None
     trajectory: Optional[jax.Array] = None
@@ -326,7 +336,13 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
     _warn_overflow(res, cfg)
-    return res
+    return with_margins(res, cfg)
+
+
+def with_margins(res: GraspResult, cfg: GraspConfig) -> GraspResult:
+    """res with verdict_margin and fragile filled in (mjxgrasp.margin; cheap, not compiled)."""
+    margin = verdict_margin(res, cfg)
+    return dataclasses.replace(res, verdict_margin=margin, fragile=fragile(res, cfg, margin))
 
 
 def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
@@ -371,6 +387,6 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
     res, replay = _run(scene, size, seed, cfg.replace(force_test=False),  # not recorded
                        n, record_controls=True)
-    res = dataclasses.replace(res, trajectory=None)
+    res = with_margins(dataclasses.replace(res, trajectory=None), cfg)
     _warn_overflow(res, cfg)
     return res, {k: np.asarray(v) for k, v in replay.items()}

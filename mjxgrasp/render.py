@@ -68,7 +68,8 @@ class Replay:
     """Rollouts recorded in MJX and replayed in MuJoCo C.
 
     size (B, 3) m; seed (B,); models: B MjModels (c_model); qpos (B, T + 1, nq) the C states;
-    mjx: {GraspResult field: (B, ...) array} of the MJX rollout; c: c_verdicts of the replay.
+    mjx: {GraspResult field: (B, ...) array} of the MJX rollout; c: c_verdicts of the replay;
+    object_pos (B, T, 3): the object's MJX path (after each step), m.
     """
 
     cfg: GraspConfig
@@ -78,6 +79,14 @@ class Replay:
     qpos: np.ndarray
     mjx: dict
     c: dict
+    object_pos: np.ndarray | None = None
+
+    def deviation(self, scene: Scene) -> np.ndarray:
+        """(B,) largest distance between the object's MJX and C positions over the steps, m
+        (inf where the C replay went non-finite)."""
+        oq = scene.object_qpos
+        d = np.linalg.norm(self.qpos[:, 1:, oq:oq + 3] - self.object_pos, axis=-1)
+        return np.where(np.isfinite(d), d, np.inf).max(axis=1)
 
 
 def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) -> Replay:
@@ -88,7 +97,7 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(sizes, "sizes")
     seed = validate_seeds(seeds, size.shape[0])
-    models, qpos, mjx = [], [], []
+    models, qpos, mjx, path = [], [], [], []
     for i in range(0, len(size), MAX_WORLDS):
         s, k = size[i:i + MAX_WORLDS], seed[i:i + MAX_WORLDS]
         res, rec = record_rollouts(scene, s, k, cfg)
@@ -99,10 +108,11 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
         qpos.append(replay(scene, ms, rec["qpos0"], rec["ctrl"], rec["force"]))
         models += ms
         mjx.append(res.to_numpy())
+        path.append(rec["object_pos"])
     mjx = {f: np.concatenate([r[f] for r in mjx]) for f in mjx[0]}
     qpos = np.concatenate(qpos)
     c = c_verdicts(scene, cfg, models, qpos, mjx["ik_converged"])
-    return Replay(cfg, size, seed, models, qpos, mjx, c)
+    return Replay(cfg, size, seed, models, qpos, mjx, c, np.concatenate(path))
 
 
 def size_tag(size) -> str:
@@ -223,18 +233,46 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
     return picks
 
 
-def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None) -> list[Path]:
+def study_sample(rows: dict) -> tuple[np.ndarray, np.ndarray, int]:
+    """The rollouts of a study that the sweep replays in MuJoCo C (its engine check, and the
+    pictures): study_picks(rows) first, then the most fragile of the others (smallest
+    |verdict_margin|, fragile ones first) up to the next multiple of MAX_WORLDS, the worlds
+    that one padded recording batch simulates anyway. Returns (sizes (k, 3), seeds (k,),
+    the number of picks)."""
+    picks = study_picks(rows)
+    if not picks:
+        return np.zeros((0, 3)), np.zeros(0, np.int64), 0
+    size = np.stack([rows["size_x"], rows["size_y"], rows["size_z"]], axis=1)
+    chosen = {(tuple(np.round(s, 9)), int(k)) for s, k, _ in picks}
+    rest = [i for i in range(len(rows["seed"]))
+            if (tuple(np.round(size[i], 9)), int(rows["seed"][i])) not in chosen]
+    if "verdict_margin" in rows and rest:
+        key = np.abs(rows["verdict_margin"][rest]) - 2.0 * rows["fragile"][rest].astype(float)
+        rest = [rest[j] for j in np.argsort(key, kind="stable")]
+    fill = -len(picks) % MAX_WORLDS
+    extra = rest[:fill] if "verdict_margin" in rows else []
+    sizes = np.array([s for s, _, _ in picks] + [size[i] for i in extra])
+    seeds = np.array([k for _, k, _ in picks] + [int(rows["seed"][i]) for i in extra])
+    return sizes, seeds, len(picks)
+
+
+def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None,
+                 replayed: Replay | None = None) -> list[Path]:
     """The sweep's pictures: out/figures/phases_<size>_<success|failure>.png for the rollouts
-    study_picks(rows) chooses. Returns the paths written."""
+    study_picks(rows) chooses. replayed: their replay (the first len(picks) rollouts of it),
+    e.g. that of study_sample, instead of a new one. Returns the paths written."""
     from mjxgrasp.scene import default_scene
 
     picks = study_picks(rows)
     if not picks:
         return []
     names = [f"phases_{size_tag(s)}_{outcome}" for s, _, outcome in picks]
-    done = render_rollouts(scene or default_scene(), np.array([s for s, _, _ in picks]),
-                           np.array([k for _, k, _ in picks]), cfg, Path(out) / "figures",
-                           names=names)
+    scene = scene or default_scene()
+    if replayed is None:
+        replayed = replay_rollouts(scene, np.array([s for s, _, _ in picks]),
+                                   np.array([k for _, k, _ in picks]), cfg)
+    done = write_pictures(scene, replayed, Path(out) / "figures", names=names,
+                          which=range(len(picks)))
     return [r["png"] for r in done]
 
 

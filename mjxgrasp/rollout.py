@@ -192,7 +192,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
         judge_center=jnp.zeros(3, dt),
         z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
-        max_disp=jnp.zeros((), dt),
+        max_disp=jnp.zeros((), dt), hold_contacts=jnp.array(n_con, jnp.int32),
     )
 
     def controls(t, alpha):
@@ -270,11 +270,17 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
             rise=jnp.where(at_pert, obj_pos[2] - carry["z_lift0"], carry["rise"]),
             ref=ref,
             max_disp=jnp.maximum(carry["max_disp"], disp),
+            # fewest hand-object contacts after the judged grasp (lift, hold, perturbation):
+            # 0 means the object was let go and caught again, a grip the engines may not share
+            hold_contacts=jnp.where(t >= tl.lift0,
+                                    jnp.minimum(carry["hold_contacts"],
+                                                jnp.sum(con.mask, dtype=jnp.int32)),
+                                    carry["hold_contacts"]),
         )
         obj_now = d_new.qpos[obj_q:obj_q + 3]
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
-    carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total))
+    carry, ys = jax.lax.scan(step, carry0, jnp.arange(tl.total, dtype=jnp.int32))
     out = _verdicts(scene, cfg, tl, plan, ik, carry, ys[0] if record_controls else ys, m, size)
     if sim is not None:
         out.update(overflow=carry["overflow"], peak_contacts=carry["peak_contacts"],
@@ -383,6 +389,7 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
         first_valid_step=c["first_valid"],
         q1=jnp.where(diverged, 0.0, q1),
         failure=failure,
+        hold_contacts=c["hold_contacts"],
         fingertip_error=err,
         fingertip_error_xyz=err_xyz,
         total_movement=c["path_len"],

@@ -42,6 +42,35 @@ def test_mjx_and_c_agree(check):
     assert check.c["success"].sum() >= 4  # the check compares real grasps, not failures only
     # the object follows the same path in both engines (within a few mm over 632 steps)
     assert check.max_object_deviation < 0.005, check.deviation
+    assert not check.mjx["fragile"].any(), check.mjx["verdict_margin"]
+
+
+ISSUE16 = np.array([0.065, 0.17, 0.20])  # held by float32 MJX, dropped by MuJoCo C (issue 16)
+
+
+@pytest.fixture(scope="module")
+def marginal(scene):
+    """Issue 16's box twice and a thinner box that holds firmly, at friction 0.8 and 0.9 kg
+    (the check fixture's compiled recording: friction and mass are traced)."""
+    sizes = np.array([ISSUE16, ISSUE16, [0.05, 0.218, 0.19]])
+    return crosscheck(scene, sizes, np.arange(3), mg.GraspConfig(friction=0.8, object_mass=0.9))
+
+
+def test_marginal_grip_disagreement_is_reported(marginal):
+    """Issue 16: on the box the hand barely holds, MuJoCo C (the reference: float64 MJX follows
+    it to 0.00 mm) drops the object; float32 MJX may hold it, and no MJX-side quantity flags
+    that (mjxgrasp.margin's docstring). Whatever MJX says, a disagreement is reported per
+    rollout, which is what the sweep's engine check writes into summary.json. The firm grip
+    beside it gets the same verdict and path from both engines."""
+    c, m = marginal.c, marginal.mjx
+    assert not c["success"][:2].any(), c["object_rise"]
+    assert c["object_rise"][:2].max() < 0.02  # dropped, not a threshold case
+    dis = np.flatnonzero(m["success"] != c["success"])
+    assert marginal.summary()["disagreeing"] == dis.tolist()
+    assert set(dis) <= {0, 1}
+    assert bool(m["success"][2]) and bool(c["success"][2]) and not bool(m["fragile"][2])
+    assert marginal.deviation[2] < 0.005, marginal.deviation
+    assert np.all((m["verdict_margin"] >= 0) == m["success"])
 
 
 def test_c_verdict_sees_a_dropped_object(scene, check):

@@ -168,8 +168,9 @@ def test_overflow_warning():
     from mjxgrasp import evaluate
 
     cfg = mg.GraspConfig(impl="warp", warp_contacts=2)
-    fields = [f.name for f in dataclasses.fields(evaluate.GraspResult)]
-    res = evaluate.GraspResult(**{f: np.zeros(2) for f in fields[:21]},
+    required = [f.name for f in dataclasses.fields(evaluate.GraspResult)
+                if f.default is dataclasses.MISSING]
+    res = evaluate.GraspResult(**{f: np.zeros(2) for f in required},
                                overflow=np.array([True, False]))
     with pytest.warns(RuntimeWarning, match="1 of 2 rollouts overflowed"):
         evaluate._warn_overflow(res, cfg)
