@@ -188,7 +188,8 @@ def _evaluate(scene, sizes, seeds, cfg) -> dict:
 
 def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool = False,
               progress: bool = True, *, scene=None, max_chunks: int | None = None,
-              extra_meta: dict | None = None, quiet: bool = False, render: bool = True) -> dict:
+              extra_meta: dict | None = None, quiet: bool = False, render: bool = True,
+              engine_check: bool | None = None) -> dict:
     """Simulate every (size, seed) pair and write a complete results folder; return summary.json's dict.
 
     sizes: (S, 3) full box extents, m (duplicates dropped). seeds: an int N (seeds 0..N-1) or a 1-D integer array; each
@@ -200,6 +201,10 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     JSON-able settings stored in the resume fingerprint. quiet: no messages on stderr. render:
     phase strips of one successful and one failed rollout per size (figures/phases_*.png,
     mjxgrasp.render.render_study); without OpenGL they are skipped with a warning.
+    engine_check: replay a sample of the rollouts in MuJoCo C (render.study_sample: the
+    pictures' rollouts and the most fragile others, up to 8 a recording batch) and write the
+    verdict agreement into summary.json's "engine_check"; None (default): when render is on,
+    whose replay it shares, so it costs the C replay of a few rollouts only.
 
     KeyboardInterrupt (Ctrl-C, or SIGTERM under main()) leaves every saved chunk in place, prints
     how many rollouts are saved, and propagates; run again with resume=True to finish.
@@ -321,14 +326,15 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         raise
     if bar is not None:
         bar.close()
+    check = render if engine_check is None else engine_check
     if count == 1:
         return _finish(out, cfg, sizes, meta, extra_meta, session, render=render, scene=scene,
-                       say=say)
+                       say=say, engine_check=check)
     session.rec["completed"] = True
     session.save()
     barrier(_barrier_name("done", out), DONE_TIMEOUT_S)
-    summary = (_finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say)
-               if index == 0 else None)
+    summary = (_finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say,
+                       engine_check=check) if index == 0 else None)
     barrier(_barrier_name("merged", out), DONE_TIMEOUT_S)  # the others end once the folder is whole
     if summary is None:
         summary = json.loads((out / "summary.json").read_text())
@@ -345,10 +351,10 @@ _BARRIERS: dict[str, int] = {}
 
 def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
             extra_meta: dict | None, session: _Session | None = None, *, render: bool = False,
-            scene=None, say=print) -> dict:
+            scene=None, say=print, engine_check: bool = False) -> dict:
     """Merge the saved chunks of DIR (and its parts) into results.csv, trajectories.npz,
-    table1.md, figures/ (with the phase pictures if render) and, last, summary.json; return
-    the summary."""
+    table1.md, figures/ (with the phase pictures if render; the engine check if engine_check)
+    and, last, summary.json; return the summary."""
     from mjxgrasp.plots import make_all
     from mjxgrasp.report import summarize, write_table1
     from mjxgrasp.results import merge_results, read_results, write_json
@@ -357,8 +363,9 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     rows = read_results(out)
     write_table1(out / "table1.md", rows, cfg.protocol)
     make_all(out)
+    check, replayed = _engine_check(rows, cfg, scene, say) if engine_check else (None, None)
     if render:
-        _render_pictures(out, rows, cfg, scene, say)
+        _render_pictures(out, rows, cfg, scene, say, replayed)
     if session is not None:
         session.rec["completed"] = True
         session.save()
@@ -380,12 +387,61 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
         simulation_time_s=tot["simulation_time_s"],
         sessions=tot["sessions"],
         processes=tot["processes"],
+        fragile=_fragile_count(rows),
         study={"sizes": np.round(sizes, 9).tolist(), "seeds": meta["seeds"],
                "n_pairs": len(sizes) * n_seeds, "batch_size": tot["batch_size"],
                "protocol": cfg.protocol, **(extra_meta or {})},
     )
+    if check is not None:
+        summary["engine_check"] = check
     write_json(out / "summary.json", summary)  # last: its presence marks a finished study
     return summary
+
+
+def _fragile_count(rows: dict) -> dict | None:
+    """summary.json's "fragile": rollouts whose verdict may flip in another engine or precision
+    (GraspResult.fragile, mjxgrasp.margin); None for results without the column."""
+    if "fragile" not in rows:
+        return None
+    f = np.asarray(rows["fragile"], bool)
+    ok = np.asarray(rows["success"], bool)
+    return {"n": int(f.sum()), "rate": float(f.mean()) if len(f) else None,
+            "successes": int(np.sum(f & ok)), "failures": int(np.sum(f & ~ok))}
+
+
+ENGINE_CHECK_NOTE = ("MJX (float32) against MuJoCo C replays of the same controls and object "
+                     "forces: the pictures' rollouts (one success and one failure per size) and "
+                     "the most fragile others (mjxgrasp.render.study_sample); agreement on the "
+                     "success verdict. A disagreement on a flagged (fragile) rollout is the "
+                     "float32 precision issue of docs/engine_agreement.md; C is the reference.")
+
+
+def _engine_check(rows: dict, cfg: GraspConfig, scene, say=print):
+    """(summary.json's "engine_check", the Replay) of the sample render.study_sample picks;
+    (None, None) where there is nothing to replay or the replay failed (a warning)."""
+    import warnings
+
+    try:
+        from mjxgrasp.crosscheck import agreement_summary
+        from mjxgrasp.render import replay_rollouts, study_sample
+
+        sizes, seeds, _ = study_sample(rows)
+        if not len(seeds):
+            return None, None
+        t = time.perf_counter()
+        scene = scene or default_scene()
+        rp = replay_rollouts(scene, sizes, seeds, cfg)
+        check = agreement_summary(rp.size, rp.seed, rp.mjx, rp.c, rp.deviation(scene))
+        check["seconds"] = time.perf_counter() - t
+        check["note"] = ENGINE_CHECK_NOTE
+        say(f"mjxgrasp.sweep: MuJoCo C engine check of {check['n']} rollouts: verdict agreement "
+            f"{check['agreement']:.3f} ({check['fragile']} flagged fragile; "
+            f"{check['seconds']:.1f} s)")
+        return check, rp
+    except Exception as e:  # the results folder is complete without it
+        warnings.warn(f"mjxgrasp.sweep: no engine check ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=2)
+        return None, None
 
 
 def merge_study(out) -> dict:
@@ -415,8 +471,10 @@ def merge_study(out) -> dict:
     return _finish(out, cfg, sizes, meta, extra or None)
 
 
-def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print) -> None:
-    """figures/phases_*.png; a failure (no OpenGL, above all) warns instead of ending the study."""
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
+                     replayed=None) -> None:
+    """figures/phases_*.png (from `replayed`, the engine check's Replay, where given); a failure
+    (no OpenGL, above all) warns instead of ending the study."""
     import warnings
 
     try:
@@ -425,7 +483,7 @@ def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print) 
         say("mjxgrasp.sweep: phase pictures (the recording for the replay compiles once: "
             "minutes on a CPU the first time; --no-render skips them)")
         t = time.perf_counter()
-        n = len(render_study(out, rows, cfg, scene))
+        n = len(render_study(out, rows, cfg, scene, replayed))
         say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
             f"({time.perf_counter() - t:.1f} s: MJX recording, MuJoCo C replay, rendering)")
     except Exception as e:  # pictures are an extra: the results folder is complete without them

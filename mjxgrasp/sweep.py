@@ -232,6 +232,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-render", action="store_true",
                    help="no phase pictures (figures/phases_*.png: one successful and one failed "
                         "rollout per size, replayed in MuJoCo C and rendered headless)")
+    p.add_argument("--engine-check", action=argparse.BooleanOptionalAction, default=None,
+                   help="replay a sample of the study in MuJoCo C (the phase pictures' rollouts, "
+                        "one success and one failure per size, and the most fragile others, up "
+                        "to 8 a batch) and write the verdict agreement into summary.json "
+                        "('engine_check'). Default: on when the pictures are, whose recording "
+                        "and replay it shares (a few seconds); --engine-check with --no-render "
+                        "records its own (a compile: minutes on a CPU)")
+    p.add_argument("--x64", action="store_true",
+                   help="MJX in float64 (jax_enable_x64, process-wide): the precision in which MJX "
+                        "and MuJoCo C give the same verdicts on marginal grips "
+                        "(docs/engine_agreement.md); a CPU reference, slower, and its own "
+                        "compile. summary.json's study says 'precision'")
     p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
     return p
 
@@ -331,6 +343,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                      "that study, or choose another folder")
     cfg = study["cfg"]
     _enable_compilation_cache()
+    if args.x64:
+        import jax
+
+        jax.config.update("jax_enable_x64", True)  # before any model or array is built
     try:
         index, count = multihost.initialize(args.coordinator, args.num_processes, args.process_id)
     except ValueError as e:
@@ -345,7 +361,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
                                 resume=args.resume, progress=not args.no_progress,
-                                max_chunks=args.max_chunks, render=not args.no_render)
+                                max_chunks=args.max_chunks, render=not args.no_render,
+                                engine_check=args.engine_check,
+                                extra_meta={"precision": "float64"} if args.x64 else None)
     except KeyboardInterrupt:
         print(f"To finish it: {_resume_command(argv, out)}", file=sys.stderr)
         return 130
@@ -375,6 +393,14 @@ def _print_summary(summary: dict, out: Path) -> int:
     from mjxgrasp.report import format_summary
 
     print(format_summary(summary))
+    frag, check = summary.get("fragile"), summary.get("engine_check")
+    if frag:
+        print(f"\nfragile verdicts (mjxgrasp.margin: near a threshold, or held after losing the "
+              f"grip): {frag['n']} of {summary['n_rollouts']}")
+    if check:
+        print(f"MuJoCo C engine check of {check['n']} rollouts: verdict agreement "
+              f"{check['agreement']:.3f}, {len(check['disagreeing'])} disagreeing "
+              f"({sum(d['fragile'] for d in check['disagreeing'])} of them flagged fragile)")
     rate = summary["rollouts_per_s"]
     print(f"\n{summary['n_rollouts']} rollouts in {summary['wall_time_s']:.1f} s "
           f"(JAX compile {summary['compile_time_s']:.1f} s; simulation "

@@ -274,6 +274,20 @@ def test_phase_pictures(full_run):
         assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_engine_check_in_summary(full_run):
+    """The sweep replays its pictures' rollouts (and the most fragile others, up to one
+    recording batch of 8) in MuJoCo C and writes the verdict agreement into summary.json."""
+    summary = json.loads((full_run / "summary.json").read_text())
+    check = summary["engine_check"]
+    assert check["n"] == len(SIZES) * N_SEEDS  # 4 rollouts: all fit the one batch
+    assert check["agreement"] == 1.0 and check["disagreeing"] == []
+    assert check["max_object_deviation_m"] < 0.005
+    assert summary["fragile"]["n"] == check["fragile"] >= 0
+    rows = read_results(full_run)
+    assert rows["fragile"].dtype == bool
+    assert np.all((rows["verdict_margin"] >= 0) == rows["success"])
+
+
 def test_rendering_failure_only_warns(tmp_path, monkeypatch):
     import mjxgrasp.render
     from mjxgrasp.offscreen import RenderError
