@@ -37,6 +37,12 @@ to the perturbation, world 0 quoted; rise = object z gain from the judged step 3
   verdict  an engine-precision difference at a marginal grip, not a model bug: the converged
            float64 physics (two engines, identical to 0.00 mm) drops the box; float32 MJX (any
            iteration count) and loosely converged C hold it. C is right here.
+  mixed    benchmarks/crosscheck_table.py (64 worlds, docs/engine_agreement.md): paper float32
+           agrees with C on 63/64 verdicts (the one miss is this box), fast on 62/64, float64
+           on 62/64 (both misses a contact count at the judged step: MJX 1, C 5, on boxes
+           both lift). In its 8-world batch float32 MJX holds this box with nothing to tell
+           it from a robust hold (>= 1 contact all through the lift, the usual sag), so the
+           fragility flag (mjxgrasp.margin) does not catch it; the sweep's engine check does.
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
          benchmarks/warp_profile.py. On a marginal grip it can err toward holding: C at 1e-5
          holds the 0.065 x 0.17 x 0.20 m box (friction 0.8, 0.9 kg) that C converged to 1e-14
          and float64 MJX drop (experiments/engine_agreement.py), so "paper" is the default.
+         Against MuJoCo C on 64 mixed worlds (docs/engine_agreement.md) "fast" agrees on
+         96.9% of verdicts, "paper" on 98.4%.
          Cones, condim and iteration caps are not in it: each broke the gate (condim 4 dropped
          every held box, 10 iterations diverged).
 """

@@ -92,3 +92,31 @@ def test_warp_profile_smoke(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert len(rows) == 1 and rows[0]["finite"] and rows[0]["overflowed"] == 0
     assert rows[0]["nefc_max"] >= 6 * 4  # the judged grasp: several condim-6 contacts a world
+
+
+def test_crosscheck_table_set_and_report():
+    """benchmarks/crosscheck_table.py: the mixed set holds issue 16's box, and the report
+    counts agreement, confusion and what the fragility flag catches (constructed runs)."""
+    import numpy as np
+
+    t = _load("crosscheck_table")
+    sizes, fr, ms, seeds = t.mixed_set()
+    assert len(seeds) == 64 and set(fr) == {0.4, 0.6, 0.8, 1.0} and ms.min() == 0.3 and ms.max() == 2.0
+    n = 4
+    z = dict(sizes=np.array([t.ISSUE16[0]] + [[0.05, 0.158, 0.21]] * 3), friction=np.full(n, 0.8),
+             mass=np.full(n, 0.9), physics="paper", precision="float32", seconds=1.0, device="cpu",
+             mjx_success=np.array([True, True, False, True]),
+             c_success=np.array([False, True, False, True]),
+             mjx_failure=np.array([0, 0, 7, 0]), c_failure=np.array([7, 0, 7, 0]),
+             mjx_ik_converged=np.ones(n, bool), mjx_contact_count=np.full(n, 5),
+             mjx_object_rise=np.array([0.096, 0.099, 0.003, 0.0801]),
+             mjx_max_displacement=np.full(n, 0.001), mjx_hold_contacts=np.array([1, 1, 0, 1]),
+             mjx_verdict_margin=np.array([0.375, 0.375, -1.0, 0.005]),
+             c_hold_contacts=np.array([0, 1, 0, 1]),
+             path_difference=np.array([0.09, 0.0005, 0.05, 0.001]))
+    r = t.table(z)
+    assert r["success_agreement"] == 0.75 and r["success_confusion"]["MJX held, C failed"] == 1
+    assert r["failure_confusion"]["success -> lift_slip"] == 1
+    assert r["max_path_difference_both_held_mm"] == pytest.approx(1.0)
+    assert r["fragile"] == 1 and r["disagreeing_flagged"] == 0  # the threshold case only
+    assert r["issue16_box"] == {"mjx": "success", "c": "lift_slip", "fragile": False}

@@ -1,0 +1,205 @@
+"""Issue 16's agreement table: MJX verdicts against MuJoCo C replays on a mixed set of worlds.
+
+    python benchmarks/crosscheck_table.py run --physics paper --out benchmarks/results/xc_paper.npz
+    python benchmarks/crosscheck_table.py run --physics fast --out benchmarks/results/xc_fast.npz
+    python benchmarks/crosscheck_table.py run --x64 --out benchmarks/results/xc_paper_x64.npz
+    python benchmarks/crosscheck_table.py report benchmarks/results/xc_*.npz --json t.json
+
+The mixed set (mixed_set): 8 (friction, mass) pairs (frictions 0.4-1.0, masses 0.3-2 kg) x 8
+box sizes each (x 30-100 mm, y on the robustness grid 98-218 mm, z 170-210 mm; issue 16's
+0.065 x 0.17 x 0.20 m box in the friction 0.8, 0.9 kg group), one seed per world, protocol
+lift, impl jax, no force test. `run` records every world in MJX (float32, or float64 with
+--x64) under one physics profile, replays the recorded controls and object forces in MuJoCo C
+under the same profile (crosscheck.replay) and saves both sides' verdicts, failure causes, the
+MJX fragility flag and the object-path difference per world. `report` prints, per saved run,
+the success agreement, the success and failure-cause confusion, the largest object-path
+difference of agreeing worlds, and what the fragility flag (mjxgrasp.margin) catches.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+PAIRS = ((0.4, 0.3), (0.4, 0.9), (0.6, 0.3), (0.6, 2.0), (0.8, 0.9), (0.8, 2.0), (1.0, 0.6),
+         (1.0, 2.0))  # (sliding friction, object mass kg)
+X = (0.03, 0.04, 0.05, 0.055, 0.06, 0.065, 0.07, 0.10)  # m, grasp-axis extents of every group
+Y = (0.098, 0.128, 0.158, 0.188, 0.218)  # m, the robustness grid's widths
+Z = (0.17, 0.19, 0.21)
+ISSUE16 = ((0.065, 0.17, 0.20), 0.8, 0.9)  # size, friction, mass
+
+
+def mixed_set(seed: int = 0):
+    """(sizes (64, 3) m, frictions (64,), masses (64,), seeds (64,)): 8 worlds per pair."""
+    rng = np.random.default_rng(seed)
+    sizes, fr, ms = [], [], []
+    for f, m in PAIRS:
+        for x in X:
+            sizes.append((x, rng.choice(Y), rng.choice(Z)))
+            fr.append(f)
+            ms.append(m)
+    sizes = np.array(sizes)
+    k = next(i for i in range(len(fr)) if (fr[i], ms[i]) == ISSUE16[1:] and sizes[i, 0] == 0.065)
+    sizes[k] = ISSUE16[0]
+    return sizes, np.array(fr), np.array(ms), np.arange(len(fr))
+
+
+def c_hold_contacts(scene, model, qpos, start: int) -> int:
+    """Fewest hand-object contacts of MuJoCo C in the states qpos[start:] (the C side of
+    GraspResult.hold_contacts)."""
+    from mjxgrasp.crosscheck import c_contacts
+
+    return min(len(c_contacts(scene, model, q)[0]) for q in qpos[start:])
+
+
+def run(a) -> None:
+    if a.x64:
+        import jax
+        jax.config.update("jax_enable_x64", True)
+    import mjxgrasp as mg
+    from mjxgrasp.crosscheck import c_model, c_verdicts, replay
+    from mjxgrasp.evaluate import record_rollouts
+    from mjxgrasp.failures import failure_code
+    from mjxgrasp.rollout import Timeline
+
+    scene = mg.load_scene()
+    sizes, fr, ms, seeds = mixed_set()
+    n = len(seeds)
+    keep = ("success", "failure", "verdict_margin", "fragile", "hold_contacts", "object_rise",
+            "max_displacement", "contact_count", "ik_converged")
+    out = {f"mjx_{k}": [None] * n for k in keep}
+    out.update({f"c_{k}": [None] * n for k in ("success", "failure", "object_rise",
+                                               "max_displacement", "contact_count",
+                                               "hold_contacts")})
+    out["path_difference"] = [None] * n
+    for k in ("mjx_object_z", "c_object_z", "c_hand_z", "wrist_cmd_z"):
+        out[k] = [None] * n
+    t0 = time.perf_counter()
+    for f, m in PAIRS:
+        idx = np.flatnonzero((fr == f) & (ms == m))
+        cfg = mg.GraspConfig(friction=f, object_mass=m, physics=a.physics, impl="jax",
+                             force_test=False)
+        res, rec = record_rollouts(scene, sizes[idx], seeds[idx], cfg)
+        r = res.to_numpy()
+        models = [c_model(scene, s, m, f, a.physics) for s in sizes[idx]]
+        qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
+        c = c_verdicts(scene, cfg, models, qpos, r["ik_converged"])
+        finite = np.all(np.isfinite(qpos), axis=(1, 2))
+        c["failure"] = np.asarray(failure_code(
+            "lift", diverged=~finite, ik_converged=r["ik_converged"], count=c["contact_count"],
+            min_contacts=cfg.min_contacts, spread_ok=True, normal_ok=True,
+            lift_passed=c["lift_passed"], perturbation_passed=c["perturbation_passed"]))
+        start = Timeline.of(cfg).judge
+        c["hold_contacts"] = np.array([c_hold_contacts(scene, mm, q, start)
+                                       for mm, q in zip(models, qpos)])
+        oq = scene.object_qpos
+        dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
+        dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
+        for j, i in enumerate(idx):
+            for k in keep:
+                out[f"mjx_{k}"][i] = r[k][j]
+            for k in ("success", "failure", "object_rise", "max_displacement", "contact_count",
+                      "hold_contacts"):
+                out[f"c_{k}"][i] = c[k][j]
+            out["path_difference"][i] = dev[j]
+            out["mjx_object_z"][i] = rec["object_pos"][j, :, 2]
+            out["c_object_z"][i] = qpos[j, 1:, oq + 2]
+            out["c_hand_z"][i] = qpos[j, 1:, scene.wrist_qpos[2]]
+            out["wrist_cmd_z"][i] = rec["ctrl"][j, :, scene.wrist_act[2]]
+        print(f"friction {f} mass {m}: MJX held {r['success'].sum()}/{len(idx)}, C held "
+              f"{c['success'].sum()}, agree {np.mean(r['success'] == c['success']):.3f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    out = {k: np.asarray(v) for k, v in out.items()}
+    import jax
+    out.update(sizes=sizes, friction=fr, mass=ms, seeds=seeds, seconds=time.perf_counter() - t0,
+               physics=a.physics, precision="float64" if a.x64 else "float32",
+               device=str(jax.devices()[0].device_kind))
+    pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    np.savez(a.out, **out)
+    print(json.dumps(table(out), indent=1))
+
+
+def table(z) -> dict:
+    """The agreement numbers of one saved run (report's row)."""
+    import mjxgrasp as mg
+
+    from mjxgrasp.margin import fragile as fragile_flag
+
+    ms, cs = z["mjx_success"].astype(bool), z["c_success"].astype(bool)
+    fields = dict(success=ms, diverged=z["mjx_failure"] == mg.FAILURE_CAUSES.index("diverged"),
+                  **{k: z[f"mjx_{k}"] for k in ("ik_converged", "contact_count", "object_rise",
+                                               "max_displacement", "hold_contacts")})
+    fragile = np.asarray(fragile_flag(fields, mg.GraspConfig()))  # the current constants
+    same = ms == cs
+    k = len(mg.FAILURE_CAUSES)
+    conf = np.zeros((k, k), int)
+    np.add.at(conf, (z["mjx_failure"], z["c_failure"]), 1)
+    causes = mg.FAILURE_CAUSES
+    issue = np.flatnonzero(np.all(np.isclose(z["sizes"], ISSUE16[0]), axis=1)
+                           & np.isclose(z["friction"], ISSUE16[1]) & np.isclose(z["mass"], ISSUE16[2]))
+    path = z["path_difference"]
+    return dict(
+        physics=str(z["physics"]), precision=str(z["precision"]), worlds=int(len(same)),
+        mjx_held=int(ms.sum()), c_held=int(cs.sum()),
+        success_agreement=float(same.mean()),
+        success_confusion={"both failed": int(np.sum(~ms & ~cs)),
+                           "MJX failed, C held": int(np.sum(~ms & cs)),
+                           "MJX held, C failed": int(np.sum(ms & ~cs)),
+                           "both held": int(np.sum(ms & cs))},
+        failure_agreement=float(np.mean(z["mjx_failure"] == z["c_failure"])),
+        failure_confusion={f"{causes[i]} -> {causes[j]}": int(conf[i, j])
+                           for i in range(k) for j in range(k) if conf[i, j]},
+        max_path_difference_agreeing_mm=float(1000 * np.max(path[same], initial=0.0)),
+        max_path_difference_both_held_mm=float(1000 * np.max(path[ms & cs], initial=0.0)),
+        median_path_difference_mm=float(1000 * np.median(path)),
+        fragile=int(fragile.sum()),
+        disagreeing=int((~same).sum()),
+        disagreeing_flagged=int(np.sum(~same & fragile)),
+        agreement_unflagged=float(same[~fragile].mean()) if (~fragile).any() else None,
+        disagreeing_worlds=[dict(size=z["sizes"][i].round(4).tolist(),
+                                 friction=float(z["friction"][i]), mass=float(z["mass"][i]),
+                                 mjx=causes[int(z["mjx_failure"][i])],
+                                 c=causes[int(z["c_failure"][i])],
+                                 margin=round(float(z["mjx_verdict_margin"][i]), 3),
+                                 hold_contacts=[int(z["mjx_hold_contacts"][i]),
+                                                int(z["c_hold_contacts"][i])],
+                                 fragile=bool(fragile[i]))
+                            for i in np.flatnonzero(~same)],
+        issue16_box={"mjx": causes[int(z["mjx_failure"][issue[0]])],
+                     "c": causes[int(z["c_failure"][issue[0]])],
+                     "fragile": bool(fragile[issue[0]])} if len(issue) else None,
+        seconds=float(z["seconds"]), device=str(z["device"]),
+    )
+
+
+def report(a) -> None:
+    rows = [table(np.load(p)) for p in a.runs]
+    for r in rows:
+        print(json.dumps(r, indent=1))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(rows, indent=1))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="stage", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--physics", default="paper", choices=["paper", "fast"])
+    r.add_argument("--x64", action="store_true", help="MJX in float64 (jax_enable_x64)")
+    r.add_argument("--out", required=True)
+    q = sub.add_parser("report")
+    q.add_argument("runs", nargs="+")
+    q.add_argument("--json")
+    a = p.parse_args(argv)
+    (run if a.stage == "run" else report)(a)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
