@@ -69,7 +69,8 @@ class Replay:
     """Rollouts recorded in MJX and replayed in MuJoCo C.
 
     size (B, 3) m; seed (B,); models: B MjModels (c_model); qpos (B, T + 1, nq) the C states;
-    mjx: {GraspResult field: (B, ...) array} of the MJX rollout; c: c_verdicts of the replay.
+    mjx: {GraspResult field: (B, ...) array} of the MJX rollout; c: c_verdicts of the replay;
+    object_pos (B, T, 3): the object's MJX path (after each step), m.
     """
 
     cfg: GraspConfig
@@ -79,6 +80,14 @@ class Replay:
     qpos: np.ndarray
     mjx: dict
     c: dict
+    object_pos: np.ndarray | None = None
+
+    def deviation(self, scene: Scene) -> np.ndarray:
+        """(B,) largest distance between the object's MJX and C positions over the steps, m
+        (inf where the C replay went non-finite)."""
+        oq = scene.object_qpos
+        d = np.linalg.norm(self.qpos[:, 1:, oq:oq + 3] - self.object_pos, axis=-1)
+        return np.where(np.isfinite(d), d, np.inf).max(axis=1)
 
 
 def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) -> Replay:
@@ -100,7 +109,8 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
 
 def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: dict) -> Replay:
     """Replay recorded rollouts in MuJoCo C: size (B, 3) m, seed (B,), mjx {GraspResult field:
-    (B, ...)} and rec record_rollouts' recording (qpos0, ctrl, force (B, ...)); returns a Replay."""
+    (B, ...)} and rec record_rollouts' recording (qpos0, ctrl, force[, object_pos] (B, ...));
+    returns a Replay."""
     scene = strategy_scene(scene, cfg.grasp_strategy)
     size = np.asarray(size, np.float64)
     mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
@@ -109,7 +119,20 @@ def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: 
                       cfg.rolling_friction) for x, w in zip(size, mass)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
     c = c_verdicts(scene, cfg, models, qpos, mjx["plan_usable"])
-    return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c)
+    return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c, rec.get("object_pos"))
+
+
+def replay_sample(scene: Scene, cfg: GraspConfig, sizes, seeds, recorded: dict | None = None
+                  ) -> Replay:
+    """The Replay of rollouts (sizes (k, 3) m, seeds (k,)): from `recorded` ({(pick_key(size),
+    seed): (mjx row, recording row)}, what a study recorded as it ran) when it holds every one
+    of them, else recorded anew (replay_rollouts)."""
+    keys = [(pick_key(s), int(k)) for s, k in zip(sizes, seeds)]
+    if not recorded or not all(k in recorded for k in keys):
+        return replay_rollouts(scene, sizes, seeds, cfg)
+    stack = lambda ds: {f: np.stack([d[f] for d in ds]) for f in ds[0]}  # noqa: E731
+    return replay_recorded(scene, cfg, sizes, seeds, stack([recorded[k][0] for k in keys]),
+                           stack([recorded[k][1] for k in keys]))
 
 
 def size_tag(size) -> str:
@@ -230,29 +253,55 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
     return picks
 
 
+def study_sample(rows: dict) -> tuple[np.ndarray, np.ndarray, int]:
+    """The rollouts of a study that the sweep replays in MuJoCo C (its engine check, and the
+    pictures): study_picks(rows) first, then the most fragile of the others (smallest
+    |verdict_margin|, fragile ones first) up to the next multiple of MAX_WORLDS, the worlds
+    that one padded recording batch simulates anyway. Returns (sizes (k, 3), seeds (k,),
+    the number of picks)."""
+    picks = study_picks(rows)
+    if not picks:
+        return np.zeros((0, 3)), np.zeros(0, np.int64), 0
+    size = np.stack([rows["size_x"], rows["size_y"], rows["size_z"]], axis=1)
+    chosen = {(tuple(np.round(s, 9)), int(k)) for s, k, _ in picks}
+    rest = [i for i in range(len(rows["seed"]))
+            if (tuple(np.round(size[i], 9)), int(rows["seed"][i])) not in chosen]
+    if "verdict_margin" in rows and rest:
+        key = np.abs(rows["verdict_margin"][rest]) - 2.0 * rows["fragile"][rest].astype(float)
+        rest = [rest[j] for j in np.argsort(key, kind="stable")]
+    fill = -len(picks) % MAX_WORLDS
+    extra = rest[:fill] if "verdict_margin" in rows else []
+    sizes = np.array([s for s, _, _ in picks] + [size[i] for i in extra])
+    seeds = np.array([k for _, k, _ in picks] + [int(rows["seed"][i]) for i in extra])
+    return sizes, seeds, len(picks)
+
+
 def render_study(out, rows: dict, cfg: GraspConfig, scene: Scene | None = None,
-                 recorded: dict | None = None) -> list[Path]:
+                 replayed: Replay | None = None, recorded: dict | None = None) -> list[Path]:
     """The sweep's pictures: out/figures/phases_<size>_<success|failure>.png for the rollouts
-    study_picks(rows) chooses. recorded: {(size key, seed): (mjx row, recording row)} of
-    rollouts the study recorded as it ran them (study.py), replayed without recording them
-    again; the other picks are recorded now. Returns the paths written."""
+    study_picks(rows) chooses. replayed: their replay (the first len(picks) rollouts of it),
+    e.g. that of study_sample, instead of a new one; else recorded: {(size key, seed): (mjx
+    row, recording row)} of rollouts the study recorded as it ran them (study.py), replayed
+    without recording them again; the other picks are recorded now. Returns the paths written."""
     from mjxgrasp.scene import default_scene
 
     picks = study_picks(rows)
     if not picks:
         return []
     scene = scene or default_scene()
+    if replayed is not None:
+        names = [f"phases_{size_tag(s)}_{outcome}" for s, _, outcome in picks]
+        done = write_pictures(scene, replayed, Path(out) / "figures", names=names,
+                              which=range(len(picks)))
+        return [r["png"] for r in done]
     recorded = recorded or {}
     names = {k: f"phases_{size_tag(s)}_{outcome}" for k, (s, _, outcome) in enumerate(picks)}
     have = [k for k, (s, seed, _) in enumerate(picks) if (pick_key(s), seed) in recorded]
     todo = [k for k in names if k not in have]
     done = []
     if have:
-        rows_ = [recorded[pick_key(picks[k][0]), picks[k][1]] for k in have]
-        stack = lambda ds: {f: np.stack([d[f] for d in ds]) for f in ds[0]}  # noqa: E731
-        rp = replay_recorded(scene, cfg, np.array([picks[k][0] for k in have]),
-                             np.array([picks[k][1] for k in have]),
-                             stack([r[0] for r in rows_]), stack([r[1] for r in rows_]))
+        rp = replay_sample(scene, cfg, np.array([picks[k][0] for k in have]),
+                           np.array([picks[k][1] for k in have]), recorded)
         done += write_pictures(scene, rp, Path(out) / "figures", names=[names[k] for k in have])
     if todo:
         done += render_rollouts(scene, np.array([picks[k][0] for k in todo]),
