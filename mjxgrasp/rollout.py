@@ -350,8 +350,9 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
 
 
 def fold_force_overflow(out: dict, over) -> dict:
-    """Mark a world whose force test overflowed MJX-Warp's buffers as overflowed and diverged,
-    with every verdict a diverged world gets (its trajectory up to the test is kept)."""
+    """Mark worlds whose force test overflowed MJX-Warp's buffers (over (...) bool, out's fields
+    of the same leading shape) as overflowed and diverged, with every verdict a diverged world
+    gets (the trajectory up to the test is kept)."""
     over = over & ~out["diverged"]
     out = dict(out)
     out["overflow"] = out["overflow"] | over
@@ -360,7 +361,7 @@ def fold_force_overflow(out: dict, over) -> dict:
         out[k] = out[k] & ~over
     out["failure"] = jnp.where(over, FAILURE_CODES["diverged"], out["failure"])
     out["q1"] = jnp.where(over, 0.0, out["q1"])
-    out["force_margin"] = jnp.where(over, 0.0, out["force_margin"])
+    out["force_margin"] = jnp.where(over[..., None], 0.0, out["force_margin"])  # (..., 6)
     return out
 
 

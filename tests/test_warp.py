@@ -179,6 +179,24 @@ def test_overflow_warning():
         evaluate._warn_overflow(dataclasses.replace(res, overflow=np.zeros(2, bool)), cfg)
 
 
+def test_force_test_overflow_folds_into_the_verdicts():
+    """A world whose force test overflowed (the test is its own compiled stage) gets a diverged
+    world's verdicts; the others keep theirs (batched arrays, as evaluate folds them)."""
+    from mjxgrasp.rollout import fold_force_overflow
+
+    ok = np.array([True, True, True])
+    out = dict(overflow=np.zeros(3, bool), diverged=np.array([False, False, True]),
+               success=ok, perturbation_passed=ok, lift_passed=ok, wrench_test_passed=ok,
+               failure=np.zeros(3, np.int32), q1=np.full(3, 0.1), force_margin=np.ones((3, 6)))
+    got = {k: np.asarray(v) for k, v in
+           fold_force_overflow(out, np.array([True, False, True])).items()}
+    np.testing.assert_array_equal(got["overflow"], [True, False, False])  # 2 diverged before
+    np.testing.assert_array_equal(got["success"], [False, True, True])
+    assert got["failure"][0] == mg.FAILURE_CAUSES.index("diverged") and got["failure"][1] == 0
+    np.testing.assert_array_equal(got["force_margin"][:, 0], [0, 1, 1])
+    assert got["q1"][0] == 0 and got["q1"][1] == 0.1
+
+
 @pytest.mark.skipif(not os.environ.get("MJXGRASP_SLOW_TESTS"),
                     reason="compiles a second warp rollout (minutes); set MJXGRASP_SLOW_TESTS=1")
 def test_too_few_contact_slots_make_rollouts_diverged(scene):
