@@ -382,6 +382,14 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     Returns:
       GraspResult with leading dimension B.
     """
+    res, _ = _evaluate(scene, object_size, seeds, cfg)
+    return res
+
+
+def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
+              record_controls: bool = False):
+    """evaluate_grasp's checks and run, with (record_controls) the recording for a C replay:
+    (GraspResult with margins, replay dict of arrays or None)."""
     cfg = GraspConfig() if cfg is None else cfg
     if not isinstance(cfg, GraspConfig):
         raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
@@ -389,11 +397,13 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
     scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
-    res = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())))
+    out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),
+               record_controls)
+    res, replay = out if record_controls else (out, None)
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
     _warn_overflow(res, cfg)
-    return with_margins(res, cfg)
+    return with_margins(res, cfg), replay
 
 
 def with_margins(res: GraspResult, cfg: GraspConfig) -> GraspResult:
@@ -442,15 +452,8 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     so that the result is evaluate_grasp's whole result (the sweep records this way when it
     draws pictures: one compile serves both).
     """
-    cfg = resolve_impl(GraspConfig() if cfg is None else cfg)
-    size = validate_sizes(object_size)
-    seed = validate_seeds(seeds, size.shape[0])
-    scene = strategy_scene(scene, cfg.grasp_strategy)
-    n = bucket_size(size.shape[0], mesh_size(local_mesh()))  # as in evaluate_grasp
-    run_cfg = cfg if force_test else cfg.replace(force_test=False)
-    res, replay = _run(scene, size, seed, run_cfg, n, record_controls=True)
-    if not cfg.record_trajectory:
-        res = dataclasses.replace(res, trajectory=None)
-    res = with_margins(res, cfg)
-    _warn_overflow(res, cfg)
+    cfg = GraspConfig() if cfg is None else cfg
+    if isinstance(cfg, GraspConfig) and not force_test:
+        cfg = cfg.replace(force_test=False)
+    res, replay = _evaluate(scene, object_size, seeds, cfg, record_controls=True)
     return res, {k: np.asarray(v) for k, v in replay.items()}

@@ -1,22 +1,14 @@
 """experiments/friction_study.py on synthetic results (no simulation)."""
 
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 
 import mjxgrasp as mg
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
+from scripts import load_script
 
 def _module():
-    spec = importlib.util.spec_from_file_location("friction_study",
-                                                  ROOT / "experiments" / "friction_study.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("experiments", "friction_study")
 
 
 def test_cell_counts_intervals_and_margins():

@@ -1,20 +1,12 @@
 """experiments/metric_agreement.py on a synthetic results table (no simulation)."""
 
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
+from scripts import load_script
 
 def _module():
-    spec = importlib.util.spec_from_file_location("metric_agreement",
-                                                  ROOT / "experiments" / "metric_agreement.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("experiments", "metric_agreement")
 
 
 def test_agreement_table_and_figure(tmp_path):
