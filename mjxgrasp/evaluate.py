@@ -263,8 +263,20 @@ def _compiled_force(scene: Scene, cfg: GraspConfig, mesh=None):
             return force_test_stage(scene, cfg, mw, st, lp, dv,
                                     None if sim is None else sim(w))
 
-        out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
-            m, state, lift_passed, diverged, jnp.arange(n, dtype=jnp.int32))
+        def test():
+            return jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
+                m, state, lift_passed, diverged, jnp.arange(n, dtype=jnp.int32))
+
+        if cfg.impl == "jax":
+            # A world that is not holding its object gets margins 0 and a failed test without
+            # stepping (force_test_stage); when no world of the batch holds one, skip the
+            # stepping (on the CPU the test costs about twice the whole rollout).
+            ok = ~diverged & (lift_passed if cfg.protocol == "lift" else True)
+            none = lambda: jax.tree_util.tree_map(  # noqa: E731
+                lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(test))
+            out = jax.lax.cond(jnp.any(ok), test, none)
+        else:
+            out = test()
         out["force_margin"] = jnp.where(jnp.isfinite(out["force_margin"]), out["force_margin"], 0.0)
         return out
 
@@ -323,7 +335,10 @@ def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: Gr
     size = place(np.asarray(size, dtype), mesh, True)
     friction = place(contact_friction(cfg).astype(dtype), mesh, False)
     mass = place(np.asarray(cfg.object_mass, dtype), mesh, False)
-    out = _compiled(scene, static.replace(force_test=False), record_controls, mesh)(
+    # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
+    # nothing next to a step there, and a second compile of the rollout costs minutes.
+    record = record_controls or jax.default_backend() == "cpu"
+    out = _compiled(scene, static.replace(force_test=False), record, mesh)(
         size, place(np.asarray(seed).astype(np.uint32), mesh, True), planned, friction, mass)
     res, state = out[:2]
     if cfg.force_test:

@@ -50,14 +50,32 @@ def pytest_runtest_setup(item):
     _current[0] = item.nodeid
 
 
+# ----------------------------------------------------------------------------- shared batches
+
+
+@pytest.fixture(scope="session")
+def batches():
+    """batches(name) -> the shared recorded batch `name` (tests/batches.py), computed once per
+    worker process on first use."""
+    import batches as b
+
+    done = {}
+
+    def get(name):
+        if name not in done:
+            done[name] = b.compute(name)
+        return done[name]
+
+    return get
+
+
 # ----------------------------------------------------------------------------- xdist groups
-# Test files that compile the same rollout run on one worker (pytest-xdist --dist loadgroup), so
-# that one compile serves them; every other file keeps to one worker too (its module fixtures
-# are computed once).
+# Test files that compile the same rollout and read the shared batches run on one worker
+# (pytest-xdist --dist loadgroup), so that one compile and one execution serve them; every other
+# file keeps to one worker too (its module fixtures are computed once).
 _GROUPS = {
     "test_evaluate.py": "default_rollout", "test_sweep.py": "default_rollout",
-    "test_render.py": "default_rollout",
-    "test_crosscheck.py": "recording", "test_benchmarks.py": "recording",
+    "test_render.py": "default_rollout", "test_crosscheck.py": "default_rollout",
 }
 
 

@@ -73,6 +73,7 @@ def test_agreement_compares_worlds_one_by_one():
     assert r["max_path_difference_m"] == pytest.approx(0.09)
 
 
+@pytest.mark.slow
 def test_physics_screen_smoke(tmp_path):
     out = tmp_path / "s.json"
     # the recording shares evaluate's compile with the crosscheck tests (force test off)

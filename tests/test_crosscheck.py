@@ -73,18 +73,18 @@ def test_marginal_grip_disagreement_is_reported(marginal):
     assert np.all((m["verdict_margin"] >= 0) == m["success"])
 
 
-def test_c_verdict_sees_a_dropped_object(scene, check):
+def test_c_verdict_sees_a_dropped_object(scene, batches):
     """The C-side checks are not a copy of MJX's numbers: a rollout whose recorded controls are
-    replayed with an object far too heavy for the grasp fails in C."""
+    replayed with an object far too heavy for the grasp fails in C (the shared mixed batch's
+    first row: the cracker box, held in MJX)."""
     from mjxgrasp.crosscheck import c_verdicts, replay
-    from mjxgrasp.evaluate import record_rollouts
 
-    cfg = mg.GraspConfig()
-    res, rec = record_rollouts(scene, NOMINAL[None], [0], cfg)
-    heavy = [c_model(scene, NOMINAL, 8.0, cfg.friction)]
-    q = replay(scene, heavy, rec["qpos0"], rec["ctrl"], rec["force"])
-    c = c_verdicts(scene, cfg, heavy, q, np.asarray(res.plan_usable))
-    assert bool(np.asarray(res.success)[0]) and not c["success"][0]
+    b = batches("mixed")
+    cfg, rec, res = b["cfg"], b["rec"], b["res"]
+    heavy = [c_model(scene, b["sizes"][0], 8.0, cfg.friction)]
+    q = replay(scene, heavy, rec["qpos0"][:1], rec["ctrl"][:1], rec["force"][:1])
+    c = c_verdicts(scene, cfg, heavy, q, res["plan_usable"][:1])
+    assert bool(res["success"][0]) and not c["success"][0]
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
 
 

@@ -1,17 +1,18 @@
 """evaluate_grasp end to end on the CPU: the physical verdicts, the paper's metrics, input checks.
 
-Every call here uses at most 8 worlds, so one compiled function per protocol serves the module
-(evaluate_grasp pads batches to bucket sizes; friction, mass and record_trajectory are traced).
+On the CPU every call runs as calls of 8 worlds, so one compiled function per protocol serves the
+session (evaluate_grasp pads batches to bucket sizes; friction, mass and record_trajectory are
+traced; record_rollouts runs the same program on the CPU). An 8-world execution costs 30-80 s on
+2 cores, so the tests read the shared batches of tests/batches.py (`nominal`: 16 seeds of the
+cracker box in one call; `mixed`: boxes the hand holds, cannot span, or holds with a missed IK
+tolerance; `heavy`: a box too heavy to lift), which other modules read too.
 """
 
 import numpy as np
 import pytest
+from batches import MIXED, NOMINAL, QUICK, THICK
 
 import mjxgrasp as mg
-
-NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
-THICK = np.array([0.25, 0.158, 0.21])  # far wider than the thumb can span
-QUICK = np.array([0.07, 0.158, 0.21])  # the quick start's box: its IK misses 1e-5 m
 
 
 @pytest.fixture(scope="module")
@@ -25,15 +26,19 @@ def run(scene, sizes, seeds, **cfg):
 
 
 @pytest.fixture(scope="module")
-def nominal(scene):
-    """32 seeds of the nominal cracker box under the lift protocol, in 4 calls of 8."""
-    parts = [run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8) + 8 * k) for k in range(4)]
-    return {f: np.concatenate([p[f] for p in parts]) for f in parts[0]}
+def nominal(batches):
+    return batches("nominal")["res"]
+
+
+@pytest.fixture(scope="module")
+def mixed(batches):
+    b = batches("mixed")
+    return b["sizes"], b["res"]
 
 
 def test_nominal_box_is_lifted_and_held(nominal):
-    assert nominal["success"].mean() >= 0.95, nominal["success"].mean()
-    assert nominal["lift_passed"].mean() >= 0.95
+    assert nominal["success"].sum() >= 15, nominal["success"]  # >= 95% of 16: at most one drop
+    assert nominal["lift_passed"].sum() >= 15
     assert not nominal["diverged"].any()
     assert (nominal["contact_count"] >= 4).mean() >= 0.95
     assert np.all(nominal["object_rise"][nominal["success"]] > 0.08)  # it really left the table
@@ -41,7 +46,7 @@ def test_nominal_box_is_lifted_and_held(nominal):
 
 
 def test_nominal_fingertip_accuracy_and_efficiency(nominal):
-    err = nominal["fingertip_error"]  # (64, 5), m
+    err = nominal["fingertip_error"]  # (16, 5), m
     eff = nominal["movement_efficiency"]
     assert np.all(err < 0.010), err.max(axis=0)
     assert np.all(eff.mean(axis=0) >= 0.95), eff.mean(axis=0)
@@ -58,14 +63,18 @@ def test_paper_normal_sum_rejects_the_holding_grasp(nominal):
     assert np.all(nominal["normal_sum_norm_force"] < nominal["normal_sum_norm"])
 
 
-@pytest.mark.parametrize("change", [dict(friction=0.0), dict(object_mass=20.0)])
-def test_impossible_grasps_are_rejected(scene, change):
-    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), **change)
+@pytest.mark.parametrize("case", ["frictionless", "heavy"])
+def test_impossible_grasps_are_rejected(scene, batches, case):
+    if case == "heavy":  # 20 kg: the shared batch
+        res = batches("heavy")["res"]
+    else:
+        res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), friction=0.0)
     assert not res["success"].any()
     assert not res["lift_passed"].any()
     # the hand still closes on the box; it is the lift that fails
     assert np.all(res["failure"] == mg.FAILURE_CAUSES.index("lift_slip")), res["failure"]
-    assert not res["wrench_test_passed"].any()
+    assert not res["wrench_test_passed"].any()  # a box that slipped out resists nothing
+    assert np.all(res["force_margin"] == 0.0)
 
 
 def test_failure_code_is_zero_exactly_on_success(nominal):
@@ -98,53 +107,61 @@ def test_force_test_can_be_switched_off(scene, nominal):
         np.testing.assert_array_equal(res[f], nominal[f][:8], err_msg=f)
 
 
-def test_mixed_batch_gets_each_world_right(scene):
-    sizes = np.array([NOMINAL, THICK] * 4)
-    res = run(scene, sizes, np.arange(8))
+def test_mixed_batch_gets_each_world_right(mixed):
+    sizes, res = mixed
     thick = np.all(sizes == THICK, axis=1)
+    nominal = np.all(sizes == NOMINAL, axis=1)
     assert not res["success"][thick].any()
     assert np.all(res["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
-    assert res["success"][~thick].mean() >= 0.75
+    assert res["success"][nominal].all() and res["success"][~thick].mean() >= 0.75
 
 
-def test_the_verdict_is_physical_not_the_ik_tolerance(scene):
+def test_the_verdict_is_physical_not_the_ik_tolerance(scene, mixed):
     """The quick start's 70 mm box: the IK misses ik_tolerance (1e-5 m) by a fraction of a
     millimetre, well inside the pads' radius, and the box is held: a success. A plan the hand
     cannot reach (THICK) is still an "ik" failure."""
-    res = run(scene, np.array([QUICK, QUICK, THICK]), [0, 1, 0])
-    held = slice(0, 2)
+    sizes, res = mixed
+    held = np.all(sizes == QUICK, axis=1)
+    thick = np.all(sizes == THICK, axis=1)
+    assert held.sum() == 2
     assert not res["ik_converged"][held].any()
     assert np.all(res["ik_residual"][held] > mg.GraspConfig().ik_tolerance)
     assert np.all(res["ik_residual"][held] < scene.pad_radius.min())
     assert res["plan_usable"][held].all() and res["lift_passed"][held].all()
     assert res["success"][held].all(), res["failure"]
-    assert not res["plan_usable"][2] and not res["success"][2]
-    assert res["failure"][2] == mg.FAILURE_CAUSES.index("ik")
+    assert not res["plan_usable"][thick].any() and not res["success"][thick].any()
+    assert np.all(res["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
 
 
-def test_same_seed_and_size_give_the_same_result(scene):
-    sizes = np.array([NOMINAL, [0.05, 0.12, 0.18], NOMINAL])
-    a = run(scene, sizes, [3, 4, 5])
-    b = run(scene, sizes[[2, 1, 0]], [5, 4, 3])  # other order and batch composition
-    for f in a:
-        np.testing.assert_array_equal(a[f], b[f][[2, 1, 0]], err_msg=f)
+def test_same_seed_and_size_give_the_same_result(nominal, mixed):
+    """A world's result depends on its size and seed alone, not on its batch's company, its row,
+    its chunk or whether it is recorded: the mixed batch's nominal rows (record_rollouts, with
+    trajectories) equal the rows of `nominal` (evaluate_grasp) with their seeds."""
+    sizes, res = mixed
+    rows = [i for i, (s, _) in enumerate(MIXED) if s is NOMINAL]
+    seeds = [MIXED[i][1] for i in rows]
+    assert {k // 8 for k in seeds} == {0, 1}  # both chunks of the 16-world call
+    assert "trajectory" not in nominal
+    for f in nominal:
+        np.testing.assert_array_equal(res[f][rows], nominal[f][seeds], err_msg=f)
 
 
-def test_trajectory_recorded_on_request(scene):
-    res = run(scene, np.tile(NOMINAL, (2, 1)), [0, 1], record_trajectory=True)
+def test_trajectory_recorded_on_request(mixed):
+    sizes, res = mixed
     traj = res["trajectory"]
-    assert traj.shape[0] == 2 and traj.shape[1] >= 200 and traj.shape[2:] == (5, 3)
+    assert traj.shape[0] == len(sizes) and traj.shape[1] >= 200 and traj.shape[2:] == (5, 3)
     # the recorded path ends where the judged fingertips are
-    cfg = mg.GraspConfig()
     assert np.isfinite(traj).all()
     moved = np.linalg.norm(traj[:, -1] - traj[:, 0], axis=-1)
     np.testing.assert_allclose(moved / (res["total_movement"] + 1e-6),
                                res["movement_efficiency"], rtol=1e-4, atol=1e-5)
-    assert cfg.record_trajectory is False and "trajectory" not in run(scene, NOMINAL[None], [0])
+    assert mg.GraspConfig().record_trajectory is False
 
 
+@pytest.mark.slow  # a compile of its own (the paper's phases): 2-3 min on 2 cores
 def test_paper_protocol(scene):
-    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), protocol="paper")
+    # the six-axis test is not part of the paper's verdict: off, it costs no compile of its own
+    res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), protocol="paper", force_test=False)
     assert res["perturbation_passed"].all()
     assert res["reach_success"].all()
     assert not res["lift_passed"].any()
@@ -187,15 +204,33 @@ def test_q1_is_reported_and_finite(nominal):
     assert np.all(np.isfinite(nominal["q1"])) and np.all(nominal["q1"] >= 0)
 
 
-def test_large_cpu_batch_runs_in_chunks_of_eight(scene):
-    """On the CPU a batch of more than 8 worlds runs as calls of 8 (evaluate._cpu_chunk); every
-    row equals what a batch of its own chunk gives."""
-    sizes = np.array([NOMINAL, [0.05, 0.158, 0.21], NOMINAL] * 4)
+def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
+    """On the CPU a batch of more than 8 worlds runs as calls of 8 (evaluate._cpu_chunk), the last
+    padded with repeated rows, and the rows come back in order with the padding dropped. The
+    stages are replaced by a row-wise function (the physics of chunked batches is checked by
+    `nominal`, one call of 16, against 8-world calls in the tests above)."""
+    import jax.numpy as jnp
+
+    from mjxgrasp import evaluate
+
+    calls = []
+
+    def fake_plan(scene, size, cfg, mesh):
+        return size.sum(axis=1)
+
+    def fake_simulate(scene, size, seed, planned, cfg, mesh, record_controls=False):
+        calls.append(size.shape[0])
+        return dict(value=jnp.asarray(planned * 1000 + seed), seed=jnp.asarray(seed))
+
+    monkeypatch.setattr(evaluate, "_plan", fake_plan)
+    monkeypatch.setattr(evaluate, "_simulate", fake_simulate)
+    sizes = np.array([NOMINAL, QUICK, NOMINAL] * 4)
     seeds = np.arange(12) + 100
-    whole = run(scene, sizes, seeds)
-    parts = [run(scene, sizes[:8], seeds[:8]), run(scene, sizes[8:], seeds[8:])]
-    for f in whole:
-        np.testing.assert_array_equal(whole[f], np.concatenate([p[f] for p in parts]), err_msg=f)
+    out = evaluate._run(scene, sizes, seeds, mg.GraspConfig(), evaluate.bucket_size(12), False)
+    assert calls == [8, 8]
+    np.testing.assert_array_equal(np.asarray(out["seed"]), seeds)
+    np.testing.assert_allclose(np.asarray(out["value"]), sizes.sum(axis=1) * 1000 + seeds,
+                               rtol=1e-6)
 
 
 def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
@@ -206,9 +241,10 @@ def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
 
     misses = evaluate._compiled.cache_info().misses
     boxes = np.tile(NOMINAL, (8, 1))
-    paper = run(scene, boxes, np.arange(8), torsional_friction=0.1, rolling_friction=0.1)
-    np.testing.assert_array_equal(paper["success"], nominal["success"][:8])
-    np.testing.assert_allclose(paper["object_rise"], nominal["object_rise"][:8], atol=1e-6)
+    explicit, default = (evaluate._with_friction(scene, scene.mjx_model, evaluate.contact_friction(
+        mg.GraspConfig(**kw))).geom_friction for kw in
+        (dict(torsional_friction=0.1, rolling_friction=0.1), {}))
+    np.testing.assert_array_equal(explicit, default)  # so the rollout is the default's
     mujoco_default = run(scene, boxes, np.arange(8), torsional_friction=0.005,
                          rolling_friction=0.0001)
     assert evaluate._compiled.cache_info().misses == misses

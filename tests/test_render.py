@@ -1,9 +1,10 @@
 """Headless pictures: frames are real images of the scene at the requested size, a replay for
 rendering reproduces evaluate_grasp's verdict, and a phase strip has one panel per phase.
 
-The simulating tests share one recording of 6 worlds (record_rollouts with the default config:
-the function tests/test_crosscheck.py compiles) and one evaluate_grasp call of the default config
-(as tests/test_evaluate.py); the frame tests render the `home` keyframe and simulate nothing.
+The simulating tests replay the shared recorded batches of tests/batches.py (`mixed`: held
+boxes and boxes the hand cannot span; `heavy`: a box that slips out in the lift) in MuJoCo C and
+compare with MJX's verdicts (tests/test_evaluate.py checks the same recordings against
+evaluate_grasp); the frame tests render the `home` keyframe and simulate nothing.
 """
 
 import mujoco
@@ -15,13 +16,11 @@ import mjxgrasp as mg
 from mjxgrasp.crosscheck import c_model
 from mjxgrasp.offscreen import Offscreen, gl_backend
 from mjxgrasp.render import (
-    phase_at, phase_steps, replay_rollouts, size_tag, study_picks, write_pictures,
+    phase_at, phase_steps, replay_recorded, replay_rollouts, size_tag, study_picks,
+    write_pictures,
 )
 from mjxgrasp.strip import GAP
 
-SIZES = np.array([[x, 0.158, 0.21] for x in (0.06, 0.06, 0.05, 0.08, 0.12, 0.03)])
-SEEDS = np.array([0, 1, 0, 0, 0, 0])
-HEAVY = 3.0  # kg: the held boxes above slip out of the hand during the lift (a traced setting)
 
 
 @pytest.fixture(scope="module")
@@ -130,28 +129,40 @@ def test_study_picks():
 # ------------------------------------------------------------------------ replay (one recording)
 
 
+def _replay(scene, b):
+    return replay_recorded(scene, b["cfg"], b["sizes"], b["seeds"], b["res"], b["rec"])
+
+
 @pytest.fixture(scope="module")
-def replayed(scene):
-    return replay_rollouts(scene, SIZES, SEEDS, mg.GraspConfig())
+def replayed(scene, batches):
+    return _replay(scene, batches("mixed"))
 
 
-@pytest.mark.parametrize("heavy", [False, True])
-def test_replay_reproduces_the_verdict_of_evaluate_grasp(scene, replayed, heavy):
-    """Successes, IK failures and (too heavy a box) boxes slipping out in the lift alike."""
-    if heavy:
-        sizes, seeds, cfg = SIZES[:3], SEEDS[:3], mg.GraspConfig(object_mass=HEAVY)
-        rp = replay_rollouts(scene, sizes, seeds, cfg)
-    else:
-        sizes, seeds, cfg, rp = SIZES, SEEDS, mg.GraspConfig(), replayed
-    res = mg.evaluate_grasp(scene, sizes, seeds, cfg).to_numpy()
+@pytest.mark.parametrize("case", ["mixed", "heavy"])
+def test_replay_reproduces_the_verdict_of_evaluate_grasp(scene, batches, case):
+    """Successes, IK failures and (too heavy a box) boxes slipping out in the lift alike: MuJoCo C
+    replaying the recorded controls reaches MJX's verdicts."""
+    b = batches(case)
+    rp, res = _replay(scene, b), b["res"]
     causes = {mg.FAILURE_CAUSES[k] for k in res["failure"]}
-    assert causes == ({"lift_slip"} if heavy else {"success", "ik"}), causes
+    assert causes == ({"lift_slip"} if case == "heavy" else {"success", "ik"}), causes
     np.testing.assert_array_equal(rp.c["success"], res["success"])
     np.testing.assert_array_equal(rp.c["lift_passed"], res["lift_passed"])
     np.testing.assert_array_equal(rp.mjx["success"], res["success"])
     np.testing.assert_array_equal(rp.mjx["failure"], res["failure"])
-    last = phase_steps(cfg)["after perturbation"]
-    assert rp.qpos.shape[:2] == (len(seeds), last + 1)
+    last = phase_steps(b["cfg"])["after perturbation"]
+    assert rp.qpos.shape[:2] == (len(b["seeds"]), last + 1)
+
+
+def test_replay_rollouts_records_and_replays(scene, replayed):
+    """replay_rollouts (record, then replay_recorded) of one world gives the C path that the
+    shared batch's replay has for that (size, seed)."""
+    import batches as b
+
+    size, seed = b.MIXED[0]
+    rp = replay_rollouts(scene, size[None], [seed])
+    np.testing.assert_array_equal(rp.qpos[0], replayed.qpos[0])
+    assert rp.mjx["success"][0] == replayed.mjx["success"][0] == rp.c["success"][0]
 
 
 def test_phase_strip_and_gif(scene, replayed, tmp_path):

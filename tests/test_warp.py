@@ -1,9 +1,10 @@
 """impl="warp" (MJX's MuJoCo Warp backend) on the CPU: the physical verdicts, agreement with
 impl="jax", the per-world contact gathering and the overflow reporting.
 
-Skipped without warp-lang. One compiled function per backend serves the module (8 worlds, the
-default config; object_mass is traced, so the 20 kg box reuses it). The unit tests of the
-contact buffer step a few worlds directly and compile in seconds once warp's kernels are cached.
+Skipped without warp-lang. The end-to-end tests (marked slow: warp's own rollout compile) run
+impl="warp" on the shared batches of tests/batches.py and compare with their impl="jax" results;
+one compiled function serves both (object_mass is traced). The unit tests of the contact buffer
+step a few worlds directly and compile in seconds once warp's kernels are cached.
 """
 
 import dataclasses
@@ -23,12 +24,7 @@ import mjxgrasp as mg  # noqa: E402
 from mjxgrasp import warp_backend as wb  # noqa: E402
 from mjxgrasp.contacts import hand_contacts  # noqa: E402
 
-NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
-THICK = np.array([0.25, 0.158, 0.21])  # far wider than the thumb can span: fails as "ik"
-MIXED = np.array([NOMINAL, NOMINAL, THICK, NOMINAL, NOMINAL * [0.8, 1, 1], THICK,
-                  NOMINAL * [1, 0.8, 0.9], NOMINAL])
-SEEDS = np.arange(8)
-HEAVY = 20.0  # kg: slips out of the hand when lifted ("lift_slip")
+from batches import NOMINAL, THICK  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -38,24 +34,24 @@ def scene():
     return mg.load_scene()
 
 
-def run(scene, sizes, impl, **cfg):
-    res = mg.evaluate_grasp(scene, sizes, SEEDS[:len(sizes)], mg.GraspConfig(impl=impl, **cfg))
-    return res.to_numpy()
-
-
 @pytest.fixture(scope="module")
-def results(scene):
-    """{(impl, case): result} for the mixed batch and the heavy box, both backends."""
+def results(scene, batches):
+    """{(impl, case): result} for the shared mixed and heavy batches (tests/batches.py), impl jax
+    as recorded there and impl warp run here on the same sizes, seeds and config."""
     out = {}
-    for impl in ("warp", "jax"):
-        out[impl, "mixed"] = run(scene, MIXED, impl)
-        out[impl, "heavy"] = run(scene, np.tile(NOMINAL, (8, 1)), impl, object_mass=HEAVY)
+    for case in ("mixed", "heavy"):
+        b = batches(case)
+        out["jax", case] = b["res"]
+        out["warp", case] = mg.evaluate_grasp(scene, b["sizes"], b["seeds"],
+                                              b["cfg"].replace(impl="warp")).to_numpy()
+        out["sizes", case] = b["sizes"]
     return out
 
 
+@pytest.mark.slow  # warp's own rollout compile and executions (2 x 8 worlds): minutes
 def test_nominal_box_is_lifted_and_held(results):
     res = results["warp", "mixed"]
-    nominal = np.all(MIXED == NOMINAL, axis=1)
+    nominal = np.all(results["sizes", "mixed"] == NOMINAL, axis=1)
     assert res["success"][nominal].all(), res["failure"]
     assert res["lift_passed"][nominal].all()
     assert np.all(res["object_rise"][nominal] > 0.08)  # it really left the table
@@ -65,15 +61,17 @@ def test_nominal_box_is_lifted_and_held(results):
     assert res["wrench_test_passed"][nominal].all()
 
 
+@pytest.mark.slow
 def test_impossible_grasps_fail_for_their_reason(results):
     mixed, heavy = results["warp", "mixed"], results["warp", "heavy"]
-    thick = np.all(MIXED == THICK, axis=1)
+    thick = np.all(results["sizes", "mixed"] == THICK, axis=1)
     assert np.all(mixed["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
     assert not heavy["success"].any() and not heavy["lift_passed"].any()
     assert np.all(heavy["failure"] == mg.FAILURE_CAUSES.index("lift_slip")), heavy["failure"]
     assert np.all(heavy["object_rise"] < 0.05)
 
 
+@pytest.mark.slow
 def test_verdicts_agree_with_jax(results):
     """Same sizes and seeds: the same verdict and failure cause in every rollout, and metrics of
     the same grasp close (the two backends' solvers differ, so not bit for bit)."""
