@@ -48,11 +48,11 @@ from mjxgrasp.study import (  # noqa: F401  (re-exported: library use of the swe
 # batch_size: worlds per evaluate_grasp call (one fixed shape, so one compilation per run).
 PRESETS = {
     "quick": dict(
-        sizes="0.05,0.158,0.21 0.06,0.158,0.21 0.07,0.158,0.21", seeds=4, protocol="lift",
-        batch_size=12, trajectory=True,
-        about="cracker box (x = 60 mm) and x = 50, 70 mm; 4 seeds each (12 rollouts, one "
-              "batch); protocol lift, trajectories on; ~3-4 min on a 2-core CPU, most of it "
-              "the one jit compile"),
+        sizes="0.06,0.158,0.21 0.07,0.158,0.21", seeds=4, protocol="lift",
+        batch_size=8, trajectory=True,
+        about="cracker box (x = 60 mm) and a 70 mm thick one; 4 seeds each (8 rollouts: one "
+              "call of 8 worlds on a CPU); protocol lift, trajectories on; ~3 min on a 2-core "
+              "CPU, most of it the jit compile"),
     "paper": dict(
         sizes="0.06,0.158,0.21", seeds=1000, protocol="paper", batch_size=250, trajectory=True,
         about="Table I: YCB cracker box, 1000 seeds, the paper's protocol (object on the table), "

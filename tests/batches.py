@@ -4,7 +4,8 @@ An 8-world execution of the default rollout costs about 30 s on a 2-core CPU, an
 twice that again, so the tests of evaluate, crosscheck, render and warp read these few batches
 (computed once per pytest worker, on first use) instead of simulating their own. All use the
 default GraspConfig but for what the name says; the mixed and heavy batches are recorded
-(evaluate.record_rollouts, the force test on) so that the C replay can use them.
+(evaluate.record_rollouts; the force test on where the config has it) so that the C replay can
+use them.
 """
 
 import numpy as np
@@ -28,9 +29,9 @@ def spec(name: str):
     """(sizes (B, 3), seeds (B,), GraspConfig, recorded) of a shared batch."""
     if name == "nominal":  # 16 seeds of the cracker box: one call, two CPU chunks of 8
         return np.tile(NOMINAL, (16, 1)), np.arange(16), mg.GraspConfig(), False
-    if name == "mixed":
+    if name == "mixed":  # without the force test (it would double the execution)
         return (np.array([s for s, _ in MIXED]), np.array([k for _, k in MIXED]),
-                mg.GraspConfig(record_trajectory=True), True)
+                mg.GraspConfig(record_trajectory=True, force_test=False), True)
     if name == "heavy":
         return np.tile(NOMINAL, (8, 1)), np.arange(8), mg.GraspConfig(object_mass=HEAVY_KG), True
     raise KeyError(name)
@@ -43,7 +44,7 @@ def compute(name: str) -> dict:
     sizes, seeds, cfg, recorded = spec(name)
     scene = mg.load_scene()
     if recorded:
-        res, rec = record_rollouts(scene, sizes, seeds, cfg, force_test=True)
+        res, rec = record_rollouts(scene, sizes, seeds, cfg, force_test=cfg.force_test)
     else:
         res, rec = mg.evaluate_grasp(scene, sizes, seeds, cfg), None
     return dict(sizes=sizes, seeds=seeds, cfg=cfg, res=res.to_numpy(), rec=rec)

@@ -1,6 +1,6 @@
 """python -m mjxgrasp.sweep: size parsing, CLI errors, and the CLI end to end with resume.
 
-Every simulating test uses ONE configuration (protocol lift, trajectories on, batch size 2, the
+Every simulating test uses ONE configuration (protocol lift, trajectories on, batch size 4, the
 default phase lengths) so evaluate_grasp compiles once per pytest session (~2-3 min on a 2-core
 CPU); the parsing and error tests simulate nothing, and the resume tests run the CLI on the fake
 rollout of tests/fakes.py.
@@ -181,7 +181,7 @@ def test_warp_without_warp_lang_is_refused_early(tmp_path, monkeypatch, capsys):
 SIZES = ((0.05, 0.158, 0.21), CRACKER_BOX_SIZE)
 N_SEEDS = 2
 CLI = ["--sizes", *(",".join(map(str, s)) for s in SIZES), "--seeds", str(N_SEEDS),
-       "--batch-size", "2", "--protocol", "lift", "--trajectory"]
+       "--batch-size", "4", "--protocol", "lift", "--trajectory"]  # one CPU call of 8 worlds
 SCALARS = ("success", "ik_converged", "ik_residual", "contact_count", "contact_spread",
            "normal_sum_norm", "grasp_valid", "perturbation_passed", "max_displacement",
            "lift_passed", "diverged")

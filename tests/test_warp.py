@@ -36,14 +36,17 @@ def scene():
 
 @pytest.fixture(scope="module")
 def results(scene, batches):
-    """{(impl, case): result} for the shared mixed and heavy batches (tests/batches.py), impl jax
-    as recorded there and impl warp run here on the same sizes, seeds and config."""
+    """{(impl, case): result} for the shared mixed and heavy batches (tests/batches.py) with the
+    force test: impl jax as recorded there (mixed: run again with the test) and impl warp run
+    here on the same sizes, seeds and config."""
     out = {}
     for case in ("mixed", "heavy"):
         b = batches(case)
-        out["jax", case] = b["res"]
+        cfg = b["cfg"].replace(force_test=True)  # the shared mixed batch has no force test
+        out["jax", case] = (b["res"] if b["cfg"].force_test else mg.evaluate_grasp(
+            scene, b["sizes"], b["seeds"], cfg).to_numpy())
         out["warp", case] = mg.evaluate_grasp(scene, b["sizes"], b["seeds"],
-                                              b["cfg"].replace(impl="warp")).to_numpy()
+                                              cfg.replace(impl="warp")).to_numpy()
         out["sizes", case] = b["sizes"]
     return out
 
