@@ -218,7 +218,7 @@ def fake_runs(tmp_path_factory):
     mp.setattr(study, "_evaluate", fake_evaluate)
     d = tmp_path_factory.mktemp("sweep")
     full, out = d / "full", d / "resumed"
-    quiet = ["--no-progress", "--no-render"]
+    quiet = ["--no-progress", "--no-render", "--batch-size", "2"]  # two chunks to stop between
     assert main([*CLI, "--out", str(full), *quiet]) == 0
     assert main([*CLI, "--out", str(out), "--max-chunks", "1", *quiet]) == 130
     chunks = sorted(p.name for p in (out / "chunks").glob("chunk_*.csv"))
