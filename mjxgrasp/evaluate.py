@@ -16,7 +16,8 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.margin import fragile, verdict_margin
 from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.planner import strategy_scene
-from mjxgrasp.rollout import fold_force_overflow, force_test_stage, plan_and_solve, rollout
+from mjxgrasp.rollout import (fold_force_overflow, force_test_stage, holds_object, plan_and_solve,
+                              rollout)
 from mjxgrasp.scene import Scene, batch_models, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
 from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, resolve_impl, warp_model
@@ -271,10 +272,9 @@ def _compiled_force(scene: Scene, cfg: GraspConfig, mesh=None):
             # A world that is not holding its object gets margins 0 and a failed test without
             # stepping (force_test_stage); when no world of the batch holds one, skip the
             # stepping (on the CPU the test costs about twice the whole rollout).
-            ok = ~diverged & (lift_passed if cfg.protocol == "lift" else True)
             none = lambda: jax.tree_util.tree_map(  # noqa: E731
                 lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(test))
-            out = jax.lax.cond(jnp.any(ok), test, none)
+            out = jax.lax.cond(jnp.any(holds_object(cfg, lift_passed, diverged)), test, none)
         else:
             out = test()
         out["force_margin"] = jnp.where(jnp.isfinite(out["force_margin"]), out["force_margin"], 0.0)

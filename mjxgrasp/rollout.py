@@ -309,6 +309,12 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     return out
 
 
+def holds_object(cfg: GraspConfig, lift_passed: jax.Array, diverged: jax.Array) -> jax.Array:
+    """Whether the force test applies to a world (any shape): under "lift" the object must be
+    in the hand after the lift; under "paper" it rests on the table. A diverged world never."""
+    return ~diverged & (lift_passed if cfg.protocol == "lift" else True)
+
+
 def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
                      lift_passed: jax.Array, diverged: jax.Array, sim: WarpSim | None = None):
     """The six-axis force test (wrench.py) of one world from its rollout's final state.
@@ -334,7 +340,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
     args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
             cfg.force_steps, cfg.force_slip, MAX_SPEED)
-    ok = ~diverged & (lift_passed if cfg.protocol == "lift" else True)
+    ok = holds_object(cfg, lift_passed, diverged)
     if sim is None:
         margin, passed = force_test(m, mjx.make_data(m).replace(**state), *args)
         extra = {}

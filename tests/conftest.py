@@ -57,16 +57,11 @@ def pytest_runtest_setup(item):
 def batches():
     """batches(name) -> the shared recorded batch `name` (tests/batches.py), computed once per
     worker process on first use."""
+    import functools
+
     import batches as b
 
-    done = {}
-
-    def get(name):
-        if name not in done:
-            done[name] = b.compute(name)
-        return done[name]
-
-    return get
+    return functools.cache(b.compute)
 
 
 # ----------------------------------------------------------------------------- xdist groups

@@ -204,7 +204,8 @@ def test_too_few_contact_slots_make_rollouts_diverged(scene):
     short = dict(approach_steps=20, close_steps=20, settle_steps=5, lift_steps=5, hold_steps=5,
                  perturb_steps=5, force_steps=10, ik_iterations=5)
     with pytest.warns(RuntimeWarning, match="overflowed"):
-        res = run(scene, np.tile(NOMINAL, (2, 1)), "warp", warp_contacts=2, **short)
+        res = mg.evaluate_grasp(scene, np.tile(NOMINAL, (2, 1)), np.arange(2), mg.GraspConfig(
+            impl="warp", warp_contacts=2, **short)).to_numpy()
     assert res["overflow"].all() and res["diverged"].all() and not res["success"].any()
     assert np.all(res["failure"] == mg.FAILURE_CAUSES.index("diverged"))
 
