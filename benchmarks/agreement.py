@@ -125,14 +125,29 @@ def main(argv=None):
     p.add_argument("--worlds", type=int, default=64)
     p.add_argument("--seed", type=int, default=0, help="draw of the mixed batch's sizes")
     p.add_argument("--a", default="impl=jax", help="reference configuration (GraspConfig fields)")
-    p.add_argument("--b", default="impl=warp", help="configuration under test")
+    p.add_argument("--b", default="impl=warp",
+                   help="configuration under test ('skip': only run A, e.g. to save it)")
+    p.add_argument("--a-npz", type=pathlib.Path,
+                   help="A's run: read from this .npz if it exists, else run and written there "
+                        "(compare two processes, e.g. MJXGRASP_XLA_DEFAULTS=1 against not)")
     p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=False)
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/agreement_{jax.default_backend()}.json"))
     a = p.parse_args(argv)
     scene = mg.load_scene()
     batch = mixed_batch(a.worlds, a.seed)
-    ra = run(scene, parse_config(a.a).replace(force_test=a.force_test), *batch)
+    if a.a_npz is not None and a.a_npz.exists():
+        ra = dict(np.load(a.a_npz))
+        if not np.array_equal(ra["seeds_of_batch"], batch[3]) or len(ra["success"]) != a.worlds:
+            raise SystemExit(f"--a-npz {a.a_npz}: another batch (--worlds / --seed)")
+    else:
+        ra = run(scene, parse_config(a.a).replace(force_test=a.force_test), *batch)
+        if a.a_npz is not None:
+            a.a_npz.parent.mkdir(parents=True, exist_ok=True)
+            np.savez(a.a_npz, seeds_of_batch=batch[3], **ra)
+    if a.b == "skip":
+        print(f"A: {a.a}: {int(np.sum(ra['success']))}/{a.worlds} held in {float(ra['seconds']):.0f} s")
+        return
     rb = run(scene, parse_config(a.b).replace(force_test=a.force_test), *batch)
     r = compare(ra, rb)
     dev = jax.devices()[0]
