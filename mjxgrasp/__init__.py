@@ -19,6 +19,7 @@ if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "")
                                 + " --xla_cpu_multi_thread_eigen=false").strip()
 
+from mjxgrasp import errors
 from mjxgrasp.checks import GraspValidity, validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import (
@@ -56,6 +57,7 @@ __all__ = [
     "TIP_SITES",
     "__version__",
     "batch_models",
+    "errors",
     "evaluate_grasp",
     "ferrari_canny",
     "load_scene",

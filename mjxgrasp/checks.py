@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import InputError
 
 
 @jax.tree_util.register_dataclass
@@ -44,34 +45,34 @@ def _check_shapes(contact_pos, contact_normal, contact_mask, weights) -> None:
     pos_shape, nrm_shape = np.shape(contact_pos), np.shape(contact_normal)
     mask_shape = np.shape(contact_mask)
     if len(pos_shape) < 2 or pos_shape[-1] != 3:
-        raise ValueError(f"contact_pos must have shape (..., N, 3), got {pos_shape}")
+        raise InputError(f"contact_pos must have shape (..., N, 3), got {pos_shape}")
     if len(nrm_shape) < 2 or nrm_shape[-1] != 3:
-        raise ValueError(f"contact_normal must have shape (..., N, 3), got {nrm_shape}")
+        raise InputError(f"contact_normal must have shape (..., N, 3), got {nrm_shape}")
     if len(mask_shape) < 1:
-        raise ValueError(f"contact_mask must have shape (..., N), got {mask_shape}")
+        raise InputError(f"contact_mask must have shape (..., N), got {mask_shape}")
     if pos_shape[-2] != nrm_shape[-2] or mask_shape[-1] != pos_shape[-2]:
-        raise ValueError(
+        raise InputError(
             f"contact_pos {pos_shape}, contact_normal {nrm_shape} and contact_mask {mask_shape} "
             "must have the same number of contacts N"
         )
     try:
         lead = np.broadcast_shapes(pos_shape[:-1], nrm_shape[:-1], mask_shape)
     except ValueError:
-        raise ValueError(
+        raise InputError(
             f"contact_normal {nrm_shape} and contact_mask {mask_shape} must match contact_pos "
             f"{pos_shape} as (..., N, 3), (..., N, 3), (..., N) (broadcasting leading dims)"
         ) from None
     if weights is not None:
         w_shape = np.shape(weights)
         if len(w_shape) < 1 or w_shape[-1] != pos_shape[-2]:
-            raise ValueError(
+            raise InputError(
                 f"weights must have shape (..., N) with N = {pos_shape[-2]}, got {w_shape}")
         try:
             ok = np.broadcast_shapes(lead, w_shape) == lead
         except ValueError:
             ok = False
         if not ok:
-            raise ValueError(f"weights {w_shape} does not broadcast to the contact shape {lead}")
+            raise InputError(f"weights {w_shape} does not broadcast to the contact shape {lead}")
 
 
 def validate_grasp(contact_pos, contact_normal, contact_mask, cfg: GraspConfig | None = None,

@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from mjxgrasp.errors import ConfigError
+
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
 PHYSICS = ("paper", "fast")  # mjxgrasp.physics.PROFILES
@@ -21,17 +23,17 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
     ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
     if not ok:
         bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"GraspConfig.{name} must be finite and {bound}, got {value!r}")
+        raise ConfigError(f"GraspConfig.{name} must be finite and {bound}, got {value!r}")
 
 
 def _int_in(name: str, value: int, lo: int, hi: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ValueError(f"GraspConfig.{name} must be an integer in [{lo}, {hi}], got {value!r}")
+        raise ConfigError(f"GraspConfig.{name} must be an integer in [{lo}, {hi}], got {value!r}")
 
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
     if value not in choices:
-        raise ValueError(f"GraspConfig.{name} must be one of {choices}, got {value!r}")
+        raise ConfigError(f"GraspConfig.{name} must be one of {choices}, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,16 +146,16 @@ class GraspConfig:
         _positive("lift_height", self.lift_height)
         _positive("max_lift_slip", self.max_lift_slip)
         if not isinstance(self.force_test, bool):
-            raise ValueError("GraspConfig.force_test must be a bool")
+            raise ConfigError("GraspConfig.force_test must be a bool")
         _int_in("force_steps", self.force_steps, 10, 100_000)
         _positive("force_required", self.force_required, allow_zero=True)
         _positive("force_slip", self.force_slip)
         _positive("force_cap", self.force_cap)
         if self.force_cap < self.force_required:
-            raise ValueError(f"GraspConfig.force_cap must be >= force_required "
+            raise ConfigError(f"GraspConfig.force_cap must be >= force_required "
                              f"({self.force_required}), got {self.force_cap!r}")
         if not isinstance(self.record_trajectory, bool):
-            raise ValueError("GraspConfig.record_trajectory must be a bool")
+            raise ConfigError("GraspConfig.record_trajectory must be a bool")
 
     def replace(self, **changes) -> "GraspConfig":
         """A copy with some fields changed (validated again)."""

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import ConfigError, InputError
 from mjxgrasp.margin import fragile, verdict_margin
 from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.planner import strategy_scene
@@ -372,14 +373,14 @@ def validate_seeds(seeds, batch: int) -> np.ndarray:
     """Check seeds: integers of shape (B,) matching the batch; return int64 numpy."""
     a = np.asarray(seeds)
     if a.ndim != 1 or a.shape[0] != batch:
-        raise ValueError(f"seeds must have shape ({batch},) to match object_size, got {a.shape}")
+        raise InputError(f"seeds must have shape ({batch},) to match object_size, got {a.shape}")
     if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
         if not (np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a))
                 and np.all(a == np.round(a))):
-            raise ValueError(f"seeds must be integers in [0, 2**31), got dtype {a.dtype}")
+            raise InputError(f"seeds must be integers in [0, 2**31), got dtype {a.dtype}")
     a = a.astype(np.int64)
     if np.any(a < 0) or np.any(a >= 2**31):
-        raise ValueError("seeds must be integers in [0, 2**31)")
+        raise InputError("seeds must be integers in [0, 2**31)")
     return a
 
 
@@ -407,7 +408,7 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
     (GraspResult with margins, replay dict of arrays or None)."""
     cfg = GraspConfig() if cfg is None else cfg
     if not isinstance(cfg, GraspConfig):
-        raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
+        raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
     cfg = resolve_impl(cfg)
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.errors import SceneError
 from mjxgrasp.scene import Scene
 
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
@@ -76,7 +77,7 @@ def _steps(m: mujoco.MjModel, bodies: list[int], col_of_qpos: dict[int, int], le
     rows = []
     for b in bodies:
         if m.body_mocapid[b] >= 0:
-            raise ValueError(f"finger kinematics: body {m.body(b).name!r} on a finger chain is "
+            raise SceneError(f"finger kinematics: body {m.body(b).name!r} on a finger chain is "
                              "a mocap body")
         offset = (_quat_mat(m.body_quat[b]), m.body_pos[b])
         joints = range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])
@@ -84,7 +85,7 @@ def _steps(m: mujoco.MjModel, bodies: list[int], col_of_qpos: dict[int, int], le
             rot, pos = offset if i == 0 else (np.eye(3), np.zeros(3))
             kind = int(m.jnt_type[j])
             if kind not in (_HINGE, _SLIDE):
-                raise ValueError(
+                raise SceneError(
                     f"finger kinematics: joint {m.joint(j).name!r} is a "
                     f"{mujoco.mjtJoint(kind).name[6:].lower()} joint; only hinge and slide "
                     "joints are supported on the chains from the world to the tip sites")
@@ -122,7 +123,7 @@ def read_chains(m: mujoco.MjModel, tip_site, finger_qpos) -> Chains:
     base, tails = paths[0][:n_common] or [0], [p[n_common:] for p in paths]  # 0: the world
     base_steps = _steps(m, base, col_of_qpos, _n_steps(m, base))
     if np.any(base_steps.finger_col >= 0):
-        raise ValueError("finger kinematics: a finger joint lies above the fingers' common "
+        raise SceneError("finger kinematics: a finger joint lies above the fingers' common "
                          "root body")
     length = max(_n_steps(m, t) for t in tails)
     per = [_steps(m, t, col_of_qpos, length) for t in tails]
@@ -130,7 +131,7 @@ def read_chains(m: mujoco.MjModel, tip_site, finger_qpos) -> Chains:
         want = set(range(21)[FINGER_JOINT_SLICES[f]])
         got = set(s.finger_col[s.finger_col >= 0].tolist())
         if got != want:
-            raise ValueError(f"finger kinematics: the chain of tip site {int(tip_site[k])} "
+            raise SceneError(f"finger kinematics: the chain of tip site {int(tip_site[k])} "
                              f"holds finger joints {sorted(got)}, expected {f}'s {sorted(want)}")
     fingers = Steps(*(np.stack(c) for c in zip(*per)))
     onehot = (fingers.finger_col[..., None] == np.arange(21)).astype(np.float64)

@@ -25,6 +25,7 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.errors import InputError
 from mjxgrasp.finger_kinematics import tip_kinematics
 from mjxgrasp.scene import Scene
 
@@ -181,11 +182,11 @@ def _check_array(x, name: str, shape_tail: tuple[int, ...]) -> np.ndarray:
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be a float array of shape {shape}") from e
+        raise InputError(f"{name} must be a float array of shape {shape}") from e
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail or a.shape[0] < 1:
-        raise ValueError(f"{name} must have shape {shape} with B >= 1, got {a.shape}")
+        raise InputError(f"{name} must have shape {shape} with B >= 1, got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite (no NaN or inf)")
+        raise InputError(f"{name} must be finite (no NaN or inf)")
     return a
 
 
@@ -218,7 +219,7 @@ def solve_ik(scene: Scene, targets, q0=None, cfg: GraspConfig | None = None) -> 
     else:
         q = _check_array(q0, "q0", (21,))
         if q.shape[0] != t.shape[0]:
-            raise ValueError(
+            raise InputError(
                 f"q0 must have the batch size of targets ({t.shape[0]}), got {q.shape[0]}")
     fn = _compiled_solve_ik(scene, cfg.ik_iterations, cfg.ik_tolerance)
     dtype = jnp.zeros(()).dtype

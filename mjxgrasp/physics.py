@@ -24,6 +24,8 @@ import functools
 
 import mujoco
 
+from mjxgrasp.errors import ConfigError
+
 PHYSICS = ("paper", "fast")
 
 # MjOption fields each profile sets (the scene's own values for "paper")
@@ -36,7 +38,7 @@ PROFILES: dict[str, dict[str, float]] = {
 def apply_physics(m: mujoco.MjModel, physics: str) -> mujoco.MjModel:
     """Set the options of profile `physics` on `m` in place; returns m."""
     if physics not in PROFILES:
-        raise ValueError(f"physics must be one of {PHYSICS}, got {physics!r}")
+        raise ConfigError(f"physics must be one of {PHYSICS}, got {physics!r}")
     for k, v in PROFILES[physics].items():
         setattr(m.opt, k, v)
     return m

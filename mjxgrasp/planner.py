@@ -41,6 +41,7 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGERS
+from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.scene import Scene
 
 FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
@@ -97,11 +98,11 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
     the world y axis (MuJoCo C and MJX models alike; crosscheck.c_model copies the palm's
     orientation from scene.mj_model). A scene already mounted for `strategy` is returned as is."""
     if strategy not in STRATEGIES:
-        raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+        raise ConfigError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
     if scene.mount == strategy:
         return scene
     if scene.mount != "thumb_over":
-        raise ValueError(f"scene: mounted for {scene.mount!r}; pass the scene of load_scene()")
+        raise SceneError(f"scene: mounted for {scene.mount!r}; pass the scene of load_scene()")
     m = copy.copy(scene.mj_model)
     palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
     q = np.zeros(4)
@@ -216,7 +217,7 @@ def _opposition_y(scene: Scene) -> np.ndarray:
 def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> dict:
     """plan_grasp for "opposition" (see the module docstring); the same dict."""
     if scene.mount != "opposition":
-        raise ValueError("scene: plan 'opposition' on strategy_scene(scene, 'opposition')")
+        raise SceneError("scene: plan 'opposition' on strategy_scene(scene, 'opposition')")
     dt = size.dtype
     w, width, h = size[0], size[1], size[2]
     pad = jnp.asarray(scene.pad_radius, dt)

@@ -26,6 +26,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.errors import InputError
+
 _TOL = 1e-6  # relative to the largest wrench norm; Q1 below about this is reported as 0
 _JOGGLE = 1e-4  # relative right-hand-side perturbation that breaks degenerate vertices
 
@@ -205,33 +207,33 @@ def _q1_one(W, wmask, n_starts, max_pivots):
 def _check_inputs(contact_pos, contact_normal, contact_mask, friction, center, radius, ints):
     for name, value, lo in zip(("n_edges", "n_starts", "max_pivots"), ints, (3, 1, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+            raise InputError(f"{name} must be an integer >= {lo}, got {value!r}")
     shapes = {name: np.shape(x) for name, x in (("contact_pos", contact_pos),
               ("contact_normal", contact_normal), ("contact_mask", contact_mask),
               ("friction", friction), ("center", center), ("radius", radius))}
     for name in ("contact_pos", "contact_normal"):
         if len(shapes[name]) < 2 or shapes[name][-1] != 3:
-            raise ValueError(f"{name} must have shape (..., N, 3), got {shapes[name]}")
+            raise InputError(f"{name} must have shape (..., N, 3), got {shapes[name]}")
     if len(shapes["center"]) < 1 or shapes["center"][-1] != 3:
-        raise ValueError(f"center must have shape (..., 3), got {shapes['center']}")
+        raise InputError(f"center must have shape (..., 3), got {shapes['center']}")
     n = shapes["contact_pos"][-2]
     if shapes["contact_normal"][-2] != n or len(shapes["contact_mask"]) < 1 or \
             shapes["contact_mask"][-1] != n:
-        raise ValueError(f"contact_normal {shapes['contact_normal']} and contact_mask "
+        raise InputError(f"contact_normal {shapes['contact_normal']} and contact_mask "
                          f"{shapes['contact_mask']} must match contact_pos {shapes['contact_pos']}")
     try:
         np.broadcast_shapes(shapes["contact_pos"][:-1], shapes["contact_normal"][:-1],
                             shapes["contact_mask"], shapes["friction"] + (1,),
                             shapes["center"][:-1] + (1,), shapes["radius"] + (1,))
     except ValueError:
-        raise ValueError(f"leading dimensions do not broadcast: {shapes}") from None
+        raise InputError(f"leading dimensions do not broadcast: {shapes}") from None
     for name, x, lo in (("friction", friction, "finite and >= 0"),
                         ("radius", radius, "finite and > 0")):
         if isinstance(x, jax.core.Tracer):
             continue
         x = np.asarray(x, dtype=float)
         if not np.all(np.isfinite(x)) or np.any(x < 0) or (name == "radius" and np.any(x <= 0)):
-            raise ValueError(f"{name} must be {lo}, got {x}")
+            raise InputError(f"{name} must be {lo}, got {x}")
 
 
 def ferrari_canny(contact_pos, contact_normal, contact_mask, *, friction, center, radius,

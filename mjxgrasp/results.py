@@ -33,6 +33,7 @@ import numpy as np
 from mjxgrasp.atomic import atomic_write, to_jsonable, write_json  # noqa: F401
 from mjxgrasp.columns import KEY_COLUMNS, flatten_result, format_column, parse_column
 from mjxgrasp.constants import FINGERS
+from mjxgrasp.errors import ResumeError
 from mjxgrasp.report import format_summary, summarize, write_table1  # noqa: F401 (re-export)
 from mjxgrasp.stats import round_sizes
 
@@ -201,7 +202,7 @@ def check_meta(path: Path, meta: Mapping, out_dir) -> None:
     old, new = _comparable(old, new)
     if old != new:
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        raise ValueError(f"cannot resume {out_dir}: settings differ from the saved run in {diff}")
+        raise ResumeError(f"cannot resume {out_dir}: settings differ from the saved run in {diff}")
 
 
 def part_dir(out_dir, process_index: int) -> Path:

@@ -27,6 +27,7 @@ from mjxgrasp.constants import (
     TIP_SITES,
     WRIST_JOINTS,
 )
+from mjxgrasp.errors import InputError, SceneError
 
 # Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
 PALM = 5
@@ -83,7 +84,7 @@ class Scene:
 def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     i = mujoco.mj_name2id(m, kind, name)
     if i < 0:
-        raise ValueError(f"scene has no {kind.name[6:].lower()} named {name!r}")
+        raise SceneError(f"scene has no {kind.name[6:].lower()} named {name!r}")
     return i
 
 
@@ -99,7 +100,7 @@ def load_scene(path: str | pathlib.Path | None = None) -> Scene:
     """
     path = default_scene_path() if path is None else pathlib.Path(path)
     if not path.is_file():
-        raise ValueError(f"path: no MJCF file at {str(path)!r}")
+        raise SceneError(f"path: no MJCF file at {str(path)!r}")
     return _load_scene(str(path.resolve()), path.stat().st_mtime_ns)
 
 
@@ -124,14 +125,14 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
     missing = [FINGER_JOINTS[i] for i, j in enumerate(fj) if j not in act_of_joint]
     missing += [WRIST_JOINTS[i] for i, j in enumerate(wj) if j not in act_of_joint]
     if missing:
-        raise ValueError(f"scene: joints without a position actuator: {missing}")
+        raise SceneError(f"scene: joints without a position actuator: {missing}")
     obj_body = _id(m, B, OBJECT)
     obj_joint = int(m.body_jntadr[obj_body])
     if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
-        raise ValueError("scene: body 'object' must have a free joint")
+        raise SceneError("scene: body 'object' must have a free joint")
     obj_geom = _id(m, G, OBJECT)
     if m.geom_type[obj_geom] != mujoco.mjtGeom.mjGEOM_BOX:
-        raise ValueError("scene: geom 'object' must be a box")
+        raise SceneError("scene: geom 'object' must be a box")
     key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
 
     palm_body = _id(m, B, "palm")
@@ -186,13 +187,13 @@ def validate_sizes(object_size, name: str = "object_size") -> np.ndarray:
     try:
         size = np.asarray(object_size, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be a float array of shape (B, 3), m") from e
+        raise InputError(f"{name} must be a float array of shape (B, 3), m") from e
     if size.ndim != 2 or size.shape[1] != 3 or size.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (B, 3) with B >= 1, got {size.shape}")
+        raise InputError(f"{name} must have shape (B, 3) with B >= 1, got {size.shape}")
     if not np.all(np.isfinite(size)):
-        raise ValueError(f"{name} must be finite")
+        raise InputError(f"{name} must be finite")
     if np.any(size < SIZE_MIN) or np.any(size > SIZE_MAX):
-        raise ValueError(
+        raise InputError(
             f"{name}: every extent must lie in [{SIZE_MIN}, {SIZE_MAX}] m, "
             f"got min {size.min():.4g}, max {size.max():.4g}")
     return size

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from mjxgrasp.constants import CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
+from mjxgrasp.errors import InputError
 
 AXES = ("x", "y", "z")
 
@@ -20,15 +21,15 @@ def parse_float(text: str, what: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise ValueError(f"{what}: {text!r} is not a number") from None
+        raise InputError(f"{what}: {text!r} is not a number") from None
     if not math.isfinite(v):
-        raise ValueError(f"{what}: {text!r} is not finite")
+        raise InputError(f"{what}: {text!r} is not finite")
     return v
 
 
 def check_extent(v: float, what: str) -> float:
     if not SIZE_MIN <= v <= SIZE_MAX:
-        raise ValueError(f"{what}: {v:g} m is outside the supported range [{SIZE_MIN}, {SIZE_MAX}] m "
+        raise InputError(f"{what}: {v:g} m is outside the supported range [{SIZE_MIN}, {SIZE_MAX}] m "
                          "(sizes are full extents in metres)")
     return v
 
@@ -41,36 +42,36 @@ def parse_grid(spec: str) -> np.ndarray:
     (0.060, 0.158, 0.210 m). The product is ordered x-major (x slowest, then y, then z).
     """
     if not spec.startswith("grid:"):
-        raise ValueError(f"grid spec must start with 'grid:', got {spec!r}")
+        raise InputError(f"grid spec must start with 'grid:', got {spec!r}")
     body = spec[len("grid:"):]
     if not body.strip():
-        raise ValueError("grid spec names no axis; e.g. grid:x=0.04:0.10:4")
+        raise InputError("grid spec names no axis; e.g. grid:x=0.04:0.10:4")
     values = {a: [float(v)] for a, v in zip(AXES, CRACKER_BOX_SIZE)}
     seen = set()
     for part in body.split(","):
         axis, eq, rhs = part.strip().partition("=")
         axis = axis.strip().lower()
         if not eq or axis not in AXES:
-            raise ValueError(f"grid spec {spec!r}: {part!r} is not AXIS=VALUES with AXIS x, y or z")
+            raise InputError(f"grid spec {spec!r}: {part!r} is not AXIS=VALUES with AXIS x, y or z")
         if axis in seen:
-            raise ValueError(f"grid spec {spec!r}: axis {axis} given twice")
+            raise InputError(f"grid spec {spec!r}: axis {axis} given twice")
         seen.add(axis)
         what = f"grid axis {axis}"
         if ":" in rhs:
             fields = rhs.split(":")
             if len(fields) != 3:
-                raise ValueError(f"{what}: {rhs!r} is not START:STOP:N")
+                raise InputError(f"{what}: {rhs!r} is not START:STOP:N")
             start, stop = parse_float(fields[0], what), parse_float(fields[1], what)
             try:
                 n = int(fields[2])
             except ValueError:
-                raise ValueError(f"{what}: count {fields[2]!r} in {rhs!r} is not an integer") from None
+                raise InputError(f"{what}: count {fields[2]!r} in {rhs!r} is not an integer") from None
             if n < 1:
-                raise ValueError(f"{what}: count must be >= 1, got {n}")
+                raise InputError(f"{what}: count must be >= 1, got {n}")
             if n > 1000:
-                raise ValueError(f"{what}: count must be <= 1000, got {n}")
+                raise InputError(f"{what}: count must be <= 1000, got {n}")
             if n == 1 and start != stop:
-                raise ValueError(f"{what}: START:STOP:1 needs START == STOP, got {rhs!r}")
+                raise InputError(f"{what}: START:STOP:1 needs START == STOP, got {rhs!r}")
             vals = np.linspace(start, stop, n).tolist()
         else:
             vals = [parse_float(v, what) for v in rhs.split("/")]
@@ -83,7 +84,7 @@ def parse_size(text: str) -> np.ndarray:
     """One size `X,Y,Z` (full extents, m) as a (3,) float64 array."""
     parts = text.split(",")
     if len(parts) != 3:
-        raise ValueError(f"size {text!r} is not X,Y,Z (three numbers in metres, comma separated)")
+        raise InputError(f"size {text!r} is not X,Y,Z (three numbers in metres, comma separated)")
     return np.array([check_extent(parse_float(p, f"size {text!r}"), f"size {text!r} ({a})")
                      for p, a in zip(parts, AXES)], dtype=np.float64)
 
@@ -97,7 +98,7 @@ def unique_rows(rows) -> np.ndarray:
             seen.add(key)
             out.append(key)
     if not out:
-        raise ValueError("no object size given")
+        raise InputError("no object size given")
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import ConfigError, InputError, ResumeError
 from mjxgrasp.failures import FAILURE_CAUSES
 from mjxgrasp.sizespec import AXES, check_extent, unique_rows
 
@@ -74,13 +75,13 @@ def study_pairs(sizes, seeds) -> tuple[np.ndarray, np.ndarray]:
 def _seed_array(seeds) -> np.ndarray:
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
         if seeds < 1:
-            raise ValueError(f"seeds: need at least one seed, got {seeds}")
+            raise InputError(f"seeds: need at least one seed, got {seeds}")
         return np.arange(int(seeds), dtype=np.int64)
     a = np.asarray(seeds)
     if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu":
-        raise ValueError("seeds must be a positive int or a 1-D array of integers")
+        raise InputError("seeds must be a positive int or a 1-D array of integers")
     if len(np.unique(a)) != a.size:
-        raise ValueError("seeds must not repeat")
+        raise InputError("seeds must not repeat")
     return a.astype(np.int64)
 
 
@@ -257,19 +258,19 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     )
 
     if not isinstance(cfg, GraspConfig):
-        raise ValueError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
+        raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
     if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
-        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        raise InputError(f"batch_size must be a positive integer, got {batch_size!r}")
     sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 3)
     if sizes.shape[0] == 0:
-        raise ValueError("sizes: need at least one object size")
+        raise InputError("sizes: need at least one object size")
     for r in sizes:
         for v, a in zip(r, AXES):
             check_extent(float(v), f"sizes ({a})")
     sizes = unique_rows(sizes)
     seeds = _seed_array(seeds)
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
-        raise ValueError("seeds must be integers in [0, 2**31)")
+        raise InputError("seeds must be integers in [0, 2**31)")
     from mjxgrasp.warp_backend import require_warp, resolve_impl  # noqa: PLC0415 (imports jax)
 
     cfg = resolve_impl(cfg)  # summary.json and the resume fingerprint name the backend that ran
@@ -505,18 +506,18 @@ def merge_study(out) -> dict:
     out = Path(out)
     metas = saved_meta(out)
     if not metas:
-        raise ValueError(f"{out} holds no saved study (no chunks/meta.json in it or its parts)")
+        raise ResumeError(f"{out} holds no saved study (no chunks/meta.json in it or its parts)")
     meta = metas[0][1]
     for path, other in metas[1:]:
         if other != meta:
-            raise ValueError(f"{path} records other settings than {metas[0][0]}")
+            raise ResumeError(f"{path} records other settings than {metas[0][0]}")
     cfg = GraspConfig(**meta["config"])
     sizes = np.asarray(meta["sizes"], dtype=np.float64).reshape(-1, 3)
     s = meta["seeds"]
     seeds = np.arange(s["first"], s["first"] + s["n"]) if isinstance(s, dict) else np.asarray(s)
     missing = set(pair_keys(*study_pairs(sizes, seeds))) - saved_pairs(out)
     if missing:
-        raise ValueError(f"{out}: {len(missing)} of {len(sizes) * len(seeds)} rollouts are not "
+        raise ResumeError(f"{out}: {len(missing)} of {len(sizes) * len(seeds)} rollouts are not "
                          f"saved yet; run the study again with --resume --out {out}")
     extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
     return _finish(out, cfg, sizes, meta, extra or None)

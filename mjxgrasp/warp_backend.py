@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
+from mjxgrasp.errors import BackendError
 from mjxgrasp.scene import Scene
 
 # MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
@@ -50,7 +51,7 @@ def warp_available() -> bool:
 def require_warp(name: str = "impl") -> None:
     """ValueError naming `name` unless impl="warp" can run here."""
     if not warp_available():
-        raise ValueError(f"{name}='warp' needs warp-lang (pip install -e '.[warp]'; "
+        raise BackendError(f"{name}='warp' needs warp-lang (pip install -e '.[warp]'; "
                          "an NVIDIA GPU, or the CPU for small batches); use impl='jax'")
 
 
