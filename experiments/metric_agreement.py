@@ -2,6 +2,14 @@
 
     python experiments/metric_agreement.py --results results/robustness     # an existing study
     python experiments/metric_agreement.py --scale small --out results/agreement   # run one first
+    python experiments/metric_agreement.py --physical --out results/metric_physical  # issue 15
+
+--physical runs a study whose failures are physical, not the IK's (the robustness grid's are
+mostly `ik`): the opposition grasp on the cracker box across sliding friction and object mass
+(PHYSICAL_OPPOSITION: it slips out in the lift where friction is low or the box heavy), and the
+thumb-over grasp across torsional = rolling friction (PHYSICAL_THUMB_OVER: it holds only near
+the paper's 0.1 m), --seeds each, with the force test; MuJoCo's default spin and roll friction
+for the opposition cells. Rows are written to OUT/physical_rows.npz after every cell.
 
 Scores (higher = predicted to hold), each against the study's `success`:
   q1                  Ferrari-Canny epsilon of the judged contacts (analytic, point contacts)
@@ -28,6 +36,38 @@ from mjxgrasp.atomic import atomic_write  # noqa: E402
 from mjxgrasp.columns import DIRECTION_LABELS  # noqa: E402
 from mjxgrasp.results import read_results  # noqa: E402
 from mjxgrasp.stats import auc, roc_curve  # noqa: E402
+
+
+PHYSICAL_OPPOSITION = [(mu, kg) for mu in (0.1, 0.15, 0.2, 0.3) for kg in (0.411, 2.0, 4.0)]
+PHYSICAL_THUMB_OVER = [(mu, spin) for mu in (0.5, 1.0) for spin in (0.1, 0.03, 0.01)]
+
+
+def physical_study(out: Path, seeds: int) -> dict:
+    """Run the --physical cells; returns the results columns (flatten_result) of every rollout
+    plus `strategy`, `friction`, `mass` and `spin` columns."""
+    import mjxgrasp as mg
+    from mjxgrasp.columns import flatten_result
+
+    scene = mg.load_scene()
+    box = np.tile(np.asarray(mg.CRACKER_BOX_SIZE), (seeds, 1))
+    cells = ([("opposition", mu, kg, 0.005) for mu, kg in PHYSICAL_OPPOSITION]
+             + [("thumb_over", mu, 0.411, spin) for mu, spin in PHYSICAL_THUMB_OVER])
+    cols: dict[str, list] = {}
+    for strategy, mu, kg, spin in cells:
+        cfg = mg.GraspConfig(grasp_strategy=strategy, friction=mu, object_mass=kg,
+                             torsional_friction=spin,
+                             rolling_friction=0.0001 if strategy == "opposition" else spin)
+        res = mg.evaluate_grasp(scene, box, np.arange(seeds), cfg)
+        c, _ = flatten_result(res, box, np.arange(seeds))
+        c.update(strategy=np.full(seeds, strategy), friction=np.full(seeds, mu),
+                 mass=np.full(seeds, kg), spin=np.full(seeds, spin))
+        for k, v in c.items():
+            cols.setdefault(k, []).append(v)
+        held = int(np.sum(c["success"]))
+        causes = sorted({mg.FAILURE_CAUSES[f] for f in c["failure"][~c["success"]]})
+        print(f"{strategy} mu={mu} mass={kg} spin={spin}: {held}/{seeds} held {causes}", flush=True)
+        np.savez(out / "physical_rows.npz", **{k: np.concatenate(v) for k, v in cols.items()})
+    return {k: np.concatenate(v) for k, v in cols.items()}
 
 
 def scores(rows) -> dict[str, np.ndarray]:
@@ -96,8 +136,20 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--results", type=Path, help="an existing results folder (results.csv)")
     p.add_argument("--scale", choices=["small", "full"], help="run experiments/robustness.py first")
+    p.add_argument("--physical", action="store_true", help="run the physical-failure study first")
+    p.add_argument("--seeds", type=int, default=8, help="--physical: seeds per cell")
     p.add_argument("--out", type=Path, help="output folder (default: the results folder)")
     a = p.parse_args(argv)
+    if a.physical:
+        if a.seeds < 1:
+            p.error(f"--seeds must be >= 1, got {a.seeds}")
+        out = a.out or Path("results/metric_physical")
+        out.mkdir(parents=True, exist_ok=True)
+        rows = physical_study(out, a.seeds)
+        res = write(rows, out)
+        for name, e in res["metrics"].items():
+            print(f"{name:18s} AUC {e['auc']:.3f}")
+        return 0
     if a.results is None:
         if a.scale is None:
             p.error("give --results DIR or --scale small|full")
