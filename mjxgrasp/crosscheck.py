@@ -218,7 +218,15 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     seed = validate_seeds(seeds, size.shape[0])
     scene = strategy_scene(scene, cfg.grasp_strategy)
     res, rec = record_rollouts(scene, size, seed, cfg)
-    res = res.to_numpy()
+    return crosscheck_recorded(scene, size, cfg, res.to_numpy(), rec, threads)
+
+
+def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: dict,
+                        threads: int | None = None) -> CrossCheck:
+    """crosscheck of rollouts already recorded by evaluate.record_rollouts(scene, size, ...,
+    cfg): res its GraspResult.to_numpy(), rec its replay dict; size (B, 3) m as recorded."""
+    scene = strategy_scene(scene, cfg.grasp_strategy)
+    size = validate_sizes(size)
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
               cfg.object_mass * float(np.prod(s) / np.prod(scene.nominal_size)) for s in size]
     models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model, crosscheck
+from mjxgrasp.crosscheck import c_model, crosscheck, crosscheck_recorded
 
 NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
 
@@ -15,11 +15,12 @@ def scene():
 
 
 @pytest.fixture(scope="module")
-def check(scene):
-    # held grasps of the cracker box and of a thinner box
-    sizes = np.array([NOMINAL, NOMINAL, NOMINAL, [0.05, 0.158, 0.21], [0.05, 0.158, 0.21],
-                      NOMINAL])
-    return crosscheck(scene, sizes, np.arange(6), mg.GraspConfig())
+def check(scene, batches):
+    """The shared mixed recording (tests/batches.py: held cracker, narrow, short and 70 mm boxes,
+    and two the hand cannot span) replayed in MuJoCo C; crosscheck() itself, which records
+    first, is what the marginal fixture runs."""
+    b = batches("mixed")
+    return crosscheck_recorded(scene, b["sizes"], b["cfg"], b["res"], b["rec"])
 
 
 def test_c_model_resizes_and_sets_friction(scene):
@@ -36,8 +37,10 @@ def test_c_model_resizes_and_sets_friction(scene):
 
 
 def test_mjx_and_c_agree(check):
-    assert check.n == 6
+    assert check.n == 8
     assert check.agreement == 1.0, check.summary()
+    assert check.field_agreement["contact_count"] == 1.0
+    assert (~check.c["success"]).sum() >= 2  # and real failures (the boxes it cannot span)
     assert check.field_agreement["lift_passed"] == 1.0
     assert check.c["success"].sum() >= 4  # the check compares real grasps, not failures only
     # the object follows the same path in both engines (within a few mm over 632 steps)
@@ -51,7 +54,7 @@ ISSUE16 = np.array([0.065, 0.17, 0.20])  # held by float32 MJX, dropped by MuJoC
 @pytest.fixture(scope="module")
 def marginal(scene):
     """Issue 16's box twice and a thinner box that holds firmly, at friction 0.8 and 0.9 kg
-    (the check fixture's compiled recording: friction and mass are traced)."""
+    (the mixed batch's compiled recording: friction and mass are traced)."""
     sizes = np.array([ISSUE16, ISSUE16, [0.05, 0.218, 0.19]])
     return crosscheck(scene, sizes, np.arange(3), mg.GraspConfig(friction=0.8, object_mass=0.9))
 
