@@ -129,7 +129,7 @@ def main(argv=None):
                    help="configuration under test ('skip': only run A, e.g. to save it)")
     p.add_argument("--a-npz", type=pathlib.Path,
                    help="A's run: read from this .npz if it exists, else run and written there "
-                        "(compare two processes, e.g. MJXGRASP_XLA_DEFAULTS=1 against not)")
+                        "(to compare two processes, e.g. under other XLA_FLAGS)")
     p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=False)
     p.add_argument("--out", type=pathlib.Path,
                    default=pathlib.Path(f"benchmarks/results/agreement_{jax.default_backend()}.json"))

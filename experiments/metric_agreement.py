@@ -146,20 +146,17 @@ def main(argv=None) -> int:
         out = a.out or Path("results/metric_physical")
         out.mkdir(parents=True, exist_ok=True)
         rows = physical_study(out, a.seeds)
-        res = write(rows, out)
-        for name, e in res["metrics"].items():
-            print(f"{name:18s} AUC {e['auc']:.3f}")
-        return 0
-    if a.results is None:
-        if a.scale is None:
-            p.error("give --results DIR or --scale small|full")
-        import robustness
+    else:
+        if a.results is None:
+            if a.scale is None:
+                p.error("give --results DIR, --scale small|full or --physical")
+            import robustness
 
-        out = a.out or Path("results/metric_agreement")
-        robustness.main(["--scale", a.scale, "--out", str(out)])
-        a.results = out
-    rows = read_results(a.results / "results.csv" if a.results.is_dir() else a.results)
-    res = write(rows, a.out or a.results)
+            a.results = a.out or Path("results/metric_agreement")
+            robustness.main(["--scale", a.scale, "--out", str(a.results)])
+        rows = read_results(a.results / "results.csv" if a.results.is_dir() else a.results)
+        out = a.out or a.results
+    res = write(rows, out)
     for name, e in res["metrics"].items():
         print(f"{name:18s} AUC {e['auc']:.3f}")
     return 0

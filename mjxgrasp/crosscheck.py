@@ -216,8 +216,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(object_size)
     seed = validate_seeds(seeds, size.shape[0])
-    scene = strategy_scene(scene, cfg.grasp_strategy)
-    res, rec = record_rollouts(scene, size, seed, cfg)
+    res, rec = record_rollouts(scene, size, seed, cfg)  # mounts the hand for the strategy
     return crosscheck_recorded(scene, size, cfg, res.to_numpy(), rec, threads)
 
 
