@@ -64,7 +64,6 @@ def run(a) -> None:
     import mjxgrasp as mg
     from mjxgrasp.crosscheck import c_model, c_verdicts, replay
     from mjxgrasp.evaluate import record_rollouts
-    from mjxgrasp.failures import failure_code
     from mjxgrasp.rollout import Timeline
 
     scene = mg.load_scene()
@@ -88,12 +87,7 @@ def run(a) -> None:
         r = res.to_numpy()
         models = [c_model(scene, s, m, f, a.physics) for s in sizes[idx]]
         qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-        c = c_verdicts(scene, cfg, models, qpos, r["ik_converged"])
-        finite = np.all(np.isfinite(qpos), axis=(1, 2))
-        c["failure"] = np.asarray(failure_code(
-            "lift", diverged=~finite, ik_converged=r["ik_converged"], count=c["contact_count"],
-            min_contacts=cfg.min_contacts, spread_ok=True, normal_ok=True,
-            lift_passed=c["lift_passed"], perturbation_passed=c["perturbation_passed"]))
+        c = c_verdicts(scene, cfg, models, qpos, r)  # with its failure causes
         start = Timeline.of(cfg).judge
         c["hold_contacts"] = np.array([c_hold_contacts(scene, mm, q, start)
                                        for mm, q in zip(models, qpos)])

@@ -32,7 +32,7 @@ from mjxgrasp.constants import (
     TIP_SITES,
 )
 from mjxgrasp.evaluate import GraspResult, evaluate_grasp
-from mjxgrasp.failures import FAILURE_CAUSES
+from mjxgrasp.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.ik import IKResult, solve_ik
 from mjxgrasp.quality import ferrari_canny
 from mjxgrasp.scene import Scene, batch_models, load_scene
@@ -44,6 +44,9 @@ __all__ = [
     "CRACKER_BOX_MASS",
     "CRACKER_BOX_SIZE",
     "FAILURE_CAUSES",
+    "DEFAULT_CHECKS",
+    "Check",
+    "register_check",
     "FINGER_JOINTS",
     "FINGERS",
     "FORCE_DIRECTIONS",

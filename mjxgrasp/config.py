@@ -112,6 +112,11 @@ class GraspConfig:
     force_cap: float = 10.0  # x object weight: the ramp's end; a direction never slipping gets it
     force_slip: float = 0.01  # m, object displacement (relative to the hand under "lift") = slip
 
+    # --- verdict: the ordered checks (names of mjxgrasp.failures' registry) whose first failure
+    # is a rollout's `failure` cause; None: failures.DEFAULT_CHECKS. "diverged" must come first.
+    # Static: part of the compile key
+    checks: tuple[str, ...] | None = None
+
     # --- output
     record_trajectory: bool = False  # fingertip positions over the closing phase
 
@@ -154,6 +159,16 @@ class GraspConfig:
         if self.force_cap < self.force_required:
             raise ConfigError(f"GraspConfig.force_cap must be >= force_required "
                              f"({self.force_required}), got {self.force_cap!r}")
+        if self.checks is not None:
+            if not isinstance(self.checks, (tuple, list)) or not all(
+                    isinstance(c, str) for c in self.checks):
+                raise ConfigError(f"GraspConfig.checks must be a sequence of check names, got "
+                                  f"{self.checks!r}")
+            object.__setattr__(self, "checks", tuple(self.checks))
+            if not self.checks or self.checks[0] != "diverged" or len(set(self.checks)) < len(
+                    self.checks):
+                raise ConfigError("GraspConfig.checks must be unique names starting with "
+                                  f"'diverged', got {self.checks!r}")
         if not isinstance(self.record_trajectory, bool):
             raise ConfigError("GraspConfig.record_trajectory must be a bool")
 

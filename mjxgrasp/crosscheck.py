@@ -19,6 +19,7 @@ import dataclasses
 import json
 import os
 import sys
+from collections.abc import Mapping
 
 import mujoco
 import mujoco.rollout
@@ -27,10 +28,11 @@ import numpy as np
 from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.evaluate import friction_geoms, record_rollouts, validate_seeds
+from mjxgrasp.failures import judge
 from mjxgrasp.physics import apply_physics
 from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import Timeline
-from mjxgrasp.scene import Scene, validate_sizes
+from mjxgrasp.scene import Scene, compile_with_object, validate_sizes
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -38,17 +40,13 @@ CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "paper",
             torsional: float | None = None, rolling: float | None = None) -> mujoco.MjModel:
-    """The scene compiled by MuJoCo C with the object box of full extents `size` (3,) m and
+    """The scene compiled by MuJoCo C with the object (its shape's) of full extents `size` (3,) m and
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
     torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
     physics profile `physics` (mjxgrasp.physics, as MJX gets it); `torsional` / `rolling` (m)
     set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
     palm is mounted as in scene.mj_model (planner.strategy_scene)."""
-    spec = mujoco.MjSpec.from_file(str(scene.path))
-    g = spec.geom("object")
-    g.size = np.asarray(size, np.float64) / 2
-    g.mass = float(mass)
-    m = spec.compile()
+    m = compile_with_object(scene.path, scene.object_shape, size, mass)
     palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
     m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
     hand = friction_geoms(scene)
@@ -118,44 +116,55 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
     return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
 
 
-def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, plan_usable) -> dict:
-    """The protocol's checks recomputed from C trajectories qpos (B, T + 1, nq).
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
+    """The protocol's checks (failures.py, those of cfg) recomputed from C trajectories qpos
+    (B, T + 1, nq).
 
-    plan_usable (B,) bool: MJX's GraspResult.plan_usable (the plan is an input of the replay);
-    under "lift" the verdict is physical, as MJX's: an unusable plan fails, an IK that merely
-    missed its tolerance does not.
+    mjx: MJX's GraspResult fields {field: (B, ...)} (at least plan_usable), or plan_usable (B,)
+    bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
+    not given) are MJX's, and so is every field a check reads that the replay does not recompute
+    (it recomputes diverged, contact_count, contact_spread, normal_sum_norm, lift_passed,
+    perturbation_passed, object_rise and max_displacement from positions; normal_sum_norm_force
+    needs contact forces and stays MJX's). Under "lift" the verdict is physical, as MJX's: an
+    unusable plan fails, an IK that merely missed its tolerance does not.
 
     MJX judges step t on the state it starts from (contacts and positions of step t are those
     of qpos[:, t]); the indices below follow that.
     """
+    given = dict(mjx) if isinstance(mjx, Mapping) else {"plan_usable": mjx}
+    given["plan_usable"] = np.asarray(given["plan_usable"], bool)
+    given.setdefault("ik_converged", np.ones_like(given["plan_usable"]))
     tl = Timeline.of(cfg)
     oq = scene.object_qpos
     obj = qpos[:, :, oq:oq + 3]
     rel = obj - qpos[:, :, scene.wrist_qpos] if cfg.protocol == "lift" else obj
-    judge, pert0 = tl.judge - 1, tl.pert0 - 1
-    count, valid = [], []
-    for m, q in zip(models, qpos[:, judge]):
+    judged, pert0 = tl.judge - 1, tl.pert0 - 1
+    algo1 = []
+    for m, q in zip(models, qpos[:, judged]):
         pos, nrm = c_contacts(scene, m, q)
         n = max(len(pos), 1)
         mask = np.arange(n) < len(pos)
         pos = np.concatenate([pos, np.zeros((n - len(pos), 3))])
         nrm = np.concatenate([nrm, np.zeros((n - len(nrm), 3))])
         v = validate_grasp(pos, nrm, mask, cfg)
-        count.append(int(v.count))
-        valid.append(bool(v.valid))
-    count, valid = np.array(count), np.array(valid)
+        algo1.append((int(v.count), float(v.spread), float(v.normal_sum_norm)))
+    count, spread, normal_sum = (np.array(a) for a in zip(*algo1)) if algo1 else (
+        np.zeros(0, int), np.zeros(0), np.zeros(0))
     finite = np.all(np.isfinite(qpos), axis=(1, 2))
     disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
-    perturbation = (disp <= cfg.max_displacement) & finite
-    rise = obj[:, pert0, 2] - obj[:, judge, 2]
-    if cfg.protocol == "lift":
-        lift = (rise >= cfg.lift_height - cfg.max_lift_slip) & finite
-        success = np.asarray(plan_usable) & (count >= cfg.min_contacts) & lift & perturbation
-    else:
-        lift = np.zeros_like(finite)
-        success = valid & perturbation & finite
-    return dict(success=success, contact_count=count, grasp_valid=valid, lift_passed=lift,
-                perturbation_passed=perturbation, object_rise=rise, max_displacement=disp)
+    rise = obj[:, pert0, 2] - obj[:, judged, 2]
+    lift = ((rise >= cfg.lift_height - cfg.max_lift_slip) & finite if cfg.protocol == "lift"
+            else np.zeros_like(finite))
+    chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
+        else normal_sum
+    out = dict(diverged=~finite, contact_count=count, contact_spread=spread,
+               normal_sum_norm=normal_sum,
+               grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
+               & (chosen <= cfg.max_normal_sum),
+               lift_passed=lift, perturbation_passed=(disp <= cfg.max_displacement) & finite,
+               object_rise=rise, max_displacement=disp)
+    success, failure = judge({**given, **out}, cfg)
+    return dict(success=success, failure=failure, **out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,7 +223,7 @@ def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
     compare (see the module docstring). Returns a CrossCheck."""
 
     cfg = GraspConfig() if cfg is None else cfg
-    size = validate_sizes(object_size)
+    size = validate_sizes(object_size, shape=scene.shape)
     seed = validate_seeds(seeds, size.shape[0])
     res, rec = record_rollouts(scene, size, seed, cfg)  # mounts the hand for the strategy
     return crosscheck_recorded(scene, size, cfg, res.to_numpy(), rec, threads)
@@ -225,13 +234,14 @@ def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: di
     """crosscheck of rollouts already recorded by evaluate.record_rollouts(scene, size, ...,
     cfg): res its GraspResult.to_numpy(), rec its replay dict; size (B, 3) m as recorded."""
     scene = strategy_scene(scene, cfg.grasp_strategy)
-    size = validate_sizes(size)
+    size = validate_sizes(size, shape=scene.shape)
+    vol = scene.shape.volume
     masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
-              cfg.object_mass * float(np.prod(s) / np.prod(scene.nominal_size)) for s in size]
+              cfg.object_mass * float(vol(s) / vol(np.asarray(scene.nominal_size))) for s in size]
     models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for s, mass in zip(size, masses)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
-    c = c_verdicts(scene, cfg, models, qpos, res["plan_usable"])
+    c = c_verdicts(scene, cfg, models, qpos, res)
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)

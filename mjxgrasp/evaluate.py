@@ -13,7 +13,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.errors import ConfigError, InputError
+from mjxgrasp.errors import BackendError, ConfigError, InputError
+from mjxgrasp.failures import checks_of
 from mjxgrasp.margin import fragile, verdict_margin
 from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.planner import strategy_scene
@@ -345,18 +346,18 @@ def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: Gr
     if cfg.force_test:
         force = _compiled_force(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
                                                      friction, mass)
-        res = _with_force_test(res, force)
+        res = _with_force_test(cfg, res, force)
     return (res, out[2]) if record_controls else res
 
 
-def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
+def _with_force_test(cfg: GraspConfig, res: GraspResult, force: dict) -> GraspResult:
     """res with the force test's fields; under impl="warp" a world whose test overflowed a
     buffer gets every verdict a diverged world gets (rollout.fold_force_overflow)."""
     fields = dict(force_margin=force["force_margin"], wrench_test_passed=force["wrench_test_passed"])
     if "force_overflow" not in force:
         return dataclasses.replace(res, **fields)
     out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
-    return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
+    return GraspResult(**fold_force_overflow(cfg, out, force["force_overflow"]))
 
 
 def _cpu_chunk() -> int:
@@ -389,7 +390,9 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
 
     Args:
       scene: from load_scene().
-      object_size: (B, 3) full box extents in m, each in [0.01, 0.30]; x is the grasp axis.
+      object_size: (B, 3) full object extents in m, each in [0.01, 0.30]; x is the grasp axis.
+        For the scene's shape (scene.object_shape, objects.py): a box's sides; a cylinder's or
+        capsule's (2 radius, 2 radius, height), a sphere's (2 radius,) x 3.
       seeds: (B,) integers in [0, 2**31): the seed fixes every random draw of its rollout.
       cfg: GraspConfig (static: a new config compiles a new function, cached afterwards).
         impl="warp" runs the physics on MuJoCo Warp (needs warp-lang); a rollout whose
@@ -410,7 +413,13 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
     if not isinstance(cfg, GraspConfig):
         raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
     cfg = resolve_impl(cfg)
-    size = validate_sizes(object_size)
+    checks_of(cfg)  # ConfigError for an unregistered check, before anything compiles
+    if cfg.impl == "jax" and not scene.jax_contacts:
+        raise BackendError(
+            f"cfg.impl: MJX-JAX cannot collide the scene's {scene.object_shape} object with "
+            "every hand geom (no cylinder-box function: the palm is a box); run it with "
+            "impl='warp' (MuJoCo Warp, the `warp` extra; CPU or GPU), or grasp a capsule")
+    size = validate_sizes(object_size, shape=scene.shape)
     seed = validate_seeds(seeds, size.shape[0])
     scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
     out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),

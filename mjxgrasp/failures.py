@@ -1,46 +1,162 @@
-"""Failure codes: the first reason a rollout failed, in the order the protocol checks them."""
+"""The protocol's checks, in one ordered registry: the source of `success`, the failure codes,
+the C replay's verdicts, the failure counts and the picture captions.
+
+A check reads the quantities of one or more rollouts ({GraspResult field: array}, the fields
+every rollout computes before it is judged: diverged, plan_usable, ik_converged, contact_count,
+contact_spread, normal_sum_norm, normal_sum_norm_force, lift_passed, perturbation_passed,
+object_rise, max_displacement, hold_contacts, q1, ...) and says where it fails. A rollout
+succeeds when no check of its protocol fails; its `failure` code is 1 + the index of the first
+check (in `checks_of(cfg)` order) that fails it, 0 for success.
+
+Adding a check is one call: define it, `register_check` it, and name it in
+`GraspConfig.checks` (which is part of the compile key):
+
+    register_check(Check("tilt", "the object tilted in the hand", ("lift",),
+                         lambda q, cfg: q["max_displacement"] > 0.01))
+    cfg = GraspConfig(checks=(*DEFAULT_CHECKS, "tilt"))
+
+The functions use only operators (~ | & < ==) and so run on jax arrays inside the compiled
+rollout and on numpy arrays in the MuJoCo C replay (crosscheck.c_verdicts) alike.
+"""
 
 from __future__ import annotations
 
-import jax.numpy as jnp
+import dataclasses
+from collections.abc import Callable, Mapping
 
-# code -> name; 0 is success. Under "lift" the codes spread and normal_sum never occur (Algorithm
-# 1 is reported, not required); under "paper" ik and lift_slip never occur (the paper's verdict
-# is Algorithm 1 and Algorithm 2 only).
-FAILURE_CAUSES = (
-    "success",
-    "diverged",  # non-finite or runaway state: nothing else about the rollout is trusted
-    "ik",  # the plan is unusable (a contact target beyond a pad radius of where the IK put the
-    # tip), or the IK missed ik_tolerance and the grasp failed too (lift protocol)
-    "no_contact",  # no hand-object contact when the grasp was judged
-    "too_few_contacts",  # fewer than min_contacts
-    "spread",  # Algorithm 1: contacts spread wider than max_spread (paper protocol)
-    "normal_sum",  # Algorithm 1: normal sum above max_normal_sum (paper protocol)
-    "lift_slip",  # the object did not rise with the hand (lift protocol)
-    "perturbation",  # Algorithm 2: displaced more than max_displacement
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.config import PROTOCOLS, GraspConfig
+from mjxgrasp.errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One check of the grasp protocol.
+
+    name: the failure cause it names (a key of the failure counts, summary.json's failures).
+    text: what its failure means, in words (picture titles).
+    protocols: the protocols ("lift", "paper") it applies under.
+    failed: (quantities, cfg) -> bool array (...): where the check fails the grasp.
+    suspect: optional (quantities, cfg) -> bool array: where this check is named the cause of a
+        grasp that failed anyway, without failing a grasp that held (the IK's tolerance under
+        "lift": a held grasp whose IK missed 1e-5 m is a success).
+    """
+
+    name: str
+    text: str
+    protocols: tuple[str, ...]
+    failed: Callable[[Mapping, GraspConfig], object]
+    suspect: Callable[[Mapping, GraspConfig], object] | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier() or self.name == "success":
+            raise ConfigError(f"Check.name must be an identifier other than 'success', got "
+                              f"{self.name!r}")
+        bad = [p for p in self.protocols if p not in PROTOCOLS]
+        if not self.protocols or bad:
+            raise ConfigError(f"Check.protocols must be a non-empty subset of {PROTOCOLS}, got "
+                              f"{self.protocols!r}")
+        if not callable(self.failed) or not (self.suspect is None or callable(self.suspect)):
+            raise ConfigError(f"Check {self.name!r}: failed (and suspect) must be callables "
+                              "(quantities, cfg) -> bool array")
+
+
+def _normal_sum(q, cfg):
+    return q["normal_sum_norm_force" if cfg.normal_weighting == "force" else "normal_sum_norm"]
+
+
+BOTH = ("lift", "paper")
+# Under "lift" Algorithm 1 is reported, not required; under "paper" the verdict is Algorithm 1
+# and Algorithm 2 only (no ik, no lift).
+_DEFAULT = (
+    Check("diverged", "the simulation diverged", BOTH,
+          lambda q, cfg: q["diverged"]),  # nothing else about the rollout is trusted
+    # the plan is unusable (a contact target beyond a pad radius of where the IK put the tip),
+    # or the IK missed ik_tolerance and the grasp failed too
+    Check("ik", "the grasp plan is out of the hand's reach", ("lift",),
+          lambda q, cfg: ~q["plan_usable"], suspect=lambda q, cfg: ~q["ik_converged"]),
+    Check("no_contact", "no hand-object contact when judged", BOTH,
+          lambda q, cfg: q["contact_count"] == 0),
+    Check("too_few_contacts", "too few contacts when judged", BOTH,
+          lambda q, cfg: q["contact_count"] < cfg.min_contacts),
+    Check("spread", "contacts spread too wide (Algorithm 1)", ("paper",),
+          lambda q, cfg: q["contact_spread"] > cfg.max_spread),
+    Check("normal_sum", "contact normals do not cancel (Algorithm 1)", ("paper",),
+          lambda q, cfg: _normal_sum(q, cfg) > cfg.max_normal_sum),
+    Check("lift_slip", "the object slipped out during the lift", ("lift",),
+          lambda q, cfg: ~q["lift_passed"]),
+    Check("perturbation", "the perturbation displaced the object (Algorithm 2)", BOTH,
+          lambda q, cfg: ~q["perturbation_passed"]),
 )
+_REGISTRY: dict[str, Check] = {c.name: c for c in _DEFAULT}
+DEFAULT_CHECKS = tuple(c.name for c in _DEFAULT)  # GraspConfig.checks=None means these
+FAILURE_CAUSES = ("success", *DEFAULT_CHECKS)  # code -> name under the default checks
 FAILURE_CODES = {name: code for code, name in enumerate(FAILURE_CAUSES)}
+
+
+def register_check(check: Check) -> Check:
+    """Make `check` nameable in GraspConfig.checks (in this process; a worker process that runs
+    the config registers it too). A name registers once: ConfigError for another check of a
+    name already taken (a compiled rollout keys on the names)."""
+    if not isinstance(check, Check):
+        raise ConfigError(f"register_check takes a Check, got {type(check).__name__}")
+    old = _REGISTRY.get(check.name)
+    if old is not None and old is not check:
+        raise ConfigError(f"a check named {check.name!r} is already registered")
+    _REGISTRY[check.name] = check
+    return check
+
+
+def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:
+    """The ordered checks of cfg (cfg.checks, or DEFAULT_CHECKS), of every protocol."""
+    names = DEFAULT_CHECKS if cfg.checks is None else cfg.checks
+    unknown = [n for n in names if n not in _REGISTRY]
+    if unknown:
+        raise ConfigError(f"GraspConfig.checks names unregistered checks {unknown}; registered: "
+                          f"{sorted(_REGISTRY)} (mjxgrasp.failures.register_check)")
+    return tuple(_REGISTRY[n] for n in names)
+
+
+def cause_names(cfg: GraspConfig) -> tuple[str, ...]:
+    """failure code -> cause name under cfg ("success" is 0)."""
+    return ("success", *(c.name for c in checks_of(cfg)))
+
+
+def cause_text(cfg: GraspConfig) -> dict[str, str]:
+    """{cause name: what it means}, for captions."""
+    return {c.name: c.text for c in checks_of(cfg)}
+
+
+def judge(quantities: Mapping, cfg: GraspConfig):
+    """(success, failure) of rollouts from their quantities (see the module docstring): bool and
+    int32 arrays of the quantities' shape, jax arrays if any check returns one, else numpy."""
+    active = [(code, c) for code, c in enumerate(checks_of(cfg), 1) if cfg.protocol in c.protocols]
+    failed = [(code, c.failed(quantities, cfg), c) for code, c in active]
+    is_jax = any(isinstance(f, jax.Array) for _, f, _ in failed)
+    xp = jnp if is_jax else np
+    shape = np.shape(quantities["diverged"])
+    fails = xp.zeros(shape, bool)
+    for _, f, _ in failed:
+        fails = fails | f
+    success = ~fails
+    code = xp.zeros(shape, xp.int32)
+    for c, f, check in reversed(failed):  # the first failing check wins
+        if check.suspect is not None:
+            f = f | (check.suspect(quantities, cfg) & fails)
+        code = xp.where(f, c, code).astype(xp.int32)
+    return success, code
 
 
 def failure_code(protocol: str, *, diverged, ik_converged, plan_usable, count, min_contacts,
                  spread_ok, normal_ok, lift_passed, perturbation_passed):
-    """Per-world int32 code of FAILURE_CAUSES (0 exactly when the protocol's verdict is success).
-
-    protocol is static; the other arguments are arrays of one shape (bools, `count` int).
-    Under "lift" the verdict is physical: an IK that missed its tolerance (~ik_converged) does
-    not fail a grasp that held, but is named as the cause ("ik") of one that failed for another
-    reason (diverged excepted); an unusable plan (~plan_usable) fails the grasp as "ik".
-    """
-    checks = [("diverged", diverged)]
-    if protocol == "lift":
-        physical = ((count < min_contacts) | ~lift_passed | ~perturbation_passed)
-        checks += [("ik", ~plan_usable | (~ik_converged & physical)), ("no_contact", count == 0),
-                   ("too_few_contacts", count < min_contacts), ("lift_slip", ~lift_passed)]
-    else:
-        checks += [("no_contact", count == 0), ("too_few_contacts", count < min_contacts),
-                   ("spread", ~spread_ok), ("normal_sum", ~normal_ok)]
-    checks.append(("perturbation", ~perturbation_passed))
-    code = jnp.zeros(jnp.shape(diverged), jnp.int32)
-    for name, failed in reversed(checks):  # the first failed check wins
-        code = jnp.where(failed, FAILURE_CODES[name], code)
-    return code
+    """Per-world int32 code of FAILURE_CAUSES under the default checks (0 exactly when the
+    protocol's verdict is success), from the checks' outcomes; arrays of one shape."""
+    cfg = GraspConfig(protocol=protocol, min_contacts=int(min_contacts))
+    q = dict(diverged=diverged, ik_converged=ik_converged, plan_usable=plan_usable,
+             contact_count=count, contact_spread=np.where(spread_ok, 0.0, np.inf),
+             normal_sum_norm=np.where(normal_ok, 0.0, np.inf),
+             lift_passed=lift_passed, perturbation_passed=perturbation_passed)
+    return judge({k: np.asarray(v) for k, v in q.items()}, cfg)[1]

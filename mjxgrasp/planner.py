@@ -132,6 +132,25 @@ def hand_geometry(scene: Scene) -> HandGeometry:
 
 
 
+def surface_x(scene: Scene, size: jax.Array, y, z, pad):
+    """|x| of a pad centre (radius pad, m) touching the object of extents `size` (3,) m on its
+    +-x side at (y, z), m (arrays broadcast): the face at w/2 for a box; for round shapes
+    (objects.py) the point on the surface offset by pad along its normal, the fingers' straight
+    inward moves staying along x (a cylinder's or capsule's side: its circle at y; a sphere's,
+    or a capsule's cap above or below its side: the sphere at (y, z); z=None: the side).
+    The normal there is not +-x off y = 0: the contact itself is found by the simulation."""
+    w, h = size[0], size[2]
+    kind = scene.object_shape
+    if kind == "box":
+        return jnp.broadcast_to(w / 2 + pad, jnp.broadcast_shapes(jnp.shape(y), jnp.shape(pad)))
+    r = w / 2
+    big = (r + pad) ** 2
+    if kind == "cylinder" or z is None:
+        return jnp.sqrt(jnp.maximum(big - y**2, 0.0))
+    centre = h / 2 if kind == "sphere" else jnp.clip(z, r, h - r)  # the nearest cap's centre
+    return jnp.sqrt(jnp.maximum(big - y**2 - (z - centre) ** 2, 0.0))
+
+
 def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
                thumb_depth: float | jax.Array = THUMB_DEPTH) -> dict:
     """Plan one grasp of a box of full extents `size` (3,) m resting centred on the table.
@@ -176,9 +195,9 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
         return jnp.stack([x, fy, jnp.maximum(z, pad[1:] + TABLE_MARGIN)], axis=1)
 
     fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[1:], depth / 2 - pad[1:])
-    face = jnp.broadcast_to(-w / 2 - pad[1:], (4,))
-    thumb = jnp.stack([w / 2 + pad[0], fy.mean(),
-                       jnp.maximum(h - thumb_depth, pad[0] + TABLE_MARGIN)])
+    face = -surface_x(scene, size, fy, None, pad[1:])  # (4,) x of the pads on the -x side
+    tz = jnp.maximum(h - thumb_depth, pad[0] + TABLE_MARGIN)
+    thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[0]), fy.mean(), tz])
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
 
     def targets(depth_in):  # points depth_in inside the contact surfaces (negative: outside)
@@ -231,7 +250,8 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
     wy = -y[1:].mean()  # the fingers centred on the face
     wrist = jnp.stack([-interp(tab["x"]), wy, zc - interp(tab["z"])])
     ty = jnp.clip(wy + y, -width / 2 + pad, width / 2 - pad)
-    x = jnp.concatenate([(w / 2 + pad[0])[None], -w / 2 - pad[1:]])
+    sx = surface_x(scene, size, ty, zc, pad)
+    x = jnp.concatenate([sx[:1], -sx[1:]])
     contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (5,))], axis=1)
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
     q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(tab["thumb"])]

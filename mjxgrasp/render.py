@@ -28,24 +28,14 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.crosscheck import c_contacts, c_model, c_verdicts, replay
-from mjxgrasp.failures import FAILURE_CAUSES
+from mjxgrasp.failures import cause_names, cause_text
 from mjxgrasp.offscreen import Offscreen
 from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import CLOSE_FRACTION, Timeline
 from mjxgrasp.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.strip import caption, phase_strip, write_gif
 
-# What each failure code of FAILURE_CAUSES means, for picture titles
-CAUSE_TEXT = {
-    "diverged": "the simulation diverged",
-    "ik": "the grasp plan is out of the hand's reach",
-    "no_contact": "no hand-object contact when judged",
-    "too_few_contacts": "too few contacts when judged",
-    "spread": "contacts spread too wide (Algorithm 1)",
-    "normal_sum": "contact normals do not cancel (Algorithm 1)",
-    "lift_slip": "the object slipped out during the lift",
-    "perturbation": "the perturbation displaced the object (Algorithm 2)",
-}
+CAUSE_TEXT = cause_text(GraspConfig())  # what each default failure cause means, for titles
 MAX_WORLDS = 8  # worlds per MJX recording: every batch <= 8 shares one compiled function
 GIF_STRIDE = 8  # simulation steps (1/240 s) per GIF frame
 GIF_FPS = 20.0  # 8 steps per frame at 20 fps plays at 2/3 real time
@@ -96,7 +86,7 @@ def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) 
     from mjxgrasp.evaluate import record_rollouts, validate_seeds
 
     cfg = GraspConfig() if cfg is None else cfg
-    size = validate_sizes(sizes, "sizes")
+    size = validate_sizes(sizes, "sizes", scene.shape)
     seed = validate_seeds(seeds, size.shape[0])
     mjx, rec = [], []
     for i in range(0, len(size), MAX_WORLDS):
@@ -113,12 +103,12 @@ def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: 
     returns a Replay."""
     scene = strategy_scene(scene, cfg.grasp_strategy)
     size = np.asarray(size, np.float64)
-    mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size))
-            for x in size.astype(np.float32)]  # MJX's precision
+    mass = [float(object_mass(x, cfg.object_mass, cfg.mass_policy, scene.nominal_size,
+                              scene.shape)) for x in size.astype(np.float32)]  # MJX's precision
     models = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for x, w in zip(size, mass)]
     qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-    c = c_verdicts(scene, cfg, models, qpos, mjx["plan_usable"])
+    c = c_verdicts(scene, cfg, models, qpos, mjx)
     return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c, rec.get("object_pos"))
 
 
@@ -142,12 +132,14 @@ def size_tag(size) -> str:
 
 def verdict_text(rp: Replay, i: int) -> str:
     """World i's verdict: 'success' or 'failure: <cause>', and the C replay's if it differs."""
+    names, text = cause_names(rp.cfg), cause_text(rp.cfg)
     ok = bool(rp.mjx["success"][i])
-    cause = FAILURE_CAUSES[int(rp.mjx["failure"][i])]
-    text = "success" if ok else f"failure: {cause} ({CAUSE_TEXT.get(cause, cause)})"
+    cause = names[int(rp.mjx["failure"][i])]
+    out = "success" if ok else f"failure: {cause} ({text[cause]})"
     if bool(rp.c["success"][i]) != ok:
-        text += f" (MuJoCo C replay: {'success' if rp.c['success'][i] else 'failure'})"
-    return text
+        c_cause = names[int(rp.c["failure"][i])]
+        out += f" (MuJoCo C replay: {'success' if not ok else 'failure: ' + c_cause})"
+    return out
 
 
 def _state(m: mujoco.MjModel, qpos) -> mujoco.MjData:
@@ -232,7 +224,8 @@ def write_pictures(scene: Scene, rp: Replay, out_dir, *, gif: bool = False,
             rows.append(dict(size=rp.size[i].tolist(), seed=int(rp.seed[i]),
                              success=bool(rp.mjx["success"][i]),
                              c_success=bool(rp.c["success"][i]),
-                             failure=FAILURE_CAUSES[int(rp.mjx["failure"][i])], png=png, gif=path))
+                             failure=cause_names(rp.cfg)[int(rp.mjx["failure"][i])], png=png,
+                             gif=path))
     return rows
 
 

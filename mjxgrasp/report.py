@@ -44,7 +44,7 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
     """Failure causes over all rows given.
 
     With an integer `failure` column: rollouts per nonzero code (0 is success), named
-    failure_names[code] (else str(code)), e.g. mjxgrasp.FAILURE_CAUSES.
+    failure_names[code] (else str(code)), e.g. failures.cause_names(cfg).
     Otherwise non-exclusive counts of: failed (not success), diverged, ik (the plan unusable,
     or under "lift" the IK off its tolerance in a failed grasp: a held grasp whose IK missed
     the tolerance is no failure), too_few_contacts (contact_count < config min_contacts, default 4), grasp_invalid,

@@ -28,7 +28,7 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
-from mjxgrasp.failures import FAILURE_CODES, failure_code
+from mjxgrasp.failures import judge
 from mjxgrasp.finger_kinematics import tip_kinematics
 from mjxgrasp.ik import solve_fingertips
 from mjxgrasp.quality import ferrari_canny
@@ -355,7 +355,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
                 wrench_test_passed=ok & jnp.all(passed), **extra)
 
 
-def fold_force_overflow(out: dict, over) -> dict:
+def fold_force_overflow(cfg: GraspConfig, out: dict, over) -> dict:
     """Mark worlds whose force test overflowed MJX-Warp's buffers (over (...) bool, out's fields
     of the same leading shape) as overflowed and diverged, with every verdict a diverged world
     gets (the trajectory up to the test is kept)."""
@@ -363,11 +363,11 @@ def fold_force_overflow(out: dict, over) -> dict:
     out = dict(out)
     out["overflow"] = out["overflow"] | over
     out["diverged"] = out["diverged"] | over
-    for k in ("success", "perturbation_passed", "lift_passed", "wrench_test_passed"):
+    for k in ("perturbation_passed", "lift_passed", "wrench_test_passed"):
         out[k] = out[k] & ~over
-    out["failure"] = jnp.where(over, FAILURE_CODES["diverged"], out["failure"])
     out["q1"] = jnp.where(over, 0.0, out["q1"])
     out["force_margin"] = jnp.where(over[..., None], 0.0, out["force_margin"])  # (..., 6)
+    out["success"], out["failure"] = judge(out, cfg)
     return out
 
 
@@ -383,25 +383,15 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
     moved = jnp.linalg.norm(c["tip_judge"] - c["tip_start"], axis=-1)
     if cfg.protocol == "lift":
         lift_passed = (c["rise"] >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
-        success = (ik["usable"] & (unit.count >= cfg.min_contacts) & lift_passed
-                   & perturbation_passed & ~diverged)
     else:
         lift_passed = jnp.array(False)
-        success = grasp_valid & perturbation_passed & ~diverged
-    chosen = weighted if cfg.normal_weighting == "force" else unit
-    failure = failure_code(
-        cfg.protocol, diverged=diverged, ik_converged=ik["converged"],
-        plan_usable=ik["usable"], count=unit.count,
-        min_contacts=cfg.min_contacts, spread_ok=chosen.spread <= cfg.max_spread,
-        normal_ok=chosen.normal_sum_norm <= cfg.max_normal_sum, lift_passed=lift_passed,
-        perturbation_passed=perturbation_passed)
     # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
-    # by the box's circumscribed radius so Q1 is comparable across object sizes.
+    # by the object's circumscribed radius so Q1 is comparable across object sizes.
+    radius = jnp.linalg.norm(size) / 2 if scene.object_shape == "box" else scene.shape.rbound(size)
     q1 = ferrari_canny(c["judge_pos"], c["judge_normal"], c["judge_mask"],
                        friction=m.geom_friction[scene.object_geom, 0], center=c["judge_center"],
-                       radius=jnp.linalg.norm(size) / 2)
+                       radius=radius)
     out = dict(
-        success=success,
         reach_success=err < cfg.reach_threshold,
         ik_converged=ik["converged"],
         ik_residual=ik["residual"],
@@ -418,7 +408,6 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
         diverged=diverged,
         first_valid_step=c["first_valid"],
         q1=jnp.where(diverged, 0.0, q1),
-        failure=failure,
         hold_contacts=c["hold_contacts"],
         fingertip_error=err,
         fingertip_error_xyz=err_xyz,
@@ -426,6 +415,7 @@ def _verdicts(scene, cfg, tl, plan, ik, c, traj, m, size):
         movement_efficiency=moved / (c["path_len"] + 1e-6),
         judge_contacts=(c["judge_pos"], c["judge_normal"], c["judge_mask"]),
     )
+    out["success"], out["failure"] = judge(out, cfg)  # failures.py: the checks of cfg
     # Recorded always (evaluate_grasp drops it unless asked) so that one compiled function
     # serves both settings of record_trajectory.
     out["trajectory"] = traj[tl.close0:tl.judge]

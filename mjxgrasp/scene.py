@@ -7,6 +7,7 @@ writes one object size into an MJX model (a pure function, vmappable over sizes)
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import importlib.resources
@@ -28,6 +29,7 @@ from mjxgrasp.constants import (
     WRIST_JOINTS,
 )
 from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.objects import NOMINAL, SHAPES, Shape, extents_of_geom, shape, shape_of_geom
 
 # Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
 PALM = 5
@@ -68,12 +70,21 @@ class Scene:
     geom_finger: np.ndarray  # (ngeom,) finger index 0..4, PALM for the palm, -1 otherwise
     home_qpos: np.ndarray  # (nq,) the `home` keyframe
     home_ctrl: np.ndarray  # (nu,)
-    nominal_size: np.ndarray  # (3,) object full extents in the file, m
+    nominal_size: np.ndarray  # (3,) object full extents in the file, m (objects.py: per shape)
     nominal_mass: float  # kg
     pad_radius: np.ndarray  # (5,) radius of each distal phalanx capsule, m
     # how the hand is mounted on the wrist: "thumb_over" as in the file; planner.strategy_scene
     # gives the scene of another GraspConfig.grasp_strategy (the palm tilted, planner.py)
     mount: str = "thumb_over"
+    object_shape: str = "box"  # the object geom's shape (objects.SHAPES); static per scene
+    # False where MJX-JAX has no collision function for the object and a hand geom (a cylinder
+    # and the palm's box): mjx_model then serves kinematics only, physics needs impl="warp"
+    jax_contacts: bool = True
+
+    @property
+    def shape(self) -> Shape:
+        """The object's Shape (objects.py): what its per-world extents mean."""
+        return SHAPES[self.object_shape]
 
     @property
     def home_fingers(self) -> np.ndarray:
@@ -88,20 +99,53 @@ def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     return i
 
 
-def load_scene(path: str | pathlib.Path | None = None) -> Scene:
+def load_scene(path: str | pathlib.Path | None = None, object: str | None = None) -> Scene:
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
     A custom scene must have the contract's names: the 21 finger joints, wrist_x/y/z, the five
-    `<finger>_tip` sites, a free body and geom named `object`, a geom named `table` and a
-    keyframe named `home`. Raises ValueError naming whatever is missing.
+    `<finger>_tip` sites, a free body and geom named `object` (a box, cylinder, sphere or
+    capsule: objects.SHAPES), a geom named `table` and a keyframe named `home`. Raises
+    ValueError naming whatever is missing.
 
-    Scenes are immutable and cached per file (and its modification time), so loading the same
-    scene twice returns the same object and reuses its compiled functions.
+    object: a shape name of objects.SHAPES: the object geom becomes that shape at its default
+    size (objects.NOMINAL; evaluate_grasp sets the size per world), its mass and contact
+    parameters kept. None: the file's object as it is.
+
+    Scenes are immutable and cached per file (and the modification times of the MJCF files
+    beside it) and shape, so loading
+    the same scene twice returns the same object and reuses its compiled functions.
     """
     path = default_scene_path() if path is None else pathlib.Path(path)
     if not path.is_file():
         raise SceneError(f"path: no MJCF file at {str(path)!r}")
-    return _load_scene(str(path.resolve()), path.stat().st_mtime_ns)
+    if object is not None:
+        shape(object)  # InputError naming the shapes
+    # the files it may include (models/hand.xml, object.xml) are part of the key too
+    stamp = tuple((p.name, p.stat().st_mtime_ns) for p in sorted(path.parent.glob("*.xml")))
+    return _load_scene(str(path.resolve()), stamp, object)
+
+
+def compile_with_object(path, kind: str | None, size=None, mass: float | None = None
+                        ) -> mujoco.MjModel:
+    """MuJoCo C's compile of the scene at `path` with its object geom made shape `kind` (None:
+    the file's) of full extents `size` (3,) m (None: objects.NOMINAL of a new shape, else the
+    file's) and mass `mass` kg (None: the file's). The one place a shape's MJCF is written:
+    load_scene and crosscheck.c_model both compile through it."""
+    if kind is None and size is None and mass is None:
+        return mujoco.MjModel.from_xml_path(str(path))
+    spec = mujoco.MjSpec.from_file(str(path))
+    g = spec.geom("object")
+    if g is None:
+        raise SceneError("scene has no geom named 'object'")
+    s = shape(kind) if kind is not None else shape_of_geom(g.type)
+    if size is None and kind is not None:
+        size = NOMINAL[kind]
+    if size is not None:
+        g.type = mujoco.mjtGeom(s.geom_type)
+        g.size = s.geom_size(np.asarray(size, np.float64))
+    if mass is not None:
+        g.mass = float(mass)
+    return spec.compile()
 
 
 @functools.lru_cache(maxsize=1)
@@ -112,10 +156,10 @@ def default_scene() -> Scene:
 
 
 @functools.lru_cache(maxsize=8)
-def _load_scene(path_str: str, mtime_ns: int) -> Scene:
-    del mtime_ns  # part of the cache key only
+def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
+    del stamp  # part of the cache key only
     path = pathlib.Path(path_str)
-    m = mujoco.MjModel.from_xml_path(str(path))
+    m = compile_with_object(path, kind)
     J, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY,
                   mujoco.mjtObj.mjOBJ_GEOM)
     fj = np.array([_id(m, J, n) for n in FINGER_JOINTS])
@@ -131,8 +175,7 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
     if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
         raise SceneError("scene: body 'object' must have a free joint")
     obj_geom = _id(m, G, OBJECT)
-    if m.geom_type[obj_geom] != mujoco.mjtGeom.mjGEOM_BOX:
-        raise SceneError("scene: geom 'object' must be a box")
+    obj_shape = shape_of_geom(m.geom_type[obj_geom])
     key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
 
     palm_body = _id(m, B, "palm")
@@ -154,7 +197,7 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
                                                & (geom_finger >= 0))[0], 0] for s in tip])
 
     # MJX defaults to jax.devices()[0], which only process 0 of several can address.
-    mx = mjx.put_model(m, device=jax.local_devices()[0])
+    mx, jax_contacts = _jax_model(m, obj_geom)
     return Scene(
         mj_model=m,
         mjx_model=mx,
@@ -176,14 +219,33 @@ def _load_scene(path_str: str, mtime_ns: int) -> Scene:
         geom_finger=geom_finger,
         home_qpos=m.key_qpos[key].copy(),
         home_ctrl=m.key_ctrl[key].copy(),
-        nominal_size=2 * m.geom_size[obj_geom].copy(),
+        nominal_size=extents_of_geom(obj_shape, m.geom_size[obj_geom]),
         nominal_mass=float(m.body_mass[obj_body]),
         pad_radius=pad,
+        object_shape=obj_shape.name,
+        jax_contacts=jax_contacts,
     )
 
 
-def validate_sizes(object_size, name: str = "object_size") -> np.ndarray:
-    """Check an (B, 3) array of full box extents in m; return it as float64 numpy."""
+def _jax_model(m: mujoco.MjModel, obj_geom: int) -> tuple[mjx.Model, bool]:
+    """(MJX-JAX model, whether MJX-JAX collides the object with everything it may touch).
+    MJX-JAX lacks some pairs (a cylinder against the palm's box): the model then has the
+    object's collisions off, for the IK and the plan (kinematics only); its physics needs
+    MJX-Warp (evaluate refuses impl="jax")."""
+    dev = jax.local_devices()[0]
+    try:
+        return mjx.put_model(m, device=dev), True
+    except NotImplementedError:
+        k = copy.copy(m)
+        k.geom_contype[obj_geom] = 0
+        k.geom_conaffinity[obj_geom] = 0
+        return mjx.put_model(k, device=dev), False
+
+
+def validate_sizes(object_size, name: str = "object_size", shape: Shape | None = None
+                   ) -> np.ndarray:
+    """Check an (B, 3) array of full object extents in m (for `shape`, objects.py: a round
+    shape's x and y are its diameter); return it as float64 numpy."""
     try:
         size = np.asarray(object_size, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -196,27 +258,34 @@ def validate_sizes(object_size, name: str = "object_size") -> np.ndarray:
         raise InputError(
             f"{name}: every extent must lie in [{SIZE_MIN}, {SIZE_MAX}] m, "
             f"got min {size.min():.4g}, max {size.max():.4g}")
+    if shape is not None:
+        shape.check_extents(size, name)
     return size
 
 
-def object_mass(size: jax.Array, mass: float, policy: str, nominal_size) -> jax.Array:
-    """Object mass in kg: `mass` ("fixed") or `mass` scaled by volume ("density")."""
+def object_mass(size: jax.Array, mass: float, policy: str, nominal_size,
+                shape: Shape = SHAPES["box"]) -> jax.Array:
+    """Object mass in kg: `mass` ("fixed") or `mass` scaled by volume ("density": the shape's
+    volume at extents `size` over its volume at `nominal_size`)."""
     if policy == "fixed":
         return jnp.asarray(mass, dtype=size.dtype)
-    return mass * jnp.prod(size) / float(np.prod(nominal_size))
+    if shape.name == "box":
+        return mass * jnp.prod(size) / float(np.prod(nominal_size))
+    return mass * shape.volume(size) / float(shape.volume(np.asarray(nominal_size, np.float64)))
 
 
 def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -> mjx.Model:
-    """`m` with the object box resized to full extents `size` (3,) m and mass `mass` kg.
+    """`m` with the object resized to full extents `size` (3,) m (what they mean for the
+    scene's shape: objects.py) and mass `mass` kg.
 
     Updates every field MuJoCo's compiler would derive from them: geom_size, geom_rbound,
     geom_aabb (broad phase: google-deepmind/mujoco#1607), body mass, inertia, subtree mass
     and the inverse weights the constraint solver uses (body_invweight0, dof_invweight0).
     """
     g, b, v = scene.object_geom, scene.object_body, scene.object_dof
+    shp = scene.shape
     half = size / 2
-    a, c, e = size[0] ** 2, size[1] ** 2, size[2] ** 2
-    inertia = mass / 12 * jnp.stack([c + e, a + e, a + c])
+    inertia = shp.inertia(size, mass)
     dm = mass - m.body_mass[b]
     inv_rot = jnp.mean(1 / inertia)
     # every ancestor of the object (the world) carries its mass in body_subtreemass
@@ -226,8 +295,9 @@ def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -
         anc[k] = True
         k = int(scene.mj_model.body_parentid[k]) if k > 0 else -1
     return m.replace(
-        geom_size=m.geom_size.at[g].set(half),
-        geom_rbound=m.geom_rbound.at[g].set(jnp.linalg.norm(half)),
+        geom_size=m.geom_size.at[g].set(shp.geom_size(size)),
+        geom_rbound=m.geom_rbound.at[g].set(jnp.linalg.norm(half) if shp.name == "box"
+                                            else shp.rbound(size)),
         # (6,) per geom in MJX-JAX, (2, 3) in MJX-Warp: centre offset, then half extents
         geom_aabb=m.geom_aabb.at[g].set(jnp.concatenate([jnp.zeros(3, half.dtype), half])
                                         .reshape(m.geom_aabb.shape[1:])),
@@ -261,7 +331,8 @@ def batch_models(scene: Scene, object_size, mass: float | None = None,
     size = jnp.asarray(object_size)
 
     def one(s):
-        return object_model(scene, m, s, object_mass(s, mass, policy, scene.nominal_size))
+        return object_model(scene, m, s, object_mass(s, mass, policy, scene.nominal_size,
+                                                     scene.shape))
 
     def batched_fields(s):
         mw = one(s)
@@ -274,6 +345,7 @@ def batch_models(scene: Scene, object_size, mass: float | None = None,
 
 
 def resting_object_qpos(size: jax.Array) -> jax.Array:
-    """(7,) free-joint qpos of a box of full extents `size` (3,) resting centred on the table."""
+    """(7,) free-joint qpos of an object of full extents `size` (3,) standing upright, centred
+    on the table (every shape of objects.py: its centre at half its height)."""
     return jnp.concatenate([jnp.zeros(2, size.dtype), size[2:3] / 2,
                             jnp.array([1.0, 0.0, 0.0, 0.0], size.dtype)])

@@ -23,7 +23,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError, ResumeError
-from mjxgrasp.failures import FAILURE_CAUSES
+from mjxgrasp.failures import cause_names
 from mjxgrasp.sizespec import AXES, check_extent, unique_rows
 
 
@@ -425,8 +425,9 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     n_seeds = meta["seeds"]["n"] if isinstance(meta["seeds"], dict) else len(meta["seeds"])
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
                         tot["wall_time_s"], tot["rollouts_per_s"],
-                        failure_names=FAILURE_CAUSES)
+                        failure_names=cause_names(cfg))
     summary.update(
+        failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
         wall_time_note="seconds from the start of run_study to the last figure, summed over "

@@ -145,3 +145,31 @@ def test_torsional_and_rolling_friction_reach_both_engines(scene):
                                    rtol=1e-6)
     with pytest.raises(ValueError, match="torsional_friction"):
         mg.GraspConfig(torsional_friction=-0.1)
+
+
+def test_c_replay_names_the_same_failure_causes(check):
+    np.testing.assert_array_equal(check.c["failure"], check.mjx["failure"])
+
+
+def test_a_check_defined_in_a_test_judges_the_c_replay(scene, batches):
+    """tests/custom_check.py's check, named in the config, fails the C replay's rollouts whose
+    object moved more than its limit, with its own failure code (or "ik" where the IK missed
+    its tolerance), and no others."""
+    from custom_check import LIMIT, WITH_STEADY
+
+    from mjxgrasp.failures import cause_names
+
+    b = batches("mixed")
+    cfg = b["cfg"].replace(checks=WITH_STEADY)
+    plain = crosscheck_recorded(scene, b["sizes"], b["cfg"], b["res"], b["rec"]).c
+    c = crosscheck_recorded(scene, b["sizes"], cfg, b["res"], b["rec"]).c
+    shook = plain["success"] & (plain["max_displacement"] > LIMIT)
+    assert shook.any() and (plain["success"] & ~shook).any(), plain["max_displacement"]
+    np.testing.assert_array_equal(c["success"], plain["success"] & ~shook)
+    names = np.array(cause_names(cfg))
+    # an IK that missed its tolerance is named the cause of a grasp that failed (failures.py)
+    want = np.where(b["res"]["ik_converged"], "unsteady", "ik")
+    np.testing.assert_array_equal(names[c["failure"][shook]], want[shook])
+    assert "unsteady" in names[c["failure"]]
+    np.testing.assert_array_equal(names[c["failure"][~shook]],
+                                  np.array(mg.FAILURE_CAUSES)[plain["failure"][~shook]])

@@ -51,10 +51,17 @@ def test_scene_errors(tmp_path):
     models = tmp_path / "models"
     shutil.copytree(default_scene_path().parent, models)
     obj = models / "object.xml"
-    obj.write_text(obj.read_text().replace('type="box" size="0.030 0.079 0.105"',
-                                           'type="sphere" size="0.03"'))
-    with pytest.raises(errors.SceneError, match="box"):
+    text = obj.read_text()
+    obj.write_text(text.replace('type="box" size="0.030 0.079 0.105"', 'type="sphere" size="0.03"'))
+    sphere = mg.load_scene(models / "scene.xml")  # a scene's own object shape
+    assert sphere.object_shape == "sphere"
+    np.testing.assert_allclose(sphere.nominal_size, 0.06)
+    obj.write_text(text.replace('type="box" size="0.030 0.079 0.105"',
+                                'type="ellipsoid" size="0.03 0.04 0.05"'))
+    with pytest.raises(errors.SceneError, match="'box', 'cylinder', 'sphere', 'capsule'.*ellipsoid"):
         mg.load_scene(models / "scene.xml")
+    with pytest.raises(errors.InputError, match="object shape"):
+        mg.load_scene(object="torus")
     with pytest.raises(errors.ConfigError, match="strategy"):
         planner.strategy_scene(mg.load_scene(), "pinch")
 

@@ -180,6 +180,30 @@ def test_paper_protocol(scene):
     np.testing.assert_array_equal(np.array(mg.FAILURE_CAUSES)[res["failure"]], first)
 
 
+@pytest.mark.slow  # a compile of its own (the checks are part of the compile key): 2-3 min
+def test_a_check_defined_in_a_test_judges_the_compiled_rollout(scene):
+    """tests/custom_check.py's check, named in GraspConfig.checks, fails the held grasps of the
+    mixed batch whose object moved more than its limit, inside the compiled rollout; every
+    other verdict is the default checks' on the same quantities."""
+    from custom_check import LIMIT, WITH_STEADY
+
+    from mjxgrasp.failures import cause_names, judge
+
+    sizes = np.array([s for s, _ in MIXED])
+    cfg = mg.GraspConfig(force_test=False, checks=WITH_STEADY)
+    res = run(scene, sizes, np.array([k for _, k in MIXED]), force_test=False,
+              checks=WITH_STEADY)
+    held, code = judge(res, cfg.replace(checks=None))
+    shook = held & (res["max_displacement"] > LIMIT)
+    assert shook.any() and (held & ~shook).any(), res["max_displacement"]
+    np.testing.assert_array_equal(res["success"], held & ~shook)
+    names = np.array(cause_names(cfg))
+    want = np.where(res["ik_converged"], "unsteady", "ik")
+    np.testing.assert_array_equal(names[res["failure"][shook]], want[shook])
+    np.testing.assert_array_equal(names[res["failure"][~shook]],
+                                  np.array(mg.FAILURE_CAUSES)[code[~shook]])
+
+
 @pytest.mark.parametrize("sizes, seeds, match", [
     (np.ones((2, 2)) * 0.1, [0, 1], "object_size"),
     (np.array([[0.06, 0.158, np.nan]]), [0], "object_size"),

@@ -45,3 +45,97 @@ def test_failure_counts_without_codes_follow_the_physical_verdict():
                 plan_usable=np.array([True, True, True, False]))
     assert failure_counts(rows)["ik"] == 2  # the held grasp with a missed tolerance is not counted
     assert "ik" not in failure_counts(rows, {"protocol": "paper"})
+
+
+# ------------------------------------------------------------------ the registry (failures.py)
+import itertools  # noqa: E402
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+from mjxgrasp.errors import ConfigError  # noqa: E402
+from mjxgrasp.failures import Check, cause_names, cause_text, judge, register_check  # noqa: E402
+
+from custom_check import STEADY, WITH_STEADY  # noqa: E402  (tests/custom_check.py)
+
+
+def reference(protocol, d, conv, usable, count, spread_ok, normal_ok, lift, pert, min_contacts=4):
+    """The verdict and first cause as the paper and the lift protocol state them, written out
+    by hand (the code before the registry), for one world of Python bools."""
+    if protocol == "lift":
+        success = usable and count >= min_contacts and lift and pert and not d
+        order = [("diverged", d),
+                 ("ik", not usable or (not conv and not (count >= min_contacts and lift and pert))),
+                 ("no_contact", count == 0), ("too_few_contacts", count < min_contacts),
+                 ("lift_slip", not lift), ("perturbation", not pert)]
+    else:
+        success = count >= min_contacts and spread_ok and normal_ok and pert and not d
+        order = [("diverged", d), ("no_contact", count == 0),
+                 ("too_few_contacts", count < min_contacts), ("spread", not spread_ok),
+                 ("normal_sum", not normal_ok), ("perturbation", not pert)]
+    cause = next((name for name, bad in order if bad), "success")
+    return success, cause
+
+
+@pytest.mark.parametrize("protocol", ["lift", "paper"])
+def test_the_default_checks_give_the_protocols_verdicts(protocol):
+    rows = list(itertools.product([False, True], [False, True], [False, True], [0, 3, 4],
+                                  [False, True], [False, True], [False, True], [False, True]))
+    cols = [np.array(c) for c in zip(*rows)]
+    d, conv, usable, count, spread_ok, normal_ok, lift, pert = cols
+    q = dict(diverged=d, ik_converged=conv, plan_usable=usable, contact_count=count,
+             contact_spread=np.where(spread_ok, 0.05, 0.2), normal_sum_norm=np.where(normal_ok, 0.1, 2.0),
+             normal_sum_norm_force=np.where(normal_ok, 0.1, 2.0), lift_passed=lift,
+             perturbation_passed=pert)
+    cfg = mg.GraspConfig(protocol=protocol)
+    success, code = judge(q, cfg)
+    want = [reference(protocol, *r) for r in rows]
+    np.testing.assert_array_equal(success, [w[0] for w in want])
+    np.testing.assert_array_equal(np.array(mg.FAILURE_CAUSES)[code], [w[1] for w in want])
+    assert np.all((code == 0) == success)
+    # the same functions on traced jax arrays, as inside the compiled rollout
+    js, jc = jax.jit(lambda q: judge(q, cfg))({k: jax.numpy.asarray(v) for k, v in q.items()})
+    np.testing.assert_array_equal(js, success)
+    np.testing.assert_array_equal(jc, code)
+
+
+def test_force_weighting_judges_the_force_weighted_normal_sum():
+    q = dict(diverged=np.array([False]), contact_count=np.array([5]),
+             contact_spread=np.array([0.01]), normal_sum_norm=np.array([0.1]),
+             normal_sum_norm_force=np.array([0.9]), perturbation_passed=np.array([True]))
+    assert judge(q, mg.GraspConfig(protocol="paper"))[0][0]
+    ok, code = judge(q, mg.GraspConfig(protocol="paper", normal_weighting="force"))
+    assert not ok[0] and mg.FAILURE_CAUSES[code[0]] == "normal_sum"
+
+
+def test_a_check_defined_in_a_test_judges_names_and_captions():
+    cfg = mg.GraspConfig(checks=WITH_STEADY)
+    names = cause_names(cfg)
+    assert names[-2:] == ("unsteady", "perturbation") and names[:-2] == mg.FAILURE_CAUSES[:-1]
+    assert cause_text(cfg)["unsteady"] == STEADY.text
+    q = dict(diverged=np.zeros(3, bool), ik_converged=np.ones(3, bool),
+             plan_usable=np.ones(3, bool), contact_count=np.full(3, 5),
+             lift_passed=np.ones(3, bool), perturbation_passed=np.array([True, True, False]),
+             max_displacement=np.array([0.0001, 0.01, 0.03]))
+    ok, code = judge(q, cfg)
+    np.testing.assert_array_equal(ok, [True, False, False])
+    assert [names[c] for c in code] == ["success", "unsteady", "unsteady"]  # first failure wins
+    assert judge(q, mg.GraspConfig())[0].tolist() == [True, True, False]  # not in the defaults
+    rows = dict(failure=code)
+    assert failure_counts(rows, failure_names=names) == {"unsteady": 2}
+
+
+def test_bad_checks_are_refused_by_name():
+    with pytest.raises(ConfigError, match="already registered"):
+        register_check(Check("unsteady", "other", ("lift",), lambda q, cfg: q["diverged"]))
+    assert register_check(STEADY) is STEADY  # the same check again is fine
+    with pytest.raises(ConfigError, match="unregistered checks \\['wobble'\\]"):
+        cause_names(mg.GraspConfig(checks=("diverged", "wobble")))
+    with pytest.raises(ConfigError, match="starting with 'diverged'"):
+        mg.GraspConfig(checks=("ik", "diverged"))
+    with pytest.raises(ConfigError, match="GraspConfig.checks"):
+        mg.GraspConfig(checks="diverged")
+    with pytest.raises(ConfigError, match="Check.protocols"):
+        Check("x", "x", ("push",), lambda q, cfg: q["diverged"])
+    with pytest.raises(ConfigError, match="Check.name"):
+        Check("success", "x", ("lift",), lambda q, cfg: q["diverged"])

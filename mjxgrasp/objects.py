@@ -1,0 +1,182 @@
+"""Object shapes as values: what a size means for each shape MuJoCo gives the object geom.
+
+Every shape stands upright, centred on the table, and is described per world by its full
+extents (B, 3) m along x (the grasp axis), y and z, as a box is: a cylinder of radius r and
+height h is (2r, 2r, h), a sphere of radius r (2r, 2r, 2r), a capsule of radius r and total
+height h (caps included) (2r, 2r, h). So the planner grasps every shape across x, its narrowest
+graspable width, and the sizes of one call may vary per world for every shape.
+
+Geom size, bounding radius, box (aabb), volume and the inertia of a uniform solid follow
+MuJoCo's own formulas (user_objects.cc, mjCGeom::SetInertia; checked against MuJoCo C's compile
+in tests/test_objects.py), so MJX's per-world model and crosscheck.c_model agree.
+Functions take jax or numpy arrays (extents (..., 3)).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjxgrasp.errors import InputError, SceneError
+
+
+@dataclasses.dataclass(frozen=True)
+class Shape:
+    """One object shape: its MuJoCo geom type and the parameters its extents stand for.
+
+    name: "box", "cylinder", "sphere" or "capsule". params: names of its parameters (the
+    sweep's columns), in m. round: its cross-section across x and y is a circle (x == y).
+    """
+
+    name: str
+    geom_type: int
+    params: tuple[str, ...]
+    round: bool
+
+    # --- from extents e (..., 3) m
+    def geom_size(self, e):
+        """MuJoCo's geom_size (..., 3): half extents; radius, half height (cylinder: of the
+        whole, capsule: of its cylindrical part); radius."""
+        xp = _xp(e)
+        r, hz = e[..., 0] / 2, e[..., 2] / 2
+        zero = xp.zeros_like(r)
+        if self.name == "box":
+            return e / 2
+        if self.name == "cylinder":
+            return xp.stack([r, hz, zero], axis=-1)
+        if self.name == "capsule":
+            return xp.stack([r, hz - r, zero], axis=-1)
+        return xp.stack([r, zero, zero], axis=-1)  # sphere
+
+    def rbound(self, e):
+        """Radius of the sphere about the centre that holds the shape (MuJoCo's geom_rbound), m."""
+        xp = _xp(e)
+        r, hz = e[..., 0] / 2, e[..., 2] / 2
+        if self.name == "box":
+            return xp.linalg.norm(e / 2, axis=-1)
+        if self.name == "cylinder":
+            return xp.sqrt(r**2 + hz**2)
+        return hz  # sphere (hz = r), capsule (half its total height)
+
+    def volume(self, e):
+        """m^3."""
+        r, h = e[..., 0] / 2, e[..., 2]
+        if self.name == "box":
+            return e[..., 0] * e[..., 1] * e[..., 2]
+        if self.name == "cylinder":
+            return math.pi * r**2 * h
+        if self.name == "capsule":
+            return math.pi * r**2 * (h - 2 * r) + 4 / 3 * math.pi * r**3
+        return 4 / 3 * math.pi * r**3
+
+    def inertia(self, e, mass):
+        """(..., 3) principal moments of inertia about the centre of a uniform solid of mass
+        `mass` kg (axes x, y, z: the shape's axis is z), kg m^2."""
+        xp = _xp(e)
+        mass = xp.asarray(mass)[..., None]
+        if self.name == "box":
+            a, b, c = e[..., 0] ** 2, e[..., 1] ** 2, e[..., 2] ** 2
+            return mass / 12 * xp.stack([b + c, a + c, a + b], axis=-1)
+        r = e[..., 0] / 2
+        if self.name == "sphere":
+            return 0.4 * mass * (r**2)[..., None] * xp.ones(3, e.dtype)
+        if self.name == "cylinder":
+            h = e[..., 2]
+            side = (3 * r**2 + h**2) / 12
+            return mass * xp.stack([side, side, r**2 / 2], axis=-1)
+        # capsule, as MuJoCo: a cylinder of height h = 2 size[1] and two hemispheres whose
+        # centres of mass sit 3r/8 beyond its ends (their moments moved there by Steiner)
+        h = e[..., 2] - 2 * r
+        cyl, sph = math.pi * r**2 * h, 4 / 3 * math.pi * r**3
+        total = cyl + sph
+        side = (cyl * (3 * r**2 + h**2) / 12
+                + sph * (2 * r**2 / 5 + h**2 / 4 + 3 * h * r / 8))
+        axial = cyl * r**2 / 2 + sph * 2 * r**2 / 5
+        return mass * xp.stack([side, side, axial], axis=-1) / total[..., None]
+
+    def values(self, e) -> dict[str, np.ndarray]:
+        """{parameter name: (...,) value, m} of extents e (numpy)."""
+        e = np.asarray(e, np.float64)
+        if self.name == "box":
+            return {"size_x": e[..., 0], "size_y": e[..., 1], "size_z": e[..., 2]}
+        if self.name == "sphere":
+            return {"radius": e[..., 0] / 2}
+        return {"radius": e[..., 0] / 2, "height": e[..., 2]}
+
+    def extents(self, **values) -> np.ndarray:
+        """(..., 3) extents from the parameters (keywords of `params`, m)."""
+        missing = sorted(set(self.params) - set(values))
+        extra = sorted(set(values) - set(self.params))
+        if missing or extra:
+            raise InputError(f"a {self.name} takes the parameters {self.params}, got "
+                             f"{sorted(values)}")
+        v = {k: np.asarray(x, np.float64) for k, x in values.items()}
+        if self.name == "box":
+            return np.stack([v["size_x"], v["size_y"], v["size_z"]], axis=-1)
+        d = 2 * v["radius"]
+        h = d if self.name == "sphere" else v["height"]
+        return np.stack(np.broadcast_arrays(d, d, h), axis=-1)
+
+    def check_extents(self, e: np.ndarray, name: str = "object_size") -> None:
+        """InputError naming `name` where extents (B, 3) do not describe this shape."""
+        if not self.round:
+            return
+        tol = 1e-9 + 1e-6 * np.abs(e[:, 0])
+        if np.any(np.abs(e[:, 0] - e[:, 1]) > tol):
+            raise InputError(f"{name}: a {self.name}'s x and y extents are its diameter and must "
+                             f"be equal (rows {np.flatnonzero(np.abs(e[:, 0] - e[:, 1]) > tol)})")
+        if self.name == "sphere" and np.any(np.abs(e[:, 2] - e[:, 0]) > tol):
+            raise InputError(f"{name}: a sphere's three extents are its diameter and must be "
+                             "equal")
+        if self.name == "capsule" and np.any(e[:, 2] < e[:, 0] - tol):
+            raise InputError(f"{name}: a capsule's height (z, caps included) must be at least "
+                             "its diameter (x)")
+
+
+def _xp(a):
+    return np if isinstance(a, np.ndarray | np.generic | float | int) else jnp
+
+
+G = mujoco.mjtGeom
+SHAPES = {s.name: s for s in (
+    Shape("box", int(G.mjGEOM_BOX), ("size_x", "size_y", "size_z"), False),
+    Shape("cylinder", int(G.mjGEOM_CYLINDER), ("radius", "height"), True),
+    Shape("sphere", int(G.mjGEOM_SPHERE), ("radius",), True),
+    Shape("capsule", int(G.mjGEOM_CAPSULE), ("radius", "height"), True),
+)}
+# The shipped shapes' default sizes (extents, m): the YCB cracker box; a 66 mm can 12 cm tall;
+# a 7 cm ball; a 5 cm bar 15 cm long.
+NOMINAL = {"box": (0.060, 0.158, 0.210), "cylinder": (0.066, 0.066, 0.12),
+           "sphere": (0.07, 0.07, 0.07), "capsule": (0.05, 0.05, 0.15)}
+
+
+def shape(name: str) -> Shape:
+    """The Shape called `name` (SHAPES)."""
+    if name not in SHAPES:
+        raise InputError(f"object shape must be one of {tuple(SHAPES)}, got {name!r}")
+    return SHAPES[name]
+
+
+def shape_of_geom(geom_type: int) -> Shape:
+    """The Shape of a MuJoCo geom type; SceneError for a type the object cannot have."""
+    for s in SHAPES.values():
+        if s.geom_type == int(geom_type):
+            return s
+    raise SceneError(f"scene: geom 'object' must be one of {tuple(SHAPES)}, got "
+                     f"{mujoco.mjtGeom(int(geom_type)).name[7:].lower()}")
+
+
+def extents_of_geom(s: Shape, geom_size) -> np.ndarray:
+    """(3,) extents of a geom of shape s with MuJoCo geom_size (3,)."""
+    g = np.asarray(geom_size, np.float64)
+    if s.name == "box":
+        return 2 * g
+    if s.name == "cylinder":
+        return np.array([2 * g[0], 2 * g[0], 2 * g[1]])
+    if s.name == "capsule":
+        return np.array([2 * g[0], 2 * g[0], 2 * (g[1] + g[0])])
+    return np.full(3, 2 * g[0])

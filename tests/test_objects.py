@@ -1,0 +1,98 @@
+"""Object shapes (objects.py): MJX's per-world object against MuJoCo C's compile of the same
+shape, parameters, size checks, and the planner's contact targets on round surfaces."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import mjxgrasp as mg
+from mjxgrasp.crosscheck import c_model
+from mjxgrasp.errors import InputError
+from mjxgrasp.objects import NOMINAL, SHAPES
+from mjxgrasp.planner import surface_x
+from mjxgrasp.scene import batch_models, object_mass, validate_sizes
+
+SIZES = {"box": [[0.05, 0.12, 0.18], [0.08, 0.2, 0.1]],
+         "cylinder": [[0.05, 0.05, 0.18], [0.08, 0.08, 0.1]],
+         "sphere": [[0.05, 0.05, 0.05], [0.09, 0.09, 0.09]],
+         "capsule": [[0.05, 0.05, 0.18], [0.08, 0.08, 0.1]]}
+FIELDS = ("geom_size", "geom_rbound", "geom_aabb", "body_mass", "body_subtreemass",
+          "body_inertia", "body_invweight0", "dof_invweight0")
+
+
+@pytest.fixture(scope="module", params=list(SHAPES))
+def shaped(request):
+    return mg.load_scene(object=request.param)
+
+
+def test_scene_of_each_shape(shaped):
+    kind = shaped.object_shape
+    assert shaped.mj_model.geom_type[shaped.object_geom] == SHAPES[kind].geom_type
+    np.testing.assert_allclose(shaped.nominal_size, NOMINAL[kind], rtol=1e-12)
+    assert mg.load_scene(object=kind) is shaped  # cached per file and shape
+    # MJX-JAX has no cylinder-box collision (the palm): its physics needs impl="warp"
+    assert shaped.jax_contacts == (kind != "cylinder")
+    if kind == "cylinder":
+        with pytest.raises(mg.errors.BackendError, match="impl='warp'"):
+            mg.evaluate_grasp(shaped, [NOMINAL[kind]], [0], mg.GraspConfig(impl="jax"))
+
+
+@pytest.mark.parametrize("policy", ["fixed", "density"])
+def test_per_world_object_matches_mujoco_c(shaped, policy):
+    """Mass, inertia and every derived field of each world's object, as batch_models writes
+    them into the MJX model, against MuJoCo C compiling that shape at that size (1e-6)."""
+    size = np.array(SIZES[shaped.object_shape])
+    m, _ = batch_models(shaped, jnp.asarray(size, jnp.float32), 0.5, policy)
+    for i, s in enumerate(size):
+        vol = SHAPES[shaped.object_shape].volume
+        mass = 0.5 if policy == "fixed" else 0.5 * vol(s) / vol(shaped.nominal_size)
+        c = c_model(shaped, s, mass, 1.0)  # MuJoCo C (mjx.put_model refuses a cylinder)
+        for f in FIELDS:
+            np.testing.assert_allclose(np.asarray(getattr(m, f))[i], np.asarray(getattr(c, f)),
+                                       rtol=1e-6, atol=1e-9, err_msg=f"{shaped.object_shape} {f}")
+        got = float(object_mass(jnp.asarray(s, jnp.float32), 0.5, policy, shaped.nominal_size,
+                                shaped.shape))
+        assert got == pytest.approx(mass, rel=1e-6)
+
+
+def test_parameters_and_extents_round_trip():
+    cyl, sph, cap = SHAPES["cylinder"], SHAPES["sphere"], SHAPES["capsule"]
+    np.testing.assert_allclose(cyl.extents(radius=[0.03, 0.04], height=0.1),
+                               [[0.06, 0.06, 0.1], [0.08, 0.08, 0.1]])
+    np.testing.assert_allclose(sph.extents(radius=0.035), [0.07] * 3)
+    v = cap.values(cap.extents(radius=0.02, height=0.15))
+    assert v["radius"] == pytest.approx(0.02) and v["height"] == pytest.approx(0.15)
+    with pytest.raises(InputError, match="radius"):
+        cyl.extents(radius=0.03)
+
+
+@pytest.mark.parametrize("kind, size, match", [
+    ("cylinder", [0.06, 0.07, 0.1], "x and y extents"),
+    ("sphere", [0.06, 0.06, 0.07], "three extents"),
+    ("capsule", [0.06, 0.06, 0.05], "at least"),
+])
+def test_a_size_the_shape_cannot_have_is_refused(kind, size, match):
+    with pytest.raises(InputError, match=match):
+        validate_sizes([size], shape=SHAPES[kind])
+    validate_sizes([[0.06, 0.07, 0.1]])  # any box
+
+
+def test_contact_targets_sit_a_pad_radius_off_the_surface(shaped):
+    """planner.surface_x: a pad centre at (+-x, y, z) touches the surface (distance to it =
+    pad radius, computed here from the shape's definition), for every shape."""
+    kind = shaped.object_shape
+    e = np.array(SIZES[kind][0])
+    r, h, pad = e[0] / 2, e[2], 0.01
+    y = np.array([-0.02, 0.0, 0.015])
+    z = np.array([0.02, h / 2, h - 0.01])
+    x = np.asarray(surface_x(shaped, jnp.asarray(e), jnp.asarray(y), jnp.asarray(z), pad))
+    if kind == "box":
+        dist = x - e[0] / 2
+    elif kind == "cylinder":
+        dist = np.hypot(x, y) - r
+    elif kind == "sphere":
+        dist = np.linalg.norm(np.stack([x, y, z - h / 2]), axis=0) - r
+    else:  # the segment between the caps' centres
+        zc = np.clip(z, r, h - r)
+        dist = np.linalg.norm(np.stack([x, y, z - zc]), axis=0) - r
+    np.testing.assert_allclose(dist, pad, atol=1e-6)
