@@ -20,7 +20,7 @@ from mjxgrasp.physics import physics_mj_model
 from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import (fold_force_overflow, force_test_stage, holds_object, plan_and_solve,
                               rollout)
-from mjxgrasp.scene import Scene, batch_models, validate_sizes
+from mjxgrasp.scene import Scene, batch_models, mjx_model_of, validate_sizes
 from mjxgrasp.sharding import local_mesh, mesh_size, pad_index, place, round_up, shard_rows
 from mjxgrasp.warp_backend import WarpSim, capacity, require_warp, resolve_impl, warp_model
 
@@ -195,10 +195,8 @@ def jax_model(scene: Scene, physics: str = "paper"):
     """The scene's MJX-JAX model under physics profile `physics` (scene.mjx_model for "paper")."""
     if physics == "paper":
         return scene.mjx_model
-    from mujoco import mjx  # noqa: PLC0415
-
     with jax.ensure_compile_time_eval():
-        return mjx.put_model(physics_mj_model(scene, physics), device=jax.local_devices()[0])
+        return mjx_model_of(physics_mj_model(scene, physics), scene.object_geom)[0]
 
 
 def _world_models(scene: Scene, cfg: GraspConfig, size, friction, mass):
@@ -346,18 +344,18 @@ def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: Gr
     if cfg.force_test:
         force = _compiled_force(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
                                                      friction, mass)
-        res = _with_force_test(cfg, res, force)
+        res = _with_force_test(res, force)
     return (res, out[2]) if record_controls else res
 
 
-def _with_force_test(cfg: GraspConfig, res: GraspResult, force: dict) -> GraspResult:
+def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
     """res with the force test's fields; under impl="warp" a world whose test overflowed a
     buffer gets every verdict a diverged world gets (rollout.fold_force_overflow)."""
     fields = dict(force_margin=force["force_margin"], wrench_test_passed=force["wrench_test_passed"])
     if "force_overflow" not in force:
         return dataclasses.replace(res, **fields)
     out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
-    return GraspResult(**fold_force_overflow(cfg, out, force["force_overflow"]))
+    return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
 
 
 def _cpu_chunk() -> int:

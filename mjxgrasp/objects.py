@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 
@@ -138,7 +137,11 @@ class Shape:
 
 
 def _xp(a):
-    return np if isinstance(a, np.ndarray | np.generic | float | int) else jnp
+    if isinstance(a, np.ndarray | np.generic | float | int):
+        return np
+    import jax.numpy as jnp  # noqa: PLC0415 (the module stays free of jax for the CLI)
+
+    return jnp
 
 
 G = mujoco.mjtGeom

@@ -37,12 +37,11 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGERS
 from mjxgrasp.errors import ConfigError, SceneError
-from mjxgrasp.scene import Scene
+from mjxgrasp.scene import Scene, mjx_model_of
 
 FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
 # Thumb start: curled over the top and down beyond the far face. It is the collision-free
@@ -108,7 +107,8 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
     q = np.zeros(4)
     mujoco.mju_mulQuat(q, _quat_y(OPPOSITION_TILT), m.body_quat[palm].copy())
     m.body_quat[palm] = q
-    return dataclasses.replace(scene, mj_model=m, mjx_model=mjx.put_model(m), mount=strategy)
+    return dataclasses.replace(scene, mj_model=m, mjx_model=mjx_model_of(m, scene.object_geom)[0],
+                               mount=strategy)
 
 
 def plan_depths(cfg: GraspConfig) -> tuple[float, ...]:

@@ -28,7 +28,7 @@ from mjxgrasp.checks import validate_grasp
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.contacts import finger_touching, hand_contacts
-from mjxgrasp.failures import judge
+from mjxgrasp.failures import FAILURE_CODES, judge
 from mjxgrasp.finger_kinematics import tip_kinematics
 from mjxgrasp.ik import solve_fingertips
 from mjxgrasp.quality import ferrari_canny
@@ -355,7 +355,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
                 wrench_test_passed=ok & jnp.all(passed), **extra)
 
 
-def fold_force_overflow(cfg: GraspConfig, out: dict, over) -> dict:
+def fold_force_overflow(out: dict, over) -> dict:
     """Mark worlds whose force test overflowed MJX-Warp's buffers (over (...) bool, out's fields
     of the same leading shape) as overflowed and diverged, with every verdict a diverged world
     gets (the trajectory up to the test is kept)."""
@@ -363,11 +363,12 @@ def fold_force_overflow(cfg: GraspConfig, out: dict, over) -> dict:
     out = dict(out)
     out["overflow"] = out["overflow"] | over
     out["diverged"] = out["diverged"] | over
-    for k in ("perturbation_passed", "lift_passed", "wrench_test_passed"):
+    for k in ("success", "perturbation_passed", "lift_passed", "wrench_test_passed"):
         out[k] = out[k] & ~over
+    # "diverged" is every config's first check (GraspConfig.checks), so its code is 1
+    out["failure"] = jnp.where(over, FAILURE_CODES["diverged"], out["failure"])
     out["q1"] = jnp.where(over, 0.0, out["q1"])
     out["force_margin"] = jnp.where(over[..., None], 0.0, out["force_margin"])  # (..., 6)
-    out["success"], out["failure"] = judge(out, cfg)
     return out
 
 

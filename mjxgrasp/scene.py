@@ -197,7 +197,7 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
                                                & (geom_finger >= 0))[0], 0] for s in tip])
 
     # MJX defaults to jax.devices()[0], which only process 0 of several can address.
-    mx, jax_contacts = _jax_model(m, obj_geom)
+    mx, jax_contacts = mjx_model_of(m, obj_geom)
     return Scene(
         mj_model=m,
         mjx_model=mx,
@@ -227,7 +227,7 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
     )
 
 
-def _jax_model(m: mujoco.MjModel, obj_geom: int) -> tuple[mjx.Model, bool]:
+def mjx_model_of(m: mujoco.MjModel, obj_geom: int) -> tuple[mjx.Model, bool]:
     """(MJX-JAX model, whether MJX-JAX collides the object with everything it may touch).
     MJX-JAX lacks some pairs (a cylinder against the palm's box): the model then has the
     object's collisions off, for the IK and the plan (kinematics only); its physics needs

@@ -34,6 +34,30 @@ def check_extent(v: float, what: str) -> float:
     return v
 
 
+def _values(rhs: str, what: str) -> list[float]:
+    """VALUES of a spec (to 1e-9 m): `START:STOP:N` (N evenly spaced, both ends included), `V`
+    or `V1/V2/...`."""
+    if ":" in rhs:
+        fields = rhs.split(":")
+        if len(fields) != 3:
+            raise InputError(f"{what}: {rhs!r} is not START:STOP:N")
+        start, stop = parse_float(fields[0], what), parse_float(fields[1], what)
+        try:
+            n = int(fields[2])
+        except ValueError:
+            raise InputError(f"{what}: count {fields[2]!r} in {rhs!r} is not an integer") from None
+        if n < 1:
+            raise InputError(f"{what}: count must be >= 1, got {n}")
+        if n > 1000:
+            raise InputError(f"{what}: count must be <= 1000, got {n}")
+        if n == 1 and start != stop:
+            raise InputError(f"{what}: START:STOP:1 needs START == STOP, got {rhs!r}")
+        vals = np.linspace(start, stop, n).tolist()
+    else:
+        vals = [parse_float(v, what) for v in rhs.split("/")]
+    return [round(v, 9) for v in vals]
+
+
 def parse_grid(spec: str) -> np.ndarray:
     """Sizes (N, 3) m of a grid spec `grid:AXIS=VALUES,AXIS=VALUES,...`.
 
@@ -57,25 +81,7 @@ def parse_grid(spec: str) -> np.ndarray:
             raise InputError(f"grid spec {spec!r}: axis {axis} given twice")
         seen.add(axis)
         what = f"grid axis {axis}"
-        if ":" in rhs:
-            fields = rhs.split(":")
-            if len(fields) != 3:
-                raise InputError(f"{what}: {rhs!r} is not START:STOP:N")
-            start, stop = parse_float(fields[0], what), parse_float(fields[1], what)
-            try:
-                n = int(fields[2])
-            except ValueError:
-                raise InputError(f"{what}: count {fields[2]!r} in {rhs!r} is not an integer") from None
-            if n < 1:
-                raise InputError(f"{what}: count must be >= 1, got {n}")
-            if n > 1000:
-                raise InputError(f"{what}: count must be <= 1000, got {n}")
-            if n == 1 and start != stop:
-                raise InputError(f"{what}: START:STOP:1 needs START == STOP, got {rhs!r}")
-            vals = np.linspace(start, stop, n).tolist()
-        else:
-            vals = [parse_float(v, what) for v in rhs.split("/")]
-        values[axis] = [check_extent(round(v, 9), what) for v in vals]
+        values[axis] = [check_extent(v, what) for v in _values(rhs, what)]
     grid = np.array(np.meshgrid(values["x"], values["y"], values["z"], indexing="ij"))
     return grid.reshape(3, -1).T.astype(np.float64)
 
@@ -118,3 +124,34 @@ def parse_sizes(tokens: str | Sequence[str]) -> np.ndarray:
     if isinstance(tokens, str):
         tokens = tokens.split()
     return unique_rows([r for t in tokens if t.strip() for r in parse_size_token(t)])
+
+
+ALIASES = {"r": "radius", "h": "height", "x": "size_x", "y": "size_y", "z": "size_z"}
+
+
+def parse_shape_sizes(token: str, shape) -> np.ndarray:
+    """Extents (N, 3) m of a shape's parameter spec `NAME=VALUES,NAME=VALUES` (objects.Shape:
+    a cylinder's or capsule's `radius=...,height=...` or `r=...,h=...`, a sphere's `r=...`,
+    a box's `x=...,y=...,z=...`), VALUES as in parse_grid; every combination, the first
+    parameter slowest. Parameters not named keep the shape's default size (objects.NOMINAL)."""
+    from mjxgrasp.objects import NOMINAL  # noqa: PLC0415
+
+    given = {}
+    for part in token.split(","):
+        name, eq, rhs = part.strip().partition("=")
+        name = ALIASES.get(name.strip().lower(), name.strip().lower())
+        if not eq or name not in shape.params:
+            raise InputError(f"size spec {token!r}: {part!r} is not NAME=VALUES with NAME one of "
+                             f"a {shape.name}'s parameters {shape.params}")
+        if name in given:
+            raise InputError(f"size spec {token!r}: {name} given twice")
+        given[name] = _values(rhs, f"{shape.name} {name}")
+    default = shape.values(np.asarray(NOMINAL[shape.name], np.float64))
+    axes = [given.get(p, [float(default[p])]) for p in shape.params]
+    combos = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1)
+    ext = shape.extents(**dict(zip(shape.params, combos)))
+    for row in ext:
+        for v, a in zip(row, AXES):
+            check_extent(float(v), f"size spec {token!r} ({a} extent)")
+    shape.check_extents(ext, f"size spec {token!r}")
+    return ext

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxgrasp.columns import result_to_dict
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError, ResumeError
 from mjxgrasp.failures import cause_names
@@ -282,9 +283,14 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
 
     all_sizes, all_seeds = study_pairs(sizes, seeds)
     contiguous = np.array_equal(seeds, np.arange(seeds[0], seeds[0] + len(seeds)))
+    if scene is None:
+        scene = default_scene()
+    scene.shape.check_extents(sizes, "sizes")
     meta = {"config": dataclasses.asdict(cfg), "sizes": np.round(sizes, 9).tolist(),
             "seeds": {"first": int(seeds[0]), "n": int(len(seeds))} if contiguous
             else seeds.tolist()}
+    if scene.object_shape != "box":  # a box study's fingerprint is as it always was
+        meta["object"] = scene.object_shape
     if extra_meta:
         meta.update(extra_meta)
     # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
@@ -309,8 +315,6 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         say(f"mjxgrasp.sweep: {who}resuming {out}: {n_skip} of {n_total} rollouts already saved, "
             f"{len(todo)} to run")
 
-    if scene is None:
-        scene = default_scene()
     session = _Session(part, batch_size)
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     bar = None
@@ -340,6 +344,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
                     result, rec = _evaluate_recording(scene, b_sizes, b_seeds, cfg)
                     pictures.add(result, rec, b_sizes, b_seeds, mask)
             dt, dc = time.perf_counter() - t, clock.seconds()
+            if scene.object_shape != "box":  # the shape's parameters as columns (objects.py)
+                result = {**result_to_dict(result), **scene.shape.values(b_sizes)}
             writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
             rec = session.rec
             if rec["first_call_s"] is None:
@@ -426,7 +432,9 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
                         tot["wall_time_s"], tot["rollouts_per_s"],
                         failure_names=cause_names(cfg))
+    shape = (scene or default_scene()).shape
     summary.update(
+        object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
         failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
@@ -521,7 +529,12 @@ def merge_study(out) -> dict:
         raise ResumeError(f"{out}: {len(missing)} of {len(sizes) * len(seeds)} rollouts are not "
                          f"saved yet; run the study again with --resume --out {out}")
     extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
-    return _finish(out, cfg, sizes, meta, extra or None)
+    scene = None
+    if "object" in meta:  # a study of another shape than the box
+        from mjxgrasp.scene import load_scene  # noqa: PLC0415
+
+        scene = load_scene(object=meta["object"])
+    return _finish(out, cfg, sizes, meta, extra or None, scene=scene)
 
 
 def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,

@@ -38,8 +38,10 @@ import numpy as np
 from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
 from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
+from mjxgrasp.objects import NOMINAL, SHAPES
 from mjxgrasp.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
-    AXES, parse_float, parse_grid, parse_size, parse_size_token, parse_sizes, unique_rows)
+    AXES, parse_float, parse_grid, parse_shape_sizes, parse_size, parse_size_token, parse_sizes,
+    unique_rows)
 from mjxgrasp.study import (  # noqa: F401  (re-exported: library use of the sweep)
     RATE_NOTE, RUNS_FILE, default_out_dir, default_scene, device_info, merge_study, run_study,
     study_pairs, study_totals, versions)
@@ -159,7 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
-    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=_arg(parse_size_token, "size spec"),
+    p.add_argument("--object", choices=tuple(SHAPES), default="box",
+                   help="the object's shape (mjxgrasp.objects; default box): for a cylinder or "
+                        "capsule give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values "
+                        "as in grid specs: V, V1/V2, START:STOP:N; default: its shipped size)")
+    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=_arg(_size_arg, "size spec"),
                    help=HELP_SIZES)
     p.add_argument("--seeds", type=_arg(_positive_int, "count"), metavar="N",
                    help="rollouts per object size; seeds FIRST..FIRST+N-1 (default: the preset's)")
@@ -252,13 +258,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _size_arg(text: str):
+    """A --sizes token: a shape parameter spec (NAME=VALUES,..., parsed once --object is
+    known) is kept as text, anything else parsed now (parse_size_token)."""
+    if "=" in text and not text.strip().startswith("grid:"):
+        return text
+    return parse_size_token(text)
+
+
 def resolve(args: argparse.Namespace) -> dict:
-    """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out."""
+    """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out, object."""
     preset = PRESETS[args.preset]
+    shape = SHAPES[getattr(args, "object", "box")]
     if args.sizes is not None:
-        sizes = unique_rows([r for block in args.sizes for r in block])
+        blocks = [parse_shape_sizes(b, shape) if isinstance(b, str) else b for b in args.sizes]
+        sizes = unique_rows([r for block in blocks for r in block])
+    elif shape.name != "box":
+        sizes = np.array([NOMINAL[shape.name]], np.float64)
     else:
         sizes = parse_sizes(preset["sizes"])
+    shape.check_extents(sizes, "argument --sizes")
     n_seeds = args.seeds if args.seeds is not None else preset["seeds"]
     if args.first_seed + n_seeds > 2**31:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
@@ -279,7 +298,16 @@ def resolve(args: argparse.Namespace) -> dict:
         cfg = cfg.replace(object_mass=args.mass)
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
                 batch_size=args.batch_size or preset["batch_size"],
-                out=args.out if args.out is not None else default_out_dir())
+                out=args.out if args.out is not None else default_out_dir(), object=shape.name)
+
+
+def study_scene(study: dict):
+    """The scene of a resolved study: the default one, or its object shape's."""
+    if study.get("object", "box") == "box":
+        return default_scene()
+    from mjxgrasp.scene import load_scene  # noqa: PLC0415 (imports jax)
+
+    return load_scene(object=study["object"])
 
 
 def _resume_command(argv: Sequence[str], out: Path) -> str:
@@ -364,7 +392,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
-                                resume=args.resume, progress=not args.no_progress,
+                                scene=study_scene(study), resume=args.resume, progress=not args.no_progress,
                                 max_chunks=args.max_chunks, render=not args.no_render,
                                 engine_check=args.engine_check,
                                 extra_meta={"precision": "float64"} if args.x64 else None)
@@ -427,7 +455,7 @@ def _crosscheck(study: dict, summary: dict, out: Path, n: int) -> dict:
     from mjxgrasp.results import write_json
 
     sizes, seeds = crosscheck_pairs(study["sizes"], study["seeds"], n)
-    cc = crosscheck(default_scene(), sizes, seeds, study["cfg"]).summary()
+    cc = crosscheck(study_scene(study), sizes, seeds, study["cfg"]).summary()
     cc["pairs"] = [dict(size=[float(v) for v in s], seed=int(k)) for s, k in zip(sizes, seeds)]
     write_json(out / "crosscheck.json", cc)
     summary = dict(summary, crosscheck={k: v for k, v in cc.items() if k != "pairs"})

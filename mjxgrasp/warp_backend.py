@@ -82,13 +82,15 @@ def warp_model(scene: Scene, physics: str = "paper") -> mjx.Model:
 @functools.lru_cache(maxsize=8)
 def _contact_pairs(scene: Scene) -> tuple[int, int]:
     """(all contact slots, hand-object slots) that MJX-JAX allocates for the scene: each geom
-    pair its collision function's most contacts."""
+    pair its collision function's most contacts (a pair MJX-JAX has no function for, such as
+    a cylinder and a box, MJX's largest count, _MAX_NCON)."""
     from mujoco.mjx._src import collision_driver as cd  # noqa: PLC0415
 
     m, obj = scene.mj_model, scene.object_geom
     n_all = n_hand = 0
     for key, pairs in cd._geom_groups(m).items():
-        ncon = cd._COLLISION_FUNC[key.types].ncon
+        fn = cd._COLLISION_FUNC.get(key.types)
+        ncon = fn.ncon if fn is not None else cd._MAX_NCON
         for g1, g2, _ in pairs:
             n_all += ncon
             other = g2 if g1 == obj else g1

@@ -96,3 +96,40 @@ def test_contact_targets_sit_a_pad_radius_off_the_surface(shaped):
         zc = np.clip(z, r, h - r)
         dist = np.linalg.norm(np.stack([x, y, z - zc]), axis=0) - r
     np.testing.assert_allclose(dist, pad, atol=1e-6)
+
+
+def _held_and_spanned(kind, sizes, impl):
+    """evaluate_grasp of the opposition grasp on shape `kind` at sizes (B, 3), seeds 0..B-1."""
+    scene = mg.load_scene(object=kind)
+    cfg = mg.GraspConfig(grasp_strategy="opposition", force_test=False, impl=impl)
+    return mg.evaluate_grasp(scene, np.asarray(sizes), np.arange(len(sizes)), cfg).to_numpy()
+
+
+@pytest.mark.slow  # a compile of its own (the shape is part of the scene): 2-3 min on 2 cores
+@pytest.mark.parametrize("kind", ["sphere", "capsule"])
+def test_round_objects_are_held_and_too_wide_ones_fail_as_ik(kind):
+    """Per-world sizes of one shape in one call: the sizes the hand spans are lifted and held;
+    one far wider than the thumb can reach fails as "ik", as a box does."""
+    s = SHAPES[kind]
+    if kind == "sphere":
+        sizes = s.extents(radius=np.array([0.03, 0.04, 0.14]))
+    else:
+        sizes = s.extents(radius=np.array([0.025, 0.033, 0.14]), height=np.array([0.12, 0.16, 0.29]))
+    res = _held_and_spanned(kind, sizes, "jax")
+    assert res["success"][:2].all(), res["failure"]
+    assert np.all(res["object_rise"][:2] > 0.08) and np.all(res["contact_count"][:2] >= 4)
+    assert not res["success"][2] and mg.FAILURE_CAUSES[res["failure"][2]] == "ik"
+    assert not res["diverged"].any()
+
+
+@pytest.mark.slow  # MuJoCo Warp's rollout compile on the CPU: minutes
+def test_a_cylinder_runs_under_warp():
+    pytest.importorskip("warp")
+    from mjxgrasp import warp_backend as wb
+
+    if not wb.warp_available():
+        pytest.skip("MJX cannot use warp here")
+    sizes = SHAPES["cylinder"].extents(radius=np.array([0.025, 0.033]), height=0.12)
+    res = _held_and_spanned("cylinder", sizes, "warp")
+    assert res["success"].all(), res["failure"]
+    assert not res["overflow"].any()

@@ -366,3 +366,49 @@ def test_resume_of_a_finished_study_runs_nothing(full_run):
     assert main([*CLI, "--out", str(full_run), "--resume", "--no-progress", "--no-render"]) == 0
     assert len(list((full_run / "chunks").glob("chunk_*.csv"))) == n_chunks
     assert (full_run / "results.csv").read_text() == before
+
+
+def test_a_cylinder_study_names_its_shape_and_parameters(tmp_path, monkeypatch, capsys):
+    """--object cylinder --sizes r=...,h=...: the sizes are the cylinders' extents, results.csv
+    has radius and height columns, summary.json and the resume fingerprint name the shape (on
+    the fake rollout: the bookkeeping is what this tests)."""
+    from fakes import fake_evaluate
+
+    from mjxgrasp import study
+
+    monkeypatch.setattr(study, "_evaluate", fake_evaluate)
+    out = tmp_path / "cyl"
+    argv = ["--object", "cylinder", "--sizes", "r=0.03/0.035,h=0.12", "--seeds", "2",
+            "--no-progress", "--no-render", "--no-engine-check", "--no-force-test",
+            "--batch-size", "4", "--out", str(out)]
+    assert main(argv) == 0
+    rows = read_results(out / "results.csv")
+    np.testing.assert_allclose(sorted(set(rows["radius"])), [0.03, 0.035])
+    np.testing.assert_allclose(rows["height"], 0.12)
+    np.testing.assert_allclose(rows["size_x"], 2 * rows["radius"])
+    np.testing.assert_allclose(rows["size_y"], rows["size_x"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["object"] == {"shape": "cylinder", "parameters": ["radius", "height"]}
+    assert json.loads((out / "chunks" / "meta.json").read_text())["object"] == "cylinder"
+    capsys.readouterr()
+    assert main([*argv, "--object", "capsule", "--resume"]) == 2
+    assert "['object']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--object", "cylinder", "--sizes", "0.06,0.07,0.12", "--out", str(tmp_path / "b")])
+    assert "x and y extents" in capsys.readouterr().err
+
+
+def test_shape_size_specs():
+    from mjxgrasp.objects import SHAPES
+    from mjxgrasp.sizespec import parse_shape_sizes
+
+    cyl = parse_shape_sizes("r=0.02:0.03:3,h=0.1/0.15", SHAPES["cylinder"])
+    np.testing.assert_allclose(cyl[:, 0], [0.04, 0.04, 0.05, 0.05, 0.06, 0.06])  # radius slowest
+    np.testing.assert_allclose(cyl[:, 2], [0.1, 0.15] * 3)
+    np.testing.assert_allclose(parse_shape_sizes("radius=0.03", SHAPES["sphere"]), [[0.06] * 3])
+    np.testing.assert_allclose(parse_shape_sizes("h=0.2", SHAPES["capsule"]), [[0.05, 0.05, 0.2]])
+    for spec, shape, match in (("r=0.02,w=3", "cylinder", "parameters"),
+                               ("r=0.05,h=0.05", "capsule", "at least"),
+                               ("r=0.2", "sphere", "outside"), ("r=1:2:0", "sphere", "count")):
+        with pytest.raises(ValueError, match=match):
+            parse_shape_sizes(spec, SHAPES[shape])
