@@ -282,3 +282,19 @@ def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
     assert nominal["success"][:8].all() and not mujoco_default["success"].any()
     assert np.all(mujoco_default["failure"] == mg.FAILURE_CAUSES.index("lift_slip"))
     assert np.all(mujoco_default["object_rise"] < 0.05)
+
+
+def test_the_box_verdicts_and_metrics_are_those_before_shapes_and_checks(mixed):
+    """The shared mixed batch against the same batch from main 922dbcb (tests/data, before the
+    object shapes and the registry of checks): the same verdicts and failure causes, and every
+    metric to float32 rounding (on the CPU that wrote it they are bit-identical)."""
+    import pathlib
+
+    ref = np.load(pathlib.Path(__file__).parent / "data" / "mixed_922dbcb.npz")
+    res = mixed[1]
+    for k in ref.files:
+        got, want = np.asarray(res[k]), ref[k]
+        if want.dtype.kind in "biu":
+            np.testing.assert_array_equal(got, want, err_msg=k)
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-5, err_msg=k)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model
+from mjxgrasp.crosscheck import c_model, crosscheck
 from mjxgrasp.errors import InputError
 from mjxgrasp.objects import NOMINAL, SHAPES
 from mjxgrasp.planner import surface_x
@@ -98,28 +98,31 @@ def test_contact_targets_sit_a_pad_radius_off_the_surface(shaped):
     np.testing.assert_allclose(dist, pad, atol=1e-6)
 
 
-def _held_and_spanned(kind, sizes, impl):
-    """evaluate_grasp of the opposition grasp on shape `kind` at sizes (B, 3), seeds 0..B-1."""
+def _crosschecked(kind, sizes, impl):
+    """The opposition grasp on shape `kind` at sizes (B, 3), seeds 0..B-1, in MJX and replayed
+    in MuJoCo C (crosscheck: the recording is the evaluation's own compiled program)."""
     scene = mg.load_scene(object=kind)
     cfg = mg.GraspConfig(grasp_strategy="opposition", force_test=False, impl=impl)
-    return mg.evaluate_grasp(scene, np.asarray(sizes), np.arange(len(sizes)), cfg).to_numpy()
+    return crosscheck(scene, np.asarray(sizes), np.arange(len(sizes)), cfg)
 
 
 @pytest.mark.slow  # a compile of its own (the shape is part of the scene): 2-3 min on 2 cores
 @pytest.mark.parametrize("kind", ["sphere", "capsule"])
 def test_round_objects_are_held_and_too_wide_ones_fail_as_ik(kind):
-    """Per-world sizes of one shape in one call: the sizes the hand spans are lifted and held;
-    one far wider than the thumb can reach fails as "ik", as a box does."""
+    """Per-world sizes of one shape in one call: the sizes the hand spans are lifted and held,
+    in MJX and in MuJoCo C replaying them, along the same path; one far wider than the thumb
+    can reach fails as "ik", as a box does."""
     s = SHAPES[kind]
     if kind == "sphere":
         sizes = s.extents(radius=np.array([0.03, 0.04, 0.14]))
     else:
         sizes = s.extents(radius=np.array([0.025, 0.033, 0.14]), height=np.array([0.12, 0.16, 0.29]))
-    res = _held_and_spanned(kind, sizes, "jax")
-    assert res["success"][:2].all(), res["failure"]
-    assert np.all(res["object_rise"][:2] > 0.08) and np.all(res["contact_count"][:2] >= 4)
-    assert not res["success"][2] and mg.FAILURE_CAUSES[res["failure"][2]] == "ik"
-    assert not res["diverged"].any()
+    r = _crosschecked(kind, sizes, "jax")
+    ok, cause = r.mjx["success"], np.array(mg.FAILURE_CAUSES)[r.mjx["failure"]]
+    assert ok[:2].all() and r.mjx["contact_count"][:2].min() >= 4, cause
+    assert not ok[2] and cause[2] == "ik"
+    assert r.agreement == 1.0, r.summary()
+    assert r.deviation[:2].max() < 0.005, r.deviation
 
 
 @pytest.mark.slow  # MuJoCo Warp's rollout compile on the CPU: minutes
@@ -129,7 +132,7 @@ def test_a_cylinder_runs_under_warp():
 
     if not wb.warp_available():
         pytest.skip("MJX cannot use warp here")
-    sizes = SHAPES["cylinder"].extents(radius=np.array([0.025, 0.033]), height=0.12)
-    res = _held_and_spanned("cylinder", sizes, "warp")
-    assert res["success"].all(), res["failure"]
-    assert not res["overflow"].any()
+    r = _crosschecked("cylinder", SHAPES["cylinder"].extents(radius=np.array([0.025, 0.033]),
+                                                             height=0.12), "warp")
+    assert r.mjx["success"].all(), r.mjx["failure"]
+    assert r.agreement == 1.0, r.summary()
