@@ -183,3 +183,97 @@ def extents_of_geom(s: Shape, geom_size) -> np.ndarray:
     if s.name == "capsule":
         return np.array([2 * g[0], 2 * g[0], 2 * (g[1] + g[0])])
     return np.full(3, 2 * g[0])
+
+
+# ----------------------------------------------------------------------------- convex meshes
+def _revolved(profile, n: int = 16) -> np.ndarray:
+    """Vertices (len(profile) * n, 3) of a solid of revolution about z: profile [(radius, z)]."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.array([(r * np.cos(t), r * np.sin(t), z) for r, z in profile for t in a])
+
+
+def _oval_prism(rx: float, ry: float, h: float, taper: float, n: int = 16) -> np.ndarray:
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([rx * np.cos(a), ry * np.sin(a)], axis=1)
+    return np.concatenate([np.c_[ring, np.zeros(n)], np.c_[ring * taper, np.full(n, h)]])
+
+
+# Shipped hulls, made here from a few numbers (m): a bottle (66 mm body, shoulder and neck,
+# 22 cm), a mug (a frustum, 80-90 mm across, 10 cm) and a drill handle (an oval 36 x 50 mm,
+# narrowing to 80% over 12 cm). Each is convex: MJX collides convex hulls only.
+MESHES = {
+    "bottle": lambda: _revolved([(0.033, 0.0), (0.033, 0.15), (0.014, 0.19), (0.013, 0.22)]),
+    "mug": lambda: _revolved([(0.04, 0.0), (0.045, 0.10)]),
+    "drill_handle": lambda: _oval_prism(0.018, 0.025, 0.12, 0.8),
+}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MeshShape:
+    """A convex mesh object at one scale per scene (MJX bakes a mesh's hull into the compiled
+    model: its vertices cannot vary per world), placed so that its bounding box is centred on
+    the body frame. Built by scene.load_scene(object=NAME or a .obj / .stl path, scale=...).
+
+    name: the shipped mesh's name or the file's stem. source: MESHES key or file path.
+    scale: uniform scale of the source's vertices. offset (3,): the geom's position in the
+    body, m. vertices (V, 3): the hull's vertices in the body frame (MuJoCo's, after compile),
+    m. planes (F, 4): the hull's faces, n . p + d <= 0 inside (unit n), body frame.
+    """
+
+    name: str
+    source: str
+    scale: float
+    offset: np.ndarray
+    vertices: np.ndarray
+    planes: np.ndarray
+    geom_type: int = int(mujoco.mjtGeom.mjGEOM_MESH)
+    params: tuple[str, ...] = ("scale",)
+    round: bool = False
+
+    @property
+    def size(self) -> np.ndarray:
+        """(3,) full extents of the hull, m: the only size a world of this scene can have."""
+        return self.vertices.max(axis=0) - self.vertices.min(axis=0)
+
+    def values(self, e) -> dict[str, np.ndarray]:
+        return {"scale": np.full(np.shape(e)[:-1], self.scale)}
+
+    def rbound(self, e) -> float:
+        """Radius of the sphere about the body frame that holds the hull, m (e: unused)."""
+        return float(np.linalg.norm(self.vertices, axis=1).max())
+
+    def volume(self, e):
+        from scipy.spatial import ConvexHull  # noqa: PLC0415
+
+        return ConvexHull(self.vertices).volume + 0 * np.asarray(e)[..., 0]
+
+    def check_extents(self, e: np.ndarray, name: str = "object_size") -> None:
+        bad = np.any(np.abs(np.asarray(e) - self.size) > 1e-6 + 1e-6 * self.size, axis=-1)
+        if np.any(bad):
+            raise InputError(
+                f"{name}: a mesh object has one size per scene, its hull's extents "
+                f"{np.round(self.size, 6).tolist()} m (scene.nominal_size; rescale it with "
+                f"load_scene(object=..., scale=...)); rows {np.flatnonzero(bad).tolist()} differ")
+
+
+def mesh_source(object: str):
+    """(name, source, user vertices (V, 3) m or None for a file) of a shipped mesh's name or
+    of a mesh file path (.obj, .stl, .msh: MuJoCo's mesh loading)."""
+    if object in MESHES:
+        return object, object, MESHES[object]()
+    import pathlib  # noqa: PLC0415
+
+    p = pathlib.Path(object)
+    if p.suffix.lower() not in (".obj", ".stl", ".msh"):
+        raise InputError(f"object must be one of {(*SHAPES, *MESHES)} or a .obj/.stl/.msh mesh "
+                         f"file, got {object!r}")
+    if not p.is_file():
+        raise InputError(f"object: no mesh file at {str(p)!r}")
+    return p.stem, str(p.resolve()), None
+
+
+def hull_planes(vertices: np.ndarray) -> np.ndarray:
+    """(F, 4) outward unit normals and offsets of the convex hull of vertices (V, 3)."""
+    from scipy.spatial import ConvexHull  # noqa: PLC0415
+
+    return ConvexHull(vertices).equations

@@ -132,23 +132,37 @@ def hand_geometry(scene: Scene) -> HandGeometry:
 
 
 
-def surface_x(scene: Scene, size: jax.Array, y, z, pad):
-    """|x| of a pad centre (radius pad, m) touching the object of extents `size` (3,) m on its
-    +-x side at (y, z), m (arrays broadcast): the face at w/2 for a box; for round shapes
-    (objects.py) the point on the surface offset by pad along its normal, the fingers' straight
-    inward moves staying along x (a cylinder's or capsule's side: its circle at y; a sphere's,
-    or a capsule's cap above or below its side: the sphere at (y, z); z=None: the side).
-    The normal there is not +-x off y = 0: the contact itself is found by the simulation."""
+def surface_x(scene: Scene, size: jax.Array, y, z, pad, side: float):
+    """x of a pad centre (radius pad, m) touching the object of extents `size` (3,) m on its
+    `side` (+1: +x, -1: -x) at (y, z), m (arrays broadcast): the face at +-w/2 for a box; for
+    round shapes (objects.py) the point on the surface offset by pad along its normal (a
+    cylinder's or capsule's side: its circle at y; a sphere's, or a capsule's cap above or below
+    its side: the sphere at (y, z)); for a convex mesh the hull's faces moved out by pad, along
+    the line at (y, z). z=None: at half height (the fingers of "thumb_over", whose height the
+    arc of their pitch joint sets). The fingers' straight inward moves stay along x: the
+    contact itself is found by the simulation."""
     w, h = size[0], size[2]
     kind = scene.object_shape
+    shape = jnp.broadcast_shapes(jnp.shape(y), jnp.shape(pad), jnp.shape(z) if z is not None
+                                 else ())
     if kind == "box":
-        return jnp.broadcast_to(w / 2 + pad, jnp.broadcast_shapes(jnp.shape(y), jnp.shape(pad)))
+        return side * jnp.broadcast_to(w / 2 + pad, shape)
+    zb = jnp.zeros(()) if z is None else z - h / 2  # height above the body's centre
+    if kind == "mesh":
+        pl = scene.object_mesh.planes  # (F, 4): n . p + d <= 0 inside, body frame
+        nx = side * pl[:, 0]
+        keep = nx > 1e-9  # the faces a ray from the centre towards `side` leaves through
+        n, d, nx = pl[keep], pl[keep, 3], nx[keep]
+        y_, z_, p_ = (jnp.asarray(a)[..., None] for a in (y, zb, pad))
+        t = jnp.min((p_ - d - n[:, 1] * y_ - n[:, 2] * z_) / nx, axis=-1)
+        return side * jnp.broadcast_to(t, shape)
     r = w / 2
     big = (r + pad) ** 2
     if kind == "cylinder" or z is None:
-        return jnp.sqrt(jnp.maximum(big - y**2, 0.0))
-    centre = h / 2 if kind == "sphere" else jnp.clip(z, r, h - r)  # the nearest cap's centre
-    return jnp.sqrt(jnp.maximum(big - y**2 - (z - centre) ** 2, 0.0))
+        return side * jnp.sqrt(jnp.maximum(big - y**2, 0.0))
+    # a sphere's centre, or the nearest cap's centre of a capsule
+    dz = zb if kind == "sphere" else zb - jnp.clip(zb, -(h / 2 - r), h / 2 - r)
+    return side * jnp.sqrt(jnp.maximum(big - y**2 - dz**2, 0.0))
 
 
 def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
@@ -195,9 +209,9 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
         return jnp.stack([x, fy, jnp.maximum(z, pad[1:] + TABLE_MARGIN)], axis=1)
 
     fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[1:], depth / 2 - pad[1:])
-    face = -surface_x(scene, size, fy, None, pad[1:])  # (4,) x of the pads on the -x side
+    face = surface_x(scene, size, fy, None, pad[1:], -1.0)  # (4,) x of the pads on the -x side
     tz = jnp.maximum(h - thumb_depth, pad[0] + TABLE_MARGIN)
-    thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[0]), fy.mean(), tz])
+    thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[0], 1.0), fy.mean(), tz])
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
 
     def targets(depth_in):  # points depth_in inside the contact surfaces (negative: outside)
@@ -250,8 +264,8 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
     wy = -y[1:].mean()  # the fingers centred on the face
     wrist = jnp.stack([-interp(tab["x"]), wy, zc - interp(tab["z"])])
     ty = jnp.clip(wy + y, -width / 2 + pad, width / 2 - pad)
-    sx = surface_x(scene, size, ty, zc, pad)
-    x = jnp.concatenate([sx[:1], -sx[1:]])
+    x = jnp.concatenate([surface_x(scene, size, ty[:1], zc, pad[:1], 1.0),
+                         surface_x(scene, size, ty[1:], zc, pad[1:], -1.0)])
     contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (5,))], axis=1)
     inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
     q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(tab["thumb"])]

@@ -11,6 +11,7 @@ import copy
 import dataclasses
 import functools
 import importlib.resources
+import math
 import pathlib
 
 import jax
@@ -29,7 +30,8 @@ from mjxgrasp.constants import (
     WRIST_JOINTS,
 )
 from mjxgrasp.errors import InputError, SceneError
-from mjxgrasp.objects import NOMINAL, SHAPES, Shape, extents_of_geom, shape, shape_of_geom
+from mjxgrasp.objects import (NOMINAL, SHAPES, MeshShape, Shape, extents_of_geom, hull_planes,
+                              mesh_source, shape, shape_of_geom)
 
 # Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
 PALM = 5
@@ -80,11 +82,12 @@ class Scene:
     # False where MJX-JAX has no collision function for the object and a hand geom (a cylinder
     # and the palm's box): mjx_model then serves kinematics only, physics needs impl="warp"
     jax_contacts: bool = True
+    object_mesh: MeshShape | None = None  # the convex mesh where object_shape == "mesh"
 
     @property
-    def shape(self) -> Shape:
+    def shape(self) -> Shape | MeshShape:
         """The object's Shape (objects.py): what its per-world extents mean."""
-        return SHAPES[self.object_shape]
+        return self.object_mesh if self.object_shape == "mesh" else SHAPES[self.object_shape]
 
     @property
     def home_fingers(self) -> np.ndarray:
@@ -99,7 +102,8 @@ def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     return i
 
 
-def load_scene(path: str | pathlib.Path | None = None, object: str | None = None) -> Scene:
+def load_scene(path: str | pathlib.Path | None = None, object: str | None = None,
+               scale: float = 1.0) -> Scene:
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
     A custom scene must have the contract's names: the 21 finger joints, wrist_x/y/z, the five
@@ -109,7 +113,10 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
 
     object: a shape name of objects.SHAPES: the object geom becomes that shape at its default
     size (objects.NOMINAL; evaluate_grasp sets the size per world), its mass and contact
-    parameters kept. None: the file's object as it is.
+    parameters kept. None: the file's object as it is. A shipped convex mesh's name
+    (objects.MESHES: bottle, mug, drill_handle) or a .obj / .stl / .msh file: that mesh (MuJoCo
+    collides its convex hull), uniformly scaled by `scale`, its bounding box centred on the
+    body; one size per scene (objects.MeshShape).
 
     Scenes are immutable and cached per file (and the modification times of the MJCF files
     beside it) and shape, so loading
@@ -118,34 +125,78 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     path = default_scene_path() if path is None else pathlib.Path(path)
     if not path.is_file():
         raise SceneError(f"path: no MJCF file at {str(path)!r}")
-    if object is not None:
-        shape(object)  # InputError naming the shapes
+    if object is not None and object not in SHAPES:
+        mesh_source(object)  # InputError naming the shapes and meshes
+        if not (math.isfinite(scale) and 0 < scale <= 100):
+            raise InputError(f"scale must be in (0, 100], got {scale!r}")
     # the files it may include (models/hand.xml, object.xml) are part of the key too
     stamp = tuple((p.name, p.stat().st_mtime_ns) for p in sorted(path.parent.glob("*.xml")))
-    return _load_scene(str(path.resolve()), stamp, object)
+    return _load_scene(str(path.resolve()), stamp, object, float(scale))
 
 
-def compile_with_object(path, kind: str | None, size=None, mass: float | None = None
-                        ) -> mujoco.MjModel:
+def compile_with_object(path, kind: str | None, size=None, mass: float | None = None,
+                        mesh: MeshShape | None = None) -> mujoco.MjModel:
     """MuJoCo C's compile of the scene at `path` with its object geom made shape `kind` (None:
-    the file's) of full extents `size` (3,) m (None: objects.NOMINAL of a new shape, else the
-    file's) and mass `mass` kg (None: the file's). The one place a shape's MJCF is written:
-    load_scene and crosscheck.c_model both compile through it."""
+    the file's; "mesh": `mesh`'s hull) of full extents `size` (3,) m (None: objects.NOMINAL of
+    a new shape, else the file's; a mesh has its own) and mass `mass` kg (None: the file's).
+    The one place an object's MJCF is written: load_scene and crosscheck.c_model both compile
+    through it."""
     if kind is None and size is None and mass is None:
         return mujoco.MjModel.from_xml_path(str(path))
     spec = mujoco.MjSpec.from_file(str(path))
     g = spec.geom("object")
     if g is None:
         raise SceneError("scene has no geom named 'object'")
-    s = shape(kind) if kind is not None else shape_of_geom(g.type)
-    if size is None and kind is not None:
-        size = NOMINAL[kind]
-    if size is not None:
-        g.type = mujoco.mjtGeom(s.geom_type)
-        g.size = s.geom_size(np.asarray(size, np.float64))
+    if kind == "mesh":
+        _mesh_geom(spec, g, mesh.source, mesh.scale, mesh.offset)
+    else:
+        s = shape(kind) if kind is not None else shape_of_geom(g.type)
+        if size is None and kind is not None:
+            size = NOMINAL[kind]
+        if size is not None:
+            g.type = mujoco.mjtGeom(s.geom_type)
+            g.size = s.geom_size(np.asarray(size, np.float64))
     if mass is not None:
         g.mass = float(mass)
     return spec.compile()
+
+
+def _mesh_geom(spec, g, source: str, scale: float, offset) -> None:
+    """Make geom g the mesh `source` (objects.MESHES name or file) scaled by `scale`, at
+    `offset` (3,) m in its body."""
+    _, _, vert = mesh_source(source)
+    kw = dict(uservert=(np.asarray(vert) * scale).ravel().tolist()) if vert is not None else dict(
+        file=source, scale=[scale] * 3)
+    spec.add_mesh(name="object_mesh", **kw)
+    g.type = mujoco.mjtGeom.mjGEOM_MESH
+    g.meshname = "object_mesh"
+    g.pos = np.asarray(offset, np.float64)
+
+
+def _body_vertices(m: mujoco.MjModel, g: int) -> np.ndarray:
+    """(V, 3) vertices of mesh geom g in its body's frame, m."""
+    k = int(m.geom_dataid[g])
+    v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
+    r = np.zeros(9)
+    mujoco.mju_quat2Mat(r, m.geom_quat[g])
+    return v @ r.reshape(3, 3).T + m.geom_pos[g]
+
+
+def _mesh_object(path, source: str, scale: float) -> MeshShape:
+    """The MeshShape of mesh `source` at `scale` in the scene at `path`: compiled once to find
+    its bounding box in the body, then placed so that the box is centred on the body frame."""
+    name, src, _ = mesh_source(source)
+    spec = mujoco.MjSpec.from_file(str(path))
+    g = spec.geom("object")
+    _mesh_geom(spec, g, src, scale, np.zeros(3))
+    m = spec.compile()
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, OBJECT)
+    v = _body_vertices(m, gid)
+    offset = -(v.max(axis=0) + v.min(axis=0)) / 2
+    mesh = MeshShape(name, src, scale, offset, np.zeros((0, 3)), np.zeros((0, 4)))
+    m = compile_with_object(path, "mesh", mesh=mesh)
+    v = _body_vertices(m, gid)
+    return dataclasses.replace(mesh, vertices=v, planes=hull_planes(v))
 
 
 @functools.lru_cache(maxsize=1)
@@ -156,10 +207,15 @@ def default_scene() -> Scene:
 
 
 @functools.lru_cache(maxsize=8)
-def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
+def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: float = 1.0) -> Scene:
     del stamp  # part of the cache key only
     path = pathlib.Path(path_str)
-    m = compile_with_object(path, kind)
+    mesh = None
+    if kind is not None and kind not in SHAPES:
+        mesh = _mesh_object(path, kind, scale)
+        m = compile_with_object(path, "mesh", mesh=mesh)
+    else:
+        m = compile_with_object(path, kind)
     J, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY,
                   mujoco.mjtObj.mjOBJ_GEOM)
     fj = np.array([_id(m, J, n) for n in FINGER_JOINTS])
@@ -175,7 +231,10 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
     if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
         raise SceneError("scene: body 'object' must have a free joint")
     obj_geom = _id(m, G, OBJECT)
-    obj_shape = shape_of_geom(m.geom_type[obj_geom])
+    if mesh is None and m.geom_type[obj_geom] == mujoco.mjtGeom.mjGEOM_MESH:
+        raise SceneError("scene: a mesh object is given by load_scene(object=NAME or FILE), "
+                         "not in the MJCF")
+    obj_shape = mesh or shape_of_geom(m.geom_type[obj_geom])
     key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
 
     palm_body = _id(m, B, "palm")
@@ -219,10 +278,12 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None) -> Scene:
         geom_finger=geom_finger,
         home_qpos=m.key_qpos[key].copy(),
         home_ctrl=m.key_ctrl[key].copy(),
-        nominal_size=extents_of_geom(obj_shape, m.geom_size[obj_geom]),
+        nominal_size=(mesh.size if mesh is not None
+                      else extents_of_geom(obj_shape, m.geom_size[obj_geom])),
         nominal_mass=float(m.body_mass[obj_body]),
         pad_radius=pad,
-        object_shape=obj_shape.name,
+        object_shape="mesh" if mesh is not None else obj_shape.name,
+        object_mesh=mesh,
         jax_contacts=jax_contacts,
     )
 
@@ -267,7 +328,7 @@ def object_mass(size: jax.Array, mass: float, policy: str, nominal_size,
                 shape: Shape = SHAPES["box"]) -> jax.Array:
     """Object mass in kg: `mass` ("fixed") or `mass` scaled by volume ("density": the shape's
     volume at extents `size` over its volume at `nominal_size`)."""
-    if policy == "fixed":
+    if policy == "fixed" or isinstance(shape, MeshShape):  # a mesh has one size per scene
         return jnp.asarray(mass, dtype=size.dtype)
     if shape.name == "box":
         return mass * jnp.prod(size) / float(np.prod(nominal_size))
@@ -284,16 +345,13 @@ def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -
     """
     g, b, v = scene.object_geom, scene.object_body, scene.object_dof
     shp = scene.shape
+    if scene.object_mesh is not None:
+        return _mesh_model(scene, m, mass)
     half = size / 2
     inertia = shp.inertia(size, mass)
     dm = mass - m.body_mass[b]
     inv_rot = jnp.mean(1 / inertia)
-    # every ancestor of the object (the world) carries its mass in body_subtreemass
-    anc = np.zeros(scene.mj_model.nbody, dtype=bool)
-    k = b
-    while k >= 0:
-        anc[k] = True
-        k = int(scene.mj_model.body_parentid[k]) if k > 0 else -1
+    anc = _ancestors(scene)
     return m.replace(
         geom_size=m.geom_size.at[g].set(shp.geom_size(size)),
         geom_rbound=m.geom_rbound.at[g].set(jnp.linalg.norm(half) if shp.name == "box"
@@ -307,6 +365,36 @@ def object_model(scene: Scene, m: mjx.Model, size: jax.Array, mass: jax.Array) -
         body_invweight0=m.body_invweight0.at[b].set(jnp.stack([1 / mass, inv_rot])),
         dof_invweight0=m.dof_invweight0.at[v:v + 6].set(
             jnp.concatenate([jnp.full(3, 1 / mass), jnp.full(3, inv_rot)])),
+    )
+
+
+def _ancestors(scene: Scene) -> np.ndarray:
+    """(nbody,) bool: the object's body and every ancestor (the world), which carry its mass in
+    body_subtreemass."""
+    anc = np.zeros(scene.mj_model.nbody, dtype=bool)
+    k = scene.object_body
+    while k >= 0:
+        anc[k] = True
+        k = int(scene.mj_model.body_parentid[k]) if k > 0 else -1
+    return anc
+
+
+def _mesh_model(scene: Scene, m: mjx.Model, mass: jax.Array) -> mjx.Model:
+    """object_model of a mesh object (one size per scene, objects.MeshShape): MuJoCo's compile
+    of the hull gives its inertia and inverse weights at the scene's mass; a uniform body's
+    inertia scales with its mass and the inverse weights with its inverse (M is linear in it)."""
+    c, b, v = scene.mj_model, scene.object_body, scene.object_dof
+    k = mass / scene.nominal_mass
+    dm = mass - m.body_mass[b]
+    anc = _ancestors(scene)
+    return m.replace(
+        body_mass=m.body_mass.at[b].set(mass),
+        body_subtreemass=m.body_subtreemass + dm * jnp.asarray(anc, m.body_subtreemass.dtype),
+        body_inertia=m.body_inertia.at[b].set(jnp.asarray(c.body_inertia[b], mass.dtype) * k),
+        body_invweight0=m.body_invweight0.at[b].set(
+            jnp.asarray(c.body_invweight0[b], mass.dtype) / k),
+        dof_invweight0=m.dof_invweight0.at[v:v + 6].set(
+            jnp.asarray(c.dof_invweight0[v:v + 6], mass.dtype) / k),
     )
 
 

@@ -181,6 +181,17 @@ def default_scene():
     return _default_scene()
 
 
+def _shape(scene):
+    """The scene's object Shape (objects.py), or None for a stand-in scene (tests' fakes)."""
+    return getattr(scene, "shape", None)
+
+
+def _object_key(scene) -> str:
+    """How meta.json names a non-box object: its shape, or mesh:SOURCE@SCALE for a mesh."""
+    mesh = getattr(scene, "object_mesh", None)
+    return scene.object_shape if mesh is None else f"mesh:{mesh.source}@{mesh.scale:g}"
+
+
 def _evaluate(scene, sizes, seeds, cfg) -> dict:
     from mjxgrasp.evaluate import evaluate_grasp
 
@@ -285,12 +296,15 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     contiguous = np.array_equal(seeds, np.arange(seeds[0], seeds[0] + len(seeds)))
     if scene is None:
         scene = default_scene()
-    scene.shape.check_extents(sizes, "sizes")
+    shape = _shape(scene)
+    if shape is not None:
+        shape.check_extents(sizes, "sizes")
     meta = {"config": dataclasses.asdict(cfg), "sizes": np.round(sizes, 9).tolist(),
             "seeds": {"first": int(seeds[0]), "n": int(len(seeds))} if contiguous
             else seeds.tolist()}
-    if scene.object_shape != "box":  # a box study's fingerprint is as it always was
-        meta["object"] = scene.object_shape
+    boxed = getattr(scene, "object_shape", "box") == "box"
+    if not boxed:  # a box study's fingerprint is as it always was
+        meta["object"] = _object_key(scene)
     if extra_meta:
         meta.update(extra_meta)
     # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
@@ -344,8 +358,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
                     result, rec = _evaluate_recording(scene, b_sizes, b_seeds, cfg)
                     pictures.add(result, rec, b_sizes, b_seeds, mask)
             dt, dc = time.perf_counter() - t, clock.seconds()
-            if scene.object_shape != "box":  # the shape's parameters as columns (objects.py)
-                result = {**result_to_dict(result), **scene.shape.values(b_sizes)}
+            if not boxed:  # the shape's parameters as columns
+                result = {**result_to_dict(result), **shape.values(b_sizes)}
             writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
             rec = session.rec
             if rec["first_call_s"] is None:
@@ -432,7 +446,7 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
                         tot["wall_time_s"], tot["rollouts_per_s"],
                         failure_names=cause_names(cfg))
-    shape = (scene or default_scene()).shape
+    shape = _shape(scene or default_scene()) or _shape(default_scene())
     summary.update(
         object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
         failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
@@ -533,7 +547,9 @@ def merge_study(out) -> dict:
     if "object" in meta:  # a study of another shape than the box
         from mjxgrasp.scene import load_scene  # noqa: PLC0415
 
-        scene = load_scene(object=meta["object"])
+        kind, _, scale = meta["object"].removeprefix("mesh:").rpartition("@")
+        scene = (load_scene(object=kind, scale=float(scale)) if meta["object"].startswith("mesh:")
+                 else load_scene(object=meta["object"]))
     return _finish(out, cfg, sizes, meta, extra or None, scene=scene)
 
 

@@ -85,7 +85,9 @@ def test_contact_targets_sit_a_pad_radius_off_the_surface(shaped):
     r, h, pad = e[0] / 2, e[2], 0.01
     y = np.array([-0.02, 0.0, 0.015])
     z = np.array([0.02, h / 2, h - 0.01])
-    x = np.asarray(surface_x(shaped, jnp.asarray(e), jnp.asarray(y), jnp.asarray(z), pad))
+    x = np.asarray(surface_x(shaped, jnp.asarray(e), jnp.asarray(y), jnp.asarray(z), pad, 1.0))
+    x_minus = surface_x(shaped, jnp.asarray(e), jnp.asarray(y), jnp.asarray(z), pad, -1.0)
+    np.testing.assert_array_equal(np.asarray(x_minus), -x)  # symmetric shapes
     if kind == "box":
         dist = x - e[0] / 2
     elif kind == "cylinder":
@@ -99,8 +101,8 @@ def test_contact_targets_sit_a_pad_radius_off_the_surface(shaped):
 
 
 def _crosschecked(kind, sizes, impl):
-    """The opposition grasp on shape `kind` at sizes (B, 3), seeds 0..B-1, in MJX and replayed
-    in MuJoCo C (crosscheck: the recording is the evaluation's own compiled program)."""
+    """The opposition grasp on shape or mesh `kind` at sizes (B, 3), seeds 0..B-1, in MJX and
+    replayed in MuJoCo C (crosscheck: the recording is the evaluation's own compiled program)."""
     scene = mg.load_scene(object=kind)
     cfg = mg.GraspConfig(grasp_strategy="opposition", force_test=False, impl=impl)
     return crosscheck(scene, np.asarray(sizes), np.arange(len(sizes)), cfg)
@@ -136,3 +138,79 @@ def test_a_cylinder_runs_under_warp():
                                                              height=0.12), "warp")
     assert r.mjx["success"].all(), r.mjx["failure"]
     assert r.agreement == 1.0, r.summary()
+
+
+# ----------------------------------------------------------------------------- convex meshes
+from mjxgrasp.objects import MESHES  # noqa: E402
+
+
+@pytest.fixture(scope="module", params=list(MESHES))
+def meshed(request):
+    return mg.load_scene(object=request.param)
+
+
+def test_mesh_scene_matches_mujoco_c_and_has_one_size(meshed):
+    """A shipped hull: its bounding box centred on the body, every derived field at another
+    mass as MuJoCo C compiles it (1e-6), and one size per scene."""
+    mesh = meshed.object_mesh
+    assert meshed.object_shape == "mesh" and meshed.jax_contacts
+    v = mesh.vertices
+    np.testing.assert_allclose(v.max(axis=0) + v.min(axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(meshed.nominal_size, v.max(axis=0) - v.min(axis=0))
+    size = np.tile(meshed.nominal_size, (2, 1))
+    m, _ = batch_models(meshed, jnp.asarray(size, jnp.float32), 0.7, "density")
+    c = c_model(meshed, meshed.nominal_size, 0.7, 1.0)
+    for f in FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(m, f))[1], np.asarray(getattr(c, f)),
+                                   rtol=1e-6, atol=1e-9, err_msg=f"{mesh.name} {f}")
+    with pytest.raises(InputError, match="one size per scene"):
+        validate_sizes(size * [1.1, 1, 1], shape=meshed.shape)
+
+
+def test_a_mesh_file_loads_scaled(tmp_path):
+    """A user's .obj (written here from the drill handle's hull) through MuJoCo's own mesh
+    loading, at scale 1.5: 1.5 times the shipped hull's extents, inertia at the same mass
+    1.5^2 times."""
+    from scipy.spatial import ConvexHull
+
+    v = MESHES["drill_handle"]()
+    faces = ConvexHull(v).simplices
+    path = tmp_path / "handle.obj"
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v)
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+    user = mg.load_scene(object=str(path), scale=1.5)
+    shipped = mg.load_scene(object="drill_handle")
+    assert user.object_mesh.name == "handle"
+    np.testing.assert_allclose(user.nominal_size, 1.5 * shipped.nominal_size, rtol=1e-6)
+    b = user.object_body
+    np.testing.assert_allclose(user.mj_model.body_inertia[b],
+                               1.5**2 * shipped.mj_model.body_inertia[b], rtol=1e-5)
+    with pytest.raises(InputError, match="mesh file"):
+        mg.load_scene(object=str(tmp_path / "none.obj"))
+    with pytest.raises(InputError, match="scale"):
+        mg.load_scene(object="mug", scale=0.0)
+
+
+def test_mesh_contact_targets_sit_a_pad_radius_off_the_hull(meshed):
+    e = meshed.nominal_size
+    planes = meshed.object_mesh.planes
+    y, z, pad = np.array([-0.01, 0.0, 0.012]), np.array([0.03, e[2] / 2, e[2] - 0.03]), 0.009
+    for side in (1.0, -1.0):
+        x = np.asarray(surface_x(meshed, jnp.asarray(e), jnp.asarray(y), jnp.asarray(z), pad, side))
+        assert np.all(np.sign(x) == side)
+        p = np.stack([x, y, z - e[2] / 2], axis=1)  # the body frame: centre at half height
+        np.testing.assert_allclose((p @ planes[:, :3].T + planes[:, 3]).max(axis=1), pad,
+                                   atol=1e-6)
+
+
+@pytest.mark.slow  # a compile of its own per mesh: 2-3 min each on 2 cores
+@pytest.mark.parametrize("kind", ["drill_handle", "mug"])
+def test_shipped_meshes_are_held_in_both_engines(kind):
+    """A shipped hull, four seeds at its one size: lifted and held in MJX and in MuJoCo C
+    replaying the rollouts, the object within a few millimetres in both. (The bottle, grasped
+    at its neck, is not here: MJX drops it and C holds it, README's object shapes.)"""
+    scene = mg.load_scene(object=kind)
+    r = _crosschecked(kind, np.tile(scene.nominal_size, (4, 1)), "jax")
+    assert r.mjx["success"].all(), r.mjx["failure"]
+    assert r.agreement == 1.0, r.summary()
+    assert r.deviation.max() < 0.01, r.deviation
