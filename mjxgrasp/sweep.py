@@ -38,7 +38,7 @@ import numpy as np
 from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
 from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
-from mjxgrasp.objects import NOMINAL, SHAPES
+from mjxgrasp.objects import MESHES, NOMINAL, SHAPES, mesh_source
 from mjxgrasp.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
     AXES, parse_float, parse_grid, parse_shape_sizes, parse_size, parse_size_token, parse_sizes,
     unique_rows)
@@ -161,10 +161,15 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
-    p.add_argument("--object", choices=tuple(SHAPES), default="box",
-                   help="the object's shape (mjxgrasp.objects; default box): for a cylinder or "
-                        "capsule give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values "
-                        "as in grid specs: V, V1/V2, START:STOP:N; default: its shipped size)")
+    p.add_argument("--object", type=_arg(_object_arg, "object"), default="box",
+                   metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
+                   help="the object (mjxgrasp.objects; default box): for a cylinder or capsule "
+                        "give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values as in "
+                        "grid specs: V, V1/V2, START:STOP:N; default: its shipped size); a "
+                        "shipped convex mesh or a .obj/.stl/.msh file has one size, set by "
+                        "--scale")
+    p.add_argument("--scale", type=_arg(_positive_float, "scale"), default=1.0, metavar="S",
+                   help="uniform scale of a mesh --object (default 1)")
     p.add_argument("--sizes", nargs="+", metavar="SIZE", type=_arg(_size_arg, "size spec"),
                    help=HELP_SIZES)
     p.add_argument("--seeds", type=_arg(_positive_int, "count"), metavar="N",
@@ -266,18 +271,34 @@ def _size_arg(text: str):
     return parse_size_token(text)
 
 
+def _object_arg(text: str) -> str:
+    """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
+    if text not in SHAPES:
+        mesh_source(text)
+    return text
+
+
 def resolve(args: argparse.Namespace) -> dict:
     """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out, object."""
     preset = PRESETS[args.preset]
-    shape = SHAPES[getattr(args, "object", "box")]
-    if args.sizes is not None:
+    kind = getattr(args, "object", "box")
+    if kind not in SHAPES:  # a mesh: its one size comes from its hull (study_scene)
+        if args.sizes is not None:
+            raise ValueError("argument --sizes: a mesh --object has one size; scale it with "
+                             "--scale")
+        sizes = None
+    shape = SHAPES.get(kind, SHAPES["box"])
+    if kind not in SHAPES:
+        pass
+    elif args.sizes is not None:
         blocks = [parse_shape_sizes(b, shape) if isinstance(b, str) else b for b in args.sizes]
         sizes = unique_rows([r for block in blocks for r in block])
     elif shape.name != "box":
         sizes = np.array([NOMINAL[shape.name]], np.float64)
     else:
         sizes = parse_sizes(preset["sizes"])
-    shape.check_extents(sizes, "argument --sizes")
+    if sizes is not None:
+        shape.check_extents(sizes, "argument --sizes")
     n_seeds = args.seeds if args.seeds is not None else preset["seeds"]
     if args.first_seed + n_seeds > 2**31:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
@@ -298,7 +319,8 @@ def resolve(args: argparse.Namespace) -> dict:
         cfg = cfg.replace(object_mass=args.mass)
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
                 batch_size=args.batch_size or preset["batch_size"],
-                out=args.out if args.out is not None else default_out_dir(), object=shape.name)
+                out=args.out if args.out is not None else default_out_dir(), object=kind,
+                scale=getattr(args, "scale", 1.0))
 
 
 def study_scene(study: dict):
@@ -307,7 +329,12 @@ def study_scene(study: dict):
         return default_scene()
     from mjxgrasp.scene import load_scene  # noqa: PLC0415 (imports jax)
 
-    return load_scene(object=study["object"])
+    if study["object"] in SHAPES:
+        return load_scene(object=study["object"])
+    scene = load_scene(object=study["object"], scale=study.get("scale", 1.0))
+    if study.get("sizes") is None:
+        study["sizes"] = scene.nominal_size[None]
+    return scene
 
 
 def _resume_command(argv: Sequence[str], out: Path) -> str:
@@ -386,13 +413,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if count > 1 and args.out is None:
         parser.error("--out DIR is required with several processes (they share one folder)")
     who = f" (process {index} of {count})" if count > 1 else ""
+    scene = study_scene(study)  # after initialize: it builds MJX models (jax arrays)
     print(f"mjxgrasp.sweep{who}: {len(study['sizes'])} size(s) x {len(study['seeds'])} seed(s) = "
           f"{len(study['sizes']) * len(study['seeds'])} rollouts, protocol {cfg.protocol}, "
           f"batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
     try:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
-                                scene=study_scene(study), resume=args.resume, progress=not args.no_progress,
+                                scene=scene, resume=args.resume, progress=not args.no_progress,
                                 max_chunks=args.max_chunks, render=not args.no_render,
                                 engine_check=args.engine_check,
                                 extra_meta={"precision": "float64"} if args.x64 else None)

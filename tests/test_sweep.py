@@ -412,3 +412,22 @@ def test_shape_size_specs():
                                ("r=0.2", "sphere", "outside"), ("r=1:2:0", "sphere", "count")):
         with pytest.raises(ValueError, match=match):
             parse_shape_sizes(spec, SHAPES[shape])
+
+
+def test_a_mesh_study_has_the_hulls_one_size(tmp_path, monkeypatch):
+    from fakes import fake_evaluate
+
+    from mjxgrasp import study
+    from mjxgrasp.scene import load_scene
+
+    monkeypatch.setattr(study, "_evaluate", fake_evaluate)
+    out = tmp_path / "mug"
+    assert main(["--object", "mug", "--scale", "0.9", "--seeds", "2", "--no-progress",
+                 "--no-render", "--no-engine-check", "--batch-size", "2", "--out", str(out)]) == 0
+    rows = read_results(out / "results.csv")
+    size = load_scene(object="mug", scale=0.9).nominal_size
+    np.testing.assert_allclose(np.stack([rows[c] for c in ("size_x", "size_y", "size_z")], 1),
+                               np.tile(size, (2, 1)), atol=1e-9)
+    np.testing.assert_allclose(rows["scale"], 0.9)
+    assert json.loads((out / "chunks" / "meta.json").read_text())["object"] == "mesh:mug@0.9"
+    assert json.loads((out / "summary.json").read_text())["object"]["shape"] == "mug"
