@@ -32,7 +32,8 @@ from mjxgrasp.failures import judge
 from mjxgrasp.physics import apply_physics
 from mjxgrasp.planner import strategy_scene
 from mjxgrasp.rollout import Timeline
-from mjxgrasp.scene import Scene, compile_with_object, validate_sizes
+from mjxgrasp.objects import compile_with_object
+from mjxgrasp.scene import Scene, validate_sizes
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED

@@ -277,3 +277,69 @@ def hull_planes(vertices: np.ndarray) -> np.ndarray:
     from scipy.spatial import ConvexHull  # noqa: PLC0415
 
     return ConvexHull(vertices).equations
+
+
+# ----------------------------------------------------------------------------- the object's MJCF
+def compile_with_object(path, kind: str | None, size=None, mass: float | None = None,
+                        mesh: MeshShape | None = None) -> mujoco.MjModel:
+    """MuJoCo C's compile of the scene at `path` with its object geom made shape `kind` (None:
+    the file's; "mesh": `mesh`'s hull) of full extents `size` (3,) m (None: objects.NOMINAL of
+    a new shape, else the file's; a mesh has its own) and mass `mass` kg (None: the file's).
+    The one place an object's MJCF is written: load_scene and crosscheck.c_model both compile
+    through it."""
+    if kind is None and size is None and mass is None:
+        return mujoco.MjModel.from_xml_path(str(path))
+    spec = mujoco.MjSpec.from_file(str(path))
+    g = spec.geom("object")
+    if g is None:
+        raise SceneError("scene has no geom named 'object'")
+    if kind == "mesh":
+        _mesh_geom(spec, g, mesh.source, mesh.scale, mesh.offset)
+    else:
+        s = shape(kind) if kind is not None else shape_of_geom(g.type)
+        if size is None and kind is not None:
+            size = NOMINAL[kind]
+        if size is not None:
+            g.type = mujoco.mjtGeom(s.geom_type)
+            g.size = s.geom_size(np.asarray(size, np.float64))
+    if mass is not None:
+        g.mass = float(mass)
+    return spec.compile()
+
+
+def _mesh_geom(spec, g, source: str, scale: float, offset) -> None:
+    """Make geom g the mesh `source` (objects.MESHES name or file) scaled by `scale`, at
+    `offset` (3,) m in its body."""
+    _, _, vert = mesh_source(source)
+    kw = dict(uservert=(np.asarray(vert) * scale).ravel().tolist()) if vert is not None else dict(
+        file=source, scale=[scale] * 3)
+    spec.add_mesh(name="object_mesh", **kw)
+    g.type = mujoco.mjtGeom.mjGEOM_MESH
+    g.meshname = "object_mesh"
+    g.pos = np.asarray(offset, np.float64)
+
+
+def _body_vertices(m: mujoco.MjModel, g: int) -> np.ndarray:
+    """(V, 3) vertices of mesh geom g in its body's frame, m."""
+    k = int(m.geom_dataid[g])
+    v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
+    r = np.zeros(9)
+    mujoco.mju_quat2Mat(r, m.geom_quat[g])
+    return v @ r.reshape(3, 3).T + m.geom_pos[g]
+
+
+def mesh_object(path, source: str, scale: float) -> MeshShape:
+    """The MeshShape of mesh `source` at `scale` in the scene at `path`: compiled once to find
+    its bounding box in the body, then placed so that the box is centred on the body frame."""
+    name, src, _ = mesh_source(source)
+    spec = mujoco.MjSpec.from_file(str(path))
+    g = spec.geom("object")
+    _mesh_geom(spec, g, src, scale, np.zeros(3))
+    m = spec.compile()
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object")
+    v = _body_vertices(m, gid)
+    offset = -(v.max(axis=0) + v.min(axis=0)) / 2
+    mesh = MeshShape(name, src, scale, offset, np.zeros((0, 3)), np.zeros((0, 4)))
+    m = compile_with_object(path, "mesh", mesh=mesh)
+    v = _body_vertices(m, gid)
+    return dataclasses.replace(mesh, vertices=v, planes=hull_planes(v))

@@ -60,7 +60,7 @@ def test_scene_errors(tmp_path):
                                 'type="ellipsoid" size="0.03 0.04 0.05"'))
     with pytest.raises(errors.SceneError, match="'box', 'cylinder', 'sphere', 'capsule'.*ellipsoid"):
         mg.load_scene(models / "scene.xml")
-    with pytest.raises(errors.InputError, match="object shape"):
+    with pytest.raises(errors.InputError, match="object must be one of"):
         mg.load_scene(object="torus")
     with pytest.raises(errors.ConfigError, match="strategy"):
         planner.strategy_scene(mg.load_scene(), "pinch")
