@@ -446,7 +446,7 @@ def _finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
                         tot["wall_time_s"], tot["rollouts_per_s"],
                         failure_names=cause_names(cfg))
-    shape = _shape(scene or default_scene()) or _shape(default_scene())
+    shape = _shape(scene) or _shape(default_scene())  # a stand-in scene: the default's
     summary.update(
         object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
         failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause

@@ -282,14 +282,12 @@ def resolve(args: argparse.Namespace) -> dict:
     """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out, object."""
     preset = PRESETS[args.preset]
     kind = getattr(args, "object", "box")
-    if kind not in SHAPES:  # a mesh: its one size comes from its hull (study_scene)
+    shape = SHAPES.get(kind)
+    if shape is None:  # a mesh: its one size comes from its hull (study_scene)
         if args.sizes is not None:
             raise ValueError("argument --sizes: a mesh --object has one size; scale it with "
                              "--scale")
         sizes = None
-    shape = SHAPES.get(kind, SHAPES["box"])
-    if kind not in SHAPES:
-        pass
     elif args.sizes is not None:
         blocks = [parse_shape_sizes(b, shape) if isinstance(b, str) else b for b in args.sizes]
         sizes = unique_rows([r for block in blocks for r in block])
