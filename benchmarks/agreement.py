@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.evaluate import record_rollouts
+from mjxgrasp.batch.evaluate import record_rollouts
 
 FRICTIONS = (0.3, 0.6, 1.0)
 MASSES = (0.2, 0.411, 2.0, 5.0)

@@ -13,7 +13,7 @@ lift, impl jax, no force test. `run` records every world in MJX (float32, or flo
 under the same profile (crosscheck.replay) and saves both sides' verdicts, failure causes, the
 MJX fragility flag and the object-path difference per world. `report` prints, per saved run,
 the success agreement, the success and failure-cause confusion, the largest object-path
-difference of agreeing worlds, and what the fragility flag (mjxgrasp.margin) catches.
+difference of agreeing worlds, and what the fragility flag (mjxgrasp.metrics.margin) catches.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def mixed_set(seed: int = 0):
 def c_hold_contacts(scene, model, qpos, start: int) -> int:
     """Fewest hand-object contacts of MuJoCo C in the states qpos[start:] (the C side of
     GraspResult.hold_contacts)."""
-    from mjxgrasp.crosscheck import c_contacts
+    from mjxgrasp.replay.crosscheck import c_contacts
 
     return min(len(c_contacts(scene, model, q)[0]) for q in qpos[start:])
 
@@ -62,9 +62,9 @@ def run(a) -> None:
         import jax
         jax.config.update("jax_enable_x64", True)
     import mjxgrasp as mg
-    from mjxgrasp.crosscheck import c_model, c_verdicts, replay
-    from mjxgrasp.evaluate import record_rollouts
-    from mjxgrasp.rollout import Timeline
+    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay
+    from mjxgrasp.batch.evaluate import record_rollouts
+    from mjxgrasp.sim.rollout import Timeline
 
     scene = mg.load_scene()
     sizes, fr, ms, seeds = mixed_set()
@@ -122,7 +122,7 @@ def table(z) -> dict:
     """The agreement numbers of one saved run (report's row)."""
     import mjxgrasp as mg
 
-    from mjxgrasp.margin import fragile as fragile_flag
+    from mjxgrasp.metrics.margin import fragile as fragile_flag
 
     ms, cs = z["mjx_success"].astype(bool), z["c_success"].astype(bool)
     fields = dict(success=ms, diverged=z["mjx_failure"] == mg.FAILURE_CAUSES.index("diverged"),

@@ -26,8 +26,8 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.ik import solve_ik
-from mjxgrasp.scene import load_scene
+from mjxgrasp.grasp.ik import solve_ik
+from mjxgrasp.model.scene import load_scene
 
 GPU_BATCHES = (256, 4096, 16384)
 CPU_BATCHES = (256,)

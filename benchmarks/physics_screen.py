@@ -29,8 +29,8 @@ import mujoco.rollout
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import CONTROL, c_model, c_verdicts, replay_inputs
-from mjxgrasp.evaluate import record_rollouts
+from mjxgrasp.replay.crosscheck import CONTROL, c_model, c_verdicts, replay_inputs
+from mjxgrasp.batch.evaluate import record_rollouts
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from agreement import mixed_batch  # noqa: E402

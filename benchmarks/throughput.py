@@ -26,9 +26,9 @@ import mujoco.rollout
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import CONTROL, replay_inputs
-from mjxgrasp.evaluate import record_rollouts
-from mjxgrasp.rollout import Timeline
+from mjxgrasp.replay.crosscheck import CONTROL, replay_inputs
+from mjxgrasp.batch.evaluate import record_rollouts
+from mjxgrasp.sim.rollout import Timeline
 
 
 def mjx_throughput(scene, batch, repeats, cfg, chunk=0):

@@ -33,11 +33,11 @@ import numpy as np
 from mujoco import mjx
 
 import mjxgrasp as mg
-from mjxgrasp import evaluate as ev
-from mjxgrasp import warp_backend as wb
-from mjxgrasp.checks import validate_grasp
-from mjxgrasp.contacts import finger_touching, hand_contacts
-from mjxgrasp.rollout import MAX_SPEED
+from mjxgrasp.batch import evaluate as ev
+from mjxgrasp.sim import warp_backend as wb
+from mjxgrasp.metrics.checks import validate_grasp
+from mjxgrasp.sim.contacts import finger_touching, hand_contacts
+from mjxgrasp.sim.rollout import MAX_SPEED
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from step_profile import DATA, variants as model_variants  # noqa: E402

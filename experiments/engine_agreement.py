@@ -42,7 +42,7 @@ to the perturbation, world 0 quoted; rise = object z gain from the judged step 3
            on 62/64 (both misses a contact count at the judged step: MJX 1, C 5, on boxes
            both lift). In its 8-world batch float32 MJX holds this box with nothing to tell
            it from a robust hold (>= 1 contact all through the lift, the usual sag), so the
-           fragility flag (mjxgrasp.margin) does not catch it; the sweep's engine check does.
+           fragility flag (mjxgrasp.metrics.margin) does not catch it; the sweep's engine check does.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def _cfg():
 
 def record(a):
     import mjxgrasp as mg
-    from mjxgrasp.evaluate import record_rollouts
+    from mjxgrasp.batch.evaluate import record_rollouts
     scene = mg.load_scene()
     size = np.tile(np.array(SIZE), (a.seeds, 1))
     res, rec = record_rollouts(scene, size, np.arange(a.seeds), _cfg())
@@ -82,7 +82,7 @@ def _hand_obj(scene, g1, g2):
 def c_replay(a):
     import mujoco
     import mjxgrasp as mg
-    from mjxgrasp.crosscheck import c_model
+    from mjxgrasp.replay.crosscheck import c_model
     scene = mg.load_scene()
     rec = np.load(f"{a.out}/rec.npz")
     m = c_model(scene, SIZE, MASS, FRICTION)
@@ -125,14 +125,14 @@ def mjx_replay(a):
     import jax.numpy as jnp
     from mujoco import mjx
     import mjxgrasp as mg
-    from mjxgrasp.evaluate import _with_friction, jax_model
-    from mjxgrasp.scene import object_model
+    from mjxgrasp.sim.world import jax_model, with_friction
+    from mjxgrasp.model.scene import object_model
     scene = mg.load_scene()
     rec = np.load(f"{a.out}/rec.npz")
     dt = jnp.float64 if a.x64 else jnp.float32
-    # the model evaluate_grasp integrates (evaluate._compiled), one world
+    # the model evaluate_grasp integrates (batch.stages.compiled_simulation), one world
     base = mjx.put_model(scene.mj_model) if a.x64 else jax_model(scene, "paper")
-    base = _with_friction(scene, base, jnp.asarray(FRICTION, dt))
+    base = with_friction(scene, base, jnp.asarray(FRICTION, dt))
     m = object_model(scene, base, jnp.asarray(SIZE, dt), jnp.asarray(MASS, dt))
     opt = {}
     if a.iterations:
@@ -173,7 +173,7 @@ def mjx_replay(a):
 
 
 def _report(scene, rec, out, name):
-    from mjxgrasp.rollout import Timeline
+    from mjxgrasp.sim.rollout import Timeline
     tl = Timeline.of(_cfg())
     dev = np.linalg.norm(out["obj"] - rec["object_pos"], axis=-1)
     rise = out["obj"][:, tl.pert0 - 1, 2] - out["obj"][:, tl.judge - 1, 2]
@@ -194,7 +194,7 @@ def compare(a):
                for y in names]
         print(f"{x:>18s}", " ".join(row))
     print("columns:", names)
-    from mjxgrasp.rollout import Timeline
+    from mjxgrasp.sim.rollout import Timeline
     tl = Timeline.of(_cfg())
     print("timeline", tl)
     for n, r in runs.items():

@@ -7,7 +7,7 @@ Three studies on the lift protocol (CPU or GPU; impl from GraspConfig's default)
              at sliding friction 0.3, 0.5 and 1.0, on the cracker box
   thickness  boxes 30-100 mm thick (x), 0.158 x 0.210 m otherwise, MuJoCo's default torsional
              and rolling friction (0.005, 0.0001 m)
-For each cell: successes of `--seeds` seeds with the 95% Wilson interval (mjxgrasp.stats), the
+For each cell: successes of `--seeds` seeds with the 95% Wilson interval (mjxgrasp.report.stats), the
 median over held grasps of the smallest force margin (N) and of Q1. Friction is traced, so each
 strategy compiles once. Writes OUT/friction_study.json, OUT/friction_study.md and
 OUT/friction_study.png (a figure per study, both strategies).
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.stats import wilson_interval
+from mjxgrasp.report.stats import wilson_interval
 
 STRATEGIES = ("thumb_over", "opposition")
 SPIN = (0.1, 0.01, 0.0005)  # m, torsional = rolling friction

@@ -33,9 +33,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from mjxgrasp.atomic import atomic_write  # noqa: E402
-from mjxgrasp.columns import DIRECTION_LABELS  # noqa: E402
-from mjxgrasp.results import read_results  # noqa: E402
-from mjxgrasp.stats import auc, roc_curve  # noqa: E402
+from mjxgrasp.report.columns import DIRECTION_LABELS  # noqa: E402
+from mjxgrasp.report.results import read_results  # noqa: E402
+from mjxgrasp.report.stats import auc, roc_curve  # noqa: E402
 
 
 PHYSICAL_OPPOSITION = [(mu, kg) for mu in (0.1, 0.15, 0.2, 0.3) for kg in (0.411, 2.0, 4.0)]
@@ -46,7 +46,7 @@ def physical_study(out: Path, seeds: int) -> dict:
     """Run the --physical cells; returns the results columns (flatten_result) of every rollout
     plus `strategy`, `friction`, `mass` and `spin` columns."""
     import mjxgrasp as mg
-    from mjxgrasp.columns import flatten_result
+    from mjxgrasp.report.columns import flatten_result
 
     scene = mg.load_scene()
     box = np.tile(np.asarray(mg.CRACKER_BOX_SIZE), (seeds, 1))

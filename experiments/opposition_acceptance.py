@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.stats import wilson_interval
+from mjxgrasp.report.stats import wilson_interval
 
 MUJOCO_DEFAULT = dict(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
 BOX = np.array(mg.CRACKER_BOX_SIZE)

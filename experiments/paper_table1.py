@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write
-from mjxgrasp.columns import finger_array
+from mjxgrasp.report.columns import finger_array
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_SIZE, FINGERS
-from mjxgrasp.report import PAPER_TABLE1
-from mjxgrasp.results import read_results
-from mjxgrasp.stats import finite_mean, rate_summary
+from mjxgrasp.report.tables import PAPER_TABLE1
+from mjxgrasp.report.results import read_results
+from mjxgrasp.report.stats import finite_mean, rate_summary
 from mjxgrasp.sweep import default_out_dir, run_study, sigterm_as_interrupt
 
 SCALES = {  # seeds per protocol, worlds per batch

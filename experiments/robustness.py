@@ -7,7 +7,7 @@ One study through mjxgrasp.sweep.run_study (protocol lift) over the union of
   - a 2-D grid over x (grasp axis) and y (width) at the cracker box's height z = 210 mm, which
     holds the x line (y = 158 mm) and the y line (x = 60 mm) through the cracker box, and
   - a z line (height) at the cracker box's x and y.
-OUT is a results folder (results.csv, summary.json, table1.md, figures/ from mjxgrasp.plots) plus
+OUT is a results folder (results.csv, summary.json, table1.md, figures/ from mjxgrasp.report.plots) plus
 figures/success_vs_x.png, success_vs_y.png, success_vs_z.png (each axis through the cracker box),
 figures/success_xy.png and success_map_xy.png (the 2-D map), and robustness.md with the numbers and
 their 95% Wilson intervals.
@@ -24,8 +24,8 @@ import numpy as np
 from mjxgrasp.atomic import atomic_write
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_SIZE
-from mjxgrasp.plots import plot_success_vs_size
-from mjxgrasp.results import read_results
+from mjxgrasp.report.plots import plot_success_vs_size
+from mjxgrasp.report.results import read_results
 from mjxgrasp.sweep import default_out_dir, parse_sizes, run_study, sigterm_as_interrupt
 
 AXES = ("x", "y", "z")

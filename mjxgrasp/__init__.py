@@ -20,7 +20,8 @@ if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
                                 + " --xla_cpu_multi_thread_eigen=false").strip()
 
 from mjxgrasp import errors
-from mjxgrasp.checks import GraspValidity, validate_grasp
+from mjxgrasp.batch.evaluate import evaluate_grasp
+from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import (
     CRACKER_BOX_MASS,
@@ -31,12 +32,12 @@ from mjxgrasp.constants import (
     SIZE_MIN,
     TIP_SITES,
 )
-from mjxgrasp.evaluate import GraspResult, evaluate_grasp
-from mjxgrasp.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
-from mjxgrasp.ik import IKResult, solve_ik
-from mjxgrasp.quality import ferrari_canny
-from mjxgrasp.scene import Scene, batch_models, load_scene
-from mjxgrasp.wrench import FORCE_DIRECTIONS
+from mjxgrasp.grasp.ik import IKResult, solve_ik
+from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
+from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
+from mjxgrasp.metrics.quality import ferrari_canny
+from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
+from mjxgrasp.model.scene import Scene, batch_models, load_scene
 
 __version__ = "0.1.0"
 

@@ -13,10 +13,10 @@ from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
-PHYSICS = ("paper", "fast")  # mjxgrasp.physics.PROFILES
+PHYSICS = ("paper", "fast")  # mjxgrasp.model.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
-GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.planner
+GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.grasp.planner
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
@@ -47,7 +47,7 @@ class GraspConfig:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
     # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
     # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
-    physics: str = "paper"  # solver profile (mjxgrasp.physics): "paper" (the scene's settings) or
+    physics: str = "paper"  # solver profile (mjxgrasp.model.physics): "paper" (the scene's settings) or
     # "fast" (looser stopping tolerance; same contact model; passed the verdict gate)
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
@@ -112,7 +112,7 @@ class GraspConfig:
     force_cap: float = 10.0  # x object weight: the ramp's end; a direction never slipping gets it
     force_slip: float = 0.01  # m, object displacement (relative to the hand under "lift") = slip
 
-    # --- verdict: the ordered checks (names of mjxgrasp.failures' registry) whose first failure
+    # --- verdict: the ordered checks (names of mjxgrasp.metrics.failures' registry) whose first failure
     # is a rollout's `failure` cause; None: failures.DEFAULT_CHECKS. "diverged" must come first.
     # Static: part of the compile key
     checks: tuple[str, ...] | None = None

@@ -39,7 +39,7 @@ def spec(name: str):
 
 def compute(name: str) -> dict:
     """dict(sizes, seeds, cfg, res {GraspResult field: numpy}, rec (recorded) or None)."""
-    from mjxgrasp.evaluate import record_rollouts
+    from mjxgrasp.batch.evaluate import record_rollouts
 
     sizes, seeds, cfg, recorded = spec(name)
     scene = mg.load_scene()

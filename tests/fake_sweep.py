@@ -12,7 +12,9 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 from fakes import fake_evaluate  # noqa: E402
 
-from mjxgrasp import study, sweep  # noqa: E402
+from mjxgrasp.study import run as study  # noqa: E402
+
+from mjxgrasp import sweep
 
 if __name__ == "__main__":
     study._evaluate = fake_evaluate

@@ -30,8 +30,8 @@ def batch(b: int) -> tuple[np.ndarray, np.ndarray]:
 def plan_rows(b: int) -> dict:
     """evaluate._plan of batch(b)'s sizes, padded and placed as evaluate_grasp does, flattened
     to named arrays of the b real rows."""
-    from mjxgrasp import evaluate as ev
-    from mjxgrasp.sharding import local_mesh, mesh_size, pad_index
+    from mjxgrasp.batch import evaluate as ev
+    from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index
 
     sizes, _ = batch(b)
     mesh = local_mesh()

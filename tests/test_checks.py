@@ -1,11 +1,11 @@
-"""Algorithm 1 (mjxgrasp.checks.validate_grasp) on hand-made contact sets."""
+"""Algorithm 1 (mjxgrasp.metrics.checks.validate_grasp) on hand-made contact sets."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjxgrasp.checks import GraspValidity, validate_grasp
+from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.config import GraspConfig
 
 N_PAD = 8  # every set is padded to this many contacts, so the jitted function compiles once

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model, crosscheck, crosscheck_recorded
+from mjxgrasp.replay.crosscheck import c_model, crosscheck, crosscheck_recorded
 
 NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
 
@@ -62,7 +62,7 @@ def marginal(scene):
 def test_marginal_grip_disagreement_is_reported(marginal):
     """Issue 16: on the box the hand barely holds, MuJoCo C (the reference: float64 MJX follows
     it to 0.00 mm) drops the object; float32 MJX may hold it, and no MJX-side quantity flags
-    that (mjxgrasp.margin's docstring). Whatever MJX says, a disagreement is reported per
+    that (mjxgrasp.metrics.margin's docstring). Whatever MJX says, a disagreement is reported per
     rollout, which is what the sweep's engine check writes into summary.json. The firm grip
     beside it gets the same verdict and path from both engines."""
     c, m = marginal.c, marginal.mjx
@@ -80,7 +80,7 @@ def test_c_verdict_sees_a_dropped_object(scene, batches):
     """The C-side checks are not a copy of MJX's numbers: a rollout whose recorded controls are
     replayed with an object far too heavy for the grasp fails in C (the shared mixed batch's
     first row: the cracker box, held in MJX)."""
-    from mjxgrasp.crosscheck import c_verdicts, replay
+    from mjxgrasp.replay.crosscheck import c_verdicts, replay
 
     b = batches("mixed")
     cfg, rec, res = b["cfg"], b["rec"], b["res"]
@@ -92,7 +92,7 @@ def test_c_verdict_sees_a_dropped_object(scene, batches):
 
 
 def test_mjx_and_c_models_agree(scene):
-    """Issue 16: the MJX model evaluate_grasp integrates (evaluate._compiled: _with_friction,
+    """Issue 16: the MJX model evaluate_grasp integrates (batch.stages.compiled_simulation: with_friction,
     then batch_models) and mjx.put_model of crosscheck.c_model have the same physics fields for
     a resized, reweighted box at another friction. The C drop of the 0.065 x 0.17 x 0.20 m box
     (friction 0.8, 0.9 kg) that float32 MJX holds is not a model difference: MJX in float64
@@ -100,11 +100,11 @@ def test_mjx_and_c_models_agree(scene):
     import jax.numpy as jnp
     from mujoco import mjx
 
-    from mjxgrasp.evaluate import _with_friction, jax_model
-    from mjxgrasp.scene import BATCHED_FIELDS, batch_models
+    from mjxgrasp.sim.world import jax_model, with_friction
+    from mjxgrasp.model.scene import BATCHED_FIELDS, batch_models
 
     size, mass, friction = np.array([0.065, 0.17, 0.20]), 0.9, 0.8
-    base = _with_friction(scene, jax_model(scene, "paper"), jnp.float32(friction))
+    base = with_friction(scene, jax_model(scene, "paper"), jnp.float32(friction))
     m, _ = batch_models(scene, jnp.asarray(size[None], jnp.float32), jnp.float32(mass), "fixed",
                         m=base)
     c = mjx.put_model(c_model(scene, size, mass, friction))
@@ -125,16 +125,16 @@ def test_mjx_and_c_models_agree(scene):
 
 def test_torsional_and_rolling_friction_reach_both_engines(scene):
     """GraspConfig.torsional_friction / rolling_friction set the same coefficients in the MJX
-    model (evaluate._with_friction, traced) and in MuJoCo C's (c_model); None scales the MJCF's
+    model (evaluate.with_friction, traced) and in MuJoCo C's (c_model); None scales the MJCF's
     with the sliding friction."""
     import jax.numpy as jnp
 
-    from mjxgrasp.evaluate import _with_friction, contact_friction, friction_geoms
+    from mjxgrasp.sim.world import contact_friction, friction_geoms, with_friction
 
     hand = friction_geoms(scene)
     for cfg in (mg.GraspConfig(friction=0.6), mg.GraspConfig(friction=0.6, torsional_friction=0.005,
                                                                 rolling_friction=0.0001)):
-        m = _with_friction(scene, scene.mjx_model, jnp.asarray(contact_friction(cfg), jnp.float32))
+        m = with_friction(scene, scene.mjx_model, jnp.asarray(contact_friction(cfg), jnp.float32))
         c = c_model(scene, NOMINAL, 0.4, cfg.friction, "paper", cfg.torsional_friction,
                     cfg.rolling_friction)
         np.testing.assert_allclose(np.asarray(m.geom_friction)[hand], c.geom_friction[hand],
@@ -157,7 +157,7 @@ def test_a_check_defined_in_a_test_judges_the_c_replay(scene, batches):
     its tolerance), and no others."""
     from custom_check import LIMIT, WITH_STEADY
 
-    from mjxgrasp.failures import cause_names
+    from mjxgrasp.metrics.failures import cause_names
 
     b = batches("mixed")
     cfg = b["cfg"].replace(checks=WITH_STEADY)

@@ -7,9 +7,14 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp import errors, planner, results, study, warp_backend
-from mjxgrasp.scene import default_scene_path
-from mjxgrasp.sizespec import parse_sizes
+from mjxgrasp import errors
+from mjxgrasp.grasp import planner
+from mjxgrasp.report import results
+from mjxgrasp.study import finish
+from mjxgrasp.study import run as study
+from mjxgrasp.sim import warp_backend
+from mjxgrasp.model.scene import default_scene_path
+from mjxgrasp.model.sizespec import parse_sizes
 
 
 def test_every_error_is_a_value_error():
@@ -72,7 +77,7 @@ def test_resume_errors(tmp_path):
     with pytest.raises(errors.ResumeError, match="friction"):
         results.check_meta(meta, {"friction": 0.5}, tmp_path)
     with pytest.raises(errors.ResumeError, match="no saved study"):
-        study.merge_study(tmp_path)
+        finish.merge_study(tmp_path)
 
 
 def test_backend_error(monkeypatch):

@@ -97,11 +97,11 @@ def test_force_margins_of_the_held_box(nominal):
 def test_force_test_can_be_switched_off(scene, nominal):
     """Without the force test the rollout is the same compiled program (the test is a stage
     of its own): no new compile, the same verdicts as with it."""
-    from mjxgrasp import evaluate
+    from mjxgrasp.batch import stages
 
-    sims = evaluate._compiled.cache_info().currsize
+    sims = stages.compiled_simulation.cache_info().currsize
     res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), force_test=False)
-    assert evaluate._compiled.cache_info().currsize == sims
+    assert stages.compiled_simulation.cache_info().currsize == sims
     assert "force_margin" not in res and "wrench_test_passed" not in res
     for f in res:  # the first call of the nominal fixture: seeds 0-7
         np.testing.assert_array_equal(res[f], nominal[f][:8], err_msg=f)
@@ -187,7 +187,7 @@ def test_a_check_defined_in_a_test_judges_the_compiled_rollout(scene):
     other verdict is the default checks' on the same quantities."""
     from custom_check import LIMIT, WITH_STEADY
 
-    from mjxgrasp.failures import cause_names, judge
+    from mjxgrasp.metrics.failures import cause_names, judge
 
     sizes = np.array([s for s, _ in MIXED])
     cfg = mg.GraspConfig(force_test=False, checks=WITH_STEADY)
@@ -242,7 +242,7 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
     `nominal`, one call of 16, against 8-world calls in the tests above)."""
     import jax.numpy as jnp
 
-    from mjxgrasp import evaluate
+    from mjxgrasp.batch import evaluate
 
     calls = []
 
@@ -268,17 +268,18 @@ def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
     """Absolute torsional / rolling friction: the paper's 0.1 m given explicitly is the
     default at friction 1 exactly; MuJoCo's defaults (0.005, 0.0001 m) drop the thumb-over grasp
     (it holds through rolling friction); neither recompiles."""
-    from mjxgrasp import evaluate
+    from mjxgrasp.batch import stages
+    from mjxgrasp.sim import world
 
-    misses = evaluate._compiled.cache_info().misses
+    misses = stages.compiled_simulation.cache_info().misses
     boxes = np.tile(NOMINAL, (8, 1))
-    explicit, default = (evaluate._with_friction(scene, scene.mjx_model, evaluate.contact_friction(
+    explicit, default = (world.with_friction(scene, scene.mjx_model, world.contact_friction(
         mg.GraspConfig(**kw))).geom_friction for kw in
         (dict(torsional_friction=0.1, rolling_friction=0.1), {}))
     np.testing.assert_array_equal(explicit, default)  # so the rollout is the default's
     mujoco_default = run(scene, boxes, np.arange(8), torsional_friction=0.005,
                          rolling_friction=0.0001)
-    assert evaluate._compiled.cache_info().misses == misses
+    assert stages.compiled_simulation.cache_info().misses == misses
     assert nominal["success"][:8].all() and not mujoco_default["success"].any()
     assert np.all(mujoco_default["failure"] == mg.FAILURE_CAUSES.index("lift_slip"))
     assert np.all(mujoco_default["object_rise"] < 0.05)

@@ -3,8 +3,8 @@
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.failures import failure_code
-from mjxgrasp.report import failure_counts
+from mjxgrasp.metrics.failures import failure_code
+from mjxgrasp.report.tables import failure_counts
 
 CODE = mg.FAILURE_CAUSES.index
 
@@ -54,7 +54,7 @@ import jax  # noqa: E402
 import pytest  # noqa: E402
 
 from mjxgrasp.errors import ConfigError  # noqa: E402
-from mjxgrasp.failures import Check, cause_names, cause_text, judge, register_check  # noqa: E402
+from mjxgrasp.metrics.failures import Check, cause_names, cause_text, judge, register_check  # noqa: E402
 
 from custom_check import STEADY, WITH_STEADY  # noqa: E402  (tests/custom_check.py)
 

@@ -13,9 +13,9 @@ import pytest
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
-from mjxgrasp.finger_kinematics import read_chains, tip_kinematics
-from mjxgrasp.ik import IKResult, fingertip_fn, solve_ik
-from mjxgrasp.scene import load_scene
+from mjxgrasp.model.finger_kinematics import read_chains, tip_kinematics
+from mjxgrasp.grasp.ik import IKResult, fingertip_fn, solve_ik
+from mjxgrasp.model.scene import load_scene
 
 N_REACH = 200  # random reachable problems
 SUCCESS_TOL = 1e-4  # m

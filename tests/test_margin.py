@@ -1,10 +1,10 @@
-"""Verdict margins and the fragility flag (mjxgrasp.margin) on hand-made results."""
+"""Verdict margins and the fragility flag (mjxgrasp.metrics.margin) on hand-made results."""
 
 import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.margin import FRAGILE_MARGIN, HOLD_CONTACTS, fragile, verdict_margin, verdict_terms
+from mjxgrasp.metrics.margin import FRAGILE_MARGIN, HOLD_CONTACTS, fragile, verdict_margin, verdict_terms
 
 CFG = mg.GraspConfig()  # lift: rise >= 0.08 m, displacement <= 0.02 m, >= 4 contacts
 
@@ -66,7 +66,7 @@ def test_paper_protocol_terms():
 def test_engine_check_sample_takes_picks_then_the_most_fragile():
     """render.study_sample: one success and one failure per size first (the pictures), then the
     fragile and smallest-margin others, up to one recording batch (8)."""
-    from mjxgrasp.render import MAX_WORLDS, study_sample
+    from mjxgrasp.viz.render import MAX_WORLDS, study_sample
 
     n = 12  # two sizes x six seeds
     size = np.repeat([[0.05, 0.158, 0.21], [0.06, 0.158, 0.21]], 6, axis=0)

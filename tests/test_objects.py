@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model, crosscheck
+from mjxgrasp.replay.crosscheck import c_model, crosscheck
 from mjxgrasp.errors import InputError
-from mjxgrasp.objects import NOMINAL, SHAPES
-from mjxgrasp.planner import surface_x
-from mjxgrasp.scene import batch_models, object_mass, validate_sizes
+from mjxgrasp.model.objects import NOMINAL, SHAPES
+from mjxgrasp.grasp.planner import surface_x
+from mjxgrasp.model.scene import batch_models, object_mass, validate_sizes
 
 SIZES = {"box": [[0.05, 0.12, 0.18], [0.08, 0.2, 0.1]],
          "cylinder": [[0.05, 0.05, 0.18], [0.08, 0.08, 0.1]],
@@ -130,7 +130,7 @@ def test_round_objects_are_held_and_too_wide_ones_fail_as_ik(kind):
 @pytest.mark.slow  # MuJoCo Warp's rollout compile on the CPU: minutes
 def test_a_cylinder_runs_under_warp():
     pytest.importorskip("warp")
-    from mjxgrasp import warp_backend as wb
+    from mjxgrasp.sim import warp_backend as wb
 
     if not wb.warp_available():
         pytest.skip("MJX cannot use warp here")
@@ -141,7 +141,7 @@ def test_a_cylinder_runs_under_warp():
 
 
 # ----------------------------------------------------------------------------- convex meshes
-from mjxgrasp.objects import MESHES  # noqa: E402
+from mjxgrasp.model.objects import MESHES  # noqa: E402
 
 
 @pytest.fixture(scope="module", params=list(MESHES))

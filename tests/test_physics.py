@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model
-from mjxgrasp.evaluate import jax_model
-from mjxgrasp.physics import PHYSICS, PROFILES, apply_physics, physics_mj_model
+from mjxgrasp.replay.crosscheck import c_model
+from mjxgrasp.sim.world import jax_model
+from mjxgrasp.model.physics import PHYSICS, PROFILES, apply_physics, physics_mj_model
 
 
 @pytest.fixture(scope="module")

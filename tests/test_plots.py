@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mjxgrasp.plots import make_all, plot_success_vs_size
-from mjxgrasp.results import ResultsWriter, read_results
+from mjxgrasp.report.plots import make_all, plot_success_vs_size
+from mjxgrasp.report.results import ResultsWriter, read_results
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

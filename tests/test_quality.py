@@ -1,4 +1,4 @@
-"""Ferrari-Canny Q1 (mjxgrasp.quality.ferrari_canny) against scipy's Qhull on random box grasps."""
+"""Ferrari-Canny Q1 (mjxgrasp.metrics.quality.ferrari_canny) against scipy's Qhull on random box grasps."""
 
 import jax
 import jax.numpy as jnp
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from mjxgrasp.quality import ferrari_canny
+from mjxgrasp.metrics.quality import ferrari_canny
 
 N_SETS = 160  # random box grasps
 N_PAD = 10  # contacts per set, padded

@@ -13,13 +13,13 @@ import pytest
 from PIL import Image
 
 import mjxgrasp as mg
-from mjxgrasp.crosscheck import c_model
-from mjxgrasp.offscreen import Offscreen, gl_backend
-from mjxgrasp.render import (
+from mjxgrasp.replay.crosscheck import c_model
+from mjxgrasp.viz.offscreen import Offscreen, gl_backend
+from mjxgrasp.viz.render import (
     phase_at, phase_steps, replay_recorded, replay_rollouts, size_tag, study_picks,
     write_pictures,
 )
-from mjxgrasp.strip import GAP
+from mjxgrasp.viz.strip import GAP
 
 
 

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from mjxgrasp.columns import finger_array, finger_axis_array, flatten_result
+from mjxgrasp.report.columns import finger_array, finger_axis_array, flatten_result
 from mjxgrasp.constants import FINGERS
-from mjxgrasp.report import PAPER_TABLE1
-from mjxgrasp.results import (
+from mjxgrasp.report.tables import PAPER_TABLE1
+from mjxgrasp.report.results import (
     ResultsWriter, format_summary, read_results, read_trajectories, summarize, write_json, write_table1,
 )
 
@@ -248,7 +248,7 @@ def test_resume_accepts_a_fingerprint_from_before_new_settings(tmp_path):
     import json
 
     from mjxgrasp.config import GraspConfig
-    from mjxgrasp.results import check_meta
+    from mjxgrasp.report.results import check_meta
 
     cfg = dataclasses.asdict(GraspConfig(impl="jax"))
     saved = dict(config={k: v for k, v in cfg.items() if k != "physics"}, sizes=[[0.06, 0.158, 0.21]])

@@ -15,8 +15,8 @@ import pytest
 from mujoco import mjx
 from mujoco.mjx._src import collision_driver
 
-from mjxgrasp import scene as scene_mod
-from mjxgrasp.scene import batch_models, load_scene, resting_object_qpos, validate_sizes
+from mjxgrasp.model import scene as scene_mod
+from mjxgrasp.model.scene import batch_models, load_scene, resting_object_qpos, validate_sizes
 
 # The contract's names, written out here (not imported) so a drift in constants.py is caught.
 FINGER_JOINTS = (

@@ -28,14 +28,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjxgrasp import multihost
+from mjxgrasp.batch import multihost
 from mjxgrasp.constants import CRACKER_BOX_SIZE
-from mjxgrasp.evaluate import bucket_size
-from mjxgrasp.results import part_dir, read_results, read_trajectories
+from mjxgrasp.batch.evaluate import bucket_size
+from mjxgrasp.report.results import part_dir, read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.sharding import pad_index
-from mjxgrasp import study, sweep
+from mjxgrasp.batch.sharding import pad_index
+from mjxgrasp.study import run as study
 
+from mjxgrasp import sweep
 from fakes import fake_evaluate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mjxgrasp.stats import finite_mean, rate_summary, size_groups, wilson_interval, z_value
+from mjxgrasp.report.stats import finite_mean, rate_summary, size_groups, wilson_interval, z_value
 
 Z95 = 1.959963984540054  # standard-normal 97.5% quantile
 
@@ -79,7 +79,7 @@ def test_helpers():
 def test_auc_matches_mann_whitney_and_roc_area():
     from scipy.stats import mannwhitneyu
 
-    from mjxgrasp.stats import auc, roc_curve
+    from mjxgrasp.report.stats import auc, roc_curve
 
     rng = np.random.default_rng(0)
     label = rng.random(300) < 0.4

@@ -16,10 +16,10 @@ import time
 import numpy as np
 import pytest
 
-from mjxgrasp.columns import finger_array
+from mjxgrasp.report.columns import finger_array
 from mjxgrasp.constants import CRACKER_BOX_SIZE, FINGERS
-from mjxgrasp.evaluate import GraspResult
-from mjxgrasp.results import read_results, read_trajectories
+from mjxgrasp.batch.result import GraspResult
+from mjxgrasp.report.results import read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.sweep import (
     PRESETS, _resume_command, build_parser, main, parse_grid, parse_size, parse_sizes, resolve,
@@ -164,7 +164,7 @@ def test_run_study_rejects_bad_arguments_before_writing(tmp_path, kw, word):
 
 def test_warp_without_warp_lang_is_refused_early(tmp_path, monkeypatch, capsys):
     """Where MJX cannot use warp-lang, impl warp fails before anything is written."""
-    import mjxgrasp.warp_backend as wb
+    import mjxgrasp.sim.warp_backend as wb
 
     monkeypatch.setattr(wb, "warp_available", lambda: False)
     with pytest.raises(SystemExit) as e:
@@ -192,12 +192,12 @@ PER_FINGER = ("reach_success", "fingertip_error", "total_movement", "movement_ef
 def full_run(tmp_path_factory):
     """The CLI end to end, pictures included; render.render_rollouts (which records rollouts
     anew) is counted: the study's own recording should serve every picture."""
-    import mjxgrasp.render
+    import mjxgrasp.viz.render
 
     calls = []
-    real = mjxgrasp.render.render_rollouts
+    real = mjxgrasp.viz.render.render_rollouts
     mp = pytest.MonkeyPatch()
-    mp.setattr(mjxgrasp.render, "render_rollouts", lambda *a, **k: calls.append(a) or real(*a, **k))
+    mp.setattr(mjxgrasp.viz.render, "render_rollouts", lambda *a, **k: calls.append(a) or real(*a, **k))
     out = tmp_path_factory.mktemp("sweep") / "full"
     assert main([*CLI, "--out", str(out)]) == 0
     mp.undo()
@@ -212,7 +212,7 @@ def fake_runs(tmp_path_factory):
     Ctrl-C) and resumed. Returns (full, resumed, chunks after the interrupt, their rows)."""
     from fakes import fake_evaluate
 
-    from mjxgrasp import study
+    from mjxgrasp.study import run as study
 
     mp = pytest.MonkeyPatch()
     mp.setattr(study, "_evaluate", fake_evaluate)
@@ -286,8 +286,8 @@ def test_figures_are_pngs(full_run):
 
 
 def test_phase_pictures(full_run):
-    """One strip per size and outcome that occurred (mjxgrasp.render.render_study)."""
-    from mjxgrasp.render import size_tag
+    """One strip per size and outcome that occurred (mjxgrasp.viz.render.render_study)."""
+    from mjxgrasp.viz.render import size_tag
 
     rows = read_results(full_run)
     want = set()
@@ -319,14 +319,14 @@ def test_engine_check_in_summary(full_run):
 
 
 def test_rendering_failure_only_warns(tmp_path, monkeypatch):
-    import mjxgrasp.render
-    from mjxgrasp.offscreen import RenderError
-    from mjxgrasp.study import _render_pictures
+    import mjxgrasp.viz.render
+    from mjxgrasp.viz.offscreen import RenderError
+    from mjxgrasp.study.finish import _render_pictures
 
     def no_gl(*a, **k):
         raise RenderError("no OpenGL context")
 
-    monkeypatch.setattr(mjxgrasp.render, "render_study", no_gl)
+    monkeypatch.setattr(mjxgrasp.viz.render, "render_study", no_gl)
     with pytest.warns(RuntimeWarning, match="no phase pictures"):
         _render_pictures(tmp_path, {}, GraspConfig(), None)
 
@@ -374,7 +374,7 @@ def test_a_cylinder_study_names_its_shape_and_parameters(tmp_path, monkeypatch, 
     the fake rollout: the bookkeeping is what this tests)."""
     from fakes import fake_evaluate
 
-    from mjxgrasp import study
+    from mjxgrasp.study import run as study
 
     monkeypatch.setattr(study, "_evaluate", fake_evaluate)
     out = tmp_path / "cyl"
@@ -399,8 +399,8 @@ def test_a_cylinder_study_names_its_shape_and_parameters(tmp_path, monkeypatch, 
 
 
 def test_shape_size_specs():
-    from mjxgrasp.objects import SHAPES
-    from mjxgrasp.sizespec import parse_shape_sizes
+    from mjxgrasp.model.objects import SHAPES
+    from mjxgrasp.model.sizespec import parse_shape_sizes
 
     cyl = parse_shape_sizes("r=0.02:0.03:3,h=0.1/0.15", SHAPES["cylinder"])
     np.testing.assert_allclose(cyl[:, 0], [0.04, 0.04, 0.05, 0.05, 0.06, 0.06])  # radius slowest
@@ -417,8 +417,8 @@ def test_shape_size_specs():
 def test_a_mesh_study_has_the_hulls_one_size(tmp_path, monkeypatch):
     from fakes import fake_evaluate
 
-    from mjxgrasp import study
-    from mjxgrasp.scene import load_scene
+    from mjxgrasp.study import run as study
+    from mjxgrasp.model.scene import load_scene
 
     monkeypatch.setattr(study, "_evaluate", fake_evaluate)
     out = tmp_path / "mug"

@@ -21,8 +21,8 @@ import jax.numpy as jnp  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 import mjxgrasp as mg  # noqa: E402
-from mjxgrasp import warp_backend as wb  # noqa: E402
-from mjxgrasp.contacts import hand_contacts  # noqa: E402
+from mjxgrasp.sim import warp_backend as wb  # noqa: E402
+from mjxgrasp.sim.contacts import hand_contacts  # noqa: E402
 
 from batches import NOMINAL, THICK  # noqa: E402
 
@@ -166,13 +166,12 @@ def test_overflow_is_detected(scene):
 
 def test_overflow_warning():
     """evaluate_grasp warns with the count of overflowed rollouts, and stays quiet without."""
-    from mjxgrasp import evaluate
+    from mjxgrasp.batch import evaluate
 
     cfg = mg.GraspConfig(impl="warp", warp_contacts=2)
-    required = [f.name for f in dataclasses.fields(evaluate.GraspResult)
+    required = [f.name for f in dataclasses.fields(mg.GraspResult)
                 if f.default is dataclasses.MISSING]
-    res = evaluate.GraspResult(**{f: np.zeros(2) for f in required},
-                               overflow=np.array([True, False]))
+    res = mg.GraspResult(**{f: np.zeros(2) for f in required}, overflow=np.array([True, False]))
     with pytest.warns(RuntimeWarning, match="1 of 2 rollouts overflowed"):
         evaluate._warn_overflow(res, cfg)
     with warnings.catch_warnings():
@@ -183,7 +182,7 @@ def test_overflow_warning():
 def test_force_test_overflow_folds_into_the_verdicts():
     """A world whose force test overflowed (the test is its own compiled stage) gets a diverged
     world's verdicts; the others keep theirs (batched arrays, as evaluate folds them)."""
-    from mjxgrasp.rollout import fold_force_overflow
+    from mjxgrasp.sim.force_test import fold_force_overflow
 
     ok = np.array([True, True, True])
     out = dict(overflow=np.zeros(3, bool), diverged=np.array([False, False, True]),

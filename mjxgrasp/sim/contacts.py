@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from mjxgrasp.scene import Scene
+from mjxgrasp.model.scene import Scene
 
 
 class HandContacts(NamedTuple):

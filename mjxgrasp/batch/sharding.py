@@ -7,7 +7,7 @@ the padding is dropped from the results. With one device nothing is sharded and 
 the plain jitted one.
 
 Processes never exchange data: in a multi-host study each process evaluates its own slice of
-the (size, seed) pairs on its local devices (mjxgrasp.multihost, mjxgrasp.sweep).
+the (size, seed) pairs on its local devices (mjxgrasp.batch.multihost, mjxgrasp.sweep).
 """
 
 from __future__ import annotations

@@ -30,8 +30,16 @@ from mjxgrasp.constants import (
     WRIST_JOINTS,
 )
 from mjxgrasp.errors import InputError, SceneError
-from mjxgrasp.objects import (SHAPES, MeshShape, Shape, compile_with_object, extents_of_geom,
-                              mesh_object, mesh_source, shape_of_geom)
+from mjxgrasp.model.objects import (
+    SHAPES,
+    MeshShape,
+    Shape,
+    compile_with_object,
+    extents_of_geom,
+    mesh_object,
+    mesh_source,
+    shape_of_geom,
+)
 
 # Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
 PALM = 5
@@ -42,7 +50,7 @@ def default_scene_path() -> pathlib.Path:
     try:
         return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / "scene.xml"))
     except ModuleNotFoundError:  # running from a source tree that was not pip-installed
-        return pathlib.Path(__file__).resolve().parents[1] / "models" / "scene.xml"
+        return pathlib.Path(__file__).resolve().parents[2] / "models" / "scene.xml"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

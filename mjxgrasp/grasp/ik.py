@@ -26,8 +26,8 @@ from mujoco import mjx
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.errors import InputError
-from mjxgrasp.finger_kinematics import tip_kinematics
-from mjxgrasp.scene import Scene
+from mjxgrasp.model.finger_kinematics import tip_kinematics
+from mjxgrasp.model.scene import Scene
 
 _LAMBDA0 = 1e-4  # m^2, initial damping (J J^T is ~1e-2 m^2 for a 0.1 m finger)
 _LAMBDA_MIN, _LAMBDA_MAX = 1e-9, 1e2

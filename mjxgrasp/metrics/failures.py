@@ -116,7 +116,7 @@ def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:
     unknown = [n for n in names if n not in _REGISTRY]
     if unknown:
         raise ConfigError(f"GraspConfig.checks names unregistered checks {unknown}; registered: "
-                          f"{sorted(_REGISTRY)} (mjxgrasp.failures.register_check)")
+                          f"{sorted(_REGISTRY)} (mjxgrasp.metrics.failures.register_check)")
     return tuple(_REGISTRY[n] for n in names)
 
 

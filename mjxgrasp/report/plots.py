@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mjxgrasp.columns import AXES, SIZE_COLUMNS, finger_array, finger_axis_array, n_rows
 from mjxgrasp.constants import FINGERS
-from mjxgrasp.report import PAPER_TABLE1
-from mjxgrasp.results import read_results, read_trajectories
-from mjxgrasp.stats import finite_mean, finite_std, size_groups, wilson_interval
+from mjxgrasp.report.columns import (AXES, PARAMETER_COLUMNS, SIZE_COLUMNS, finger_array,
+                                     finger_axis_array, n_rows, parameter_columns)
+from mjxgrasp.report.results import read_results, read_trajectories
+from mjxgrasp.report.stats import finite_mean, finite_std, size_groups, wilson_interval
+from mjxgrasp.report.tables import PAPER_TABLE1
 
 DPI = 110
 FINGER_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd")
@@ -145,8 +146,22 @@ def plot_errors(rows: Mapping, path) -> Path:
     return _save(fig, path)
 
 
-def _size_stats(rows: Mapping):
-    sizes = np.stack([np.asarray(rows[c], dtype=np.float64) for c in SIZE_COLUMNS], axis=1)
+def _plot_axes(rows: Mapping) -> tuple[list[str], list[tuple[str, float, str]]]:
+    """The columns success is plotted against and their (label, factor, unit): a shape's
+    parameters (radius, height, mesh scale) where results.csv has them, else the box's sides."""
+    params = parameter_columns(rows)
+    if params:
+        return params, [PARAMETER_COLUMNS[c] for c in params]
+    return list(SIZE_COLUMNS), [(f"object size {a}", 1000.0, "mm") for a in AXIS_LABELS]
+
+
+def _fmt(v: float, axis: tuple[str, float, str], digits: int = 1) -> str:
+    label, factor, unit = axis
+    return f"{factor * v:.{digits}f}" + (f" {unit}" if unit else "")
+
+
+def _size_stats(rows: Mapping, cols):
+    sizes = np.stack([np.asarray(rows[c], dtype=np.float64) for c in cols], axis=1)
     unique, inverse = size_groups(sizes)
     success = np.asarray(rows["success"])
     success = success if success.dtype.kind == "b" else np.nan_to_num(success.astype(np.float64)) > 0.5
@@ -156,18 +171,24 @@ def _size_stats(rows: Mapping):
     return unique, n, k / np.maximum(n, 1), np.atleast_1d(low), np.atleast_1d(high)
 
 
+def _axis_title(axis: tuple[str, float, str]) -> str:
+    return axis[0] + (f" ({axis[2]})" if axis[2] else "")
+
+
 def plot_success_vs_size(rows: Mapping, path, map_path=None) -> list[Path]:
-    """Success rate with 95% Wilson intervals against object size. One varying axis: against
-    that axis (mm); two: against the first, one line per value of the second, plus a heat map
-    at map_path (if given); one size or three varying axes: against the size index."""
+    """Success rate with 95% Wilson intervals against object size, or against the shape's
+    parameters (radius, height, mesh scale) for a study of another shape than the box. One
+    varying axis: against it; two: against the first, one line per value of the second, plus a
+    heat map at map_path (if given); one size or three varying axes: against the size index."""
     fig = Figure(figsize=(7, 4.2), layout="constrained")
     ax = fig.subplots()
     written = []
     if "success" not in rows or n_rows(rows) == 0:
         _no_data(ax, "success data")
         return [_save(fig, path)]
-    unique, n, rate, low, high = _size_stats(rows)
-    varying = [i for i in range(3) if len(np.unique(unique[:, i])) > 1]
+    cols, axes = _plot_axes(rows)
+    unique, n, rate, low, high = _size_stats(rows, cols)
+    varying = [i for i in range(len(cols)) if len(np.unique(unique[:, i])) > 1]
 
     def errbar(xs, sel, **kw):
         ax.errorbar(xs, 100 * rate[sel], yerr=100 * np.stack([rate[sel] - low[sel], high[sel] - rate[sel]]),
@@ -176,36 +197,40 @@ def plot_success_vs_size(rows: Mapping, path, map_path=None) -> list[Path]:
     if len(varying) in (1, 2):
         a = varying[0]
         if len(varying) == 1:
-            errbar(1000 * unique[:, a], np.arange(len(unique)))
+            errbar(axes[a][1] * unique[:, a], np.arange(len(unique)))
         else:
             b = varying[1]
             values = np.unique(unique[:, b])
             for v in values:
                 sel = np.nonzero(unique[:, b] == v)[0]
-                errbar(1000 * unique[sel, a], sel, label=f"{AXES[b]} = {1000 * v:.1f} mm")
+                errbar(axes[a][1] * unique[sel, a], sel, label=f"{axes[b][0]} = {_fmt(v, axes[b])}")
             if len(values) <= 8:
                 ax.legend(fontsize=8)
-        ax.set_xlabel(f"object size {AXIS_LABELS[a]} (mm)")
+        ax.set_xlabel(_axis_title(axes[a]))
     else:
         idx = np.arange(len(unique))
         errbar(idx, idx)
         if len(unique) <= 20:
-            labels = ["×".join(f"{1000 * v:.0f}" for v in s) for s in unique]
+            labels = ["×".join(f"{f * v:.3g}" for v, (_, f, _) in zip(s, axes)) for s in unique]
             ax.set_xticks(idx, labels, rotation=30 if len(unique) > 1 else 0, fontsize=8)
-        ax.set_xlabel("object size x × y × z (mm)")
+        names = " × ".join(a[0].removeprefix("object size ").split(" (")[0] for a in axes)
+        ax.set_xlabel(f"{names} ({axes[0][2]})" if axes[0][2] else names)
         if len(unique) == 1:
             ax.set_xlim(-1, 1)
     ax.set_ylim(-3, 103)
     ax.set_ylabel("success rate (%)")
     ax.grid(alpha=0.3)
-    ax.set_title(f"Success rate vs object size ({int(n.sum())} rollouts, 95% Wilson intervals)", fontsize=10)
+    what = "object size" if cols == list(SIZE_COLUMNS) else " and ".join(a[0] for a in axes)
+    ax.set_title(f"Success rate vs {what} ({int(n.sum())} rollouts, 95% Wilson intervals)",
+                 fontsize=10)
     written.append(_save(fig, path))
     if len(varying) == 2 and map_path is not None:
-        written.append(_plot_success_map(unique, rate, n, varying, map_path))
+        written.append(_plot_success_map(unique, rate, n, [axes[i] for i in varying], varying,
+                                         map_path))
     return written
 
 
-def _plot_success_map(unique, rate, n, varying, path) -> Path:
+def _plot_success_map(unique, rate, n, axes, varying, path) -> Path:
     a, b = varying
     xs, ys = np.unique(unique[:, a]), np.unique(unique[:, b])
     grid = np.full((len(ys), len(xs)), np.nan)
@@ -215,10 +240,10 @@ def _plot_success_map(unique, rate, n, varying, path) -> Path:
     ax = fig.subplots()
     im = ax.imshow(100 * grid, origin="lower", vmin=0, vmax=100, cmap="viridis", aspect="auto")
     fig.colorbar(im, ax=ax, label="success rate (%)")
-    ax.set_xticks(np.arange(len(xs)), [f"{1000 * v:.0f}" for v in xs], fontsize=8)
-    ax.set_yticks(np.arange(len(ys)), [f"{1000 * v:.0f}" for v in ys], fontsize=8)
-    ax.set_xlabel(f"object size {AXIS_LABELS[a]} (mm)")
-    ax.set_ylabel(f"object size {AXIS_LABELS[b]} (mm)")
+    ax.set_xticks(np.arange(len(xs)), [f"{axes[0][1] * v:.3g}" for v in xs], fontsize=8)
+    ax.set_yticks(np.arange(len(ys)), [f"{axes[1][1] * v:.3g}" for v in ys], fontsize=8)
+    ax.set_xlabel(_axis_title(axes[0]))
+    ax.set_ylabel(_axis_title(axes[1]))
     if len(xs) * len(ys) <= 144:
         for i in range(len(ys)):
             for j in range(len(xs)):
@@ -248,7 +273,7 @@ def make_all(out_dir, *, strict: bool = False) -> list[Path]:
     if traj is not None and "trajectory" in traj and traj["trajectory"].shape[0]:
         jobs.insert(1, ("trajectories.png", lambda: [plot_trajectories(traj, fig_dir / "trajectories.png")]))
     else:
-        print(f"mjxgrasp.plots: no trajectories in {out_dir} (run with record_trajectory=True); "
+        print(f"mjxgrasp.report.plots: no trajectories in {out_dir} (run with record_trajectory=True); "
               "skipping trajectories.png", file=sys.stderr)
     written: list[Path] = []
     for name, job in jobs:
@@ -257,5 +282,5 @@ def make_all(out_dir, *, strict: bool = False) -> list[Path]:
         except Exception as exc:  # a broken figure must not lose the rest of the run's output
             if strict:
                 raise
-            warnings.warn(f"mjxgrasp.plots: could not draw {name}: {exc!r}")
+            warnings.warn(f"mjxgrasp.report.plots: could not draw {name}: {exc!r}")
     return written

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write
-from mjxgrasp.columns import KEY_COLUMNS, SIZE_COLUMNS, finger_array, n_rows
 from mjxgrasp.constants import FINGERS
-from mjxgrasp.stats import finite_mean, finite_std, rate_summary, size_groups
+from mjxgrasp.report.columns import (KEY_COLUMNS, SIZE_COLUMNS, finger_array, n_rows,
+                                     parameter_columns)
+from mjxgrasp.report.stats import finite_mean, finite_std, rate_summary, size_groups
 
 # The paper's Table I (shared/ANCHORS.md): "Contact-based Grasp Control and Inverse Kinematics
 # for a Five-fingered Robotic Hand", PyBullet, DexHand v2, YCB cracker box. Reference numbers of
@@ -109,7 +110,8 @@ def summarize(rows: Mapping, config, versions: Mapping, device: str, wall_time_s
     counts). versions: {"mjxgrasp", "mujoco", "mujoco-mjx", "jax", ...}. device: text.
     Keys: config, versions, device, wall_time_s, rollouts_per_s, n_rollouts, overall, sizes.
     Each sizes entry (sorted by x, y, z): size [x, y, z] m, n, successes, success_rate, ci_low,
-    ci_high (95% Wilson), means {column: mean of finite values; bools as fractions},
+    ci_high (95% Wilson), parameters {radius, height or scale: value}
+    (another shape than the box only), means {column: mean of finite values; bools as fractions},
     nonfinite {column: count of non-finite values, only where > 0}, failures (failure_counts).
     Write it with results.write_json (NaN -> null).
     """
@@ -121,6 +123,9 @@ def summarize(rows: Mapping, config, versions: Mapping, device: str, wall_time_s
         for g, size in enumerate(unique):
             sel = inverse == g
             entry = {"size": [float(v) for v in size]}
+            params = parameter_columns(rows)
+            if params:  # another shape than the box: its parameters (radius, height, scale)
+                entry["parameters"] = {c: float(rows[c][sel][0]) for c in params}
             entry.update(_group_entry({k: v[sel] for k, v in rows.items()}, cfg, failure_names))
             sizes.append(entry)
     return {

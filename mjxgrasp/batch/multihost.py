@@ -3,7 +3,7 @@
 JAX's own machinery does the coordination: `jax.distributed.initialize` connects the processes
 (auto-detected under SLURM and Open MPI, or given a coordinator address) and gives each its
 process index. Processes exchange no arrays: each evaluates a contiguous slice of the study's
-(size, seed) pairs on its local devices (mjxgrasp.sharding) and writes its own results part;
+(size, seed) pairs on its local devices (mjxgrasp.batch.sharding) and writes its own results part;
 the barrier only says when every part is complete, so that process 0 can merge them.
 """
 

@@ -41,7 +41,7 @@ import numpy as np
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGERS
 from mjxgrasp.errors import ConfigError, SceneError
-from mjxgrasp.scene import Scene, mjx_model_of
+from mjxgrasp.model.scene import Scene, mjx_model_of
 
 FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
 # Thumb start: curled over the top and down beyond the far face. It is the collision-free

@@ -24,7 +24,7 @@ import numpy as np
 
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.errors import SceneError
-from mjxgrasp.scene import Scene
+from mjxgrasp.model.scene import Scene
 
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 

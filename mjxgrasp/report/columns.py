@@ -16,11 +16,20 @@ from collections.abc import Mapping
 import numpy as np
 
 from mjxgrasp.constants import FINGERS
-from mjxgrasp.stats import round_sizes
+from mjxgrasp.report.stats import round_sizes
 
 AXES = ("x", "y", "z")
 SIZE_COLUMNS = ("size_x", "size_y", "size_z")
 KEY_COLUMNS = (*SIZE_COLUMNS, "seed")
+# Columns a study of another shape than the box adds (model.objects.Shape.values, MeshShape):
+# name -> (axis label, factor from the stored SI value, unit)
+PARAMETER_COLUMNS = {"radius": ("radius", 1000.0, "mm"), "height": ("height", 1000.0, "mm"),
+                     "scale": ("mesh scale", 1.0, "")}
+
+
+def parameter_columns(rows) -> list[str]:
+    """The shape parameter columns that rows (results.csv) hold, in PARAMETER_COLUMNS' order."""
+    return [c for c in PARAMETER_COLUMNS if c in rows]
 
 # Preferred column order for the known fields; unknown fields follow in the order given.
 SCALAR_ORDER = (

@@ -31,7 +31,7 @@ import mujoco
 from mujoco import mjx
 
 from mjxgrasp.errors import BackendError
-from mjxgrasp.scene import Scene
+from mjxgrasp.model.scene import Scene
 
 # MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
 # njmax_nnz, broadphase and narrowphase > naconmax, CCD > naccdmax). The solver's iteration
@@ -68,7 +68,7 @@ def resolve_impl(cfg):
 def warp_model(scene: Scene, physics: str = "paper") -> mjx.Model:
     """The scene's MJX-Warp model (float32) under physics profile `physics` on this process's
     first local device."""
-    from mjxgrasp.physics import physics_mj_model  # noqa: PLC0415
+    from mjxgrasp.model.physics import physics_mj_model  # noqa: PLC0415
 
     require_warp()
     with jax.ensure_compile_time_eval():

@@ -134,7 +134,7 @@ def parse_shape_sizes(token: str, shape) -> np.ndarray:
     a cylinder's or capsule's `radius=...,height=...` or `r=...,h=...`, a sphere's `r=...`,
     a box's `x=...,y=...,z=...`), VALUES as in parse_grid; every combination, the first
     parameter slowest. Parameters not named keep the shape's default size (objects.NOMINAL)."""
-    from mjxgrasp.objects import NOMINAL  # noqa: PLC0415
+    from mjxgrasp.model.objects import NOMINAL  # noqa: PLC0415
 
     given = {}
     for part in token.split(","):

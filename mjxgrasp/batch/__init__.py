@@ -1,0 +1,2 @@
+"""Batches: evaluate_grasp over worlds (evaluate, result), device sharding, multi-host runs.
+Imports sim and everything below."""

@@ -1,0 +1,229 @@
+"""evaluate_grasp: thousands of grasp attempts in one jit-compiled, vmapped MJX call."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.batch.result import GraspResult
+from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index, place, round_up
+from mjxgrasp.batch.stages import (
+    DYNAMIC_FIELDS,
+    compiled_force_test,
+    compiled_plan,
+    compiled_simulation,
+    plan_config,
+)
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import BackendError, ConfigError, InputError
+from mjxgrasp.grasp.planner import strategy_scene
+from mjxgrasp.metrics.failures import checks_of
+from mjxgrasp.metrics.margin import fragile, verdict_margin
+from mjxgrasp.model.scene import Scene, validate_sizes
+from mjxgrasp.sim.force_test import fold_force_overflow
+from mjxgrasp.sim.warp_backend import resolve_impl
+from mjxgrasp.sim.world import contact_friction
+
+
+def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh):
+    """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
+    of at most _plan_chunk() worlds per device so that one compiled shape serves every larger
+    batch. Each call takes the next rows of every device's block, so the result keeps the
+    block layout that the simulation stage is split by."""
+    fn = compiled_plan(scene, plan_config(cfg), mesh)
+    n_dev = mesh_size(mesh)
+    per = size.shape[0] // n_dev
+    c = _plan_chunk()
+    if per <= c or per % c:
+        return fn(place(size, mesh, True))
+    blocks = np.arange(size.shape[0]).reshape(n_dev, per)
+    idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
+    outs = [fn(place(size[ix], mesh, True)) for ix in idx]
+    order = np.argsort(np.concatenate(idx))
+    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[order], *outs)
+
+
+def _plan_chunk() -> int:
+    """Worlds per device in one call of the planning stage: 4096 (8 on the CPU backend)."""
+    return 8 if jax.default_backend() == "cpu" else 4096
+
+
+def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
+         record_controls: bool = False):
+    """The compiled rollout on n >= B worlds (the B real ones, then repeats), spread over the
+    local devices; returns the outputs of the B real worlds."""
+    mesh = local_mesh()
+    n_dev = mesh_size(mesh)
+    chunk = _cpu_chunk() * n_dev
+    if chunk and jax.default_backend() == "cpu" and n > chunk:
+        outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls)
+                for i in range(0, size.shape[0], chunk)]
+        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    b = size.shape[0]
+    pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
+    size_n = size[pad].astype(dtype)
+    out = _simulate(scene, size_n, seed[pad], _plan(scene, size_n, cfg, mesh), cfg, mesh,
+                    record_controls)
+    return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
+
+
+def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: GraspConfig,
+              mesh, record_controls: bool = False):
+    """The compiled simulation stage on every row of size (n, 3) with its plan (_plan), then
+    (cfg.force_test) the compiled force test stage from the final states."""
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    static = resolve_impl(cfg).replace(**{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
+    size = place(np.asarray(size, dtype), mesh, True)
+    friction = place(contact_friction(cfg).astype(dtype), mesh, False)
+    mass = place(np.asarray(cfg.object_mass, dtype), mesh, False)
+    # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
+    # nothing next to a step there, and a second compile of the rollout costs minutes.
+    record = record_controls or jax.default_backend() == "cpu"
+    out = compiled_simulation(scene, static.replace(force_test=False), record, mesh)(
+        size, place(np.asarray(seed).astype(np.uint32), mesh, True), planned, friction, mass)
+    res, state = out[:2]
+    if cfg.force_test:
+        force = compiled_force_test(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
+                                                     friction, mass)
+        res = _with_force_test(res, force)
+    return (res, out[2]) if record_controls else res
+
+
+def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
+    """res with the force test's fields; under impl="warp" a world whose test overflowed a
+    buffer gets every verdict a diverged world gets (rollout.fold_force_overflow)."""
+    fields = dict(force_margin=force["force_margin"], wrench_test_passed=force["wrench_test_passed"])
+    if "force_overflow" not in force:
+        return dataclasses.replace(res, **fields)
+    out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
+    return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
+
+
+def _cpu_chunk() -> int:
+    """Worlds per device and call on the CPU backend (MJXGRASP_CPU_CHUNK, default 8; 0: no limit).
+
+    With jax 0.10.2 on a 2-core CPU, executing the compiled rollout for 16 or more worlds per
+    call hung for good right after the compile (every thread in a futex wait; single-threaded
+    Eigen did not help), while 8 worlds never did; so larger CPU batches run as several calls
+    of 8, which costs nothing on a CPU (the worlds run one after another anyway)."""
+    return int(os.environ.get("MJXGRASP_CPU_CHUNK", "8"))
+
+
+def validate_seeds(seeds, batch: int) -> np.ndarray:
+    """Check seeds: integers of shape (B,) matching the batch; return int64 numpy."""
+    a = np.asarray(seeds)
+    if a.ndim != 1 or a.shape[0] != batch:
+        raise InputError(f"seeds must have shape ({batch},) to match object_size, got {a.shape}")
+    if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+        if not (np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a))
+                and np.all(a == np.round(a))):
+            raise InputError(f"seeds must be integers in [0, 2**31), got dtype {a.dtype}")
+    a = a.astype(np.int64)
+    if np.any(a < 0) or np.any(a >= 2**31):
+        raise InputError("seeds must be integers in [0, 2**31)")
+    return a
+
+
+def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None) -> GraspResult:
+    """Simulate one grasp attempt per (object size, seed) pair, all worlds in one MJX call.
+
+    Args:
+      scene: from load_scene().
+      object_size: (B, 3) full object extents in m, each in [0.01, 0.30]; x is the grasp axis.
+        For the scene's shape (scene.object_shape, objects.py): a box's sides; a cylinder's or
+        capsule's (2 radius, 2 radius, height), a sphere's (2 radius,) x 3.
+      seeds: (B,) integers in [0, 2**31): the seed fixes every random draw of its rollout.
+      cfg: GraspConfig (static: a new config compiles a new function, cached afterwards).
+        impl="warp" runs the physics on MuJoCo Warp (needs warp-lang); a rollout whose
+        contacts overflowed its buffers is flagged in GraspResult.overflow, counted as
+        diverged, and a RuntimeWarning says how many.
+    Returns:
+      GraspResult with leading dimension B.
+    """
+    res, _ = _evaluate(scene, object_size, seeds, cfg)
+    return res
+
+
+def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
+              record_controls: bool = False):
+    """evaluate_grasp's checks and run, with (record_controls) the recording for a C replay:
+    (GraspResult with margins, replay dict of arrays or None)."""
+    cfg = GraspConfig() if cfg is None else cfg
+    if not isinstance(cfg, GraspConfig):
+        raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
+    cfg = resolve_impl(cfg)
+    checks_of(cfg)  # ConfigError for an unregistered check, before anything compiles
+    if cfg.impl == "jax" and not scene.jax_contacts:
+        raise BackendError(
+            f"cfg.impl: MJX-JAX cannot collide the scene's {scene.object_shape} object with "
+            "every hand geom (no cylinder-box function: the palm is a box); run it with "
+            "impl='warp' (MuJoCo Warp, the `warp` extra; CPU or GPU), or grasp a capsule")
+    size = validate_sizes(object_size, shape=scene.shape)
+    seed = validate_seeds(seeds, size.shape[0])
+    scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
+    out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),
+               record_controls)
+    res, replay = out if record_controls else (out, None)
+    if not cfg.record_trajectory:
+        res = dataclasses.replace(res, trajectory=None)
+    _warn_overflow(res, cfg)
+    return with_margins(res, cfg), replay
+
+
+def with_margins(res: GraspResult, cfg: GraspConfig) -> GraspResult:
+    """res with verdict_margin and fragile filled in (mjxgrasp.metrics.margin; cheap, not compiled)."""
+    margin = verdict_margin(res, cfg)
+    return dataclasses.replace(res, verdict_margin=margin, fragile=fragile(res, cfg, margin))
+
+
+def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
+    """A RuntimeWarning when MJX-Warp buffers overflowed in some world (impl="warp")."""
+    if res.overflow is None:
+        return
+    k = int(np.count_nonzero(np.asarray(res.overflow)))
+    if k:
+        warnings.warn(
+            f"impl='warp': {k} of {res.overflow.shape[0]} rollouts overflowed MJX-Warp's contact "
+            f"or constraint buffers (GraspConfig.warp_contacts={cfg.warp_contacts}, "
+            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity: 38 and 252); they are reported "
+            "as diverged (GraspResult.overflow). Raise those settings.",
+            RuntimeWarning, stacklevel=3)
+
+
+def bucket_size(b: int, n_devices: int = 1) -> int:
+    """Batch size actually compiled for b worlds split evenly over n_devices: each device gets
+    a power of two >= 8 worlds, or a multiple of 4096.
+
+    Padding to a few bucket sizes keeps recompilation rare when callers vary B. Bucketing per
+    device keeps each device's program one that a single device also runs: a world's result
+    depends on its (size, seed) and on that per-device batch shape (XLA's float rounding), not on
+    how many devices there are.
+    """
+    per = -(-b // n_devices)
+    per = max(8, 1 << (per - 1).bit_length()) if per <= 4096 else round_up(per, 4096)
+    return per * n_devices
+
+
+def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None, *,
+                    force_test: bool = False):
+    """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks, pictures).
+
+    Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3), object_pos
+    (B, T, 3))): the initial state, the control applied at each of the T steps, the force on the
+    object's centre of mass (xfrc_applied of the object body) and the object's position after
+    each step, as numpy arrays. The force test is not part of the recording; it runs (its own
+    compiled stage, after the recorded rollout) only with force_test=True and cfg.force_test,
+    so that the result is evaluate_grasp's whole result (the sweep records this way when it
+    draws pictures: one compile serves both).
+    """
+    cfg = GraspConfig() if cfg is None else cfg
+    if isinstance(cfg, GraspConfig) and not force_test:
+        cfg = cfg.replace(force_test=False)
+    res, replay = _evaluate(scene, object_size, seeds, cfg, record_controls=True)
+    return res, {k: np.asarray(v) for k, v in replay.items()}

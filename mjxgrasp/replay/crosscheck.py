@@ -1,0 +1,286 @@
+"""MuJoCo C cross-check: replay MJX rollouts in MuJoCo C and compare the verdicts.
+
+    python -m mjxgrasp.replay.crosscheck --sizes 0.06,0.158,0.21 0.05,0.158,0.21 --seeds 4
+
+For each (size, seed) the MJX rollout is recorded (evaluate.record_rollouts: initial state,
+the control at every step and the force on the object), the same model is compiled by MuJoCo C
+at that object size, mass and friction, and the recorded inputs are replayed open loop with
+mujoco.rollout on every host thread. The protocol's checks are then recomputed from the C
+trajectory (contacts at the judged step, the object's rise over the lift, its displacement under
+the perturbation) and compared with MJX's. The grasp plan and IK are shared (they are inputs),
+so the cross-check tests the physics: collision, the constraint solver and integration.
+The force test after the protocol is not replayed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+from collections.abc import Mapping
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
+from mjxgrasp.sim.world import friction_geoms
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.grasp.planner import strategy_scene
+from mjxgrasp.metrics.checks import validate_grasp
+from mjxgrasp.metrics.failures import judge
+from mjxgrasp.model.objects import compile_with_object
+from mjxgrasp.model.physics import apply_physics
+from mjxgrasp.model.scene import Scene, validate_sizes
+from mjxgrasp.sim.rollout import Timeline
+
+STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "paper",
+            torsional: float | None = None, rolling: float | None = None) -> mujoco.MjModel:
+    """The scene compiled by MuJoCo C with the object (its shape's) of full extents `size` (3,) m and
+    mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
+    torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
+    physics profile `physics` (mjxgrasp.model.physics, as MJX gets it); `torsional` / `rolling` (m)
+    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
+    palm is mounted as in scene.mj_model (planner.strategy_scene)."""
+    m = compile_with_object(scene.path, scene.object_shape, size, mass, scene.object_mesh)
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
+    hand = friction_geoms(scene)
+    b0 = m.geom_friction[hand, :1]
+    m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
+    m.geom_friction[hand, 0] = friction
+    for k, v in ((1, torsional), (2, rolling)):
+        if v is not None:
+            m.geom_friction[hand, k] = v
+    return apply_physics(m, physics)
+
+
+def replay_inputs(scene: Scene, models, qpos0, ctrl, force):
+    """mujoco.rollout's inputs for a replay: initial states (B, nstate) (FULLPHYSICS, after
+    mj_forward at qpos0) and controls (B, T, nu + 6 nbody) (ctrl, then xfrc_applied with `force`
+    (B, T, 3) on the object)."""
+    d = mujoco.MjData(models[0])
+    init = []
+    for m, q in zip(models, qpos0):
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        s = np.empty(mujoco.mj_stateSize(m, STATE))
+        mujoco.mj_getState(m, d, s, STATE)
+        init.append(s)
+    b, t = ctrl.shape[:2]
+    xfrc = np.zeros((b, t, models[0].nbody * 6))
+    xfrc[:, :, scene.object_body * 6:scene.object_body * 6 + 3] = force
+    return np.array(init), np.concatenate([ctrl, xfrc], axis=2).astype(np.float64)
+
+
+def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
+    """Open-loop replay in MuJoCo C.
+
+    models: one MjModel per world (c_model); qpos0 (B, nq); ctrl (B, T, nu); force (B, T, 3) on
+    the object's centre of mass. Returns qpos (B, T + 1, nq): the start and the state after each
+    step.
+    """
+    m0 = models[0]
+    init, control = replay_inputs(scene, models, qpos0, ctrl, force)
+    b = control.shape[0]
+    nthread = max(1, min(threads or os.cpu_count() or 1, b))
+    datas = [mujoco.MjData(m0) for _ in range(nthread)]
+    state, _ = mujoco.rollout.rollout(list(models), datas, init, control,
+                                      control_spec=CONTROL)
+    qpos = state[:, :, 1:1 + m0.nq]  # the state vector starts with time
+    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1)
+
+
+def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
+    """Hand-object contacts of MuJoCo C at configuration qpos (nq,): (pos (N, 3), normal into
+    the object (N, 3)), penetrating contacts only."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    mujoco.mj_forward(m, d)
+    pos, nrm = [], []
+    for c in d.contact[:d.ncon]:
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if scene.object_geom not in (g1, g2) or c.dist >= 0:
+            continue
+        hand = g2 if g1 == scene.object_geom else g1
+        if scene.geom_finger[hand] < 0:
+            continue
+        n = np.array(c.frame[:3])
+        pos.append(np.array(c.pos))
+        nrm.append(n if g2 == scene.object_geom else -n)
+    return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
+
+
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
+    """The protocol's checks (failures.py, those of cfg) recomputed from C trajectories qpos
+    (B, T + 1, nq).
+
+    mjx: MJX's GraspResult fields {field: (B, ...)} (at least plan_usable), or plan_usable (B,)
+    bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
+    not given) are MJX's, and so is every field a check reads that the replay does not recompute
+    (it recomputes diverged, contact_count, contact_spread, normal_sum_norm, lift_passed,
+    perturbation_passed, object_rise and max_displacement from positions; normal_sum_norm_force
+    needs contact forces and stays MJX's). Under "lift" the verdict is physical, as MJX's: an
+    unusable plan fails, an IK that merely missed its tolerance does not.
+
+    MJX judges step t on the state it starts from (contacts and positions of step t are those
+    of qpos[:, t]); the indices below follow that.
+    """
+    given = dict(mjx) if isinstance(mjx, Mapping) else {"plan_usable": mjx}
+    given["plan_usable"] = np.asarray(given["plan_usable"], bool)
+    given.setdefault("ik_converged", np.ones_like(given["plan_usable"]))
+    tl = Timeline.of(cfg)
+    oq = scene.object_qpos
+    obj = qpos[:, :, oq:oq + 3]
+    rel = obj - qpos[:, :, scene.wrist_qpos] if cfg.protocol == "lift" else obj
+    judged, pert0 = tl.judge - 1, tl.pert0 - 1
+    algo1 = []
+    for m, q in zip(models, qpos[:, judged]):
+        pos, nrm = c_contacts(scene, m, q)
+        n = max(len(pos), 1)
+        mask = np.arange(n) < len(pos)
+        pos = np.concatenate([pos, np.zeros((n - len(pos), 3))])
+        nrm = np.concatenate([nrm, np.zeros((n - len(nrm), 3))])
+        v = validate_grasp(pos, nrm, mask, cfg)
+        algo1.append((int(v.count), float(v.spread), float(v.normal_sum_norm)))
+    count, spread, normal_sum = (np.array(a) for a in zip(*algo1)) if algo1 else (
+        np.zeros(0, int), np.zeros(0), np.zeros(0))
+    finite = np.all(np.isfinite(qpos), axis=(1, 2))
+    disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
+    rise = obj[:, pert0, 2] - obj[:, judged, 2]
+    lift = ((rise >= cfg.lift_height - cfg.max_lift_slip) & finite if cfg.protocol == "lift"
+            else np.zeros_like(finite))
+    chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
+        else normal_sum
+    out = dict(diverged=~finite, contact_count=count, contact_spread=spread,
+               normal_sum_norm=normal_sum,
+               grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
+               & (chosen <= cfg.max_normal_sum),
+               lift_passed=lift, perturbation_passed=(disp <= cfg.max_displacement) & finite,
+               object_rise=rise, max_displacement=disp)
+    success, failure = judge({**given, **out}, cfg)
+    return dict(success=success, failure=failure, **out)
+
+
+@dataclasses.dataclass(frozen=True)
+class CrossCheck:
+    """Agreement of MJX and MuJoCo C on the same rollouts.
+
+    n: rollouts compared. agreement: fraction with the same protocol verdict (success).
+    field_agreement: {verdict field: fraction equal} (success, grasp_valid, lift_passed,
+    perturbation_passed, contact_count). max_object_deviation: largest distance between the
+    object's MJX and C positions over all steps and rollouts, m. mjx / c: per-rollout verdicts
+    {field: (n,) array} (mjx also holds MJX's fragile, verdict_margin, hold_contacts and failure).
+    deviation: (n,) largest object distance per rollout, m.
+    """
+
+    n: int
+    agreement: float
+    field_agreement: dict
+    max_object_deviation: float
+    mjx: dict
+    c: dict
+    deviation: np.ndarray
+
+    def summary(self) -> dict:
+        """JSON-ready summary (no per-rollout arrays except the disagreeing indices)."""
+        bad = np.flatnonzero(self.mjx["success"] != self.c["success"]).tolist()
+        return dict(n=self.n, agreement=self.agreement, field_agreement=self.field_agreement,
+                    max_object_deviation_m=self.max_object_deviation, disagreeing=bad)
+
+
+def agreement_summary(size, seed, mjx: dict, c: dict, deviation) -> dict:
+    """JSON-ready agreement of MJX and MuJoCo C on replayed rollouts: size (B, 3) m, seed (B,),
+    mjx {GraspResult field: (B,)} (with fragile where computed), c (c_verdicts), deviation (B,)
+    largest object distance, m. Keys: n, agreement (success), disagreeing [{size, seed,
+    mjx_success, c_success, fragile}], fragile (flagged rollouts), agreement_unflagged (None
+    when every rollout is flagged), max_object_deviation_m (over the agreeing rollouts)."""
+    ms, cs = np.asarray(mjx["success"], bool), np.asarray(c["success"], bool)
+    flag = np.asarray(mjx.get("fragile", np.zeros_like(ms)), bool)
+    same = ms == cs
+    dev = np.asarray(deviation, float)
+    return dict(
+        n=int(len(ms)), agreement=float(same.mean()) if len(ms) else None,
+        disagreeing=[dict(size=[float(v) for v in size[i]], seed=int(seed[i]),
+                          mjx_success=bool(ms[i]), c_success=bool(cs[i]), fragile=bool(flag[i]))
+                     for i in np.flatnonzero(~same)],
+        fragile=int(flag.sum()),
+        agreement_unflagged=float(same[~flag].mean()) if (~flag).any() else None,
+        max_object_deviation_m=float(dev[same].max(initial=0.0)))
+
+
+FIELDS = ("success", "grasp_valid", "lift_passed", "perturbation_passed", "contact_count")
+
+
+def crosscheck(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
+               threads: int | None = None) -> CrossCheck:
+    """Run the rollouts (object_size (B, 3) m, seeds (B,)) in MJX, replay them in MuJoCo C and
+    compare (see the module docstring). Returns a CrossCheck."""
+
+    cfg = GraspConfig() if cfg is None else cfg
+    size = validate_sizes(object_size, shape=scene.shape)
+    seed = validate_seeds(seeds, size.shape[0])
+    res, rec = record_rollouts(scene, size, seed, cfg)  # mounts the hand for the strategy
+    return crosscheck_recorded(scene, size, cfg, res.to_numpy(), rec, threads)
+
+
+def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: dict,
+                        threads: int | None = None) -> CrossCheck:
+    """crosscheck of rollouts already recorded by evaluate.record_rollouts(scene, size, ...,
+    cfg): res its GraspResult.to_numpy(), rec its replay dict; size (B, 3) m as recorded."""
+    scene = strategy_scene(scene, cfg.grasp_strategy)
+    size = validate_sizes(size, shape=scene.shape)
+    vol = scene.shape.volume
+    masses = [cfg.object_mass if cfg.mass_policy == "fixed" else
+              cfg.object_mass * float(vol(s) / vol(np.asarray(scene.nominal_size))) for s in size]
+    models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
+                      cfg.rolling_friction) for s, mass in zip(size, masses)]
+    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
+    c = c_verdicts(scene, cfg, models, qpos, res)
+    oq = scene.object_qpos
+    dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
+    dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
+    mjx = {f: res[f] for f in FIELDS + ("fragile", "verdict_margin", "hold_contacts", "failure")}
+    agree = {f: float(np.mean(mjx[f] == c[f])) for f in FIELDS}
+    return CrossCheck(n=len(size), agreement=agree["success"], field_agreement=agree,
+                      max_object_deviation=float(dev.max()), mjx=mjx, c=c, deviation=dev)
+
+
+def main(argv=None) -> int:
+    from mjxgrasp.model.scene import load_scene
+    from mjxgrasp.model.sizespec import parse_sizes
+
+    p = argparse.ArgumentParser(prog="python -m mjxgrasp.replay.crosscheck", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", nargs="+", default=["0.06,0.158,0.21"],
+                   help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
+    p.add_argument("--seeds", type=int, default=8, help="seeds per size (0..N-1)")
+    p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
+    p.add_argument("--friction", type=float, default=GraspConfig.friction)
+    p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
+    p.add_argument("--out", help="write the summary as JSON here")
+    a = p.parse_args(argv)
+    sizes = parse_sizes(a.sizes)
+    size = np.repeat(sizes, a.seeds, axis=0)
+    seeds = np.tile(np.arange(a.seeds), len(sizes))
+    cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass)
+    r = crosscheck(load_scene(), size, seeds, cfg)
+    s = r.summary()
+    print(f"MJX vs MuJoCo C on {r.n} rollouts: verdict agreement {r.agreement:.3f}; "
+          + ", ".join(f"{k} {v:.3f}" for k, v in r.field_agreement.items())
+          + f"; largest object deviation {1000 * r.max_object_deviation:.2f} mm")
+    if a.out:
+        with open(a.out, "w") as f:
+            json.dump(s, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

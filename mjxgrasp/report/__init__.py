@@ -1,0 +1,1 @@
+"""Reports: statistics, result columns and files, tables, plots. Imports only the base."""

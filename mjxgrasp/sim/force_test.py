@@ -1,0 +1,85 @@
+"""The six-axis force test stage (metrics/wrench.py's force_test) of one world, started from its
+rollout's final state; evaluate.py compiles it apart from the rollout."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.metrics.failures import FAILURE_CODES
+from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_test
+from mjxgrasp.model.scene import BATCHED_FIELDS, Scene
+from mjxgrasp.sim.rollout import MAX_SPEED
+from mjxgrasp.sim.warp_backend import (
+    WarpSim,
+    buffer_overflow,
+    empty_data,
+    freeze_state,
+    tile_fields,
+)
+
+
+def holds_object(cfg: GraspConfig, lift_passed: jax.Array, diverged: jax.Array) -> jax.Array:
+    """Whether the force test applies to a world (any shape): under "lift" the object must be
+    in the hand after the lift; under "paper" it rests on the table. A diverged world never."""
+    return ~diverged & (lift_passed if cfg.protocol == "lift" else True)
+
+
+def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
+                     lift_passed: jax.Array, diverged: jax.Array, sim: WarpSim | None = None):
+    """The six-axis force test (wrench.py) of one world from its rollout's final state.
+
+    `state` is rollout's `final_state` (qpos, qvel, act, qacc_warmstart, time, ctrl): everything
+    MuJoCo computes a step from, so the test starts where the rollout ended; it is compiled
+    apart from the rollout, and a config without the test shares the rollout's compile.
+    Under "lift" an object that is not in the hand (lift failed) holds nothing: margins 0, test
+    failed; under "paper" the object is on the table, which takes part (a push down always holds).
+
+    Under impl="warp" (`sim`) the six copies of a world are six MJX-Warp worlds: they step in
+    Data with 6 x naconmax contact slots, each with its own copy of the world's object fields.
+    Returns dict(force_margin (6,) N, wrench_test_passed () bool[, force_overflow () bool: a
+    copy overflowed a buffer, under warp]).
+    """
+    obj_q = scene.object_qpos
+    wrist = np.asarray(scene.wrist_qpos)
+
+    def rel(q):  # the object relative to the hand under "lift", to the world on the table
+        p = q[obj_q:obj_q + 3]
+        return p - q[wrist] if cfg.protocol == "lift" else p
+
+    weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
+    args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
+            cfg.force_steps, cfg.force_slip, MAX_SPEED)
+    ok = holds_object(cfg, lift_passed, diverged)
+    if sim is None:
+        margin, passed = force_test(m, mjx.make_data(m).replace(**state), *args)
+        extra = {}
+    else:
+        n = len(DIRECTION_VECTORS)
+        d = empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax).replace(**state)
+        m6, axes = tile_fields(m, BATCHED_FIELDS, n)
+        margin, passed, over = force_test(m6, d, *args, model_axes=axes,
+                                          overflow_fn=buffer_overflow, freeze_fn=freeze_state)
+        extra = dict(force_overflow=jnp.any(over))
+    return dict(force_margin=jnp.where(ok, margin, 0.0),
+                wrench_test_passed=ok & jnp.all(passed), **extra)
+
+
+def fold_force_overflow(out: dict, over) -> dict:
+    """Mark worlds whose force test overflowed MJX-Warp's buffers (over (...) bool, out's fields
+    of the same leading shape) as overflowed and diverged, with every verdict a diverged world
+    gets (the trajectory up to the test is kept)."""
+    over = over & ~out["diverged"]
+    out = dict(out)
+    out["overflow"] = out["overflow"] | over
+    out["diverged"] = out["diverged"] | over
+    for k in ("success", "perturbation_passed", "lift_passed", "wrench_test_passed"):
+        out[k] = out[k] & ~over
+    # "diverged" is every config's first check (GraspConfig.checks), so its code is 1
+    out["failure"] = jnp.where(over, FAILURE_CODES["diverged"], out["failure"])
+    out["q1"] = jnp.where(over, 0.0, out["q1"])
+    out["force_margin"] = jnp.where(over[..., None], 0.0, out["force_margin"])  # (..., 6)
+    return out

@@ -1,0 +1,381 @@
+"""One grasp attempt in MJX, written for a single world; evaluate.py vmaps it over worlds.
+
+Phases (steps at 240 Hz, lengths from GraspConfig):
+  approach  fingers open to the pre-grasp pose, then the wrist descends onto its pre-grasp pose
+  close     fingertips follow straight lines to their squeeze targets (IK waypoints); a finger
+            that got there without touching the object keeps going inward, up to max_overshoot
+  settle    the squeeze is held; at its end the grasp is judged (Algorithm 1, metrics)
+  lift      ("lift" protocol) the wrist rises lift_height, then holds
+  perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
+Everything runs in one lax.scan; the phase is a function of the step index. With
+cfg.force_test the six-axis force test (wrench.py, `force_test_stage`, compiled apart by
+evaluate.py) then starts from the final state.
+Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
+(warp_backend.py: contacts of all worlds in one buffer, overflow reporting).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
+from mjxgrasp.grasp import planner
+from mjxgrasp.grasp.plan import plan_and_solve
+from mjxgrasp.metrics.checks import validate_grasp
+from mjxgrasp.metrics.failures import judge
+from mjxgrasp.metrics.quality import ferrari_canny
+from mjxgrasp.model.scene import Scene, resting_object_qpos
+from mjxgrasp.sim.contacts import finger_touching, hand_contacts
+from mjxgrasp.sim.warp_backend import (
+    STATE_FIELDS,
+    WarpSim,
+    buffer_overflow,
+    empty_data,
+    freeze_state,
+    world_contacts_rows,
+    world_usage,
+)
+
+CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
+MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
+
+
+@dataclasses.dataclass(frozen=True)
+class Timeline:
+    """Step indices of the phases (static)."""
+
+    close0: int
+    judge: int  # the grasp is judged after this many steps
+    lift0: int
+    lift1: int
+    pert0: int
+    total: int
+
+    @staticmethod
+    def of(cfg: GraspConfig) -> "Timeline":
+        close0 = cfg.approach_steps
+        judge = close0 + cfg.close_steps + cfg.settle_steps
+        if cfg.protocol == "lift":
+            lift1 = judge + cfg.lift_steps
+            pert0 = lift1 + cfg.hold_steps
+        else:
+            lift1 = pert0 = judge
+        return Timeline(close0, judge, judge, lift1, pert0, pert0 + cfg.perturb_steps)
+
+
+def _smooth(x):
+    """Smoothstep on [0, 1] (zero velocity at both ends)."""
+    x = jnp.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _finger_mask(values):  # (5,) per finger -> (21,) per joint
+    return jnp.concatenate([jnp.broadcast_to(values[k], (s.stop - s.start,))
+                            for k, s in enumerate(FINGER_JOINT_SLICES[f] for f in FINGERS)])
+
+
+def _path_point(path, s):
+    """Joint angles at fraction s in [0, 1] of a piecewise-linear path (K+1, 21)."""
+    k = path.shape[0] - 1
+    x = jnp.clip(s, 0.0, 1.0) * k
+    i = jnp.minimum(jnp.floor(x).astype(jnp.int32), k - 1)
+    f = x - i
+    return path[i] * (1 - f) + path[i + 1] * f
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SimState:
+    """The scan's carry for one world: MJX Data and what the verdicts accumulate.
+
+    F fingers, N contact slots of the world (the model's, or MJX-Warp's per-world hand slots).
+    The last three fields exist under impl="warp" only (None under "jax")."""
+
+    d: mjx.Data
+    alpha: jax.Array  # (F,) overshoot progress of each finger, 0..1
+    diverged: jax.Array  # () bool: a non-finite or too fast state (or an overflow) so far
+    first_valid: jax.Array  # () int32: steps until Algorithm 1 first held in the close, -1 never
+    tip_prev: jax.Array  # (F, 3) m: fingertip sites after the previous step
+    tip_start: jax.Array  # (F, 3) m: fingertips when the close began
+    path_len: jax.Array  # (F,) m: fingertip path length through close and settle
+    tip_judge: jax.Array  # (F, 3) m: fingertips when the grasp is judged
+    judge_pos: jax.Array  # (N, 3) m: hand-object contacts when judged
+    judge_normal: jax.Array  # (N, 3): their normals, into the object
+    judge_mask: jax.Array  # (N,) bool: which slots are contacts
+    judge_force: jax.Array  # (N,) N: their normal forces
+    judge_center: jax.Array  # (3,) m: the object's centre of mass when judged
+    z_lift0: jax.Array  # () m: object height when judged
+    rise: jax.Array  # () m: object rise from the judgement to the perturbation
+    ref: jax.Array  # (3,) m: object position (relative to the hand under "lift") before it
+    max_disp: jax.Array  # () m: largest displacement from ref during the perturbation
+    hold_contacts: jax.Array  # () int32: fewest hand-object contacts after the judgement
+    overflow: jax.Array | None = None  # () bool: a MJX-Warp buffer overflowed
+    peak_contacts: jax.Array | None = None  # () int32: most contacts of the world in a step
+    peak_rows: jax.Array | None = None  # () int32: most constraint rows in a step
+
+    replace = dataclasses.replace
+
+
+class _JaxSteps:
+    """impl="jax": each world steps its own MJX Data (every contact slot of the model)."""
+
+    def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
+        return mjx.make_data(m)
+
+    def slots(self, d0: mjx.Data) -> int:
+        return d0._impl.contact.dist.shape[0]
+
+    def initial(self) -> dict:
+        return {}
+
+    def after_step(self, scene: Scene, s: SimState, d_new: mjx.Data):
+        """(state fields, whether the step is to be trusted (None: yes), contact slots)."""
+        return {}, None, None
+
+    def freeze(self, d_new: mjx.Data, d: mjx.Data, diverged: jax.Array) -> mjx.Data:
+        return d_new.where(diverged, d)  # all of Data: nothing non-finite spreads
+
+
+@dataclasses.dataclass(frozen=True)
+class _WarpSteps:
+    """impl="warp": the world is one of the worlds of a shared MJX-Warp call (warp_backend)."""
+
+    sim: WarpSim
+
+    def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
+        return empty_data(scene, self.sim.cap.naconmax, self.sim.cap.njmax)
+
+    def slots(self, d0: mjx.Data) -> int:
+        return self.sim.cap.hand_slots
+
+    def initial(self) -> dict:
+        return dict(overflow=jnp.array(False), peak_contacts=jnp.array(0, jnp.int32),
+                    peak_rows=jnp.array(0, jnp.int32))
+
+    def after_step(self, scene: Scene, s: SimState, d_new: mjx.Data):
+        wc = world_contacts_rows(scene, d_new, self.sim.cap)
+        overflow = s.overflow | buffer_overflow(d_new) | wc.truncated
+        n_con, n_rows = world_usage(d_new, self.sim.cap)
+        new = dict(overflow=overflow, peak_contacts=jnp.maximum(s.peak_contacts, n_con),
+                   peak_rows=jnp.maximum(s.peak_rows, n_rows))
+        return new, ~overflow, wc.slots  # dropped contacts: nothing after is trusted
+
+    def freeze(self, d_new: mjx.Data, d: mjx.Data, diverged: jax.Array) -> mjx.Data:
+        # the state fields only: the rest is recomputed from them at the next step, and the
+        # shared contact buffer must keep no per-world dimension
+        return freeze_state(d_new, d, diverged)
+
+
+def controls(cfg: GraspConfig, plan: dict, path: jax.Array, ik: dict, t: jax.Array,
+             alpha: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The position targets at step t: finger joints (21,) rad and wrist (3,) m.
+
+    A pure function of the plan (planner and IK: plan, path (K+2, 21), ik), the step index
+    and each finger's overshoot progress alpha (F,), the one closed-loop input."""
+    tl = Timeline.of(cfg)
+    n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
+    q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
+    wrist_start, wrist = plan["wrist_start"], plan["wrist"]
+    a = t / cfg.approach_steps
+    q_app = q_open + (q_pre - q_open) * _smooth(a / 0.3)
+    q_close = _path_point(path, (t - tl.close0 + 1) / n_close)
+    q_hold = q_sq + _finger_mask(alpha) * (ik["q_overshoot"] - q_sq)
+    q = jnp.where(t < tl.close0, q_app,
+                  jnp.where(t < tl.close0 + n_close, q_close, q_hold))
+    z = wrist_start[2] + (wrist[2] - wrist_start[2]) * _smooth((a - 0.3) / 0.4)
+    z = jnp.where(t < tl.close0, z, wrist[2])
+    z = z + cfg.lift_height * _smooth((t - tl.lift0 + 1) / max(cfg.lift_steps, 1)) * (
+        cfg.protocol == "lift")
+    return q, jnp.stack([wrist[0], wrist[1], z])
+
+
+def perturbation(cfg: GraspConfig, key: jax.Array, t: jax.Array, dtype) -> jax.Array:
+    """(3,) N: the force on the object at step t, U(-F, F)^3 from the perturbation on, else 0."""
+    force = jax.random.uniform(jax.random.fold_in(key, t), (3,), dtype,
+                               -cfg.perturb_force, cfg.perturb_force)
+    return jnp.where(t >= Timeline.of(cfg).pert0, force, 0.0)
+
+
+def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
+            record_controls: bool = False, planned=None, sim: WarpSim | None = None):
+    """Run one grasp attempt; returns a dict of per-world results (see batch.result.GraspResult).
+
+    `planned` is plan_and_solve's output for this world when it was computed beforehand
+    (evaluate.py does, in a separately compiled stage); None computes it here.
+    With `sim` (impl="warp") `m` is this world's MJX-Warp model and `planned` is required (the
+    planning stage computes it); the dict then also holds `overflow` () bool:
+    a contact or constraint buffer overflowed (see warp_backend); such a world is diverged.
+    `final_state` (a dict of the Data fields qpos, qvel, act, qacc_warmstart, time, ctrl) is
+    where the force test (sim/force_test.py) starts; cfg.force_test is not read here.
+
+    With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
+    `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
+    `object_pos` (T, 3), the object's position after each step (for comparing trajectories).
+    """
+    if sim is not None and planned is None:
+        raise ValueError("rollout: sim (impl='warp') needs `planned` (plan_and_solve on the "
+                         "MJX-JAX model)")
+    backend = _JaxSteps() if sim is None else _WarpSteps(sim)
+    scene = planner.strategy_scene(scene, cfg.grasp_strategy)
+    tl = Timeline.of(cfg)
+    dt = size.dtype
+    plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned
+    wrist_start = plan["wrist_start"]
+    key = jax.random.PRNGKey(seed)
+    obj_q = scene.object_qpos
+    obj_b = scene.object_body
+    n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
+    n_overshoot = max(1, cfg.close_steps - n_close)
+
+    qpos0 = jnp.asarray(scene.home_qpos, dt)
+    qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
+    qpos0 = qpos0.at[scene.finger_qpos].set(plan["q_open"])
+    qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
+    d0 = backend.empty(scene, m)
+    d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
+                    .at[scene.finger_act].set(plan["q_open"]))
+    d0 = mjx.forward(m, d0)
+    tips0 = d0.site_xpos[scene.tip_site]
+
+    zeros5 = jnp.zeros(5, dt)
+    n_con = backend.slots(d0)
+    state0 = SimState(
+        **backend.initial(),
+        d=d0, alpha=zeros5, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
+        tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
+        judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
+        judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
+        judge_center=jnp.zeros(3, dt),
+        z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
+        max_disp=jnp.zeros((), dt), hold_contacts=jnp.array(n_con, jnp.int32),
+    )
+
+    def step(s: SimState, t):
+        d = s.d
+        q_cmd, w_cmd = controls(cfg, plan, path, ik, t, s.alpha)
+        ctrl = d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
+        force = perturbation(cfg, key, t, dt)
+        d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
+                                      .set(force)))
+        ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
+              & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
+        extra, trusted, slots = backend.after_step(scene, s, d_new)
+        if trusted is not None:
+            ok = ok & trusted
+        diverged = s.diverged | ~ok
+        # a diverged world is frozen at its last finite state so nothing non-finite spreads
+        d_new = backend.freeze(d_new, d, diverged)
+
+        con = hand_contacts(scene, d_new, slots)
+        touching = finger_touching(con)
+        tips = d_new.site_xpos[scene.tip_site]
+        overshooting = t >= tl.close0 + n_close
+        alpha = jnp.where(overshooting & ~touching & (t < tl.judge),
+                          jnp.minimum(s.alpha + 1.0 / n_overshoot, 1.0), s.alpha)
+
+        valid = validate_grasp(con.pos, con.normal, con.mask, cfg).valid
+        first_valid = jnp.where((s.first_valid < 0) & valid & (t >= tl.close0),
+                                t + 1, s.first_valid)
+        closing = (t >= tl.close0) & (t < tl.judge)
+        step_len = jnp.linalg.norm(tips - s.tip_prev, axis=-1)
+        at_judge = t == tl.judge - 1
+        obj_pos = d_new.xpos[obj_b]
+        hand_pos = d_new.qpos[scene.wrist_qpos]
+        rel = obj_pos - hand_pos if cfg.protocol == "lift" else obj_pos
+        at_pert = t == tl.pert0 - 1
+        ref = jnp.where(at_pert, rel, s.ref)
+        in_pert = t >= tl.pert0
+        disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
+
+        new = SimState(
+            **extra, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid,
+            tip_prev=tips,
+            tip_start=jnp.where(t == tl.close0 - 1, tips, s.tip_start),
+            path_len=s.path_len + jnp.where(closing, step_len, 0.0),
+            tip_judge=jnp.where(at_judge, tips, s.tip_judge),
+            judge_pos=jnp.where(at_judge, con.pos, s.judge_pos),
+            judge_normal=jnp.where(at_judge, con.normal, s.judge_normal),
+            judge_mask=jnp.where(at_judge, con.mask, s.judge_mask),
+            judge_force=jnp.where(at_judge, con.force, s.judge_force),
+            judge_center=jnp.where(at_judge, d_new.xipos[obj_b], s.judge_center),
+            z_lift0=jnp.where(at_judge, obj_pos[2], s.z_lift0),
+            rise=jnp.where(at_pert, obj_pos[2] - s.z_lift0, s.rise),
+            ref=ref,
+            max_disp=jnp.maximum(s.max_disp, disp),
+            # fewest hand-object contacts after the judged grasp (lift, hold, perturbation):
+            # 0 means the object was let go and caught again, a grip the engines may not share
+            hold_contacts=jnp.where(t >= tl.lift0,
+                                    jnp.minimum(s.hold_contacts,
+                                                jnp.sum(con.mask, dtype=jnp.int32)),
+                                    s.hold_contacts),
+        )
+        obj_now = d_new.qpos[obj_q:obj_q + 3]
+        return new, (tips, ctrl, force, obj_now) if record_controls else tips
+
+    s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
+    out = _verdicts(scene, cfg, tl, plan, ik, s, ys[0] if record_controls else ys, m, size)
+    if sim is not None:
+        out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
+    # what the force test (compiled apart) starts from; ctrl stays as last applied
+    out["final_state"] = {f: getattr(s.d, f) for f in (*STATE_FIELDS, "ctrl")}
+    if record_controls:
+        out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
+    return out
+
+
+def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict, c: SimState,
+              traj: jax.Array, m: mjx.Model, size: jax.Array) -> dict:
+    """The per-world results (GraspResult's fields) from the final carry and the tip path."""
+    unit = validate_grasp(c.judge_pos, c.judge_normal, c.judge_mask, cfg)
+    weighted = validate_grasp(c.judge_pos, c.judge_normal, c.judge_mask, cfg,
+                              weights=c.judge_force)
+    grasp_valid = weighted.valid if cfg.normal_weighting == "force" else unit.valid
+    diverged = c.diverged
+    perturbation_passed = (c.max_disp <= cfg.max_displacement) & ~diverged
+    err_xyz = c.tip_judge - plan["contact"]
+    err = jnp.linalg.norm(err_xyz, axis=-1)
+    moved = jnp.linalg.norm(c.tip_judge - c.tip_start, axis=-1)
+    if cfg.protocol == "lift":
+        lift_passed = (c.rise >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
+    else:
+        lift_passed = jnp.array(False)
+    # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
+    # by the object's circumscribed radius so Q1 is comparable across object sizes.
+    radius = jnp.linalg.norm(size) / 2 if scene.object_shape == "box" else scene.shape.rbound(size)
+    q1 = ferrari_canny(c.judge_pos, c.judge_normal, c.judge_mask,
+                       friction=m.geom_friction[scene.object_geom, 0], center=c.judge_center,
+                       radius=radius)
+    out = dict(
+        reach_success=err < cfg.reach_threshold,
+        ik_converged=ik["converged"],
+        ik_residual=ik["residual"],
+        plan_usable=ik["usable"],
+        contact_count=unit.count,
+        contact_spread=unit.spread,
+        normal_sum_norm=unit.normal_sum_norm,
+        normal_sum_norm_force=weighted.normal_sum_norm,
+        grasp_valid=grasp_valid,
+        perturbation_passed=perturbation_passed,
+        max_displacement=c.max_disp,
+        lift_passed=lift_passed,
+        object_rise=c.rise,
+        diverged=diverged,
+        first_valid_step=c.first_valid,
+        q1=jnp.where(diverged, 0.0, q1),
+        hold_contacts=c.hold_contacts,
+        fingertip_error=err,
+        fingertip_error_xyz=err_xyz,
+        total_movement=c.path_len,
+        movement_efficiency=moved / (c.path_len + 1e-6),
+        judge_contacts=(c.judge_pos, c.judge_normal, c.judge_mask),
+    )
+    out["success"], out["failure"] = judge(out, cfg)  # failures.py: the checks of cfg
+    # Recorded always (evaluate_grasp drops it unless asked) so that one compiled function
+    # serves both settings of record_trajectory.
+    out["trajectory"] = traj[tl.close0:tl.judge]
+    return out

@@ -1,0 +1,74 @@
+"""The models the worlds of one call step: the scene's MJX-JAX or MJX-Warp model with each
+world's object size and mass and the call's contact friction (traced, so no recompile)."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.model.physics import physics_mj_model
+from mjxgrasp.model.scene import Scene, batch_models, mjx_model_of
+from mjxgrasp.sim.warp_backend import WarpSim, capacity, warp_model
+
+MJMINMU = 1e-5  # MuJoCo's smallest friction coefficient (mjMINMU in engine_core_constraint)
+
+
+def contact_friction(cfg: GraspConfig) -> np.ndarray:
+    """(3,) the traced friction input of the simulation stage: sliding, torsional, rolling;
+    -1 for a coefficient that scales with the sliding one (cfg's None)."""
+    t, r = cfg.torsional_friction, cfg.rolling_friction
+    return np.array([cfg.friction, -1.0 if t is None else t, -1.0 if r is None else r])
+
+
+def with_friction(scene: Scene, m, friction):
+    """Friction of every hand geom and the object: `friction` is the sliding coefficient, or
+    (3,) sliding, torsional (m), rolling (m) with -1 where a coefficient scales with the
+    sliding one, keeping the MJCF's ratio (at friction 0 the contact is then frictionless: a
+    cone with zero sliding but nonzero torsional friction is not a physical contact)."""
+    c = jnp.reshape(jnp.asarray(friction), (-1,))
+    slide = c[0]
+    hand = np.array(friction_geoms(scene))
+    base = m.geom_friction[hand]
+    b0 = base[:, :1]
+    scaled = base * (slide / jnp.where(b0 > 0, b0, 1.0))
+    scaled = jnp.where(b0 > 0, scaled, base.at[:, 0].set(slide))
+    for k in range(1, min(3, c.shape[0])):  # absolute torsional / rolling coefficients
+        scaled = scaled.at[:, k].set(jnp.where(c[k] >= 0, c[k], scaled[:, k]))
+    # MuJoCo C clamps contact friction to mjMINMU; MJX's elliptic cones divide by it (NaN at 0)
+    scaled = jnp.maximum(scaled, MJMINMU)
+    return m.replace(geom_friction=m.geom_friction.at[hand].set(scaled))
+
+
+def friction_geoms(scene: Scene) -> list[int]:
+    """Geoms whose friction GraspConfig.friction sets: every hand geom and the object."""
+    return np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
+
+
+@functools.lru_cache(maxsize=8)
+def jax_model(scene: Scene, physics: str = "paper"):
+    """The scene's MJX-JAX model under physics profile `physics` (scene.mjx_model for "paper")."""
+    if physics == "paper":
+        return scene.mjx_model
+    with jax.ensure_compile_time_eval():
+        return mjx_model_of(physics_mj_model(scene, physics), scene.object_geom)[0]
+
+
+def world_models(scene: Scene, cfg: GraspConfig, size, friction, mass):
+    """Every world's model (MJX-JAX or MJX-Warp as cfg.impl says) with its object size, mass
+    and the contact friction; returns (models, in_axes) as batch_models does."""
+    model = jax_model(scene, cfg.physics) if cfg.impl == "jax" else warp_model(scene, cfg.physics)
+    return batch_models(scene, size, mass, cfg.mass_policy,
+                        m=with_friction(scene, model, friction))
+
+
+def world_sims(scene: Scene, cfg: GraspConfig, n: int):
+    """None under impl="jax"; under "warp" a function of the world index that gives that
+    world's WarpSim (one MJX-Warp call over the n worlds of this device)."""
+    if cfg.impl == "jax":
+        return None
+    cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
+    return lambda w: WarpSim(w, cap)

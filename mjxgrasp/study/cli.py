@@ -1,0 +1,299 @@
+"""The command line of `python -m mjxgrasp.sweep`: its presets, options and their checks
+(build_parser), and the study a parsed command asks for (resolve). mjxgrasp.sweep runs it."""
+
+from __future__ import annotations
+
+import argparse
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
+from mjxgrasp.model.objects import MESHES, NOMINAL, SHAPES, mesh_source
+from mjxgrasp.model.sizespec import (
+    parse_float,
+    parse_shape_sizes,
+    parse_size_token,
+    parse_sizes,
+    unique_rows,
+)
+from mjxgrasp.study.session import default_out_dir
+
+
+# Studies by name. sizes: a --sizes text (list of X,Y,Z and/or grid specs); seeds: per size;
+# batch_size: worlds per evaluate_grasp call (one fixed shape, so one compilation per run).
+PRESETS = {
+    "quick": dict(
+        sizes="0.06,0.158,0.21 0.07,0.158,0.21", seeds=4, protocol="lift",
+        batch_size=8, trajectory=True,
+        about="cracker box (x = 60 mm) and a 70 mm thick one; 4 seeds each (8 rollouts: one "
+              "call of 8 worlds on a CPU); protocol lift, trajectories on; ~3 min on a 2-core "
+              "CPU, most of it the jit compile"),
+    "paper": dict(
+        sizes="0.06,0.158,0.21", seeds=1000, protocol="paper", batch_size=250, trajectory=True,
+        about="Table I: YCB cracker box, 1000 seeds, the paper's protocol (object on the table), "
+              "fingertip trajectories recorded; a GPU run (CPU: ~30-45 min at ~0.5 rollouts/s)"),
+    "robustness": dict(
+        sizes="grid:x=0.03:0.12:10,y=0.098:0.218:5,z=0.21", seeds=200, protocol="lift",
+        batch_size=1000, trajectory=False,
+        about="object sizes around the cracker box: x 30-120 mm (10 values) by y 98-218 mm "
+              "(5 values, 158 included), z 210 mm; 200 seeds each (10000 rollouts); for a GPU"),
+}
+
+
+def _arg(parse, name: str):
+    """argparse type= wrapper: turns ValueError into an argparse error for that option."""
+    def f(text):
+        try:
+            return parse(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    f.__name__ = name
+    return f
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not an integer") from None
+        if v < lo:
+            raise ValueError(f"must be >= {lo}, got {v}")
+        return v
+    return parse
+
+
+_positive_int = _int_at_least(1)
+
+
+_nonneg_int = _int_at_least(0)
+
+
+def _seed_start(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not an integer") from None
+    if not 0 <= v < 2**31:
+        raise ValueError(f"must be in [0, 2**31), got {v}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    v = parse_float(text, "value")
+    if v < 0:
+        raise ValueError(f"must be >= 0, got {v:g}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = parse_float(text, "value")
+    if v <= 0:
+        raise ValueError(f"must be > 0, got {v:g}")
+    return v
+
+
+# ----------------------------------------------------------------------------- command line
+HELP_SIZES = """\
+object sizes, full box extents in metres: x is the
+grasp axis (thumb to fingers), y the width, z the
+height. One or more tokens, each one of:
+  X,Y,Z     one size, e.g. 0.06,0.158,0.21
+  cracker   the YCB cracker box (0.060,0.158,0.210)
+  grid:AXIS=VALUES[,AXIS=VALUES...]
+            a grid: AXIS is x, y or z; VALUES is
+            START:STOP:N (N evenly spaced values, ends
+            included), one value V, or a list V1/V2/...;
+            axes not named keep the cracker box's extent.
+            e.g. grid:x=0.04:0.10:4,y=0.158,z=0.21
+                 grid:x=0.03:0.12:10,y=0.098:0.218:5
+Tokens are combined and duplicates dropped; every
+extent must lie in [%g, %g] m. Default: the preset's.""" % (SIZE_MIN, SIZE_MAX)
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the line breaks of help texts that have them; wraps the others."""
+
+    def _split_lines(self, text, width):
+        return text.splitlines() if "\n" in text else super()._split_lines(text, width)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    wrap = lambda text, indent="": textwrap.fill(text, 78, initial_indent=indent,  # noqa: E731
+                                                  subsequent_indent=indent + " " * 13)
+    presets = "\n".join(wrap(f"{k:<12} {v['about']}", "  ") for k, v in PRESETS.items())
+    p = argparse.ArgumentParser(
+        prog="python -m mjxgrasp.sweep",
+        formatter_class=_Formatter,
+        description=textwrap.fill(
+            "Run a batched grasp study (object sizes x seeds) in MuJoCo MJX and write a results "
+            "folder: results.csv (one row per rollout), summary.json (config, versions, device, "
+            "timing, per-size success with 95% Wilson intervals, failure counts), table1.md (the "
+            "paper's Table I beside this run) and figures/*.png.", 78)
+        + "\n\npresets (options given explicitly override them):\n" + presets,
+        epilog=textwrap.fill(
+            "Interrupted runs (Ctrl-C, kill) keep every finished batch; run the same command "
+            "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
+    p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
+                   help="the study to run (default: quick); see the list above")
+    p.add_argument("--object", type=_arg(_object_arg, "object"), default="box",
+                   metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
+                   help="the object (mjxgrasp.model.objects; default box): for a cylinder or capsule "
+                        "give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values as in "
+                        "grid specs: V, V1/V2, START:STOP:N; default: its shipped size); a "
+                        "shipped convex mesh or a .obj/.stl/.msh file has one size, set by "
+                        "--scale")
+    p.add_argument("--scale", type=_arg(_positive_float, "scale"), default=1.0, metavar="S",
+                   help="uniform scale of a mesh --object (default 1)")
+    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=_arg(_size_arg, "size spec"),
+                   help=HELP_SIZES)
+    p.add_argument("--seeds", type=_arg(_positive_int, "count"), metavar="N",
+                   help="rollouts per object size; seeds FIRST..FIRST+N-1 (default: the preset's)")
+    p.add_argument("--first-seed", type=_arg(_seed_start, "seed"), default=0, metavar="FIRST",
+                   help="first seed (default 0); a seed fixes every random draw of a rollout")
+    p.add_argument("--protocol", choices=PROTOCOLS,
+                   help="success verdict: 'lift' (object lifted off the table and held through "
+                        "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
+                        "object on the table) (default: the preset's)")
+    p.add_argument("--impl", choices=IMPLS, default="auto",
+                   help="MJX backend: 'jax' (CPU or GPU), 'warp' (MuJoCo Warp: NVIDIA GPU, "
+                        "or small CPU batches; needs warp-lang) or 'auto': warp on a GPU where "
+                        "warp-lang is installed, else jax (default auto; summary.json's config "
+                        "says which ran)")
+    p.add_argument("--physics", choices=PHYSICS, default="paper",
+                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings) or "
+                        "'fast' (looser solver tolerance, same contact model) (default paper)")
+    p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
+                   help="worlds simulated per call; the study is split into batches of B (the last "
+                        "one padded) and each finished batch is saved at once. Bigger is faster "
+                        "on a GPU; memory grows with B (default: the preset's)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="results folder (default: results/<timestamp>); it must not hold result "
+                        "chunks already unless --resume")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted study in --out DIR: run only the (size, seed) "
+                        "pairs not saved yet; the study's settings must be the same")
+    p.add_argument("--friction", type=_arg(_nonneg_float, "friction"), metavar="MU",
+                   help="sliding friction of hand and object geoms (default 1.0, the paper's)")
+    p.add_argument("--torsional-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
+                   help="torsional (spinning) friction of hand and object, m (default: the "
+                        "paper's 0.1 scaled with --friction)")
+    p.add_argument("--rolling-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
+                   help="rolling friction of hand and object, m (default: the paper's 0.1 "
+                        "scaled with --friction)")
+    p.add_argument("--mujoco-friction", action="store_true",
+                   help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
+                        "torsional 0.005, rolling 0.0001 (other friction flags override)")
+    p.add_argument("--strategy", choices=GRASP_STRATEGIES, default="thumb_over",
+                   help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
+                        "over the top, the default) or opposition (the hand tilted over the "
+                        "box, thumb against the fingers at one height: force closure)")
+    p.add_argument("--mass", type=_arg(_positive_float, "mass"), metavar="KG",
+                   help="object mass in kg, the same for every size (default 0.411, the cracker box)")
+    p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
+                   help="record fingertip trajectories (trajectories.npz, figures/trajectories.png; "
+                        "~14 kB per rollout). Default: on for quick and paper, off for robustness")
+    p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=True,
+                   help="after the protocol, ramp a force along +-x, +-y, +-z until the object "
+                        "slips (force_margin_* columns, wrench_test_passed); --no-force-test "
+                        "skips it (about half the simulation time)")
+    p.add_argument("--crosscheck", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
+                   help="after the study, replay N of its rollouts (spread over the sizes) in "
+                        "MuJoCo C and report the verdict agreement (crosscheck.json and "
+                        "summary.json 'crosscheck'; default 0)")
+    g = p.add_argument_group(
+        "several processes (hosts)", textwrap.fill(
+        "Start the same command once per host (e.g. srun under SLURM, mpirun): each process "
+        "evaluates its slice of the (size, seed) pairs on its own devices into "
+        "DIR/parts/process_K/, and process 0 merges the parts into DIR when all are done. "
+        "jax.distributed is started when these options, $JAX_COORDINATOR_ADDRESS / "
+        "$JAX_NUM_PROCESSES / $JAX_PROCESS_ID, or a SLURM or Open MPI launch of several tasks "
+        "say so; --out is then required.", 78))
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="address of process 0, which the others connect to (a free port there)")
+    g.add_argument("--num-processes", type=_arg(_positive_int, "count"), metavar="N",
+                   help="number of processes in the study")
+    g.add_argument("--process-id", type=_arg(_seed_start, "index"), metavar="K",
+                   help="this process's index, 0..N-1")
+    g.add_argument("--merge", type=Path, metavar="DIR",
+                   help="only merge the saved parts of the study in DIR into its results "
+                        "(results.csv, summary.json, table1.md, figures/); runs nothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-render", action="store_true",
+                   help="no phase pictures (figures/phases_*.png: one successful and one failed "
+                        "rollout per size, replayed in MuJoCo C and rendered headless)")
+    p.add_argument("--engine-check", action=argparse.BooleanOptionalAction, default=None,
+                   help="replay a sample of the study in MuJoCo C (the phase pictures' rollouts, "
+                        "one success and one failure per size, and the most fragile others, up "
+                        "to 8 a batch) and write the verdict agreement into summary.json "
+                        "('engine_check'). Default: on when the pictures are, whose recording "
+                        "and replay it shares (a few seconds); --engine-check with --no-render "
+                        "records its own (a compile: minutes on a CPU)")
+    p.add_argument("--x64", action="store_true",
+                   help="MJX in float64 (jax_enable_x64, process-wide): the precision in which MJX "
+                        "and MuJoCo C give the same verdicts on marginal grips "
+                        "(docs/engine_agreement.md); a CPU reference, slower, and its own "
+                        "compile. summary.json's study says 'precision'")
+    p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
+    return p
+
+
+def _size_arg(text: str):
+    """A --sizes token: a shape parameter spec (NAME=VALUES,..., parsed once --object is
+    known) is kept as text, anything else parsed now (parse_size_token)."""
+    if "=" in text and not text.strip().startswith("grid:"):
+        return text
+    return parse_size_token(text)
+
+
+def _object_arg(text: str) -> str:
+    """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
+    if text not in SHAPES:
+        mesh_source(text)
+    return text
+
+
+def resolve(args: argparse.Namespace) -> dict:
+    """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out, object."""
+    preset = PRESETS[args.preset]
+    kind = getattr(args, "object", "box")
+    shape = SHAPES.get(kind)
+    if shape is None:  # a mesh: its one size comes from its hull (study_scene)
+        if args.sizes is not None:
+            raise ValueError("argument --sizes: a mesh --object has one size; scale it with "
+                             "--scale")
+        sizes = None
+    elif args.sizes is not None:
+        blocks = [parse_shape_sizes(b, shape) if isinstance(b, str) else b for b in args.sizes]
+        sizes = unique_rows([r for block in blocks for r in block])
+    elif shape.name != "box":
+        sizes = np.array([NOMINAL[shape.name]], np.float64)
+    else:
+        sizes = parse_sizes(preset["sizes"])
+    if sizes is not None:
+        shape.check_extents(sizes, "argument --sizes")
+    n_seeds = args.seeds if args.seeds is not None else preset["seeds"]
+    if args.first_seed + n_seeds > 2**31:
+        raise ValueError("--first-seed + --seeds must be <= 2**31")
+    seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
+    cfg = GraspConfig(
+        protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
+        record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
+    cfg = cfg.replace(force_test=args.force_test, grasp_strategy=args.strategy)
+    if args.mujoco_friction:
+        cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
+    if args.friction is not None:
+        cfg = cfg.replace(friction=args.friction)
+    if args.torsional_friction is not None:
+        cfg = cfg.replace(torsional_friction=args.torsional_friction)
+    if args.rolling_friction is not None:
+        cfg = cfg.replace(rolling_friction=args.rolling_friction)
+    if args.mass is not None:
+        cfg = cfg.replace(object_mass=args.mass)
+    return dict(sizes=sizes, seeds=seeds, cfg=cfg,
+                batch_size=args.batch_size or preset["batch_size"],
+                out=args.out if args.out is not None else default_out_dir(), object=kind,
+                scale=getattr(args, "scale", 1.0))

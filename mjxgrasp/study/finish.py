@@ -1,0 +1,182 @@
+"""The end of a study: the saved chunks merged into results.csv, table1.md, figures/, the
+engine check, the phase pictures and, last, summary.json (`finish`); `merge_study` does it from
+the saved chunks alone (a multi-process study, or one whose processes ended apart)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import ResumeError
+from mjxgrasp.metrics.failures import cause_names
+from mjxgrasp.study.session import RATE_NOTE, Session, device_info, study_pairs, study_totals, versions
+
+
+def default_scene():
+    """scene.default_scene(), imported on first use (this module stays free of jax)."""
+    from mjxgrasp.model.scene import default_scene as _default_scene
+
+    return _default_scene()
+
+
+def study_shape(scene):
+    """The scene's object Shape (objects.py), or None for a stand-in scene (tests' fakes)."""
+    return getattr(scene, "shape", None)
+
+
+def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
+            extra_meta: dict | None, session: Session | None = None, *, render: bool = False,
+            scene=None, say=print, engine_check: bool = False,
+            recorded: dict | None = None) -> dict:
+    """Merge the saved chunks of DIR (and its parts) into results.csv, trajectories.npz,
+    table1.md, figures/ (with the phase pictures if render; the engine check if engine_check)
+    and, last, summary.json; return the summary."""
+    from mjxgrasp.report.plots import make_all
+    from mjxgrasp.report.results import merge_results, read_results, write_json
+    from mjxgrasp.report.tables import summarize, write_table1
+
+    merge_results(out)
+    rows = read_results(out)
+    write_table1(out / "table1.md", rows, cfg.protocol)
+    make_all(out)
+    check, replayed = (_engine_check(rows, cfg, scene, say, recorded) if engine_check
+                      else (None, None))
+    if render:
+        _render_pictures(out, rows, cfg, scene, say, replayed, recorded)
+    if session is not None:
+        session.rec["completed"] = True
+        session.save()
+    tot = study_totals(out)
+    dev = tot["device_info"] or device_info()
+    n_seeds = meta["seeds"]["n"] if isinstance(meta["seeds"], dict) else len(meta["seeds"])
+    summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
+                        tot["wall_time_s"], tot["rollouts_per_s"],
+                        failure_names=cause_names(cfg))
+    shape = study_shape(scene) or study_shape(default_scene())  # a stand-in scene: the default's
+    summary.update(
+        object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
+        failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
+        device_info=dev,
+        rollouts_per_s_note=RATE_NOTE,
+        wall_time_note="seconds from the start of run_study to the last figure, summed over "
+                       "the sessions of an interrupted and resumed study (processes that ran "
+                       "side by side: the slowest)",
+        compile_time_s=tot["compile_time_s"],
+        compile_time_note="seconds of JAX tracing, lowering and compilation inside the "
+                          "evaluate_grasp calls, summed over sessions",
+        simulation_time_s=tot["simulation_time_s"],
+        sessions=tot["sessions"],
+        processes=tot["processes"],
+        fragile=_fragile_count(rows),
+        study={"sizes": np.round(sizes, 9).tolist(), "seeds": meta["seeds"],
+               "n_pairs": len(sizes) * n_seeds, "batch_size": tot["batch_size"],
+               "protocol": cfg.protocol, **(extra_meta or {})},
+    )
+    if check is not None:
+        summary["engine_check"] = check
+    write_json(out / "summary.json", summary)  # last: its presence marks a finished study
+    return summary
+
+
+def _fragile_count(rows: dict) -> dict | None:
+    """summary.json's "fragile": rollouts whose verdict may flip in another engine or precision
+    (GraspResult.fragile, mjxgrasp.metrics.margin); None for results without the column."""
+    if "fragile" not in rows:
+        return None
+    f = np.asarray(rows["fragile"], bool)
+    ok = np.asarray(rows["success"], bool)
+    return {"n": int(f.sum()), "rate": float(f.mean()) if len(f) else None,
+            "successes": int(np.sum(f & ok)), "failures": int(np.sum(f & ~ok))}
+
+
+ENGINE_CHECK_NOTE = ("MJX (float32) against MuJoCo C replays of the same controls and object "
+                     "forces: the pictures' rollouts (one success and one failure per size) and "
+                     "the most fragile others (mjxgrasp.viz.render.study_sample); agreement on the "
+                     "success verdict. A disagreement on a flagged (fragile) rollout is the "
+                     "float32 precision issue of docs/engine_agreement.md; C is the reference.")
+
+
+def _engine_check(rows: dict, cfg: GraspConfig, scene, say=print, recorded: dict | None = None):
+    """(summary.json's "engine_check", the Replay) of the sample render.study_sample picks,
+    replayed from the study's own recordings where they hold it (render.replay_sample);
+    (None, None) where there is nothing to replay or the replay failed (a warning)."""
+    import warnings
+
+    try:
+        from mjxgrasp.replay.crosscheck import agreement_summary
+        from mjxgrasp.viz.render import replay_sample, study_sample
+
+        sizes, seeds, _ = study_sample(rows)
+        if not len(seeds):
+            return None, None
+        t = time.perf_counter()
+        scene = scene or default_scene()
+        rp = replay_sample(scene, cfg, sizes, seeds, recorded)
+        check = agreement_summary(rp.size, rp.seed, rp.mjx, rp.c, rp.deviation(scene))
+        check["seconds"] = time.perf_counter() - t
+        check["note"] = ENGINE_CHECK_NOTE
+        say(f"mjxgrasp.sweep: MuJoCo C engine check of {check['n']} rollouts: verdict agreement "
+            f"{check['agreement']:.3f} ({check['fragile']} flagged fragile; "
+            f"{check['seconds']:.1f} s)")
+        return check, rp
+    except Exception as e:  # the results folder is complete without it
+        warnings.warn(f"mjxgrasp.sweep: no engine check ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=2)
+        return None, None
+
+
+def merge_study(out) -> dict:
+    """Write the results folder DIR from its saved chunks (DIR/chunks and every process's part,
+    DIR/parts/process_K): results.csv, trajectories.npz, table1.md, figures/, summary.json, the
+    same as one process running the whole study would. The study's settings come from the saved
+    meta.json files; ValueError if they disagree or a rollout of the study is missing."""
+    from mjxgrasp.report.results import pair_keys, saved_meta, saved_pairs
+
+    out = Path(out)
+    metas = saved_meta(out)
+    if not metas:
+        raise ResumeError(f"{out} holds no saved study (no chunks/meta.json in it or its parts)")
+    meta = metas[0][1]
+    for path, other in metas[1:]:
+        if other != meta:
+            raise ResumeError(f"{path} records other settings than {metas[0][0]}")
+    cfg = GraspConfig(**meta["config"])
+    sizes = np.asarray(meta["sizes"], dtype=np.float64).reshape(-1, 3)
+    s = meta["seeds"]
+    seeds = np.arange(s["first"], s["first"] + s["n"]) if isinstance(s, dict) else np.asarray(s)
+    missing = set(pair_keys(*study_pairs(sizes, seeds))) - saved_pairs(out)
+    if missing:
+        raise ResumeError(f"{out}: {len(missing)} of {len(sizes) * len(seeds)} rollouts are not "
+                         f"saved yet; run the study again with --resume --out {out}")
+    extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
+    scene = None
+    if "object" in meta:  # a study of another shape than the box
+        from mjxgrasp.model.scene import load_scene  # noqa: PLC0415
+
+        kind, _, scale = meta["object"].removeprefix("mesh:").rpartition("@")
+        scene = (load_scene(object=kind, scale=float(scale)) if meta["object"].startswith("mesh:")
+                 else load_scene(object=meta["object"]))
+    return finish(out, cfg, sizes, meta, extra or None, scene=scene)
+
+
+def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
+                     replayed=None, recorded: dict | None = None) -> None:
+    """figures/phases_*.png (from `replayed`, the engine check's Replay, where given, else from
+    the study's recordings); a failure (no OpenGL, above all) warns instead of ending the study."""
+    import warnings
+
+    try:
+        from mjxgrasp.viz.render import render_study
+
+        say("mjxgrasp.sweep: phase pictures (MuJoCo C replays of rollouts recorded as the study "
+            "ran them; --no-render skips them)")
+        t = time.perf_counter()
+        n = len(render_study(out, rows, cfg, scene, replayed, recorded))
+        say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
+            f"({time.perf_counter() - t:.1f} s: MuJoCo C replay, rendering)")
+    except Exception as e:  # pictures are an extra: the results folder is complete without them
+        warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=2)

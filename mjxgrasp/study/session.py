@@ -1,0 +1,163 @@
+"""What a study records of itself: versions, devices, its (size, seed) pairs, the output folder,
+and the timing of each session (sweep_runs.json), summed over resumes and processes."""
+
+from __future__ import annotations
+
+import datetime
+import importlib.metadata
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjxgrasp.errors import InputError
+
+
+RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed over resumes)
+
+
+RATE_NOTE = ("simulation only: saved rollouts (padding excluded) / seconds spent in evaluate_grasp "
+             "calls minus the JAX tracing, lowering and compilation inside them (jax.monitoring "
+             "compile events); excludes compilation, file I/O and figures")
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of mjxgrasp, mujoco, mujoco-mjx, jax, jaxlib, numpy and Python."""
+    out = {}
+    for pkg in ("mjxgrasp", "mujoco", "mujoco-mjx", "jax", "jaxlib", "numpy"):
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = None
+    out["python"] = sys.version.split()[0]
+    return out
+
+
+def device_info() -> dict:
+    """The JAX devices the study runs on: device_kind, platform, count (over all processes),
+    local_count (this process's, the batch is split over them) and processes."""
+    import jax
+
+    d = jax.devices()[0]
+    return {"device_kind": d.device_kind, "platform": d.platform, "count": jax.device_count(),
+            "local_count": jax.local_device_count(), "processes": jax.process_count()}
+
+
+def default_out_dir(root="results") -> Path:
+    """results/<YYYYmmdd-HHMMSS> (with a suffix if that folder exists)."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    path, i = Path(root) / stamp, 1
+    while path.exists():
+        path, i = Path(root) / f"{stamp}-{i}", i + 1
+    return path
+
+
+def study_pairs(sizes, seeds) -> tuple[np.ndarray, np.ndarray]:
+    """Every (size, seed) pair, size-major: sizes (P, 3) float64 m and seeds (P,) int64."""
+    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 3)
+    seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+    return np.repeat(sizes, len(seeds), axis=0), np.tile(seeds, len(sizes))
+
+
+def seed_array(seeds) -> np.ndarray:
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+        if seeds < 1:
+            raise InputError(f"seeds: need at least one seed, got {seeds}")
+        return np.arange(int(seeds), dtype=np.int64)
+    a = np.asarray(seeds)
+    if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu":
+        raise InputError("seeds must be a positive int or a 1-D array of integers")
+    if len(np.unique(a)) != a.size:
+        raise InputError("seeds must not repeat")
+    return a.astype(np.int64)
+
+
+def _load_runs(out: Path) -> list[dict]:
+    try:
+        return json.loads((out / RUNS_FILE).read_text())
+    except (FileNotFoundError, ValueError):
+        return []
+
+
+class CompileClock:
+    """Seconds JAX spends tracing, lowering and compiling while active: the union of the spans of
+    its /jax/core/compile/ monitoring events (nested traces counted once)."""
+
+    def __init__(self):
+        self.spans: list[tuple[float, float]] = []
+
+    def _listener(self, event, duration, **_):
+        if event.startswith("/jax/core/compile/"):
+            end = time.perf_counter()
+            self.spans.append((end - duration, end))
+
+    def __enter__(self):
+        import jax.monitoring
+
+        self.spans = []
+        jax.monitoring.register_event_duration_secs_listener(self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        import jax.monitoring
+
+        jax.monitoring.unregister_event_duration_listener(self._listener)
+
+    def seconds(self) -> float:
+        total, reach = 0.0, -math.inf
+        for a, b in sorted(self.spans):
+            if b > reach:
+                total += b - max(a, reach)
+                reach = b
+        return total
+
+
+class Session:
+    """Timing of one invocation of run_study, appended to DIR/sweep_runs.json after each chunk
+    (DIR is the process's part folder in a multi-process study)."""
+
+    def __init__(self, out: Path, batch_size: int):
+        self.out = out
+        self.previous = _load_runs(out)
+        self.t0 = time.perf_counter()
+        self.rec = {"started": datetime.datetime.now().isoformat(timespec="seconds"),
+                    "wall_time_s": 0.0, "first_call_s": None, "compile_time_s": 0.0,
+                    "sim_time_s": 0.0, "sim_rollouts": 0, "completed": False,
+                    "batch_size": batch_size, "device_info": device_info()}
+
+    def save(self) -> None:
+        from mjxgrasp.atomic import write_json
+
+        self.rec["wall_time_s"] = time.perf_counter() - self.t0
+        write_json(self.out / RUNS_FILE, self.previous + [self.rec])
+
+
+def _sum_runs(runs: list[dict]) -> dict:
+    return {k: sum(r.get(src, 0.0) for r in runs)
+            for k, src in (("wall_time_s", "wall_time_s"), ("compile_time_s", "compile_time_s"),
+                           ("simulation_time_s", "sim_time_s"), ("timed_rollouts", "sim_rollouts"))}
+
+
+def study_totals(out: Path) -> dict:
+    """Timing of a results folder over all its sessions: those of DIR in sequence, plus those of
+    the processes' parts (DIR/parts/process_K), which ran side by side (the slowest counts).
+    rollouts_per_s is then the aggregate rate of all processes."""
+    from mjxgrasp.report.results import chunk_dirs
+
+    top = _load_runs(out)
+    parts = [_load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
+    sums = [_sum_runs(top), *(_sum_runs(p) for p in parts)]
+    tot = {k: sums[0][k] + max((s[k] for s in sums[1:]), default=0.0)
+           for k in ("wall_time_s", "compile_time_s", "simulation_time_s")}
+    n = sum(s["timed_rollouts"] for s in sums)
+    sim_t = tot["simulation_time_s"]
+    runs = top + [r for p in parts for r in p]
+    return {**tot, "timed_rollouts": n, "rollouts_per_s": n / sim_t if sim_t > 0 else float("nan"),
+            "sessions": len(runs), "processes": max(len(parts), 1),
+            "device_info": next((r["device_info"] for r in reversed(runs) if "device_info" in r),
+                                None),
+            "batch_size": next((r["batch_size"] for r in reversed(runs) if "batch_size" in r),
+                               None)}
