@@ -46,7 +46,7 @@ from mjxgrasp.model.sizespec import (  # noqa: F401  (re-exported: the CLI's siz
     parse_sizes,
     unique_rows,
 )
-from mjxgrasp.study.cli import PRESETS, build_parser, resolve  # noqa: F401
+from mjxgrasp.study.cli import PRESETS, build_parser, resolve, resolve_all  # noqa: F401
 # re-exported: library use of the sweep
 from mjxgrasp.study.finish import default_scene, merge_study  # noqa: F401
 from mjxgrasp.study.run import run_study  # noqa: F401
@@ -128,17 +128,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error("argument --impl: 'warp' needs warp-lang (pip install -e '.[warp]'); "
                          "use --impl jax")
     try:
-        study = resolve(args)
+        studies = resolve_all(args)
     except ValueError as e:
         parser.error(str(e))
     from mjxgrasp.batch import multihost
     from mjxgrasp.report.results import has_chunks
 
-    out = Path(study["out"])
-    if not args.resume and has_chunks(out):
-        parser.error(f"argument --out: {out} already holds results; add --resume to continue "
-                     "that study, or choose another folder")
-    cfg = study["cfg"]
+    for study in studies:
+        if not args.resume and has_chunks(Path(study["out"])):
+            parser.error(f"argument --out: {study['out']} already holds results; add --resume "
+                         "to continue that study, or choose another folder")
     _enable_compilation_cache()
     if args.x64:
         import jax
@@ -150,11 +149,57 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"several processes: {e}")
     if count > 1 and args.out is None:
         parser.error("--out DIR is required with several processes (they share one folder)")
+    summaries, skipped = {}, {}
+    for study in studies:
+        scene = study_scene(study)  # after initialize: it builds MJX models (jax arrays)
+        why = _backend_for(study, scene) if len(studies) > 1 else None
+        if why:
+            print(f"mjxgrasp.sweep: {study['object']} skipped: {why}", file=sys.stderr)
+            skipped[study["object"]] = why
+            continue
+        code, summary = _run_one(parser, args, argv, study, scene, index, count)
+        if code is not None:
+            return code
+        summaries[study["object"]] = summary
+    # Only here: on an error, shutting down would wait for the others first (and hide the
+    # traceback); exiting lets the coordination service tell them that this process is gone.
+    multihost.shutdown()
+    if index != 0:
+        return 0  # process 0 prints the summary of the merged study
+    if len(studies) > 1:
+        from mjxgrasp.study.finish import write_objects_summary  # noqa: PLC0415
+
+        print(write_objects_summary(studies[0]["root"], summaries, skipped))
+        return 0
+    study, summary = studies[0], summaries[studies[0]["object"]]
+    if args.crosscheck:
+        summary = _crosscheck(study, summary, Path(study["out"]), args.crosscheck)
+    return _print_summary(summary, Path(study["out"]))
+
+
+def _backend_for(study: dict, scene) -> str | None:
+    """Under a preset of several objects: an object MJX-JAX cannot collide (the cylinder) runs
+    on MuJoCo Warp where warp-lang is installed (study's cfg changed); else why it is skipped."""
+    from mjxgrasp.sim.warp_backend import resolve_impl, warp_available  # noqa: PLC0415
+
+    cfg = resolve_impl(study["cfg"])
+    if cfg.impl == "warp" or scene.jax_contacts:
+        return None
+    if not warp_available():
+        return (f"MJX-JAX has no collision of a {scene.object_shape} with the hand's box palm; "
+                "install warp-lang (the `warp` extra) to run it on MuJoCo Warp")
+    study["cfg"] = cfg.replace(impl="warp")
+    return None
+
+
+def _run_one(parser, args, argv, study: dict, scene, index: int, count: int):
+    """run_study of one resolved study: (exit status or None, summary)."""
+    out, cfg = Path(study["out"]), study["cfg"]
     who = f" (process {index} of {count})" if count > 1 else ""
-    scene = study_scene(study)  # after initialize: it builds MJX models (jax arrays)
-    print(f"mjxgrasp.sweep{who}: {len(study['sizes'])} size(s) x {len(study['seeds'])} seed(s) = "
-          f"{len(study['sizes']) * len(study['seeds'])} rollouts, protocol {cfg.protocol}, "
-          f"batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
+    obj = "" if study.get("object", "box") == "box" else f"{study['object']}, "
+    print(f"mjxgrasp.sweep{who}: {obj}{len(study['sizes'])} size(s) x {len(study['seeds'])} "
+          f"seed(s) = {len(study['sizes']) * len(study['seeds'])} rollouts, protocol "
+          f"{cfg.protocol}, batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
     try:
         with sigterm_as_interrupt():
             summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
@@ -163,19 +208,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 engine_check=args.engine_check,
                                 extra_meta={"precision": "float64"} if args.x64 else None)
     except KeyboardInterrupt:
-        print(f"To finish it: {_resume_command(argv, out)}", file=sys.stderr)
-        return 130
+        root = study.get("root", out)
+        print(f"To finish it: {_resume_command(argv, Path(root))}", file=sys.stderr)
+        return 130, None
     except (ValueError, FileExistsError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
-        return 2
-    # Only here: on an error, shutting down would wait for the others first (and hide the
-    # traceback); exiting lets the coordination service tell them that this process is gone.
-    multihost.shutdown()
-    if index != 0:
-        return 0  # process 0 prints the summary of the merged study
-    if args.crosscheck:
-        summary = _crosscheck(study, summary, out, args.crosscheck)
-    return _print_summary(summary, out)
+        return 2, None
+    return None, summary
 
 
 def _merge_main(parser: argparse.ArgumentParser, out: Path) -> int:

@@ -75,3 +75,23 @@ def test_single_size_and_irregular_sizes(tmp_path, grid):
     (p,) = plot_success_vs_size(rows, tmp_path / "s.png", tmp_path / "m.png")
     check_png(p)
     assert not (tmp_path / "m.png").exists()
+
+
+def test_success_is_plotted_against_a_shapes_parameters():
+    """A cylinder study's rows: success against radius (and height), in mm; a box's against
+    its sides; a mesh's against its scale, unitless."""
+    from mjxgrasp.report.plots import _plot_axes, _size_stats
+
+    r = np.repeat([0.025, 0.03, 0.025, 0.03], 3)
+    h = np.repeat([0.12, 0.12, 0.2, 0.2], 3)
+    rows = {"size_x": 2 * r, "size_y": 2 * r, "size_z": h, "radius": r, "height": h,
+            "success": np.tile([True, True, False], 4)}
+    cols, axes = _plot_axes(rows)
+    assert cols == ["radius", "height"] and axes[0] == ("radius", 1000.0, "mm")
+    unique, n, rate, low, high = _size_stats(rows, cols)
+    np.testing.assert_allclose(unique, [[0.025, 0.12], [0.025, 0.2], [0.03, 0.12], [0.03, 0.2]])
+    np.testing.assert_array_equal(n, 3)
+    np.testing.assert_allclose(rate, 2 / 3)
+    assert np.all(low < rate) and np.all(rate < high)
+    assert _plot_axes({"size_x": r, "size_y": r, "size_z": h})[0] == ["size_x", "size_y", "size_z"]
+    assert _plot_axes({"scale": r, "size_x": r})[1] == [("mesh scale", 1.0, "")]

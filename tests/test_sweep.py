@@ -431,3 +431,41 @@ def test_a_mesh_study_has_the_hulls_one_size(tmp_path, monkeypatch):
     np.testing.assert_allclose(rows["scale"], 0.9)
     assert json.loads((out / "chunks" / "meta.json").read_text())["object"] == "mesh:mug@0.9"
     assert json.loads((out / "summary.json").read_text())["object"]["shape"] == "mug"
+
+
+def test_the_shapes_preset_runs_a_study_per_object(tmp_path, monkeypatch):
+    """--preset shapes: one results folder per shipped object (shapes at their preset sizes with
+    their parameter columns, meshes at their own size), the opposition grasp, and shapes.json /
+    shapes.md over all of them (on the fake rollout: the bookkeeping is what this tests)."""
+    from fakes import fake_evaluate
+
+    from mjxgrasp.sim.warp_backend import warp_available
+    from mjxgrasp.study import run as study
+
+    monkeypatch.setattr(study, "_evaluate", fake_evaluate)
+    out = tmp_path / "shapes"
+    assert main(["--preset", "shapes", "--seeds", "3", "--batch-size", "4", "--no-progress",
+                 "--no-render", "--no-engine-check", "--out", str(out)]) == 0
+    table = json.loads((out / "shapes.json").read_text())
+    objects = set(PRESETS["shapes"]["objects"])
+    ran = set(table["objects"])
+    assert ran | set(table["skipped"]) == objects
+    assert ("cylinder" in ran) == warp_available()  # MJX-JAX cannot collide it: warp or skip
+    for name in ran:
+        summary = json.loads((out / name / "summary.json").read_text())
+        assert summary["config"]["grasp_strategy"] == "opposition"
+        assert table["objects"][name]["n"] == 3 * len(summary["sizes"])
+        assert table["objects"][name]["success_rate"] == pytest.approx(2 / 3)  # seeds 0, 1, 2
+        assert (out / name / "figures" / "success_vs_size.png").exists()
+    sphere = read_results(out / "sphere" / "results.csv")
+    np.testing.assert_allclose(sorted(set(np.round(sphere["radius"], 6))),
+                               [0.03, 0.035, 0.04, 0.045])
+    entry = json.loads((out / "sphere" / "summary.json").read_text())["sizes"][0]
+    assert entry["parameters"] == {"radius": pytest.approx(0.03)}
+    assert "scale" in read_results(out / "mug" / "results.csv")
+    assert "| mug |" in (out / "shapes.md").read_text()
+    if "cylinder" in ran:
+        cfg = json.loads((out / "cylinder" / "summary.json").read_text())["config"]
+        assert cfg["impl"] == "warp"
+    with pytest.raises(SystemExit):  # the preset sets the objects and sizes
+        main(["--preset", "shapes", "--object", "sphere", "--out", str(tmp_path / "x")])

@@ -91,14 +91,15 @@ def round_sizes(sizes) -> np.ndarray:
 
 
 def size_groups(sizes) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct object sizes of an (N, 3) array, compared at 1e-9 m.
+    """Distinct object sizes of an (N, 3) array (or (N, P) shape parameters), compared at 1e-9.
 
     Returns (unique (K, 3) float64, sorted lexicographically by x, y, z; inverse (N,) int with
     unique[inverse] == rounded sizes).
     """
-    s = round_sizes(sizes).reshape(-1, 3)
+    a = np.asarray(sizes)
+    s = round_sizes(a).reshape(-1, a.shape[-1] if a.ndim == 2 else 3)
     if s.shape[0] == 0:
-        return np.zeros((0, 3)), np.zeros((0,), dtype=np.int64)
+        return np.zeros((0, s.shape[1])), np.zeros((0,), dtype=np.int64)
     unique, inverse = np.unique(s, axis=0, return_inverse=True)
     return unique, inverse.reshape(-1)
 

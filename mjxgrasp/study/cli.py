@@ -40,6 +40,16 @@ PRESETS = {
         batch_size=1000, trajectory=False,
         about="object sizes around the cracker box: x 30-120 mm (10 values) by y 98-218 mm "
               "(5 values, 158 included), z 210 mm; 200 seeds each (10000 rollouts); for a GPU"),
+    # objects: one study per shipped object, into DIR/<object>; None: a mesh's own size
+    "shapes": dict(
+        objects={"box": "0.06,0.158,0.21 0.09,0.158,0.21", "cylinder": "r=0.025/0.033,h=0.12/0.2",
+                 "sphere": "r=0.03:0.045:4", "capsule": "r=0.025/0.033,h=0.12/0.2",
+                 "bottle": None, "mug": None, "drill_handle": None},
+        seeds=32, protocol="lift", batch_size=128, trajectory=False, strategy="opposition",
+        about="every shipped shape (box, cylinder, sphere, capsule) at a few sizes and every "
+              "shipped mesh (bottle, mug, drill_handle), 32 seeds each, the opposition grasp; "
+              "one study per object in DIR/<object> and DIR/shapes.json, shapes.md; the "
+              "cylinder needs MuJoCo Warp (warp-lang). For a GPU (one compile per object)"),
 }
 
 
@@ -187,9 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mujoco-friction", action="store_true",
                    help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
                         "torsional 0.005, rolling 0.0001 (other friction flags override)")
-    p.add_argument("--strategy", choices=GRASP_STRATEGIES, default="thumb_over",
+    p.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
                    help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
-                        "over the top, the default) or opposition (the hand tilted over the "
+                        "over the top, the default but for --preset shapes) or opposition (the hand tilted over the "
                         "box, thumb against the fingers at one height: force closure)")
     p.add_argument("--mass", type=_arg(_positive_float, "mass"), metavar="KG",
                    help="object mass in kg, the same for every size (default 0.411, the cracker box)")
@@ -256,6 +266,25 @@ def _object_arg(text: str) -> str:
     return text
 
 
+def resolve_all(args: argparse.Namespace) -> list[dict]:
+    """The studies a command asks for: resolve(args), or under a preset with `objects`
+    (shapes) one study per object, each into OUT/<object>."""
+    preset = PRESETS[args.preset]
+    if "objects" not in preset:
+        return [resolve(args)]
+    if args.sizes is not None or getattr(args, "object", "box") != "box":
+        raise ValueError(f"argument --preset: {args.preset} sets every object and its sizes "
+                         "(no --object, no --sizes)")
+    root = Path(args.out) if args.out is not None else default_out_dir()
+    studies = []
+    for kind, spec in preset["objects"].items():
+        one = argparse.Namespace(**{**vars(args), "object": kind, "out": root / kind,
+                                    "sizes": None if spec is None else
+                                    [_size_arg(t) for t in spec.split()]})
+        studies.append(resolve(one) | {"root": root})
+    return studies
+
+
 def resolve(args: argparse.Namespace) -> dict:
     """The study an argparse namespace asks for: sizes, seeds, cfg, batch_size, out, object."""
     preset = PRESETS[args.preset]
@@ -282,7 +311,8 @@ def resolve(args: argparse.Namespace) -> dict:
     cfg = GraspConfig(
         protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
-    cfg = cfg.replace(force_test=args.force_test, grasp_strategy=args.strategy)
+    cfg = cfg.replace(force_test=args.force_test,
+                      grasp_strategy=args.strategy or preset.get("strategy", "thumb_over"))
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:

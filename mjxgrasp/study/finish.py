@@ -180,3 +180,33 @@ def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
     except Exception as e:  # pictures are an extra: the results folder is complete without them
         warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
                       RuntimeWarning, stacklevel=2)
+
+
+def write_objects_summary(root, summaries: dict, skipped: dict | None = None) -> str:
+    """ROOT/shapes.json and ROOT/shapes.md of a study per object (--preset shapes): per object
+    its shape, sizes, rollouts, success rate with its 95% Wilson interval, mean Q1 and its
+    failure causes (from each object's summary.json); returns the table's markdown."""
+    from mjxgrasp.atomic import atomic_write, write_json
+
+    root = Path(root)
+    rows = {}
+    for name, s in summaries.items():
+        o = s["overall"]
+        rows[name] = {"shape": s.get("object", {}).get("shape", name), "folder": name,
+                      "sizes": len(s["sizes"]), "n": o["n"], "successes": o["successes"],
+                      "success_rate": o["success_rate"], "ci_low": o["ci_low"],
+                      "ci_high": o["ci_high"], "q1_mean": o["means"].get("q1"),
+                      "failures": o["failures"]}
+    write_json(root / "shapes.json", {"objects": rows, "skipped": dict(skipped or {})})
+    pct = lambda x: "n/a" if x is None else f"{100 * x:.1f}%"  # noqa: E731
+    lines = ["| object | sizes | rollouts | success | 95% CI | Q1 mean | failures |",
+             "|---|---|---|---|---|---|---|"]
+    for name, r in rows.items():
+        fails = ", ".join(f"{k} {v}" for k, v in r["failures"].items() if v) or "none"
+        q1 = "n/a" if r["q1_mean"] is None else f"{r['q1_mean']:.3f}"
+        lines.append(f"| {name} | {r['sizes']} | {r['n']} | {pct(r['success_rate'])} | "
+                     f"{pct(r['ci_low'])}-{pct(r['ci_high'])} | {q1} | {fails} |")
+    lines += [f"| {name} | skipped: {why} | | | | | |" for name, why in (skipped or {}).items()]
+    text = "\n".join(lines) + "\n"
+    atomic_write(root / "shapes.md", text)
+    return text
