@@ -89,7 +89,8 @@ def make_runner(scene, m_c, batch, per_world, njmax, piece, steps, graph_mode=No
                 if piece.startswith("contacts") or piece == "state_freeze_rows":
                     con = hand_contacts(scene, d_new, slots)
                     valid = validate_grasp(con.pos, con.normal, con.mask, cfg).valid
-                    acc = acc + valid + jnp.sum(finger_touching(con)) + jnp.sum(con.force)
+                    touching = finger_touching(con, scene.hand.n_fingers)
+                    acc = acc + valid + jnp.sum(touching) + jnp.sum(con.force)
             return (d_new, diverged, acc), None
 
         c0 = (d, jnp.array(False), jnp.zeros((), jnp.float32))

@@ -1,4 +1,5 @@
-"""How planner.OPPOSITION_TABLE was found: a MuJoCo C kinematics search over hand poses.
+"""How the DexHand's opposition table (model/dexhand.py: OPPOSITION) was found: a MuJoCo C
+kinematics search over hand poses.
 
     python experiments/opposition_table.py --tilt 45          # the planner's tilt (minutes)
     python experiments/opposition_table.py --tilt 0 --tilt 60 --tilt 90

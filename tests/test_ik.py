@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.model.finger_kinematics import read_chains, tip_kinematics
@@ -180,10 +181,10 @@ def test_finger_kinematics_reject_other_joint_types():
         tips = ids(m, mujoco.mjtObj.mjOBJ_SITE, TIP_SITES)
         qadr = m.jnt_qposadr[ids(m, mujoco.mjtObj.mjOBJ_JOINT, FINGER_JOINTS)]
         if ok:
-            assert read_chains(m, tips, qadr).fingers.hinge.sum() == 21
+            assert read_chains(m, tips, qadr, DEXHAND.slices).fingers.hinge.sum() == 21
         else:
             with pytest.raises(ValueError, match="'thumb_yaw' is a ball joint"):
-                read_chains(m, tips, qadr)
+                read_chains(m, tips, qadr, DEXHAND.slices)
 
 
 def test_reachable_targets_solved(scene, problems):

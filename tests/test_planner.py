@@ -75,7 +75,7 @@ def opp_scene(scene):
 
 def _plan(scene, size, cfg):
     return {k: np.asarray(v) for k, v in planner.plan_grasp(
-        scene, jnp.asarray(size), cfg, planner.plan_depths(cfg)[0]).items()}
+        scene, jnp.asarray(size), cfg, planner.plan_depths(scene, cfg)[0]).items()}
 
 
 def test_strategy_is_validated_and_mounts_the_hand(scene, opp_scene):

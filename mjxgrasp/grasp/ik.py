@@ -24,7 +24,6 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.errors import InputError
 from mjxgrasp.model.finger_kinematics import tip_kinematics
 from mjxgrasp.model.scene import Scene
@@ -38,15 +37,15 @@ _RESTART_SEED = 0
 class IKResult(NamedTuple):
     """Fingertip IK solution; leading dims (...) are the batch."""
 
-    q: jax.Array  # (..., 21) finger joint angles within the limits, rad
+    q: jax.Array  # (..., J) finger joint angles within the limits, rad (J: the hand's joints)
     residual: jax.Array  # (...) largest fingertip position error at q, m
     iterations: jax.Array  # (...) int32, iterations until every fingertip met the tolerance
     converged: jax.Array  # (...) bool, residual <= tolerance
-    tip_error: jax.Array  # (..., 5) per-fingertip position error at q, m
+    tip_error: jax.Array  # (..., F) per-fingertip position error at q, m (F: the hand's fingers)
 
 
 def fingertip_fn(scene: Scene, m: mjx.Model, qpos_base: jax.Array):
-    """f(q (21,)) -> (5, 3) world positions of the tip sites, other joints at qpos_base (nq,)."""
+    """f(q (J,)) -> (F, 3) world positions of the tip sites, other joints at qpos_base (nq,)."""
     d0 = mjx.make_data(m)
     fq, tips = scene.finger_qpos, scene.tip_site
 
@@ -71,7 +70,7 @@ def _finger_step(J, e, lam, q, lo, hi):
 
 
 def _limits(scene: Scene, dtype) -> tuple[jax.Array, jax.Array]:
-    """Joint limits (21,) in `dtype`, rounded inward: float32(1.309) > 1.309, and a q clipped to
+    """Joint limits (J,) in `dtype`, rounded inward: float32(1.309) > 1.309, and a q clipped to
     it would sit just outside the model's (float64) range."""
     dtype = np.dtype(dtype)
     lo, hi = np.asarray(scene.finger_lower), np.asarray(scene.finger_upper)
@@ -83,32 +82,33 @@ def _limits(scene: Scene, dtype) -> tuple[jax.Array, jax.Array]:
 
 def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0: jax.Array,
                      iterations: int, tolerance: float) -> IKResult:
-    """Solve one problem: targets (5, 3) world tip positions from q0 (21,), every other joint
+    """Solve one problem: targets (F, 3) world tip positions from q0 (J,), every other joint
     at qpos_base (nq,); pure JAX."""
     lo, hi = _limits(scene, targets.dtype)
     q0 = jnp.clip(q0.astype(targets.dtype), lo, hi)
-    starts = jnp.stack([q0, (lo + hi) / 2])  # (S, 21)
+    starts = jnp.stack([q0, (lo + hi) / 2])  # (S, J)
     S = starts.shape[0]
-    slices = [FINGER_JOINT_SLICES[f] for f in FINGERS]
+    slices = scene.hand.slices
+    F, n_q = len(slices), q0.shape[-1]
 
-    def evaluate(q):  # (21,) -> tip errors (5, 3), Jacobian (5, 3, 21)
+    def evaluate(q):  # (J,) -> tip errors (F, 3), Jacobian (F, 3, J)
         p, J = tip_kinematics(scene, qpos_base, q)
         return targets - p, J
 
     eval_s = jax.vmap(evaluate)
 
     def norms(e):
-        return jnp.linalg.norm(e, axis=-1)  # (..., 5)
+        return jnp.linalg.norm(e, axis=-1)  # (..., F)
 
-    def per_joint(mask):  # (S, 5) finger mask -> (S, 21) joint mask
+    def per_joint(mask):  # (S, F) finger mask -> (S, J) joint mask
         return jnp.concatenate([jnp.broadcast_to(mask[:, k:k + 1], (S, sl.stop - sl.start))
                                 for k, sl in enumerate(slices)], axis=1)
 
-    def solved(err):  # (S, 5) -> (5,) finger solved by some start
+    def solved(err):  # (S, F) -> (F,) finger solved by some start
         return jnp.any(err <= tolerance, axis=0)
 
     def record(err, q, err_rec, q_rec):  # keep each finger's best point of the first descents
-        best = jnp.argmin(err, axis=0)  # (5,); err (S, 5) is inf where a start was restarted
+        best = jnp.argmin(err, axis=0)  # (F,); err (S, F) is inf where a start was restarted
         cand_err = jnp.take_along_axis(err, best[None], axis=0)[0]
         cand_q = jnp.concatenate([q[best[k], sl] for k, sl in enumerate(slices)])
         take = cand_err < err_rec
@@ -117,12 +117,12 @@ def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0:
 
     e0, J0 = eval_s(starts)
     err0 = norms(e0)
-    rec0 = record(err0, starts, jnp.full(5, jnp.inf, targets.dtype), starts[0])
+    rec0 = record(err0, starts, jnp.full(F, jnp.inf, targets.dtype), starts[0])
     # iterations until solved: 0 when a start already meets the tolerance, the cap if never
     first0 = jnp.where(jnp.all(solved(err0)), 0, iterations).astype(jnp.int32)
-    zeros = jnp.zeros((S, 5), jnp.int32)
-    fresh = jnp.ones((S, 5), bool)  # (start, finger) still on its first descent from its start
-    state0 = (0, starts, e0, J0, jnp.full((S, 5), _LAMBDA0, targets.dtype), zeros, fresh, rec0,
+    zeros = jnp.zeros((S, F), jnp.int32)
+    fresh = jnp.ones((S, F), bool)  # (start, finger) still on its first descent from its start
+    state0 = (0, starts, e0, J0, jnp.full((S, F), _LAMBDA0, targets.dtype), zeros, fresh, rec0,
               first0)
     key = jax.random.PRNGKey(_RESTART_SEED)
 
@@ -141,12 +141,12 @@ def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0:
             dq.append(step)
         # a finger stuck in a local minimum (often against two limits) restarts from a random
         # configuration; the same draws for every problem, so a result does not depend on the batch
-        restart = (rejected >= _STALL) & ~solved(err)[None, :]  # (S, 5)
-        u = jax.random.uniform(jax.random.fold_in(key, it), (S, 21), targets.dtype)
+        restart = (rejected >= _STALL) & ~solved(err)[None, :]  # (S, F)
+        u = jax.random.uniform(jax.random.fold_in(key, it), (S, n_q), targets.dtype)
         q_try = jnp.where(per_joint(restart), lo + u * (hi - lo), q + jnp.concatenate(dq, axis=1))
         q_try = jnp.clip(q_try, lo, hi)  # again: q + (clip(q + dq) - q) can round past a limit
         e_try, J_try = eval_s(q_try)
-        better = norms(e_try) < err  # (S, 5)
+        better = norms(e_try) < err  # (S, F)
         accept = better | restart
         q = jnp.where(per_joint(accept), q_try, q)
         e = jnp.where(accept[..., None], e_try, e)
@@ -161,13 +161,13 @@ def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0:
         return it + 1, q, e, J, lam, rejected, fresh, rec, first
 
     _, q, e, _, _, _, _, (err_rec, q_rec), first = jax.lax.while_loop(cond, body, state0)
-    err = norms(e)  # (S, 5)
+    err = norms(e)  # (S, F)
     # a solved finger takes the first start (q0 before mid-range) that meets the tolerance: the
     # answer stays near q0 and does not hinge on float noise between two solved starts. An
     # unsolved one (unreachable target) takes the best point of the descents from q0 and
     # mid-range, not of the random restarts, so nearby targets get nearby answers
     ok = err <= tolerance
-    pick = jnp.argmax(ok, axis=0)  # (5,)
+    pick = jnp.argmax(ok, axis=0)  # (F,)
     q_ok = jnp.concatenate([q[pick[k], sl] for k, sl in enumerate(slices)])
     ok_f = jnp.any(ok, axis=0)
     q_best = jnp.where(per_joint(ok_f[None])[0], q_ok, q_rec)
@@ -206,18 +206,21 @@ def solve_ik(scene: Scene, targets, q0=None, cfg: GraspConfig | None = None) -> 
 
     Args:
       scene: from load_scene().
-      targets: (B, 5, 3) world positions for the tip sites (FINGERS order), m.
-      q0: (B, 21) start (FINGER_JOINTS order), rad; default the home finger pose.
+      targets: (B, F, 3) world positions for the tip sites (scene.hand.fingers order), m: F = 5
+        on the DexHand.
+      q0: (B, J) start (scene.hand.joint_names order), rad; default the home finger pose (J = 21
+        on the DexHand).
       cfg: uses cfg.ik_iterations (cap) and cfg.ik_tolerance (m).
     Returns:
-      IKResult with q (B, 21), residual (B,), iterations (B,), converged (B,), tip_error (B, 5).
+      IKResult with q (B, J), residual (B,), iterations (B,), converged (B,), tip_error (B, F).
     """
     cfg = GraspConfig() if cfg is None else cfg
-    t = _check_array(targets, "targets", (5, 3))
+    hand = scene.hand
+    t = _check_array(targets, "targets", (hand.n_fingers, 3))
     if q0 is None:
-        q = np.broadcast_to(scene.home_fingers, (t.shape[0], 21))
+        q = np.broadcast_to(scene.home_fingers, (t.shape[0], hand.n_joints))
     else:
-        q = _check_array(q0, "q0", (21,))
+        q = _check_array(q0, "q0", (hand.n_joints,))
         if q.shape[0] != t.shape[0]:
             raise InputError(
                 f"q0 must have the batch size of targets ({t.shape[0]}), got {q.shape[0]}")

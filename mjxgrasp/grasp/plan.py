@@ -11,7 +11,6 @@ import jax.numpy as jnp
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.grasp import planner
 from mjxgrasp.grasp.ik import solve_fingertips
 from mjxgrasp.model.finger_kinematics import tip_kinematics
@@ -21,7 +20,7 @@ N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> 
 
 
 def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
-    """The grasp plan and its joint-space path: (plan dict, path (K+2, 21), IK summary).
+    """The grasp plan and its joint-space path: (plan dict, path (K+2, J), IK summary).
 
     The path runs through IK solutions along each fingertip's straight line from its pre-grasp
     to its contact target, then to the squeeze pose: the joint offset whose position servos
@@ -58,7 +57,7 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
         return plan, pre, jax.vmap(ik, in_axes=(0, None))(line, pre.q)
 
     # every candidate depth at once; keep the first that the IK solves, else the closest
-    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.plan_depths(cfg), dt))
+    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.plan_depths(scene, cfg), dt))
     ok = pres.converged & solss.converged[:, -1]
     err = jnp.maximum(pres.residual, solss.residual[:, -1])
     pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmin(err))
@@ -66,19 +65,19 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
     q_contact = sols.q[-1]
 
-    J = tip_kinematics(scene, qbase, q_contact)[1]  # (5, 3, 21)
-    kp = jnp.asarray(scene.mj_model.actuator_gainprm[scene.finger_act, 0], dt)  # (21,) N m/rad
+    J = tip_kinematics(scene, qbase, q_contact)[1]  # (F, 3, J)
+    kp = jnp.asarray(scene.mj_model.actuator_gainprm[scene.finger_act, 0], dt)  # (J,) N m/rad
     lo = jnp.asarray(scene.finger_lower, dt)
     hi = jnp.asarray(scene.finger_upper, dt)
     dq = []
-    for k, sl in enumerate(FINGER_JOINT_SLICES[f] for f in FINGERS):
+    for k, sl in enumerate(scene.hand.slices):
         Jk, n = J[k][:, sl], plan["inward"][k]
         u = (Jk.T @ n) / kp[sl]  # joint offset per newton along n
         dq.append(u * cfg.squeeze / jnp.maximum(n @ Jk @ u, 1e-9))
     dq = jnp.concatenate(dq)
     q_squeeze = jnp.clip(q_contact + dq, lo, hi)
     extend = (cfg.squeeze + cfg.max_overshoot) / max(cfg.squeeze, 1e-6)
-    path = jnp.concatenate([pre.q[None], sols.q, q_squeeze[None]])  # (K+2, 21)
+    path = jnp.concatenate([pre.q[None], sols.q, q_squeeze[None]])  # (K+2, J)
     summary = dict(
         converged=pre.converged & sols.converged[-1],
         residual=jnp.maximum(pre.residual, sols.residual[-1]),

@@ -8,9 +8,13 @@ sits on the -x side with its palm facing +x: the four fingers press on the -x fa
 reaches over the top and presses on the +x face. Fingertip sites are the centres of the pads'
 curvature, so a target on a face lies one pad radius outside it.
 
-The wrist is placed from the fingers' open pose (`FINGER_OPEN`), which is their pre-grasp
+The hand's numbers (its open pose, the thumb depths, the opposition table) come from its table,
+scene.hand (model/hand.py; the DexHand's in model/dexhand.py); the opposing finger (the thumb)
+is alone on the +x face, every other finger on the -x face.
+
+The wrist is placed from the fingers' open pose (hand.open_pose), which is their pre-grasp
 pose: the tips sit `pregrasp_clearance` (on average) outside the -x face, the palm's proximal end `TOP_GAP` above the box top
-(room for the thumb to cross it). The thumb aims `THUMB_DEPTH` below the top edge, the deepest
+(room for the thumb to cross it). The thumb aims hand.thumb_depths[0] below the top edge, the deepest
 its layout reaches on a 6 cm box without its inner phalanges touching the top edge; the fingers' targets keep their open-pose height, clamped into
 the face and above the table.
 
@@ -19,7 +23,7 @@ the face and above the table.
 (-x) and the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
 the thumb on the +x face, all at one height, OPPOSITION_DEPTH below the top: opposed point
 contacts, in force closure with Coulomb friction alone. The wrist and the IK's start pose come
-from OPPOSITION_TABLE, measured offline with MuJoCo C kinematics (experiments/
+from the hand's opposition table (hand.opposition), measured offline with MuJoCo C kinematics (experiments/
 opposition_table.py; per box thickness: a pose whose thumb and fingertips are level, their pads
 facing the faces, the hand clear of the box above the contacts and the curling joints farthest
 from their upper limits, so that the squeeze has room).
@@ -39,39 +43,15 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGERS
 from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.model.scene import Scene, mjx_model_of
 
-FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
-# Thumb start: curled over the top and down beyond the far face. It is the collision-free
-# pre-grasp pose of the cracker box (found offline with a penetration penalty), so that the
-# local IK stays in the family of solutions whose inner phalanges clear the top edge.
-THUMB_OPEN = (-0.141, 0.252, 0.106, 0.355, 0.797)  # rad
 TOP_GAP = 0.05  # m, palm base (wrist) above the box top
-THUMB_DEPTH = 0.03  # m, thumb target below the box top (the nominal box's)
-# Depths tried in this order by the rollout; the first whose IK converges is used (thinner boxes
-# need the thumb deeper, wider ones shallower).
-THUMB_DEPTHS = (0.03, 0.04, 0.05, 0.035)
 STRATEGIES = ("thumb_over", "opposition")  # config.GRASP_STRATEGIES
 
 # --- "opposition"
 OPPOSITION_TILT = np.pi / 4  # rad, the palm turned about world y (fingers down and toward -x)
 OPPOSITION_DEPTH = 0.03  # m, the contacts below the box top
-# Per box thickness w (m): the box centre's x and the contacts' z relative to the wrist (m) and
-# the IK start (thumb yaw, roll, pitch, flexor, dip; each finger's yaw, pitch, flexor, dip; rad).
-OPPOSITION_TABLE = dict(
-    w=(0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09),
-    x=(-0.0022, -0.0088, -0.0054, 0.0013, -0.0086, -0.0019, -0.0118),
-    z=(-0.1528, -0.1553, -0.1551, -0.1556, -0.1567, -0.1563, -0.1556),
-    thumb=((0, 0, 0.262, 0.393, 0.524), (0, 0, 0.393, 0.131, 0.524), (0, 0, 0.262, 0.262, 0.524),
-           (0, 0, 0.131, 0.262, 0.524), (0, 0, 0.262, 0.131, 0.524), (0, 0, 0.131, 0.131, 0.524),
-           (0, 0, 0.131, 0.262, 0.524)),
-    finger=((0, 0.818, 0.524, 0.524), (0, 0.655, 0.524, 0.524), (0, 0.655, 0.524, 0.524),
-            (0, 0.655, 0.524, 0.524), (0, 0.491, 0.524, 0.524), (0, 0.491, 0.524, 0.524),
-            (0, 0.327, 0.524, 0.524)),
-)
-
 APPROACH_HEIGHT = 0.06  # m, the hand starts this far above its pre-grasp pose
 TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 
@@ -80,10 +60,10 @@ TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 class HandGeometry:
     """Offsets of the open hand, measured once with MuJoCo C (wrist at the origin)."""
 
-    q_open: np.ndarray  # (21,) open finger pose, rad
-    tip_open: np.ndarray  # (5, 3) tip sites at q_open relative to the wrist position, m
-    pivot: np.ndarray  # (5, 3) each finger's pitch joint (thumb: its pitch joint), same frame, m
-    pad: np.ndarray  # (5,) pad radii, m
+    q_open: np.ndarray  # (J,) open finger pose, rad
+    tip_open: np.ndarray  # (F, 3) tip sites at q_open relative to the wrist position, m
+    pivot: np.ndarray  # (F, 3) each finger's pivot joint (hand.pivots), same frame, m
+    pad: np.ndarray  # (F,) pad radii, m
 
 
 def _quat_y(angle: float) -> np.ndarray:
@@ -103,7 +83,7 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
     if scene.mount != "thumb_over":
         raise SceneError(f"scene: mounted for {scene.mount!r}; pass the scene of load_scene()")
     m = copy.copy(scene.mj_model)
-    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.hand.palm)
     q = np.zeros(4)
     mujoco.mju_mulQuat(q, _quat_y(OPPOSITION_TILT), m.body_quat[palm].copy())
     m.body_quat[palm] = q
@@ -111,22 +91,24 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
                                mount=strategy)
 
 
-def plan_depths(cfg: GraspConfig) -> tuple[float, ...]:
+def plan_depths(scene: Scene, cfg: GraspConfig) -> tuple[float, ...]:
     """Depths (m) of the contacts below the box top that the rollout tries, in order: the
-    thumb's (THUMB_DEPTHS) or, for "opposition", every contact's."""
-    return (OPPOSITION_DEPTH,) if cfg.grasp_strategy == "opposition" else THUMB_DEPTHS
+    thumb's (hand.thumb_depths) or, for "opposition", every contact's."""
+    if cfg.grasp_strategy == "opposition":
+        return (OPPOSITION_DEPTH,)
+    return scene.hand.thumb_depths
 
 
 @functools.lru_cache(maxsize=8)
 def hand_geometry(scene: Scene) -> HandGeometry:
     m = scene.mj_model
     d = mujoco.MjData(m)
-    q = np.concatenate([THUMB_OPEN] + [FINGER_OPEN] * 4)
+    q = scene.hand.q_open()
     d.qpos[:] = scene.home_qpos
     d.qpos[scene.wrist_qpos] = 0.0
     d.qpos[scene.finger_qpos] = q
     mujoco.mj_kinematics(m, d)
-    pitch = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{f}_pitch") for f in FINGERS]
+    pitch = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in scene.hand.pivots]
     return HandGeometry(q_open=q, tip_open=d.site_xpos[scene.tip_site].copy(),
                         pivot=d.xanchor[pitch].copy(), pad=scene.pad_radius.copy())
 
@@ -166,26 +148,29 @@ def surface_x(scene: Scene, size: jax.Array, y, z, pad, side: float):
 
 
 def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
-               thumb_depth: float | jax.Array = THUMB_DEPTH) -> dict:
+               thumb_depth: float | jax.Array | None = None) -> dict:
     """Plan one grasp of a box of full extents `size` (3,) m resting centred on the table.
 
     `thumb_depth` (m) is how far below the top edge the thumb's target lies (for "opposition":
-    every target; plan_depths lists the depths tried). `scene` must be mounted for
-    cfg.grasp_strategy (strategy_scene).
+    every target; plan_depths lists the depths tried; None: the first of them). `scene` must
+    be mounted for cfg.grasp_strategy (strategy_scene).
 
     Returns a dict of arrays:
       wrist (3,): pre-grasp wrist position (slide joints), m
       wrist_start (3,): where the rollout starts, APPROACH_HEIGHT above `wrist`, m
-      contact (5, 3): planned fingertip-site positions at contact, m
-      inward (5, 3): unit inward normal of the face each fingertip presses on
-      pregrasp (5, 3), squeeze (5, 3), overshoot (5, 3): the targets moved pregrasp_clearance
+      contact (F, 3): planned fingertip-site positions at contact, m (the hand's finger order)
+      inward (F, 3): unit inward normal of the face each fingertip presses on
+      pregrasp (F, 3), squeeze (F, 3), overshoot (F, 3): the targets moved pregrasp_clearance
         outward, squeeze and squeeze + max_overshoot inward (for the fingers along the arc of
         their pitch joint, which is nearly the inward normal), m
-      q_open (21,): open finger pose the IK starts from, rad
+      q_open (J,): open finger pose the IK starts from, rad
     """
+    if thumb_depth is None:
+        thumb_depth = plan_depths(scene, cfg)[0]
     if cfg.grasp_strategy == "opposition":
         return _plan_opposition(scene, size, cfg, thumb_depth)
     geo = hand_geometry(scene)
+    k0, o = scene.hand.opposing_index, scene.hand.others  # the thumb; the fingers
     dt = size.dtype
     w, depth, h = size[0], size[1], size[2]
     tip = jnp.asarray(geo.tip_open, dt)
@@ -193,7 +178,7 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     c = cfg.pregrasp_clearance
 
     # the open tips are c from the face on average (+-3 mm: the finger bases are staggered)
-    wx = -w / 2 - pad[1:].mean() - c - tip[1:, 0].mean()
+    wx = -w / 2 - pad[o].mean() - c - tip[1:, 0].mean()
     wy = -tip[1:, 1].mean()
     wz = h + TOP_GAP
     wrist = jnp.stack([wx, wy, wz])
@@ -201,24 +186,24 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     # A finger's targets lie on the arc its open tip sweeps about the pitch joint, so that
     # pitch alone reaches them (moving along x at constant height would need the flexor and
     # DIP joints to extend past zero).
-    pivot = jnp.asarray(geo.pivot[1:], dt) + wrist
-    radius = jnp.linalg.norm((tip[1:] - jnp.asarray(geo.pivot[1:], dt))[:, ::2], axis=-1)
+    pivot = jnp.asarray(geo.pivot[o], dt) + wrist
+    radius = jnp.linalg.norm((tip[o] - jnp.asarray(geo.pivot[o], dt))[:, ::2], axis=-1)
 
     def finger_points(x):  # (4,) target x -> (4, 3) points on the arcs
         z = pivot[:, 2] - jnp.sqrt(jnp.maximum(radius**2 - (x - pivot[:, 0]) ** 2, 0.0))
-        return jnp.stack([x, fy, jnp.maximum(z, pad[1:] + TABLE_MARGIN)], axis=1)
+        return jnp.stack([x, fy, jnp.maximum(z, pad[o] + TABLE_MARGIN)], axis=1)
 
-    fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[1:], depth / 2 - pad[1:])
-    face = surface_x(scene, size, fy, None, pad[1:], -1.0)  # (4,) x of the pads on the -x side
-    tz = jnp.maximum(h - thumb_depth, pad[0] + TABLE_MARGIN)
-    thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[0], 1.0), fy.mean(), tz])
-    inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
+    fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[o], depth / 2 - pad[o])
+    face = surface_x(scene, size, fy, None, pad[o], -1.0)  # (4,) x of the pads on the -x side
+    tz = jnp.maximum(h - thumb_depth, pad[k0] + TABLE_MARGIN)
+    thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[k0], 1.0), fy.mean(), tz])
+    inward = _inward(scene, dt)
 
     def targets(depth_in):  # points depth_in inside the contact surfaces (negative: outside)
-        t = thumb + depth_in * inward[0]
-        return jnp.concatenate([t[None], finger_points(face + depth_in)], axis=0)
+        t = thumb + depth_in * inward[k0]
+        return _by_finger(scene, t, finger_points(face + depth_in))
 
-    pregrasp = targets(-c).at[1:].set(tip[1:] + wrist)  # fingers: exactly their open pose
+    pregrasp = targets(-c).at[o].set(tip[o] + wrist)  # fingers: exactly their open pose
 
     return dict(
         wrist=wrist,
@@ -232,17 +217,38 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     )
 
 
+def _inward(scene: Scene, dtype) -> jax.Array:
+    """(F, 3) the inward normals: -x for the opposing finger, +x for the others."""
+    n = np.tile([1.0, 0.0, 0.0], (scene.hand.n_fingers, 1))
+    n[scene.hand.opposing_index] = -n[scene.hand.opposing_index]
+    return jnp.asarray(n, dtype)
+
+
+def _by_finger(scene: Scene, opposing: jax.Array, others: jax.Array) -> jax.Array:
+    """(F, ...) rows in the hand's finger order from the opposing finger's row and the others'."""
+    k0 = scene.hand.opposing_index
+    return jnp.concatenate([others[:k0], opposing[None], others[k0:]], axis=0)
+
+
+def _table(scene: Scene):
+    t = scene.hand.opposition
+    if t is None:
+        raise ConfigError(f"grasp_strategy: hand {scene.hand.name!r} has no opposition table "
+                          "(model.hand.OppositionTable)")
+    return t
+
+
 @functools.lru_cache(maxsize=8)
 def _opposition_y(scene: Scene) -> np.ndarray:
-    """(5,) tip y relative to the wrist at the table's middle pose, m (the curls move the tips
+    """(F,) tip y relative to the wrist at the table's middle pose, m (the curls move the tips
     in the x-z plane only)."""
     m = scene.mj_model
     d = mujoco.MjData(m)
-    k = len(OPPOSITION_TABLE["w"]) // 2
+    t = _table(scene)
+    k = len(t.w) // 2
     d.qpos[:] = scene.home_qpos
     d.qpos[scene.wrist_qpos] = 0.0
-    d.qpos[scene.finger_qpos] = np.concatenate([OPPOSITION_TABLE["thumb"][k]]
-                                               + [OPPOSITION_TABLE["finger"][k]] * 4)
+    d.qpos[scene.finger_qpos] = np.concatenate([rows[k] for rows in t.pose])
     mujoco.mj_kinematics(m, d)
     return d.site_xpos[scene.tip_site, 1].copy()
 
@@ -254,22 +260,26 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
     dt = size.dtype
     w, width, h = size[0], size[1], size[2]
     pad = jnp.asarray(scene.pad_radius, dt)
-    tab = {k: jnp.asarray(np.asarray(v, np.float64), dt) for k, v in OPPOSITION_TABLE.items()}
+    t = _table(scene)
+    k0, o = scene.hand.opposing_index, scene.hand.others
+    def arr(v):
+        return jnp.asarray(np.asarray(v, np.float64), dt)
 
-    def interp(col):  # table column (7,) -> value at this thickness (clamped at the ends)
-        return jnp.interp(w, tab["w"], col)
+    tw = arr(t.w)
+
+    def interp(col):  # table column (W,) -> value at this thickness (clamped at the ends)
+        return jnp.interp(w, tw, col)
 
     y = jnp.asarray(_opposition_y(scene), dt)
     zc = jnp.maximum(h - depth, pad.max() + TABLE_MARGIN)  # the contacts' height
-    wy = -y[1:].mean()  # the fingers centred on the face
-    wrist = jnp.stack([-interp(tab["x"]), wy, zc - interp(tab["z"])])
+    wy = -y[o].mean()  # the fingers centred on the face
+    wrist = jnp.stack([-interp(arr(t.x)), wy, zc - interp(arr(t.z))])
     ty = jnp.clip(wy + y, -width / 2 + pad, width / 2 - pad)
-    x = jnp.concatenate([surface_x(scene, size, ty[:1], zc, pad[:1], 1.0),
-                         surface_x(scene, size, ty[1:], zc, pad[1:], -1.0)])
-    contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (5,))], axis=1)
-    inward = jnp.asarray([[-1.0, 0, 0]] + [[1.0, 0, 0]] * 4, dt)
-    q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(tab["thumb"])]
-                             + [jax.vmap(interp, in_axes=1)(tab["finger"])] * 4)
+    x = _by_finger(scene, surface_x(scene, size, ty[k0:k0 + 1], zc, pad[k0:k0 + 1], 1.0)[0],
+                   surface_x(scene, size, ty[o], zc, pad[o], -1.0))
+    contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (scene.hand.n_fingers,))], axis=1)
+    inward = _inward(scene, dt)
+    q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(arr(rows)) for rows in t.pose])
     return dict(
         wrist=wrist,
         wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),

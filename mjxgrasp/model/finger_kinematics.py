@@ -2,9 +2,9 @@
 
 Each finger is a serial chain hanging off a common root body (the palm), which hangs off the
 world through the wrist's slides. The chains are read from the MjModel once per scene, in
-numpy; evaluating them is a handful of 3 x 3 products per joint, batched over the five fingers
+numpy; evaluating them is a handful of 3 x 3 products per joint, batched over the F fingers
 (shorter chains padded with identity steps), instead of MJX kinematics of the whole model and a
-forward-mode Jacobian over all 21 finger joints.
+forward-mode Jacobian over all the finger joints (21 on the DexHand).
 
 The conventions are MuJoCo's (mj_kinematics): a body's frame is its parent's moved by body_pos
 and body_quat, then by each of its joints in order, a hinge rotating by qpos - qpos0 about
@@ -22,7 +22,6 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.errors import SceneError
 from mjxgrasp.model.scene import Scene
 
@@ -45,16 +44,16 @@ class Steps(NamedTuple):
     slide: np.ndarray  # (..., L) 1.0 for a slide, else 0.0
     qpos0: np.ndarray  # (..., L) the joint's reference qpos (0 where no joint)
     qpos_adr: np.ndarray  # (..., L) int, the joint's qpos address (0 where no joint)
-    finger_col: np.ndarray  # (..., L) int, the joint's index in q (21,), -1 if not a finger's
+    finger_col: np.ndarray  # (..., L) int, the joint's index in q (J,), -1 if not a finger's
 
 
 class Chains(NamedTuple):
     """Everything the kinematics read from the model, resolved once (numpy)."""
 
     base: Steps  # world -> root body (the palm); no finger joints
-    fingers: Steps  # (5, L) root -> each tip site's body, FINGERS order
-    site_pos: np.ndarray  # (5, 3) tip site in its body's frame, m
-    onehot: np.ndarray  # (5, L, 21) step -> column of the finger Jacobian
+    fingers: Steps  # (F, L) root -> each tip site's body, the hand's finger order
+    site_pos: np.ndarray  # (F, 3) tip site in its body's frame, m
+    onehot: np.ndarray  # (F, L, J) step -> column of the finger Jacobian
 
 
 def _quat_mat(quat) -> np.ndarray:
@@ -105,12 +104,13 @@ def _n_steps(m: mujoco.MjModel, bodies: list[int]) -> int:
     return sum(max(int(m.body_jntnum[b]), 1) for b in bodies)
 
 
-def read_chains(m: mujoco.MjModel, tip_site, finger_qpos) -> Chains:
-    """Read the five tip sites' chains from `m`.
+def read_chains(m: mujoco.MjModel, tip_site, finger_qpos, slices) -> Chains:
+    """Read the F tip sites' chains from `m`.
 
     Args:
-      tip_site: (5,) site ids, FINGERS order.
-      finger_qpos: (21,) qpos addresses of the finger joints (FINGER_JOINTS order).
+      tip_site: (F,) site ids, the hand's finger order.
+      finger_qpos: (J,) qpos addresses of the finger joints (hand.joint_names order).
+      slices: (F,) slices of q holding each finger's joints (hand.slices).
     Raises ValueError if a chain holds a joint other than a hinge or slide, or a mocap body, or
     if finger k's chain below the common root does not hold exactly finger k's joints (then the
     per-finger blocks of the Jacobian would miss terms).
@@ -127,21 +127,23 @@ def read_chains(m: mujoco.MjModel, tip_site, finger_qpos) -> Chains:
                          "root body")
     length = max(_n_steps(m, t) for t in tails)
     per = [_steps(m, t, col_of_qpos, length) for t in tails]
-    for k, (f, s) in enumerate(zip(FINGERS, per)):
-        want = set(range(21)[FINGER_JOINT_SLICES[f]])
+    n_q = len(finger_qpos)
+    for k, (sl, s) in enumerate(zip(slices, per)):
+        want = set(range(n_q)[sl])
         got = set(s.finger_col[s.finger_col >= 0].tolist())
         if got != want:
             raise SceneError(f"finger kinematics: the chain of tip site {int(tip_site[k])} "
-                             f"holds finger joints {sorted(got)}, expected {f}'s {sorted(want)}")
+                             f"holds finger joints {sorted(got)}, expected finger {k}'s "
+                             f"{sorted(want)}")
     fingers = Steps(*(np.stack(c) for c in zip(*per)))
-    onehot = (fingers.finger_col[..., None] == np.arange(21)).astype(np.float64)
+    onehot = (fingers.finger_col[..., None] == np.arange(n_q)).astype(np.float64)
     return Chains(base_steps, fingers, m.site_pos[np.asarray(tip_site)].copy(), onehot)
 
 
 @functools.lru_cache(maxsize=8)
 def scene_chains(scene: Scene) -> Chains:
     """read_chains of the scene's tip sites (cached per scene)."""
-    return read_chains(scene.mj_model, scene.tip_site, scene.finger_qpos)
+    return read_chains(scene.mj_model, scene.tip_site, scene.finger_qpos, scene.hand.slices)
 
 
 def _mv(a, v):
@@ -180,10 +182,10 @@ def tip_kinematics(scene: Scene, qpos_base: jax.Array, q: jax.Array):
 
     Args:
       qpos_base: (nq,) qpos for every joint that is not a finger joint (the wrist), m / rad.
-      q: (21,) finger joint angles (FINGER_JOINTS order), rad.
+      q: (J,) finger joint angles (scene.hand.joint_names order), rad.
     Returns:
-      p: (5, 3) tip site positions (FINGERS order), m.
-      J: (5, 3, 21) dp/dq, m/rad; finger k's block is J[k][:, FINGER_JOINT_SLICES[k]] and every
+      p: (F, 3) tip site positions (scene.hand.fingers order), m.
+      J: (F, 3, J) dp/dq, m/rad; finger k's block is J[k][:, scene.hand.slices[k]] and every
         other column of J[k] is exactly zero.
     """
     ch = scene_chains(scene)
@@ -193,9 +195,10 @@ def tip_kinematics(scene: Scene, qpos_base: jax.Array, q: jax.Array):
                      jnp.zeros(3, dtype), dtype)[:2]
     f = ch.fingers
     values = jnp.where(f.finger_col >= 0, q[np.maximum(f.finger_col, 0)], qpos_base[f.qpos_adr])
-    rot, pos, anchors, axes = _walk(f, values, jnp.broadcast_to(rot, (5, 3, 3)),
-                                    jnp.broadcast_to(pos, (5, 3)), dtype)
-    tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (5, 3)
+    n = ch.site_pos.shape[0]
+    rot, pos, anchors, axes = _walk(f, values, jnp.broadcast_to(rot, (n, 3, 3)),
+                                    jnp.broadcast_to(pos, (n, 3)), dtype)
+    tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
     cols = (jnp.cross(axes, tip[:, None] - anchors) * jnp.asarray(f.hinge, dtype)[..., None]
-            + axes * jnp.asarray(f.slide, dtype)[..., None])  # (5, L, 3)
+            + axes * jnp.asarray(f.slide, dtype)[..., None])  # (F, L, 3)
     return tip, jnp.einsum("kli,klj->kij", cols, jnp.asarray(ch.onehot, dtype))

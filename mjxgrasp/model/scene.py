@@ -21,15 +21,13 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.constants import (
-    FINGER_JOINTS,
-    FINGERS,
     OBJECT,
     SIZE_MAX,
     SIZE_MIN,
-    TIP_SITES,
-    WRIST_JOINTS,
 )
 from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.model.dexhand import DEXHAND
+from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.objects import (
     SHAPES,
     MeshShape,
@@ -41,8 +39,6 @@ from mjxgrasp.model.objects import (
     shape_of_geom,
 )
 
-# Geom ids of hand geoms map to a finger index 0..4, the palm to PALM, anything else to -1.
-PALM = 5
 
 
 def default_scene_path() -> pathlib.Path:
@@ -63,26 +59,27 @@ class Scene:
     mj_model: mujoco.MjModel
     mjx_model: mjx.Model
     path: pathlib.Path
-    finger_qpos: np.ndarray  # (21,) qpos addresses of FINGER_JOINTS
-    finger_dof: np.ndarray  # (21,) dof addresses
-    finger_lower: np.ndarray  # (21,) joint lower limits, rad
-    finger_upper: np.ndarray  # (21,) joint upper limits, rad
-    finger_act: np.ndarray  # (21,) actuator ids driving FINGER_JOINTS
+    # F fingers, J finger joints (hand.fingers, hand.joint_names: 5 and 21 for the DexHand)
+    finger_qpos: np.ndarray  # (J,) qpos addresses of hand.joint_names
+    finger_dof: np.ndarray  # (J,) dof addresses
+    finger_lower: np.ndarray  # (J,) joint lower limits, rad
+    finger_upper: np.ndarray  # (J,) joint upper limits, rad
+    finger_act: np.ndarray  # (J,) actuator ids driving them
     wrist_qpos: np.ndarray  # (3,) qpos addresses of wrist_x, wrist_y, wrist_z
     wrist_act: np.ndarray  # (3,) actuator ids
-    tip_site: np.ndarray  # (5,) site ids, FINGERS order
+    tip_site: np.ndarray  # (F,) site ids, hand.fingers order
     object_body: int
     object_geom: int
     object_joint: int
     object_qpos: int  # address of the free joint's 7 qpos (pos, quat)
     object_dof: int  # address of its 6 dofs
     table_geom: int
-    geom_finger: np.ndarray  # (ngeom,) finger index 0..4, PALM for the palm, -1 otherwise
+    geom_finger: np.ndarray  # (ngeom,) finger index 0..F-1, F (hand.palm_index) the palm, else -1
     home_qpos: np.ndarray  # (nq,) the `home` keyframe
     home_ctrl: np.ndarray  # (nu,)
     nominal_size: np.ndarray  # (3,) object full extents in the file, m (objects.py: per shape)
     nominal_mass: float  # kg
-    pad_radius: np.ndarray  # (5,) radius of each distal phalanx capsule, m
+    pad_radius: np.ndarray  # (F,) radius of each distal phalanx capsule, m
     # how the hand is mounted on the wrist: "thumb_over" as in the file; planner.strategy_scene
     # gives the scene of another GraspConfig.grasp_strategy (the palm tilted, planner.py)
     mount: str = "thumb_over"
@@ -91,6 +88,7 @@ class Scene:
     # and the palm's box): mjx_model then serves kinematics only, physics needs impl="warp"
     jax_contacts: bool = True
     object_mesh: MeshShape | None = None  # the convex mesh where object_shape == "mesh"
+    hand: HandTable = DEXHAND  # the hand's fingers, joints, sites and planner numbers
 
     @property
     def shape(self) -> Shape | MeshShape:
@@ -99,7 +97,7 @@ class Scene:
 
     @property
     def home_fingers(self) -> np.ndarray:
-        """(21,) finger joint angles of the `home` keyframe, rad."""
+        """(J,) finger joint angles of the `home` keyframe, rad."""
         return self.home_qpos[self.finger_qpos]
 
 
@@ -111,11 +109,12 @@ def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
 
 
 def load_scene(path: str | pathlib.Path | None = None, object: str | None = None,
-               scale: float = 1.0) -> Scene:
+               scale: float = 1.0, hand: HandTable | None = None) -> Scene:
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
-    A custom scene must have the contract's names: the 21 finger joints, wrist_x/y/z, the five
-    `<finger>_tip` sites, a free body and geom named `object` (a box, cylinder, sphere or
+    A custom scene must have the hand's names (`hand`, a model.hand.HandTable; default the
+    DexHand's: the 21 finger joints, wrist_x/y/z, the five `<finger>_tip` sites, the palm and
+    the `<finger>_base` bodies), a free body and geom named `object` (a box, cylinder, sphere or
     capsule: objects.SHAPES), a geom named `table` and a keyframe named `home`. Raises
     ValueError naming whatever is missing.
 
@@ -139,7 +138,9 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
             raise InputError(f"scale must be in (0, 100], got {scale!r}")
     # the files it may include (models/hand.xml, object.xml) are part of the key too
     stamp = tuple((p.name, p.stat().st_mtime_ns) for p in sorted(path.parent.glob("*.xml")))
-    return _load_scene(str(path.resolve()), stamp, object, float(scale))
+    if hand is not None and not isinstance(hand, HandTable):
+        raise SceneError(f"hand must be a model.hand.HandTable, got {type(hand).__name__}")
+    return _load_scene(str(path.resolve()), stamp, object, float(scale), hand or DEXHAND)
 
 
 @functools.lru_cache(maxsize=1)
@@ -150,7 +151,8 @@ def default_scene() -> Scene:
 
 
 @functools.lru_cache(maxsize=8)
-def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: float = 1.0) -> Scene:
+def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: float = 1.0,
+                hand: HandTable = DEXHAND) -> Scene:
     del stamp  # part of the cache key only
     path = pathlib.Path(path_str)
     mesh = None
@@ -161,12 +163,13 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
         m = compile_with_object(path, kind)
     J, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY,
                   mujoco.mjtObj.mjOBJ_GEOM)
-    fj = np.array([_id(m, J, n) for n in FINGER_JOINTS])
-    wj = np.array([_id(m, J, n) for n in WRIST_JOINTS])
+    names = hand.joint_names
+    fj = np.array([_id(m, J, n) for n in names])
+    wj = np.array([_id(m, J, n) for n in hand.wrist])
     act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
                     if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
-    missing = [FINGER_JOINTS[i] for i, j in enumerate(fj) if j not in act_of_joint]
-    missing += [WRIST_JOINTS[i] for i, j in enumerate(wj) if j not in act_of_joint]
+    missing = [names[i] for i, j in enumerate(fj) if j not in act_of_joint]
+    missing += [hand.wrist[i] for i, j in enumerate(wj) if j not in act_of_joint]
     if missing:
         raise SceneError(f"scene: joints without a position actuator: {missing}")
     obj_body = _id(m, B, OBJECT)
@@ -180,21 +183,21 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
     obj_shape = mesh or shape_of_geom(m.geom_type[obj_geom])
     key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
 
-    palm_body = _id(m, B, "palm")
+    palm_body = _id(m, B, hand.palm)
     geom_finger = np.full(m.ngeom, -1, dtype=np.int32)
-    finger_root = {f: _id(m, B, f"{f}_base") for f in FINGERS}
+    finger_root = [_id(m, B, r) for r in hand.roots]
     for g in range(m.ngeom):
         b = int(m.geom_bodyid[g])
         chain = []
         while b > 0:
             chain.append(b)
             b = int(m.body_parentid[b])
-        for k, f in enumerate(FINGERS):
-            if finger_root[f] in chain:
+        for k, root in enumerate(finger_root):
+            if root in chain:
                 geom_finger[g] = k
         if geom_finger[g] < 0 and int(m.geom_bodyid[g]) == palm_body:
-            geom_finger[g] = PALM
-    tip = np.array([_id(m, S, n) for n in TIP_SITES])
+            geom_finger[g] = hand.palm_index
+    tip = np.array([_id(m, S, n) for n in hand.tips])
     pad = np.array([m.geom_size[np.flatnonzero((m.geom_bodyid == m.site_bodyid[s])
                                                & (geom_finger >= 0))[0], 0] for s in tip])
 
@@ -228,6 +231,7 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
         object_shape="mesh" if mesh is not None else obj_shape.name,
         object_mesh=mesh,
         jax_contacts=jax_contacts,
+        hand=hand,
     )
 
 

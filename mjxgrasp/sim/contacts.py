@@ -18,7 +18,7 @@ class HandContacts(NamedTuple):
     pos: jax.Array  # (N, 3) contact points (midpoint between the surfaces), world, m
     normal: jax.Array  # (N, 3) unit normals pointing into the object
     mask: jax.Array  # (N,) bool, an active (penetrating) hand-object contact
-    finger: jax.Array  # (N,) int32, 0..4 finger, 5 palm, -1 not a hand contact
+    finger: jax.Array  # (N,) int32, 0..F-1 finger, F palm (hand.palm_index), -1 not the hand's
     force: jax.Array  # (N,) normal force, N (0 where masked)
 
 
@@ -61,7 +61,8 @@ def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None) -> 
                         force=force)
 
 
-def finger_touching(contacts: HandContacts) -> jax.Array:
-    """(5,) bool: each finger (FINGERS order) has at least one active contact with the object."""
-    hit = contacts.mask[:, None] & (contacts.finger[:, None] == jnp.arange(5)[None, :])
+def finger_touching(contacts: HandContacts, n_fingers: int) -> jax.Array:
+    """(F,) bool: each finger (the hand's order) has at least one active contact with the
+    object."""
+    hit = contacts.mask[:, None] & (contacts.finger[:, None] == jnp.arange(n_fingers)[None, :])
     return jnp.any(hit, axis=0)

@@ -23,12 +23,12 @@ import jax.numpy as jnp
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGERS
 from mjxgrasp.grasp import planner
 from mjxgrasp.grasp.plan import plan_and_solve
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.quality import ferrari_canny
+from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
 from mjxgrasp.sim.warp_backend import (
@@ -74,13 +74,8 @@ def _smooth(x):
     return x * x * (3 - 2 * x)
 
 
-def _finger_mask(values):  # (5,) per finger -> (21,) per joint
-    return jnp.concatenate([jnp.broadcast_to(values[k], (s.stop - s.start,))
-                            for k, s in enumerate(FINGER_JOINT_SLICES[f] for f in FINGERS)])
-
-
 def _path_point(path, s):
-    """Joint angles at fraction s in [0, 1] of a piecewise-linear path (K+1, 21)."""
+    """Joint angles at fraction s in [0, 1] of a piecewise-linear path (K+1, J)."""
     k = path.shape[0] - 1
     x = jnp.clip(s, 0.0, 1.0) * k
     i = jnp.minimum(jnp.floor(x).astype(jnp.int32), k - 1)
@@ -171,11 +166,11 @@ class _WarpSteps:
         return freeze_state(d_new, d, diverged)
 
 
-def controls(cfg: GraspConfig, plan: dict, path: jax.Array, ik: dict, t: jax.Array,
-             alpha: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """The position targets at step t: finger joints (21,) rad and wrist (3,) m.
+def controls(cfg: GraspConfig, hand: HandTable, plan: dict, path: jax.Array, ik: dict,
+             t: jax.Array, alpha: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The position targets at step t: finger joints (J,) rad and wrist (3,) m.
 
-    A pure function of the plan (planner and IK: plan, path (K+2, 21), ik), the step index
+    A pure function of the plan (planner and IK: plan, path (K+2, J), ik), the step index
     and each finger's overshoot progress alpha (F,), the one closed-loop input."""
     tl = Timeline.of(cfg)
     n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
@@ -184,7 +179,7 @@ def controls(cfg: GraspConfig, plan: dict, path: jax.Array, ik: dict, t: jax.Arr
     a = t / cfg.approach_steps
     q_app = q_open + (q_pre - q_open) * _smooth(a / 0.3)
     q_close = _path_point(path, (t - tl.close0 + 1) / n_close)
-    q_hold = q_sq + _finger_mask(alpha) * (ik["q_overshoot"] - q_sq)
+    q_hold = q_sq + hand.per_joint(alpha) * (ik["q_overshoot"] - q_sq)
     q = jnp.where(t < tl.close0, q_app,
                   jnp.where(t < tl.close0 + n_close, q_close, q_hold))
     z = wrist_start[2] + (wrist[2] - wrist_start[2]) * _smooth((a - 0.3) / 0.4)
@@ -242,12 +237,12 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     d0 = mjx.forward(m, d0)
     tips0 = d0.site_xpos[scene.tip_site]
 
-    zeros5 = jnp.zeros(5, dt)
+    zeros_f = jnp.zeros(scene.hand.n_fingers, dt)
     n_con = backend.slots(d0)
     state0 = SimState(
         **backend.initial(),
-        d=d0, alpha=zeros5, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
-        tip_prev=tips0, tip_start=tips0, path_len=zeros5, tip_judge=tips0,
+        d=d0, alpha=zeros_f, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
+        tip_prev=tips0, tip_start=tips0, path_len=zeros_f, tip_judge=tips0,
         judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
         judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
         judge_center=jnp.zeros(3, dt),
@@ -257,7 +252,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
 
     def step(s: SimState, t):
         d = s.d
-        q_cmd, w_cmd = controls(cfg, plan, path, ik, t, s.alpha)
+        q_cmd, w_cmd = controls(cfg, scene.hand, plan, path, ik, t, s.alpha)
         ctrl = d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
         force = perturbation(cfg, key, t, dt)
         d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
@@ -272,7 +267,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         d_new = backend.freeze(d_new, d, diverged)
 
         con = hand_contacts(scene, d_new, slots)
-        touching = finger_touching(con)
+        touching = finger_touching(con, scene.hand.n_fingers)
         tips = d_new.site_xpos[scene.tip_site]
         overshooting = t >= tl.close0 + n_close
         alpha = jnp.where(overshooting & ~touching & (t < tl.judge),
