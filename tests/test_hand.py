@@ -128,6 +128,38 @@ def test_four_finger_opposition_plan(four):
     np.testing.assert_allclose(c[:, 2], c[0, 2], atol=1e-7)
     np.testing.assert_allclose(np.asarray(plan["inward"])[:, 0], [-1, 1, 1, 1])
     without = dataclasses.replace(FOUR, opposition=None)
-    with pytest.raises(mg.errors.ConfigError, match="no opposition table"):
+    with pytest.raises(mg.errors.ConfigError, match="supports \\('thumb_over',\\)"):
         planner.plan_grasp(planner.strategy_scene(mg.load_scene(hand=without), "opposition"),
                            size, cfg)
+
+
+@pytest.fixture(scope="module")
+def fourfinger_check():
+    """The four-finger hand (models/fourfinger_hand.xml) in one recorded CPU call of 8 worlds:
+    boxes it can span (30-90 mm) and one it cannot (200 mm), the opposition grasp, then the
+    same controls replayed in MuJoCo C (one compile)."""
+    from mjxgrasp.batch.evaluate import record_rollouts
+    from mjxgrasp.replay.crosscheck import crosscheck_recorded
+
+    scene = mg.load_scene(hand="fourfinger")
+    cfg = mg.GraspConfig(grasp_strategy="opposition", force_test=False)
+    sizes = np.array([[w, 0.158, 0.21] for w in (0.03, 0.045, 0.06, 0.075, 0.09, 0.06, 0.2,
+                                                  0.2)])
+    res, rec = record_rollouts(scene, sizes, np.arange(8), cfg)
+    return scene, res.to_numpy(), crosscheck_recorded(scene, sizes, cfg, res.to_numpy(), rec)
+
+
+def test_the_four_finger_hand_holds_what_it_spans_and_refuses_what_it_cannot(fourfinger_check):
+    scene, res, check = fourfinger_check
+    assert scene.hand.name == "fourfinger" and res["fingertip_error"].shape == (8, 4)
+    assert res["success"][:6].all(), res["failure"]  # 30-90 mm: lifted and held
+    assert np.all(res["q1"][:6] > 0.05)  # opposed contacts in force closure
+    assert not res["success"][6:].any()
+    assert np.all(res["failure"][6:] == mg.FAILURE_CAUSES.index("ik"))  # 200 mm: unspannable
+    assert check.agreement == 1.0, check.summary()  # MuJoCo C replays give the same verdicts
+    assert check.max_object_deviation < 0.005, check.deviation
+
+
+def test_the_four_finger_hand_has_no_thumb_over_grasp():
+    with pytest.raises(mg.errors.ConfigError, match="supports \\('opposition',\\)"):
+        mg.evaluate_grasp(mg.load_scene(hand="fourfinger"), [[0.06, 0.158, 0.21]], [0])

@@ -78,6 +78,9 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
     orientation from scene.mj_model). A scene already mounted for `strategy` is returned as is."""
     if strategy not in STRATEGIES:
         raise ConfigError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    if strategy not in scene.hand.strategies:
+        raise ConfigError(f"grasp_strategy: hand {scene.hand.name!r} supports "
+                          f"{scene.hand.strategies}, not {strategy!r}")
     if scene.mount == strategy:
         return scene
     if scene.mount != "thumb_over":

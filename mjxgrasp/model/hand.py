@@ -39,8 +39,8 @@ class HandTable:
     the object's +x face (the thumb); the others press on the -x face. pivots: each finger's
     joint whose arc its "thumb_over" targets follow (its pitch joint). open_pose: each finger's
     pre-grasp pose of "thumb_over". thumb_depths: depths of the opposing finger's target below
-    the object's top that "thumb_over" tries, in order. opposition: the "opposition" grasp's
-    table (None: the hand has no such grasp)."""
+    the object's top that "thumb_over" tries, in order (open_pose None: the hand has no
+    "thumb_over" grasp). opposition: the "opposition" grasp's table (None: no such grasp)."""
 
     name: str
     fingers: tuple[str, ...]
@@ -51,23 +51,24 @@ class HandTable:
     wrist: tuple[str, str, str]
     opposing: str
     pivots: tuple[str, ...]
-    open_pose: tuple[tuple[float, ...], ...]
+    open_pose: tuple[tuple[float, ...], ...] | None
     thumb_depths: tuple[float, ...]
     opposition: OppositionTable | None = None
 
     def __post_init__(self):
         n = len(self.fingers)
         for field in ("joints", "tips", "roots", "pivots", "open_pose"):
-            if len(getattr(self, field)) != n:
+            if getattr(self, field) is not None and len(getattr(self, field)) != n:
                 raise SceneError(f"hand {self.name!r}: {field} must give one entry per finger "
                                  f"({n}: {self.fingers}), got {len(getattr(self, field))}")
         if len(set(self.joint_names)) != len(self.joint_names):
             raise SceneError(f"hand {self.name!r}: a joint is listed twice")
-        for f, js, pose, pivot in zip(self.fingers, self.joints, self.open_pose, self.pivots):
+        poses = self.open_pose or (None,) * n
+        for f, js, pose, pivot in zip(self.fingers, self.joints, poses, self.pivots):
             if pivot not in js:
                 raise SceneError(f"hand {self.name!r}: the pivot of {f} must be one of its "
                                  f"joints {js}, got {pivot!r}")
-            if len(pose) != len(js):
+            if pose is not None and len(pose) != len(js):
                 raise SceneError(f"hand {self.name!r}: open_pose of {f} must give one angle per "
                                  f"joint ({len(js)}), got {len(pose)}")
         if self.opposing not in self.fingers:
@@ -79,6 +80,12 @@ class HandTable:
                 for rows, js in zip(t.pose, self.joints))):
             raise SceneError(f"hand {self.name!r}: the opposition table needs, per finger, one "
                              "start pose of its joints per thickness")
+
+    @property
+    def strategies(self) -> tuple[str, ...]:
+        """The grasp strategies (GraspConfig.grasp_strategy) this hand's table supports."""
+        return (("thumb_over",) if self.open_pose is not None else ()) + (
+            ("opposition",) if self.opposition is not None else ())
 
     @property
     def n_fingers(self) -> int:

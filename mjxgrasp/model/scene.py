@@ -28,6 +28,7 @@ from mjxgrasp.constants import (
 from mjxgrasp.errors import InputError, SceneError
 from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.hand import HandTable
+from mjxgrasp.model.hands import HANDS
 from mjxgrasp.model.objects import (
     SHAPES,
     MeshShape,
@@ -41,12 +42,13 @@ from mjxgrasp.model.objects import (
 
 
 
-def default_scene_path() -> pathlib.Path:
-    """Path of the embedded default scene (models/scene.xml, installed as mjxgrasp.models)."""
+def default_scene_path(name: str = "scene.xml") -> pathlib.Path:
+    """Path of an embedded scene (models/NAME, installed as mjxgrasp.models; default the
+    DexHand's scene.xml)."""
     try:
-        return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / "scene.xml"))
+        return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / name))
     except ModuleNotFoundError:  # running from a source tree that was not pip-installed
-        return pathlib.Path(__file__).resolve().parents[2] / "models" / "scene.xml"
+        return pathlib.Path(__file__).resolve().parents[2] / "models" / name
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -109,12 +111,13 @@ def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
 
 
 def load_scene(path: str | pathlib.Path | None = None, object: str | None = None,
-               scale: float = 1.0, hand: HandTable | None = None) -> Scene:
+               scale: float = 1.0, hand: HandTable | str | None = None) -> Scene:
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
-    A custom scene must have the hand's names (`hand`, a model.hand.HandTable; default the
-    DexHand's: the 21 finger joints, wrist_x/y/z, the five `<finger>_tip` sites, the palm and
-    the `<finger>_base` bodies), a free body and geom named `object` (a box, cylinder, sphere or
+    hand: a shipped hand's name (model.hands.HANDS: "dexhand", the default, or "fourfinger"),
+    whose scene is then the default path, or a model.hand.HandTable for the scene at `path`.
+    A custom scene must have the hand's names (the DexHand's: the 21 finger joints,
+    wrist_x/y/z, the five `<finger>_tip` sites, the palm and the `<finger>_base` bodies), a free body and geom named `object` (a box, cylinder, sphere or
     capsule: objects.SHAPES), a geom named `table` and a keyframe named `home`. Raises
     ValueError naming whatever is missing.
 
@@ -129,6 +132,12 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     beside it) and shape, so loading
     the same scene twice returns the same object and reuses its compiled functions.
     """
+    if isinstance(hand, str):
+        if hand not in HANDS:
+            raise SceneError(f"hand must be one of {tuple(HANDS)} or a model.hand.HandTable, "
+                             f"got {hand!r}")
+        file, hand = HANDS[hand]
+        path = default_scene_path(file) if path is None else path
     path = default_scene_path() if path is None else pathlib.Path(path)
     if not path.is_file():
         raise SceneError(f"path: no MJCF file at {str(path)!r}")
