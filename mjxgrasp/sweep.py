@@ -62,14 +62,18 @@ from mjxgrasp.study.session import (  # noqa: F401
 
 
 def study_scene(study: dict):
-    """The scene of a resolved study: the default one, or its object shape's."""
-    if study.get("object", "box") == "box":
+    """The scene of a resolved study: the default one, or its hand's and object shape's."""
+    hand = study.get("hand", "dexhand")
+    if study.get("object", "box") == "box" and hand == "dexhand":
         return default_scene()
     from mjxgrasp.model.scene import load_scene  # noqa: PLC0415 (imports jax)
 
-    if study["object"] in SHAPES:
-        return load_scene(object=study["object"])
-    scene = load_scene(object=study["object"], scale=study.get("scale", 1.0))
+    kind = study.get("object", "box")
+    if kind == "box":
+        return load_scene(hand=hand)
+    if kind in SHAPES:
+        return load_scene(object=kind, hand=hand)
+    scene = load_scene(object=kind, scale=study.get("scale", 1.0), hand=hand)
     if study.get("sizes") is None:
         study["sizes"] = scene.nominal_size[None]
     return scene

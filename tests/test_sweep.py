@@ -469,3 +469,36 @@ def test_the_shapes_preset_runs_a_study_per_object(tmp_path, monkeypatch):
         assert cfg["impl"] == "warp"
     with pytest.raises(SystemExit):  # the preset sets the objects and sizes
         main(["--preset", "shapes", "--object", "sphere", "--out", str(tmp_path / "x")])
+
+
+def test_a_four_finger_hand_study_names_its_hand_and_fingers(tmp_path, monkeypatch):
+    """--hand fourfinger: the opposition grasp by default (the hand has no other), per-finger
+    columns and figures with its four fingers, the hand in summary.json and the resume
+    fingerprint; --merge reloads it (on the fake rollout: the bookkeeping is what this tests)."""
+    from fakes import fake_evaluate
+
+    from mjxgrasp.study import run as study
+
+    def four_fingers(scene, sizes, seeds, cfg):  # the fake's (B, 5) fields cut to the hand's
+        out = fake_evaluate(scene, sizes, seeds, cfg)
+        return {k: v[:, :4] if v.ndim > 1 and v.shape[1] == 5 else
+                (v[:, :, :4] if v.ndim == 4 else v) for k, v in out.items()}
+
+    monkeypatch.setattr(study, "_evaluate", four_fingers)
+    out = tmp_path / "four"
+    argv = ["--hand", "fourfinger", "--seeds", "3", "--batch-size", "4", "--no-progress",
+            "--no-render", "--no-engine-check", "--out", str(out)]
+    assert main(argv) == 0
+    rows = read_results(out / "results.csv")
+    assert "fingertip_error_ring" in rows and "fingertip_error_pinky" not in rows
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hand"] == "fourfinger"
+    assert summary["config"]["grasp_strategy"] == "opposition"
+    assert json.loads((out / "chunks" / "meta.json").read_text())["hand"] == "fourfinger"
+    assert "| ring |" in (out / "table1.md").read_text()
+    assert {p.name for p in (out / "figures").glob("*.png")} >= {"per_finger_metrics.png",
+                                                                  "errors.png"}
+    (out / "summary.json").unlink()
+    assert main(["--merge", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["hand"] == "fourfinger"
+    assert main([*argv, "--hand", "dexhand", "--resume"]) == 2  # another hand's study

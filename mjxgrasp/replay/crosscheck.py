@@ -49,7 +49,7 @@ def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "pa
     set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
     palm is mounted as in scene.mj_model (planner.strategy_scene)."""
     m = compile_with_object(scene.path, scene.object_shape, size, mass, scene.object_mesh)
-    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.hand.palm)
     m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
     hand = friction_geoms(scene)
     b0 = m.geom_friction[hand, :1]

@@ -59,13 +59,15 @@ def _ordered(names, preferred) -> list[str]:
     return [n for n in preferred if n in names] + [n for n in names if n not in preferred]
 
 
-def flatten_result(result, sizes, seeds, mask=None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def flatten_result(result, sizes, seeds, mask=None, fingers=FINGERS
+                   ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Flatten one batch into columns.
 
     result: mapping/dataclass of arrays with leading dimension B (any subset or superset of the
       GraspResult fields). sizes: (B, 3) full box extents in m (stored rounded to 1e-9 m; pass the
       float64 sizes you requested, not a float32 copy). seeds: (B,) integers.
       mask: optional (B,) bool, rows to keep (e.g. to drop padding of the last batch).
+      fingers: the hand's finger names (scene.hand.fingers), the `<field>_<finger>` columns.
     Returns (columns {name: (M,) array} in CSV order, arrays {name: (M, ...)} not in the CSV).
     """
     fields = result_to_dict(result)
@@ -87,11 +89,11 @@ def flatten_result(result, sizes, seeds, mask=None) -> tuple[dict[str, np.ndarra
     for name, a in fields.items():
         if a.ndim == 0 or a.shape[0] != b:
             raise ValueError(f"result field {name!r} has shape {a.shape}; leading dimension must be {b}")
-        if name in NOT_COLUMNS or a.ndim > 3 or (a.ndim == 3 and a.shape[1:] != (len(FINGERS), 3)):
+        if name in NOT_COLUMNS or a.ndim > 3 or (a.ndim == 3 and a.shape[1:] != (len(fingers), 3)):
             arrays[name] = a[keep]
         elif a.ndim == 1:
             scalar[name] = a
-        elif a.shape[1:] == (len(FINGERS),):
+        elif a.shape[1:] == (len(fingers),):
             finger[name] = a
         elif a.ndim == 3:
             finger_axis[name] = a
@@ -104,10 +106,10 @@ def flatten_result(result, sizes, seeds, mask=None) -> tuple[dict[str, np.ndarra
     for name in _ordered(scalar, SCALAR_ORDER):
         cols[name] = scalar[name]
     for name in _ordered(finger, FINGER_ORDER):
-        for j, f in enumerate(FINGERS):
+        for j, f in enumerate(fingers):
             cols[f"{name}_{f}"] = finger[name][:, j]
     for name in _ordered(finger_axis, FINGER_AXIS_ORDER):
-        for j, f in enumerate(FINGERS):
+        for j, f in enumerate(fingers):
             for k, ax in enumerate(AXES):
                 cols[f"{name}_{f}_{ax}"] = finger_axis[name][:, j, k]
     for name, a in other.items():
@@ -144,18 +146,28 @@ def parse_column(texts: list[str]) -> np.ndarray:
         return np.array(texts, dtype=str)
 
 
+def fingers_of(rows: Mapping) -> tuple[str, ...]:
+    """The finger names of a results table, in column order: from its `fingertip_error_<finger>`
+    columns (any hand's), else the DexHand's (constants.FINGERS)."""
+    pre = "fingertip_error_"
+    names = tuple(c[len(pre):] for c in rows
+                  if c.startswith(pre) and not c.startswith(pre + "xyz_"))
+    return names or FINGERS
+
+
 def finger_array(rows: Mapping, field: str) -> np.ndarray | None:
-    """(N, 5) array of a per-finger field from flat columns (`<field>_<finger>`), or None if any
-    finger's column is missing."""
-    names = [f"{field}_{f}" for f in FINGERS]
+    """(N, F) array of a per-finger field from flat columns (`<field>_<finger>`, the fingers of
+    fingers_of(rows)), or None if any finger's column is missing."""
+    names = [f"{field}_{f}" for f in fingers_of(rows)]
     if not all(n in rows for n in names):
         return None
     return np.stack([np.asarray(rows[n]) for n in names], axis=1)
 
 
 def finger_axis_array(rows: Mapping, field: str) -> np.ndarray | None:
-    """(N, 5, 3) array of a per-finger vector field from `<field>_<finger>_<axis>` columns, or None."""
-    names = [[f"{field}_{f}_{ax}" for ax in AXES] for f in FINGERS]
+    """(N, F, 3) array of a per-finger vector field from `<field>_<finger>_<axis>` columns, or
+    None."""
+    names = [[f"{field}_{f}_{ax}" for ax in AXES] for f in fingers_of(rows)]
     if not all(n in rows for row in names for n in row):
         return None
     return np.stack([np.stack([np.asarray(rows[n]) for n in row], axis=1) for row in names], axis=1)

@@ -16,7 +16,8 @@ from matplotlib.figure import Figure
 
 from mjxgrasp.constants import FINGERS
 from mjxgrasp.report.columns import (AXES, PARAMETER_COLUMNS, SIZE_COLUMNS, finger_array,
-                                     finger_axis_array, n_rows, parameter_columns)
+                                     finger_axis_array, fingers_of, n_rows,
+                                     parameter_columns)
 from mjxgrasp.report.results import read_results, read_trajectories
 from mjxgrasp.report.stats import finite_mean, finite_std, size_groups, wilson_interval
 from mjxgrasp.report.tables import PAPER_TABLE1
@@ -54,21 +55,25 @@ def plot_per_finger_metrics(rows: Mapping, path) -> Path:
               ("reach_success", "reach success (%)", 100.0, "success", 100.0))
     fig = Figure(figsize=(13, 3.6), layout="constrained")
     axes = fig.subplots(1, 4)
-    x = np.arange(len(FINGERS))
+    fingers = fingers_of(rows)
+    x = np.arange(len(fingers))
     w = 0.38
+    colors = [FINGER_COLORS[j % len(FINGER_COLORS)] for j in range(len(fingers))]
     for ax, (field, label, scale, paper_key, paper_scale) in zip(axes, panels):
         a = finger_array(rows, field)
-        paper = [PAPER_TABLE1[f][paper_key] * paper_scale for f in FINGERS]
+        # the paper's Table I has the DexHand's fingers only: another hand's get no paper bar
+        paper = [PAPER_TABLE1[f][paper_key] * paper_scale if f in PAPER_TABLE1 else np.nan
+                 for f in fingers]
         ax.bar(x + w / 2, paper, w, color="white", edgecolor="0.35", hatch="//", label="paper")
         if a is not None and a.shape[0]:
             a = a.astype(np.float64) * scale
-            means = [finite_mean(a[:, j])[0] for j in range(len(FINGERS))]
-            stds = [finite_std(a[:, j]) for j in range(len(FINGERS))]
+            means = [finite_mean(a[:, j])[0] for j in range(len(fingers))]
+            stds = [finite_std(a[:, j]) for j in range(len(fingers))]
             ax.bar(x - w / 2, means, w, yerr=None if field == "reach_success" else stds,
-                   color=FINGER_COLORS, capsize=3, label="this run")
+                   color=colors, capsize=3, label="this run")
         else:
             ax.text(0.5, 0.9, "no data for this run", ha="center", transform=ax.transAxes, color="0.4")
-        ax.set_xticks(x, FINGERS, rotation=30)
+        ax.set_xticks(x, fingers, rotation=30)
         ax.set_title(label, fontsize=10)
         if field == "movement_efficiency":
             ax.set_ylim(0, 1.1)
@@ -82,8 +87,9 @@ def plot_per_finger_metrics(rows: Mapping, path) -> Path:
 def plot_trajectories(traj: Mapping, path, n_examples: int = 3) -> Path:
     """Paper Fig. 3: fingertip x, y, z (mm) over the closing phase (steps), per finger: the mean
     over stored rollouts (thick) and n_examples single rollouts (thin).
-    traj["trajectory"]: (M, T, 5, 3) m."""
+    traj["trajectory"]: (M, T, F, 3) m; traj["fingers"]: their names (default the DexHand's)."""
     t = np.asarray(traj["trajectory"], dtype=np.float64) * 1000.0
+    fingers = [str(f) for f in traj["fingers"]] if "fingers" in traj else list(FINGERS)
     m, steps = t.shape[0], np.arange(t.shape[1])
     fig = Figure(figsize=(13, 3.8), layout="constrained")
     axes = fig.subplots(1, 3)
@@ -91,10 +97,11 @@ def plot_trajectories(traj: Mapping, path, n_examples: int = 3) -> Path:
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices of diverged rollouts
         mean = np.nanmean(t, axis=0)
     for k, ax in enumerate(axes):
-        for j, f in enumerate(FINGERS):
+        for j, f in enumerate(fingers):
+            color = FINGER_COLORS[j % len(FINGER_COLORS)]
             for e in range(min(n_examples, m)):
-                ax.plot(steps, t[e, :, j, k], color=FINGER_COLORS[j], lw=0.7, alpha=0.35)
-            ax.plot(steps, mean[:, j, k], color=FINGER_COLORS[j], lw=2.0, label=f)
+                ax.plot(steps, t[e, :, j, k], color=color, lw=0.7, alpha=0.35)
+            ax.plot(steps, mean[:, j, k], color=color, lw=2.0, label=f)
         ax.set_xlabel("step")
         ax.set_ylabel(f"fingertip {AXES[k]} (mm)")
         ax.set_title(AXIS_LABELS[k], fontsize=10)
@@ -110,12 +117,14 @@ def plot_errors(rows: Mapping, path) -> Path:
     and mean ± std of the distance to target (mm) per finger."""
     fig = Figure(figsize=(12, 4), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.6, 1))
+    fingers = fingers_of(rows)
+    n = len(fingers)
     xyz = finger_axis_array(rows, "fingertip_error_xyz")
     if xyz is not None and xyz.shape[0]:
         xyz = xyz.astype(np.float64) * 1000.0
         for k in range(3):
-            data = [_finite(xyz[:, j, k]) for j in range(len(FINGERS))]
-            pos = np.arange(len(FINGERS)) + (k - 1) * 0.27
+            data = [_finite(xyz[:, j, k]) for j in range(n)]
+            pos = np.arange(n) + (k - 1) * 0.27
             keep = [i for i, d in enumerate(data) if d.size]
             if not keep:
                 continue
@@ -126,7 +135,7 @@ def plot_errors(rows: Mapping, path) -> Path:
                 box.set_facecolor(AXIS_COLORS[k])
             ax1.plot([], [], "s", color=AXIS_COLORS[k], label=AXES[k])
         ax1.axhline(0.0, color="0.5", lw=0.8)
-        ax1.set_xticks(np.arange(len(FINGERS)), FINGERS)
+        ax1.set_xticks(np.arange(n), fingers)
         ax1.set_ylabel("error p_final - p_target (mm)")
         ax1.legend(title="axis", fontsize=8)
     else:
@@ -135,10 +144,10 @@ def plot_errors(rows: Mapping, path) -> Path:
     dist = finger_array(rows, "fingertip_error")
     if dist is not None and dist.shape[0]:
         dist = dist.astype(np.float64) * 1000.0
-        means = [finite_mean(dist[:, j])[0] for j in range(len(FINGERS))]
-        stds = [finite_std(dist[:, j]) for j in range(len(FINGERS))]
-        ax2.bar(np.arange(len(FINGERS)), means, yerr=stds, capsize=4, color=FINGER_COLORS)
-        ax2.set_xticks(np.arange(len(FINGERS)), FINGERS)
+        means = [finite_mean(dist[:, j])[0] for j in range(n)]
+        stds = [finite_std(dist[:, j]) for j in range(n)]
+        ax2.bar(np.arange(n), means, yerr=stds, capsize=4, color=[FINGER_COLORS[j % len(FINGER_COLORS)] for j in range(n)])
+        ax2.set_xticks(np.arange(n), fingers)
         ax2.set_ylabel("distance to target (mm)")
     else:
         _no_data(ax2, "distances (fingertip_error)")

@@ -33,7 +33,8 @@ import numpy as np
 from mjxgrasp.atomic import atomic_write, to_jsonable, write_json  # noqa: F401
 from mjxgrasp.constants import FINGERS
 from mjxgrasp.errors import ResumeError
-from mjxgrasp.report.columns import KEY_COLUMNS, flatten_result, format_column, parse_column
+from mjxgrasp.report.columns import (KEY_COLUMNS, fingers_of, flatten_result, format_column,
+                                     parse_column)
 from mjxgrasp.report.stats import round_sizes
 from mjxgrasp.report.tables import format_summary, summarize, write_table1  # noqa: F401 (re-export)
 
@@ -95,8 +96,10 @@ class ResultsWriter:
     resuming, compared with the saved one (ValueError if they differ).
     """
 
-    def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None):
+    def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None,
+                 fingers: tuple[str, ...] = FINGERS):
         self.out_dir = Path(out_dir)
+        self.fingers = tuple(fingers)  # the hand's: the per-finger columns' names
         self.chunk_dir = self.out_dir / "chunks"
         self.chunk_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
@@ -144,7 +147,7 @@ class ResultsWriter:
         """Save one finished batch as its own chunk file (atomic). result: mapping/dataclass of
         (B, ...) arrays; sizes (B, 3) m (float64 as requested); seeds (B,) int; mask (B,) bool
         selects rows to keep (padding). Returns the chunk path, or None if no row is kept."""
-        cols, arrays = flatten_result(result, sizes, seeds, mask)
+        cols, arrays = flatten_result(result, sizes, seeds, mask, self.fingers)
         n = int(cols["seed"].shape[0])
         if n == 0:
             return None
@@ -263,12 +266,12 @@ def _merge(out_dir: Path, dirs: list[Path], per_size: int | None) -> Path:
     keys = sorted(merged)
     out_rows = [[merged[k].get(c, "") for c in header] for k in keys]
     path = atomic_write(out_dir / "results.csv", _csv_text(header or list(KEY_COLUMNS), out_rows))
-    _merge_trajectories(out_dir, dirs, keys, per_size)
+    _merge_trajectories(out_dir, dirs, keys, per_size, fingers_of(dict.fromkeys(header)))
     return path
 
 
 def _merge_trajectories(out_dir: Path, dirs: list[Path], keys: list[Key],
-                        per_size: int | None) -> None:
+                        per_size: int | None, fingers: tuple[str, ...] = FINGERS) -> None:
     files = [f for d in dirs for f in sorted(d.glob("traj_*.npz"))]
     if not files:
         return
@@ -295,7 +298,7 @@ def _merge_trajectories(out_dir: Path, dirs: list[Path], keys: list[Key],
                   trajectory=np.stack([found[k] for k in chosen]),
                   size=np.array([k[:3] for k in chosen], dtype=np.float64),
                   seed=np.array([k[3] for k in chosen], dtype=np.int64),
-                  fingers=np.array(FINGERS))
+                  fingers=np.array(fingers))
 
 
 # ----------------------------------------------------------------------------- readers

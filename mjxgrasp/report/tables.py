@@ -13,9 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write
-from mjxgrasp.constants import FINGERS
-from mjxgrasp.report.columns import (KEY_COLUMNS, SIZE_COLUMNS, finger_array, n_rows,
-                                     parameter_columns)
+from mjxgrasp.report.columns import (KEY_COLUMNS, SIZE_COLUMNS, finger_array, fingers_of,
+                                     n_rows, parameter_columns)
 from mjxgrasp.report.stats import finite_mean, finite_std, rate_summary, size_groups
 
 # The paper's Table I (shared/ANCHORS.md): "Contact-based Grasp Control and Inverse Kinematics
@@ -174,15 +173,20 @@ def write_table1(path, rows: Mapping, protocol_label: str) -> Path:
         "| efficiency | paper | success | paper |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for j, f in enumerate(FINGERS):
-        p = PAPER_TABLE1[f]
+    for j, f in enumerate(fingers_of(rows)):
+        p = PAPER_TABLE1.get(f)  # the paper's DexHand fingers only
         col = lambda a: None if a is None else a[:, j].astype(np.float64)  # noqa: E731
+        if p is None:
+            pd = pm = pe = ps = "n/a"
+        else:
+            pd, pm = f"{p['distance_mm']:.1f}", f"{p['movement_mm']:.1f}"
+            pe, ps = f"{p['efficiency']:.3f}", f"{100 * p['success']:.0f}%"
         rs = col(reach)
         lines.append(
-            f"| {f} | {_mean_std(col(dist), 1000.0, 1)} | {p['distance_mm']:.1f} "
-            f"| {_mean_std(col(move), 1000.0, 1)} | {p['movement_mm']:.1f} "
-            f"| {_mean_std(col(eff), 1.0, 3)} | {p['efficiency']:.3f} "
-            f"| {_pct(finite_mean(rs)[0]) if rs is not None else 'n/a'} | {100 * p['success']:.0f}% |")
+            f"| {f} | {_mean_std(col(dist), 1000.0, 1)} | {pd} "
+            f"| {_mean_std(col(move), 1000.0, 1)} | {pm} "
+            f"| {_mean_std(col(eff), 1.0, 3)} | {pe} "
+            f"| {_pct(finite_mean(rs)[0]) if rs is not None else 'n/a'} | {ps} |")
     lines.append("")
     if "success" in rows:
         r = rate_summary(rows["success"])

@@ -11,6 +11,7 @@ import numpy as np
 
 from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
+from mjxgrasp.model.hands import HANDS
 from mjxgrasp.model.objects import MESHES, NOMINAL, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import (
     parse_float,
@@ -149,6 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
+    p.add_argument("--hand", choices=tuple(HANDS), default="dexhand",
+                   help="the hand (mjxgrasp.model.hands: dexhand, the default, the paper's "
+                        "five-finger DexHand v2 layout; fourfinger, a thumb and three fingers "
+                        "in the Allegro / LEAP layout, opposition grasp only)")
     p.add_argument("--object", type=_arg(_object_arg, "object"), default="box",
                    metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
                    help="the object (mjxgrasp.model.objects; default box): for a cylinder or capsule "
@@ -311,8 +316,11 @@ def resolve(args: argparse.Namespace) -> dict:
     cfg = GraspConfig(
         protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
-    cfg = cfg.replace(force_test=args.force_test,
-                      grasp_strategy=args.strategy or preset.get("strategy", "thumb_over"))
+    hand = HANDS[getattr(args, "hand", "dexhand")][1]
+    strategy = args.strategy or preset.get("strategy", "thumb_over")
+    if args.strategy is None and strategy not in hand.strategies:
+        strategy = hand.strategies[0]  # the hand's own grasp (fourfinger: opposition)
+    cfg = cfg.replace(force_test=args.force_test, grasp_strategy=strategy)
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:
@@ -326,4 +334,4 @@ def resolve(args: argparse.Namespace) -> dict:
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
                 batch_size=args.batch_size or preset["batch_size"],
                 out=args.out if args.out is not None else default_out_dir(), object=kind,
-                scale=getattr(args, "scale", 1.0))
+                scale=getattr(args, "scale", 1.0), hand=hand.name)

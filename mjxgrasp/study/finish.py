@@ -58,6 +58,7 @@ def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     shape = study_shape(scene) or study_shape(default_scene())  # a stand-in scene: the default's
     summary.update(
         object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
+        hand=getattr(getattr(scene, "hand", None), "name", "dexhand"),
         failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
@@ -153,12 +154,15 @@ def merge_study(out) -> dict:
                          f"saved yet; run the study again with --resume --out {out}")
     extra = {k: v for k, v in meta.items() if k not in ("config", "sizes", "seeds")}
     scene = None
-    if "object" in meta:  # a study of another shape than the box
+    if "object" in meta or "hand" in meta:  # another shape than the box, another hand
         from mjxgrasp.model.scene import load_scene  # noqa: PLC0415
 
-        kind, _, scale = meta["object"].removeprefix("mesh:").rpartition("@")
-        scene = (load_scene(object=kind, scale=float(scale)) if meta["object"].startswith("mesh:")
-                 else load_scene(object=meta["object"]))
+        hand = meta.get("hand", "dexhand")
+        obj = meta.get("object", "box")
+        kind, _, scale = obj.removeprefix("mesh:").rpartition("@")
+        scene = (load_scene(object=kind, scale=float(scale), hand=hand)
+                 if obj.startswith("mesh:") else
+                 load_scene(object=None if obj == "box" else obj, hand=hand))
     return finish(out, cfg, sizes, meta, extra or None, scene=scene)
 
 

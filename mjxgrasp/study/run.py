@@ -155,6 +155,9 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     boxed = getattr(scene, "object_shape", "box") == "box"
     if not boxed:  # a box study's fingerprint is as it always was
         meta["object"] = _object_key(scene)
+    hand = getattr(scene, "hand", None)  # None: a stand-in scene (tests' fakes)
+    if hand is not None and hand.name != "dexhand":  # so is a DexHand study's
+        meta["hand"] = hand.name
     if extra_meta:
         meta.update(extra_meta)
     # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
@@ -169,7 +172,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     done = saved_pairs(out)
     barrier(_barrier_name("start", out), START_TIMEOUT_S)
     had_meta = (part / "chunks" / "meta.json").exists()
-    writer = ResultsWriter(part, resume=resume or count > 1, meta=meta)
+    writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
+                           **({} if hand is None else {"fingers": hand.fingers}))
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
     todo = mine[np.array([k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])],
                          dtype=bool)]
