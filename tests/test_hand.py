@@ -40,6 +40,8 @@ def test_the_dexhand_table_is_the_contracts_names():
                                   np.repeat(np.arange(5.0), [5, 4, 4, 4, 4]))
     assert DEXHAND.columns("total_movement")[0] == "total_movement_thumb"
     assert mg.load_scene().hand is DEXHAND
+    assert DEXHAND.strategies == ("thumb_over", "opposition")
+    assert DEXHAND.default_strategy == "thumb_over"
 
 
 @pytest.mark.parametrize("change, match", [
@@ -161,5 +163,8 @@ def test_the_four_finger_hand_holds_what_it_spans_and_refuses_what_it_cannot(fou
 
 
 def test_the_four_finger_hand_has_no_thumb_over_grasp():
+    from mjxgrasp.model.hands import HANDS
+
+    assert HANDS["fourfinger"][1].default_strategy == "opposition"
     with pytest.raises(mg.errors.ConfigError, match="supports \\('opposition',\\)"):
         mg.evaluate_grasp(mg.load_scene(hand="fourfinger"), [[0.06, 0.158, 0.21]], [0])

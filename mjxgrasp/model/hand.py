@@ -88,6 +88,12 @@ class HandTable:
             ("opposition",) if self.opposition is not None else ())
 
     @property
+    def default_strategy(self) -> str:
+        """The strategy a call that names none gets: "thumb_over" (GraspConfig's default) where
+        the hand has it, else its first."""
+        return "thumb_over" if "thumb_over" in self.strategies else self.strategies[0]
+
+    @property
     def n_fingers(self) -> int:
         return len(self.fingers)
 

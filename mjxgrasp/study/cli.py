@@ -319,7 +319,7 @@ def resolve(args: argparse.Namespace) -> dict:
     hand = HANDS[getattr(args, "hand", "dexhand")][1]
     strategy = args.strategy or preset.get("strategy", "thumb_over")
     if args.strategy is None and strategy not in hand.strategies:
-        strategy = hand.strategies[0]  # the hand's own grasp (fourfinger: opposition)
+        strategy = hand.default_strategy  # the hand's own grasp (fourfinger: opposition)
     cfg = cfg.replace(force_test=args.force_test, grasp_strategy=strategy)
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
