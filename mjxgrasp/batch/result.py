@@ -12,13 +12,15 @@ import numpy as np
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class GraspResult:
-    """Per-rollout results; every field has leading dimension B (one row per world).
+    """Per-rollout results; every field has leading dimension B (one row per world). F is the
+    hand's finger count (scene.hand.fingers, in that order): 5 for the DexHand, 4 for
+    "fourfinger".
 
     | field                 | shape        | meaning                                                   |
     |-----------------------|--------------|-----------------------------------------------------------|
     | success               | (B,) bool    | the protocol's verdict (see GraspConfig.protocol); under   |
     |                       |              | "lift" physical: a missed IK tolerance alone does not fail |
-    | reach_success         | (B, 5) bool  | fingertip within reach_threshold (0.1 m) of its target    |
+    | reach_success         | (B, F) bool  | fingertip within reach_threshold (0.1 m) of its target    |
     | ik_converged          | (B,) bool    | pre-grasp and contact-target IK met ik_tolerance          |
     | ik_residual           | (B,) float   | largest fingertip IK error of those solves, m             |
     | plan_usable           | (B,) bool    | every contact target within its pad radius (scene.        |
@@ -37,10 +39,10 @@ class GraspResult:
     | first_valid_step      | (B,) int32   | first step with a valid Algorithm 1 grasp, -1 if none      |
     | q1                    | (B,) float   | Ferrari-Canny epsilon of the judged contacts (8-edge cones, |
     |                       |              | torque / (half box diagonal)), 0 without force closure     |
-    | fingertip_error       | (B, 5) float | judged fingertip site to its planned contact target, m     |
+    | fingertip_error       | (B, F) float | judged fingertip site to its planned contact target, m     |
     | fingertip_error_xyz   | (B, 5, 3)    | signed p_final - p_target, m                               |
-    | total_movement        | (B, 5) float | fingertip path length over close + settle, m               |
-    | movement_efficiency   | (B, 5) float | straight-line displacement / (path length + 1e-6)          |
+    | total_movement        | (B, F) float | fingertip path length over close + settle, m               |
+    | movement_efficiency   | (B, F) float | straight-line displacement / (path length + 1e-6)          |
     | failure               | (B,) int32   | first failed check, a code of mjxgrasp.FAILURE_CAUSES; 0 = |
     |                       |              | success                                                    |
     | hold_contacts         | (B,) int32   | fewest hand-object contacts in a step after the judged     |
