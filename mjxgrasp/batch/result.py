@@ -40,7 +40,7 @@ class GraspResult:
     | q1                    | (B,) float   | Ferrari-Canny epsilon of the judged contacts (8-edge cones, |
     |                       |              | torque / (half box diagonal)), 0 without force closure     |
     | fingertip_error       | (B, F) float | judged fingertip site to its planned contact target, m     |
-    | fingertip_error_xyz   | (B, 5, 3)    | signed p_final - p_target, m                               |
+    | fingertip_error_xyz   | (B, F, 3)    | signed p_final - p_target, m                               |
     | total_movement        | (B, F) float | fingertip path length over close + settle, m               |
     | movement_efficiency   | (B, F) float | straight-line displacement / (path length + 1e-6)          |
     | failure               | (B,) int32   | first failed check, a code of mjxgrasp.FAILURE_CAUSES; 0 = |
