@@ -168,3 +168,17 @@ def test_the_four_finger_hand_has_no_thumb_over_grasp():
     assert HANDS["fourfinger"][1].default_strategy == "opposition"
     with pytest.raises(mg.errors.ConfigError, match="supports \\('opposition',\\)"):
         mg.evaluate_grasp(mg.load_scene(hand="fourfinger"), [[0.06, 0.158, 0.21]], [0])
+
+
+def test_hand_arguments_pick_the_hands_strategy():
+    import argparse
+
+    from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
+
+    p = argparse.ArgumentParser()
+    add_hand_arguments(p)
+    assert hand_strategy(p.parse_args([])) == "thumb_over"
+    assert hand_strategy(p.parse_args(["--hand", "fourfinger"])) == "opposition"
+    assert hand_strategy(p.parse_args(["--strategy", "opposition"])) == "opposition"
+    with pytest.raises(SystemExit):
+        p.parse_args(["--hand", "allegro"])

@@ -8,3 +8,17 @@ from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.fourfinger import FOURFINGER
 
 HANDS = {"dexhand": ("scene.xml", DEXHAND), "fourfinger": ("scene_fourfinger.xml", FOURFINGER)}
+
+
+def add_hand_arguments(parser) -> None:
+    """--hand and --strategy on an argparse parser (the render and crosscheck commands);
+    hand_strategy(args) then gives the strategy to run."""
+    parser.add_argument("--hand", default="dexhand", choices=tuple(HANDS),
+                        help="the hand (mjxgrasp.model.hands; default dexhand)")
+    parser.add_argument("--strategy", choices=("thumb_over", "opposition"), default=None,
+                        help="grasp strategy (default: thumb_over, or the hand's only one)")
+
+
+def hand_strategy(args) -> str:
+    """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
+    return args.strategy or HANDS[args.hand][1].default_strategy

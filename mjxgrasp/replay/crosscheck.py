@@ -28,8 +28,8 @@ import numpy as np
 from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
 from mjxgrasp.sim.world import friction_geoms
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.grasp.planner import STRATEGIES, strategy_scene
-from mjxgrasp.model.hands import HANDS
+from mjxgrasp.grasp.planner import strategy_scene
+from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.model.objects import compile_with_object
@@ -264,10 +264,7 @@ def main(argv=None) -> int:
                    help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
     p.add_argument("--seeds", type=int, default=8, help="seeds per size (0..N-1)")
     p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
-    p.add_argument("--hand", default="dexhand", choices=tuple(HANDS),
-                   help="the hand (mjxgrasp.model.hands; default dexhand)")
-    p.add_argument("--strategy", choices=STRATEGIES, default=None,
-                   help="grasp strategy (default: thumb_over, or the hand's only one)")
+    add_hand_arguments(p)
     p.add_argument("--friction", type=float, default=GraspConfig.friction)
     p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
     p.add_argument("--out", help="write the summary as JSON here")
@@ -276,7 +273,7 @@ def main(argv=None) -> int:
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
     cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                      grasp_strategy=a.strategy or HANDS[a.hand][1].default_strategy)
+                      grasp_strategy=hand_strategy(a))
     r = crosscheck(load_scene(hand=a.hand), size, seeds, cfg)
     s = r.summary()
     print(f"MJX vs MuJoCo C on {r.n} rollouts: verdict agreement {r.agreement:.3f}; "

@@ -27,8 +27,8 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.grasp.planner import STRATEGIES, strategy_scene
-from mjxgrasp.model.hands import HANDS
+from mjxgrasp.grasp.planner import strategy_scene
+from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.failures import cause_names, cause_text
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.replay.crosscheck import c_contacts, c_model, c_verdicts, replay
@@ -322,10 +322,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", default="0", help="seeds, comma separated (default 0)")
     p.add_argument("--out", type=Path, default=Path("."), help="output folder (default .)")
     p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
-    p.add_argument("--hand", default="dexhand", choices=tuple(HANDS),
-                   help="the hand (mjxgrasp.model.hands; default dexhand)")
-    p.add_argument("--strategy", choices=STRATEGIES, default=None,
-                   help="grasp strategy (default: thumb_over, or the hand's only one)")
+    add_hand_arguments(p)
     p.add_argument("--friction", type=float, default=GraspConfig.friction)
     p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
     p.add_argument("--gif", action="store_true", help="also write an animated GIF per rollout")
@@ -338,7 +335,7 @@ def main(argv=None) -> int:
         sizes = parse_sizes(a.size)
         seeds = [int(s) for s in a.seed.split(",")]
         cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                          grasp_strategy=a.strategy or HANDS[a.hand][1].default_strategy)
+                          grasp_strategy=hand_strategy(a))
     except ValueError as e:
         p.error(str(e))
     enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile
