@@ -25,7 +25,7 @@ DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_
                    "record_trajectory")
 
 
-# The only fields the grasp plan and its IK read (planner.plan_grasp, rollout.plan_and_solve):
+# The only fields the grasp plan and its IK read (planner.plan_grasp, plan.plan_and_solve):
 # the planning stage is compiled per these alone, so configs that differ in protocol, phases,
 # force test or thresholds share it.
 PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance",

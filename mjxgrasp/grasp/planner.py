@@ -13,20 +13,21 @@ scene.hand (model/hand.py; the DexHand's in model/dexhand.py); the opposing fing
 is alone on the +x face, every other finger on the -x face.
 
 The wrist is placed from the fingers' open pose (hand.open_pose), which is their pre-grasp
-pose: the tips sit `pregrasp_clearance` (on average) outside the -x face, the palm's proximal end `TOP_GAP` above the box top
-(room for the thumb to cross it). The thumb aims hand.thumb_depths[0] below the top edge, the deepest
-its layout reaches on a 6 cm box without its inner phalanges touching the top edge; the fingers' targets keep their open-pose height, clamped into
-the face and above the table.
+pose: the tips sit `pregrasp_clearance` (on average) outside the -x face, the palm's proximal
+end `TOP_GAP` above the box top (room for the thumb to cross it). The thumb aims
+hand.thumb_depths[0] below the top edge, the deepest its layout reaches on a 6 cm box without
+its inner phalanges touching the top edge; the fingers' targets keep their open-pose height,
+clamped into the face and above the table.
 
 "opposition": the hand is mounted tilted by OPPOSITION_TILT about the world y axis
 (strategy_scene), its palm over the box facing down and +x, the fingers pointing down and back
 (-x) and the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
 the thumb on the +x face, all at one height, OPPOSITION_DEPTH below the top: opposed point
 contacts, in force closure with Coulomb friction alone. The wrist and the IK's start pose come
-from the hand's opposition table (hand.opposition), measured offline with MuJoCo C kinematics (experiments/
-opposition_table.py; per box thickness: a pose whose thumb and fingertips are level, their pads
-facing the faces, the hand clear of the box above the contacts and the curling joints farthest
-from their upper limits, so that the squeeze has room).
+from the hand's opposition table (hand.opposition), measured offline with MuJoCo C kinematics
+(experiments/opposition_table.py; per box thickness: a pose whose thumb and fingertips are
+level, their pads facing the faces, the hand clear of the box above the contacts and the
+curling joints farthest from their upper limits, so that the squeeze has room).
 Boxes thicker than the table's range are still attempted; what the hand cannot span leaves the
 IK off its targets by more than a pad radius and fails as "ik".
 """
@@ -116,7 +117,6 @@ def hand_geometry(scene: Scene) -> HandGeometry:
                         pivot=d.xanchor[pitch].copy(), pad=scene.pad_radius.copy())
 
 
-
 def surface_x(scene: Scene, size: jax.Array, y, z, pad, side: float):
     """x of a pad centre (radius pad, m) touching the object of extents `size` (3,) m on its
     `side` (+1: +x, -1: -x) at (y, z), m (arrays broadcast): the face at +-w/2 for a box; for
@@ -181,8 +181,8 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     c = cfg.pregrasp_clearance
 
     # the open tips are c from the face on average (+-3 mm: the finger bases are staggered)
-    wx = -w / 2 - pad[o].mean() - c - tip[1:, 0].mean()
-    wy = -tip[1:, 1].mean()
+    wx = -w / 2 - pad[o].mean() - c - tip[o, 0].mean()
+    wy = -tip[o, 1].mean()
     wz = h + TOP_GAP
     wrist = jnp.stack([wx, wy, wz])
 
@@ -192,12 +192,12 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     pivot = jnp.asarray(geo.pivot[o], dt) + wrist
     radius = jnp.linalg.norm((tip[o] - jnp.asarray(geo.pivot[o], dt))[:, ::2], axis=-1)
 
-    def finger_points(x):  # (4,) target x -> (4, 3) points on the arcs
+    def finger_points(x):  # (F-1,) target x -> (F-1, 3) points on the arcs
         z = pivot[:, 2] - jnp.sqrt(jnp.maximum(radius**2 - (x - pivot[:, 0]) ** 2, 0.0))
         return jnp.stack([x, fy, jnp.maximum(z, pad[o] + TABLE_MARGIN)], axis=1)
 
-    fy = jnp.clip(wy + tip[1:, 1], -depth / 2 + pad[o], depth / 2 - pad[o])
-    face = surface_x(scene, size, fy, None, pad[o], -1.0)  # (4,) x of the pads on the -x side
+    fy = jnp.clip(wy + tip[o, 1], -depth / 2 + pad[o], depth / 2 - pad[o])
+    face = surface_x(scene, size, fy, None, pad[o], -1.0)  # (F-1,) x of the pads on the -x side
     tz = jnp.maximum(h - thumb_depth, pad[k0] + TABLE_MARGIN)
     thumb = jnp.stack([surface_x(scene, size, fy.mean(), tz, pad[k0], 1.0), fy.mean(), tz])
     inward = _inward(scene, dt)
@@ -265,6 +265,7 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
     pad = jnp.asarray(scene.pad_radius, dt)
     t = _table(scene)
     k0, o = scene.hand.opposing_index, scene.hand.others
+
     def arr(v):
         return jnp.asarray(np.asarray(v, np.float64), dt)
 

@@ -4,6 +4,7 @@
     python -m mjxgrasp.sweep --hand fourfinger --strategy opposition
 """
 
+from mjxgrasp.config import GRASP_STRATEGIES
 from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.fourfinger import FOURFINGER
 
@@ -15,7 +16,7 @@ def add_hand_arguments(parser) -> None:
     hand_strategy(args) then gives the strategy to run."""
     parser.add_argument("--hand", default="dexhand", choices=tuple(HANDS),
                         help="the hand (mjxgrasp.model.hands; default dexhand)")
-    parser.add_argument("--strategy", choices=("thumb_over", "opposition"), default=None,
+    parser.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
                         help="grasp strategy (default: thumb_over, or the hand's only one)")
 
 

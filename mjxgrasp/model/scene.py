@@ -20,11 +20,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjxgrasp.constants import (
-    OBJECT,
-    SIZE_MAX,
-    SIZE_MIN,
-)
+from mjxgrasp.constants import OBJECT, SIZE_MAX, SIZE_MIN
 from mjxgrasp.errors import InputError, SceneError
 from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.hand import HandTable
@@ -39,7 +35,6 @@ from mjxgrasp.model.objects import (
     mesh_source,
     shape_of_geom,
 )
-
 
 
 def default_scene_path(name: str = "scene.xml") -> pathlib.Path:
@@ -117,8 +112,9 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     hand: a shipped hand's name (model.hands.HANDS: "dexhand", the default, or "fourfinger"),
     whose scene is then the default path, or a model.hand.HandTable for the scene at `path`.
     A custom scene must have the hand's names (the DexHand's: the 21 finger joints,
-    wrist_x/y/z, the five `<finger>_tip` sites, the palm and the `<finger>_base` bodies), a free body and geom named `object` (a box, cylinder, sphere or
-    capsule: objects.SHAPES), a geom named `table` and a keyframe named `home`. Raises
+    wrist_x/y/z, the five `<finger>_tip` sites, the palm and the `<finger>_base` bodies), a
+    free body and geom named `object` (a box, cylinder, sphere or capsule: objects.SHAPES), a
+    geom named `table` and a keyframe named `home`. Raises
     ValueError naming whatever is missing.
 
     object: a shape name of objects.SHAPES: the object geom becomes that shape at its default

@@ -165,7 +165,7 @@ def _plot_axes(rows: Mapping) -> tuple[list[str], list[tuple[str, float, str]]]:
 
 
 def _fmt(v: float, axis: tuple[str, float, str], digits: int = 1) -> str:
-    label, factor, unit = axis
+    _, factor, unit = axis
     return f"{factor * v:.{digits}f}" + (f" {unit}" if unit else "")
 
 

@@ -55,6 +55,12 @@ class Timeline:
     lift1: int
     pert0: int
     total: int
+    overshoot0: int = 0  # the straight paths end here; a finger not touching then overshoots
+
+    @property
+    def n_close(self) -> int:
+        """Steps of the close spent on the straight paths (CLOSE_FRACTION of close_steps)."""
+        return self.overshoot0 - self.close0
 
     @staticmethod
     def of(cfg: GraspConfig) -> "Timeline":
@@ -65,7 +71,8 @@ class Timeline:
             pert0 = lift1 + cfg.hold_steps
         else:
             lift1 = pert0 = judge
-        return Timeline(close0, judge, judge, lift1, pert0, pert0 + cfg.perturb_steps)
+        return Timeline(close0, judge, judge, lift1, pert0, pert0 + cfg.perturb_steps,
+                        overshoot0=close0 + max(1, int(round(CLOSE_FRACTION * cfg.close_steps))))
 
 
 def _smooth(x):
@@ -173,15 +180,14 @@ def controls(cfg: GraspConfig, hand: HandTable, plan: dict, path: jax.Array, ik:
     A pure function of the plan (planner and IK: plan, path (K+2, J), ik), the step index
     and each finger's overshoot progress alpha (F,), the one closed-loop input."""
     tl = Timeline.of(cfg)
-    n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
     q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
     wrist_start, wrist = plan["wrist_start"], plan["wrist"]
     a = t / cfg.approach_steps
     q_app = q_open + (q_pre - q_open) * _smooth(a / 0.3)
-    q_close = _path_point(path, (t - tl.close0 + 1) / n_close)
+    q_close = _path_point(path, (t - tl.close0 + 1) / tl.n_close)
     q_hold = q_sq + hand.per_joint(alpha) * (ik["q_overshoot"] - q_sq)
     q = jnp.where(t < tl.close0, q_app,
-                  jnp.where(t < tl.close0 + n_close, q_close, q_hold))
+                  jnp.where(t < tl.overshoot0, q_close, q_hold))
     z = wrist_start[2] + (wrist[2] - wrist_start[2]) * _smooth((a - 0.3) / 0.4)
     z = jnp.where(t < tl.close0, z, wrist[2])
     z = z + cfg.lift_height * _smooth((t - tl.lift0 + 1) / max(cfg.lift_steps, 1)) * (
@@ -224,8 +230,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     key = jax.random.PRNGKey(seed)
     obj_q = scene.object_qpos
     obj_b = scene.object_body
-    n_close = max(1, int(round(CLOSE_FRACTION * cfg.close_steps)))
-    n_overshoot = max(1, cfg.close_steps - n_close)
+    n_overshoot = max(1, cfg.close_steps - tl.n_close)
 
     qpos0 = jnp.asarray(scene.home_qpos, dt)
     qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
@@ -269,7 +274,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         con = hand_contacts(scene, d_new, slots)
         touching = finger_touching(con, scene.hand.n_fingers)
         tips = d_new.site_xpos[scene.tip_site]
-        overshooting = t >= tl.close0 + n_close
+        overshooting = t >= tl.overshoot0
         alpha = jnp.where(overshooting & ~touching & (t < tl.judge),
                           jnp.minimum(s.alpha + 1.0 / n_overshoot, 1.0), s.alpha)
 

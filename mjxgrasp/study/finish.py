@@ -12,7 +12,8 @@ import numpy as np
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.metrics.failures import cause_names
-from mjxgrasp.study.session import RATE_NOTE, Session, device_info, study_pairs, study_totals, versions
+from mjxgrasp.study.session import (RATE_NOTE, Session, device_info, study_pairs, study_totals,
+                                    versions)
 
 
 def default_scene():

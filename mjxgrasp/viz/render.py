@@ -32,7 +32,7 @@ from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.failures import cause_names, cause_text
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.replay.crosscheck import c_contacts, c_model, c_verdicts, replay
-from mjxgrasp.sim.rollout import CLOSE_FRACTION, Timeline
+from mjxgrasp.sim.rollout import Timeline
 from mjxgrasp.viz.offscreen import Offscreen
 from mjxgrasp.viz.strip import caption, phase_strip, write_gif
 
@@ -46,7 +46,7 @@ def phase_steps(cfg: GraspConfig) -> dict[str, int]:
     """{phase name: index into a replayed trajectory (T + 1 states)}, in time order."""
     tl = Timeline.of(cfg)
     steps = {"pre-grasp": tl.close0,
-             "contact": tl.close0 + round(CLOSE_FRACTION * cfg.close_steps),
+             "contact": tl.overshoot0,
              "grasp held": tl.judge - 1,  # MJX judges the state its judge step starts from
              "lifted": tl.pert0 - 1,
              "after perturbation": tl.total}
