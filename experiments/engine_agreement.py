@@ -4,9 +4,10 @@ Stages (each its own process; heavy, run with nice and JAX_COMPILATION_CACHE_DIR
 
   record   record_rollouts (MJX-JAX, float32) for the box, seeds 0..S-1 -> OUT/rec.npz
   c        open-loop replay of rec.npz in MuJoCo C (mj_step loop) -> OUT/c_<tag>.npz
-           [--iterations N --tolerance T --ls-iterations N]
+           [--iterations N --tolerance T --ls-iterations N --no-warmstart]
   mjx      open-loop replay of rec.npz in MJX-JAX (lax.scan of mjx.step, same model as
-           evaluate_grasp builds) -> OUT/mjx_<tag>.npz [--x64 --iterations N --tolerance T]
+           evaluate_grasp builds) -> OUT/mjx_<tag>.npz [--x64 --iterations N --tolerance T
+           --no-warmstart]
   compare  object-path deviations between every pair of saved runs, the first step they part,
            and per-step hand-object contact count / normal force / solver iterations there
 
@@ -92,6 +93,8 @@ def c_replay(a):
         m.opt.ls_iterations = a.ls_iterations
     if a.tolerance is not None:
         m.opt.tolerance = a.tolerance
+    if a.no_warmstart:
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_WARMSTART
     d = mujoco.MjData(m)
     b, t = rec["ctrl"].shape[:2]
     ob, oq = scene.object_body, scene.object_qpos
@@ -141,6 +144,8 @@ def mjx_replay(a):
         opt["ls_iterations"] = a.ls_iterations
     if a.tolerance is not None:
         opt["tolerance"] = jnp.asarray(a.tolerance, dt)
+    if a.no_warmstart:
+        opt["disableflags"] = m.opt.disableflags | mjx.DisableBit.WARMSTART
     if opt:
         m = m.replace(opt=m.opt.replace(**opt))
     ob, oq = scene.object_body, scene.object_qpos
@@ -215,6 +220,8 @@ def main(argv=None):
     p.add_argument("--iterations", type=int, default=0)
     p.add_argument("--ls-iterations", type=int, default=0)
     p.add_argument("--tolerance", type=float, default=None)
+    p.add_argument("--no-warmstart", action="store_true",
+                   help="c, mjx: the solver starts from the unconstrained acceleration")
     p.add_argument("--steps", type=int, nargs="*", default=[])
     a = p.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)

@@ -246,15 +246,11 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
 
     calls = []
 
-    def fake_plan(scene, size, cfg, mesh):
-        return size.sum(axis=1)
-
-    def fake_simulate(scene, size, seed, planned, cfg, mesh, record_controls=False):
+    def fake_stages(scene, size, seed, cfg, mesh, record_controls):
         calls.append(size.shape[0])
-        return dict(value=jnp.asarray(planned * 1000 + seed), seed=jnp.asarray(seed))
+        return dict(value=jnp.asarray(size.sum(axis=1) * 1000 + seed), seed=jnp.asarray(seed))
 
-    monkeypatch.setattr(evaluate, "_plan", fake_plan)
-    monkeypatch.setattr(evaluate, "_simulate", fake_simulate)
+    monkeypatch.setattr(evaluate, "_stages", fake_stages)
     sizes = np.array([NOMINAL, QUICK, NOMINAL] * 4)
     seeds = np.arange(12) + 100
     out = evaluate._run(scene, sizes, seeds, mg.GraspConfig(), evaluate.bucket_size(12), False)

@@ -14,6 +14,8 @@ from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index, place, round_up
 from mjxgrasp.batch.stages import (
     DYNAMIC_FIELDS,
+    Ahead,
+    compile_ahead,
     compiled_force_test,
     compiled_plan,
     compiled_simulation,
@@ -38,14 +40,20 @@ def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh):
     fn = compiled_plan(scene, plan_config(cfg), mesh)
     n_dev = mesh_size(mesh)
     per = size.shape[0] // n_dev
-    c = _plan_chunk()
-    if per <= c or per % c:
+    c = _plan_rows(size.shape[0], mesh)
+    if c == per:
         return fn(place(size, mesh, True))
     blocks = np.arange(size.shape[0]).reshape(n_dev, per)
     idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
     outs = [fn(place(size[ix], mesh, True)) for ix in idx]
     order = np.argsort(np.concatenate(idx))
     return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[order], *outs)
+
+
+def _plan_rows(n: int, mesh) -> int:
+    """Rows of one call of the planning stage for n worlds (_plan's split)."""
+    per, c = n // mesh_size(mesh), _plan_chunk()
+    return per if per <= c or per % c else c
 
 
 def _plan_chunk() -> int:
@@ -64,35 +72,51 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
         outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls)
                 for i in range(0, size.shape[0], chunk)]
         return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
-    dtype = np.dtype(jnp.zeros(()).dtype)
     b = size.shape[0]
     pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
-    size_n = size[pad].astype(dtype)
-    out = _simulate(scene, size_n, seed[pad], _plan(scene, size_n, cfg, mesh), cfg, mesh,
-                    record_controls)
+    out = _stages(scene, size[pad], seed[pad], cfg, mesh, record_controls)
     return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
 
 
-def _simulate(scene: Scene, size: np.ndarray, seed: np.ndarray, planned, cfg: GraspConfig,
-              mesh, record_controls: bool = False):
-    """The compiled simulation stage on every row of size (n, 3) with its plan (_plan), then
-    (cfg.force_test) the compiled force test stage from the final states."""
+def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh,
+            record_controls: bool):
+    """The plan, simulation and force test stages on every row of size (n, 3), n a bucket size;
+    a first call's stages compile while the next is traced (stages.compile_ahead)."""
     dtype = np.dtype(jnp.zeros(()).dtype)
+    n = size.shape[0]
+    size = size.astype(dtype)
     static = resolve_impl(cfg).replace(**{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
-    size = place(np.asarray(size, dtype), mesh, True)
-    friction = place(contact_friction(cfg).astype(dtype), mesh, False)
-    mass = place(np.asarray(cfg.object_mass, dtype), mesh, False)
     # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
     # nothing next to a step there, and a second compile of the rollout costs minutes.
     record = record_controls or jax.default_backend() == "cpu"
+    args = (place(size, mesh, True), place(seed.astype(np.uint32), mesh, True),
+            place(contact_friction(cfg).astype(dtype), mesh, False),
+            place(np.asarray(cfg.object_mass, dtype), mesh, False))
+    ahead = (compile_ahead(scene, cfg, static, record,
+                           jax.ShapeDtypeStruct((_plan_rows(n, mesh), 3), dtype), args)
+             if mesh is None and static.impl == "jax" else Ahead())
+    ahead.wait("plan")
+    res, replay = _simulate(scene, static, record, args, _plan(scene, size, cfg, mesh), mesh,
+                            ahead)
+    return (res, replay) if record_controls else res
+
+
+def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, planned, mesh,
+              ahead: Ahead):
+    """The compiled simulation stage on every world of args (size (n, 3), seed (n,), friction
+    (3,), mass ()) with its plan (_plan), then (static.force_test) the compiled force test
+    stage from the final states: (GraspResult, replay or None)."""
+    size, seed, friction, mass = args
+    ahead.wait("simulation")
     out = compiled_simulation(scene, static.replace(force_test=False), record, mesh)(
-        size, place(np.asarray(seed).astype(np.uint32), mesh, True), planned, friction, mass)
+        size, seed, planned, friction, mass)
     res, state = out[:2]
-    if cfg.force_test:
+    if static.force_test:
+        ahead.wait("force_test")
         force = compiled_force_test(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
                                                      friction, mass)
         res = _with_force_test(res, force)
-    return (res, out[2]) if record_controls else res
+    return res, (out[2] if record else None)
 
 
 def _with_force_test(res: GraspResult, force: dict) -> GraspResult:

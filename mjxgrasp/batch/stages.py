@@ -1,9 +1,11 @@
 """The compiled stages of evaluate_grasp: the plan (planner and IK), the simulation (approach,
 close, lift, perturbation) and the force test, each jit-compiled apart and cached by the config
-fields it reads, so that configs differing only elsewhere share a compile."""
+fields it reads, so that configs differing only elsewhere share a compile; compile_ahead
+compiles a first call's stages while it traces the next."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 
 import jax
@@ -13,6 +15,7 @@ from mjxgrasp.batch.result import FLOAT_FIELDS, GraspResult
 from mjxgrasp.batch.sharding import shard_rows
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.plan import plan_and_solve
+from mjxgrasp.metrics.wrench import DIRECTION_VECTORS
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.force_test import force_test_stage, holds_object
 from mjxgrasp.sim.rollout import rollout
@@ -107,8 +110,11 @@ def compiled_force_test(scene: Scene, cfg: GraspConfig, mesh=None):
             # A world that is not holding its object gets margins 0 and a failed test without
             # stepping (force_test_stage); when no world of the batch holds one, skip the
             # stepping (on the CPU the test costs about twice the whole rollout).
-            none = lambda: jax.tree_util.tree_map(  # noqa: E731
-                lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(test))
+            # (its outputs' shapes written out: jax.eval_shape(test) would trace the six-axis
+            # stepping a second time, 10 s of a first call)
+            none = lambda: dict(  # noqa: E731
+                force_margin=jnp.zeros((n, len(DIRECTION_VECTORS)), state["qpos"].dtype),
+                wrench_test_passed=jnp.zeros((n,), bool))
             out = jax.lax.cond(jnp.any(holds_object(cfg, lift_passed, diverged)), test, none)
         else:
             out = test()
@@ -116,3 +122,68 @@ def compiled_force_test(scene: Scene, cfg: GraspConfig, mesh=None):
         return out
 
     return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=4, n_replicated=2))
+
+
+class Ahead:
+    """Compiles of a call's stages under way (compile_ahead): wait(stage) before calling one."""
+
+    def __init__(self, jobs: dict | None = None):
+        self._jobs = dict(jobs or {})
+
+    def wait(self, stage: str) -> None:
+        """Block until `stage` ("plan", "simulation", "force_test") is compiled, if it was sent
+        off; a compile error is raised here."""
+        job = self._jobs.pop(stage, None)
+        if job is not None:
+            job.result()
+
+
+_AHEAD_DONE: set = set()
+
+
+def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: bool,
+                  plan_size, sim_args: tuple) -> Ahead:
+    """Trace each stage of a first call on this thread while a worker thread compiles the one
+    before it, so that tracing (Python) and XLA's compile (which releases the GIL) overlap: on a
+    2-core CPU the plan's compile hides the simulation's tracing, the simulation's compile the
+    force test's. The compiled programs land in the stages' jit caches, so the calls that follow
+    neither trace nor compile again. One worker: XLA:CPU compiles one program at a time.
+
+    cfg: the call's config; static: its static part (DYNAMIC_FIELDS at their defaults), which
+    keys the force test and, with force_test off and `record`, the simulation; plan_size:
+    ShapeDtypeStruct of the planning stage's argument (one call's rows); sim_args: the
+    simulation's (size, seed, friction, mass), whose planned input is traced from the plan's
+    outputs. Single device only (no mesh); a stage sent off before is not sent again."""
+    avals = tuple(jax.ShapeDtypeStruct(a.shape, a.dtype) for a in sim_args)
+    sim_cfg = static.replace(force_test=False)
+    keys = {"plan": (scene, plan_config(cfg), plan_size),
+            "simulation": (scene, sim_cfg, record, avals)}
+    if static.force_test:
+        keys["force_test"] = (scene, static, avals)
+    if all((stage, key) in _AHEAD_DONE for stage, key in keys.items()):
+        return Ahead()
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mjxgrasp-compile")
+    jobs = {}
+
+    def send(stage, traced):
+        if (stage, keys[stage]) not in _AHEAD_DONE:
+            _AHEAD_DONE.add((stage, keys[stage]))
+            jobs[stage] = pool.submit(traced.lower().compile)
+
+    try:
+        size, seed, friction, mass = sim_args
+        plan = compiled_plan(scene, plan_config(cfg), None).trace(plan_size)
+        send("plan", plan)
+        n = size.shape[0]  # the plan runs in calls of plan_size's rows, concatenated
+        planned = jax.tree_util.tree_map(
+            lambda s: jax.ShapeDtypeStruct((n,) + s.shape[1:], s.dtype), plan.out_info)
+        sim = compiled_simulation(scene, sim_cfg, record, None).trace(
+            size, seed, planned, friction, mass)
+        send("simulation", sim)
+        if static.force_test:
+            res, state = sim.out_info[:2]
+            send("force_test", compiled_force_test(scene, static, None).trace(
+                size, state, res.lift_passed, res.diverged, friction, mass))
+    finally:
+        pool.shutdown(wait=False)
+    return Ahead(jobs)
