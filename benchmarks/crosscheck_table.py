@@ -26,6 +26,8 @@ import time
 
 import numpy as np
 
+from mjxgrasp.config import PHYSICS
+
 PAIRS = ((0.4, 0.3), (0.4, 0.9), (0.6, 0.3), (0.6, 2.0), (0.8, 0.9), (0.8, 2.0), (1.0, 0.6),
          (1.0, 2.0))  # (sliding friction, object mass kg)
 X = (0.03, 0.04, 0.05, 0.055, 0.06, 0.065, 0.07, 0.10)  # m, grasp-axis extents of every group
@@ -35,7 +37,8 @@ ISSUE16 = ((0.065, 0.17, 0.20), 0.8, 0.9)  # size, friction, mass
 
 
 def mixed_set(seed: int = 0):
-    """(sizes (64, 3) m, frictions (64,), masses (64,), seeds (64,)): 8 worlds per pair."""
+    """(sizes (64, 3) m, frictions (64,), masses (64,), seeds (64,)): 8 worlds per pair; `seed`
+    draws the widths, heights and rollout seeds (0: the table's set; issue 16's box in each)."""
     rng = np.random.default_rng(seed)
     sizes, fr, ms = [], [], []
     for f, m in PAIRS:
@@ -46,15 +49,7 @@ def mixed_set(seed: int = 0):
     sizes = np.array(sizes)
     k = next(i for i in range(len(fr)) if (fr[i], ms[i]) == ISSUE16[1:] and sizes[i, 0] == 0.065)
     sizes[k] = ISSUE16[0]
-    return sizes, np.array(fr), np.array(ms), np.arange(len(fr))
-
-
-def c_hold_contacts(scene, model, qpos, start: int) -> int:
-    """Fewest hand-object contacts of MuJoCo C in the states qpos[start:] (the C side of
-    GraspResult.hold_contacts)."""
-    from mjxgrasp.replay.crosscheck import c_contacts
-
-    return min(len(c_contacts(scene, model, q)[0]) for q in qpos[start:])
+    return sizes, np.array(fr), np.array(ms), np.arange(len(fr)) + 1000 * seed
 
 
 def run(a) -> None:
@@ -64,10 +59,9 @@ def run(a) -> None:
     import mjxgrasp as mg
     from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay
     from mjxgrasp.batch.evaluate import record_rollouts
-    from mjxgrasp.sim.rollout import Timeline
 
     scene = mg.load_scene()
-    sizes, fr, ms, seeds = mixed_set()
+    sizes, fr, ms, seeds = mixed_set(a.set)
     n = len(seeds)
     keep = ("success", "failure", "verdict_margin", "fragile", "hold_contacts", "object_rise",
             "max_displacement", "contact_count", "ik_converged")
@@ -87,10 +81,7 @@ def run(a) -> None:
         r = res.to_numpy()
         models = [c_model(scene, s, m, f, a.physics) for s in sizes[idx]]
         qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-        c = c_verdicts(scene, cfg, models, qpos, r)  # with its failure causes
-        start = Timeline.of(cfg).judge
-        c["hold_contacts"] = np.array([c_hold_contacts(scene, mm, q, start)
-                                       for mm, q in zip(models, qpos)])
+        c = c_verdicts(scene, cfg, models, qpos, r)  # with its failure causes, hold_contacts
         oq = scene.object_qpos
         dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
         dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
@@ -110,7 +101,8 @@ def run(a) -> None:
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
     out = {k: np.asarray(v) for k, v in out.items()}
     import jax
-    out.update(sizes=sizes, friction=fr, mass=ms, seeds=seeds, seconds=time.perf_counter() - t0,
+    out.update(sizes=sizes, friction=fr, mass=ms, seeds=seeds, set=a.set,
+               seconds=time.perf_counter() - t0,
                physics=a.physics, precision="float64" if a.x64 else "float32",
                device=str(jax.devices()[0].device_kind))
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
@@ -139,8 +131,13 @@ def table(z) -> dict:
     path = z["path_difference"]
     return dict(
         physics=str(z["physics"]), precision=str(z["precision"]), worlds=int(len(same)),
+        set=int(z["set"]) if "set" in z else 0,
         mjx_held=int(ms.sum()), c_held=int(cs.sum()),
         success_agreement=float(same.mean()),
+        # a held verdict that also asks for a hand-object contact at every step of the lift
+        # and the perturbation (hold_contacts >= 1: never let go and caught again)
+        success_agreement_contact_kept=float(np.mean(
+            (ms & (z["mjx_hold_contacts"] >= 1)) == (cs & (z["c_hold_contacts"] >= 1)))),
         success_confusion={"both failed": int(np.sum(~ms & ~cs)),
                            "MJX failed, C held": int(np.sum(~ms & cs)),
                            "MJX held, C failed": int(np.sum(ms & ~cs)),
@@ -184,8 +181,9 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="stage", required=True)
     r = sub.add_parser("run")
-    r.add_argument("--physics", default="paper", choices=["paper", "fast"])
+    r.add_argument("--physics", default="paper", choices=list(PHYSICS))
     r.add_argument("--x64", action="store_true", help="MJX in float64 (jax_enable_x64)")
+    r.add_argument("--set", type=int, default=0, help="which mixed set (mixed_set's seed)")
     r.add_argument("--out", required=True)
     q = sub.add_parser("report")
     q.add_argument("runs", nargs="+")

@@ -14,6 +14,7 @@ recomputed from the C trajectories.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import pathlib
@@ -63,7 +64,8 @@ def mjx_throughput(scene, batch, repeats, cfg, chunk=0):
         mem = stats["peak_bytes_in_use"] / 2**30
     overflow = sum(0 if p.overflow is None else int(np.count_nonzero(np.asarray(p.overflow)))
                    for p in parts)
-    return dict(engine=f"mjx-{cfg.impl}", batch=batch, chunk=step, overflowed=overflow, compile_s=compile_s - t,
+    return dict(engine=f"mjx-{cfg.impl}", physics=cfg.physics, batch=batch, chunk=step,
+                overflowed=overflow, compile_s=compile_s - t,
                 first_call_s=compile_s, seconds=t, rollouts_per_s=batch / t,
                 steps_per_s=batch * steps / t, steps_per_rollout=steps, peak_gib=mem,
                 success_rate=float(np.mean(success)),
@@ -154,6 +156,8 @@ def main(argv=None):
                    help="impl warp: contact slots per world (0: the model's full capacity, 38)")
     p.add_argument("--warp-njmax", type=int, default=0, metavar="N",
                    help="impl warp: constraint rows per world (0: as impl jax, 252)")
+    p.add_argument("--physics", nargs="+", default=["paper"], choices=mg.config.PHYSICS,
+                   help="MJX physics profiles to time, one after another")
     p.add_argument("--chunk", type=int, default=0,
                    help="worlds per compiled call (0: the whole batch in one call)")
     p.add_argument("--out", type=pathlib.Path,
@@ -178,11 +182,11 @@ def main(argv=None):
         c_rows, check = c_replay(scene, a.c_worlds, base, a.threads, a.c_inputs)
         rows += c_rows
         write()
-    for impl in a.impls:
-        for b in a.batches:
-            rows.append(mjx_throughput(scene, b, a.repeats, base.replace(impl=impl), a.chunk))
-            print(json.dumps({k: v for k, v in rows[-1].items() if k != "verdicts"}), flush=True)
-            write()
+    for impl, physics, b in itertools.product(a.impls, a.physics, a.batches):
+        rows.append(mjx_throughput(scene, b, a.repeats, base.replace(impl=impl, physics=physics),
+                                   a.chunk))
+        print(json.dumps({k: v for k, v in rows[-1].items() if k != "verdicts"}), flush=True)
+        write()
     c_rows = [r for r in rows if r["engine"].startswith("mujoco-c")]
     best_c = max([r["steps_per_s"] for r in c_rows] or [float("nan")])
     print(f"device: {dev.platform} {dev.device_kind}; host: {platform.processor() or platform.machine()}, "
@@ -191,7 +195,8 @@ def main(argv=None):
     print(f"{'engine':34s} {'batch':>7s} {'rollouts/s':>11s} {'steps/s':>12s} {'x C pool':>9s} "
           f"{'compile s':>9s} {'peak GiB':>8s}")
     for r in rows:
-        print(f"{r['engine']:34s} {r['batch']:7d} {r['rollouts_per_s']:11.1f} {r['steps_per_s']:12.0f} "
+        name = r["engine"] + (" " + r["physics"] if "physics" in r else "")
+        print(f"{name:34s} {r['batch']:7d} {r['rollouts_per_s']:11.1f} {r['steps_per_s']:12.0f} "
               f"{r['steps_per_s'] / best_c:9.2f} {r.get('compile_s', float('nan')):9.1f} "
               f"{r.get('peak_gib') or float('nan'):8.2f}")
     if check:

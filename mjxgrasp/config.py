@@ -13,7 +13,7 @@ from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
-PHYSICS = ("paper", "fast")  # mjxgrasp.model.physics.PROFILES
+PHYSICS = ("paper", "fast", "cold")  # mjxgrasp.model.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.grasp.planner
@@ -47,8 +47,9 @@ class GraspConfig:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
     # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
     # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
-    physics: str = "paper"  # solver profile (mjxgrasp.model.physics): "paper" (the scene's settings) or
-    # "fast" (looser stopping tolerance; same contact model; passed the verdict gate)
+    physics: str = "paper"  # solver profile (mjxgrasp.model.physics): "paper" (the scene's settings),
+    # "fast" (looser stopping tolerance; same contact model; passed the verdict gate) or "cold"
+    # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C)
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.

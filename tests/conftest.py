@@ -117,3 +117,10 @@ def pytest_terminal_summary(terminalreporter, config):
         tr.write_line(f"  {s:7.1f} s  {path}")
     for test, fun, s in sorted(big, key=lambda c: -c[2])[:20]:
         tr.write_line(f"  {s:7.1f} s  {fun}  ({test})")
+
+
+@pytest.fixture
+def compiles():
+    """() -> [(function, s)]: the XLA compiles this process ran since the test began."""
+    start = len(_compiles)
+    return lambda: [c[1:] for c in _compiles[start:]]

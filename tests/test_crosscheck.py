@@ -89,6 +89,8 @@ def test_c_verdict_sees_a_dropped_object(scene, batches):
     c = c_verdicts(scene, cfg, heavy, q, res["plan_usable"][:1])
     assert bool(res["success"][0]) and not c["success"][0]
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
+    # dropped: C counts no hand contact in some step of the lift (the let_go check's count)
+    assert c["hold_contacts"][0] == 0 and res["hold_contacts"][0] >= 1
 
 
 def test_mjx_and_c_models_agree(scene):

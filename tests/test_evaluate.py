@@ -94,14 +94,16 @@ def test_force_margins_of_the_held_box(nominal):
     assert np.median(margin[:, 4]) > np.median(margin[:, 5])
 
 
-def test_force_test_can_be_switched_off(scene, nominal):
+def test_force_test_can_be_switched_off(scene, nominal, compiles):
     """Without the force test the rollout is the same compiled program (the test is a stage
-    of its own): no new compile, the same verdicts as with it."""
+    of its own): no new compile, the same verdicts as with it. The first call compiled its
+    stages ahead (stages.compile_ahead) into the same jit caches: nothing compiles again."""
     from mjxgrasp.batch import stages
 
     sims = stages.compiled_simulation.cache_info().currsize
     res = run(scene, np.tile(NOMINAL, (8, 1)), np.arange(8), force_test=False)
     assert stages.compiled_simulation.cache_info().currsize == sims
+    assert not [c for c in compiles() if c[1] > 1.0], compiles()  # eager slices aside
     assert "force_margin" not in res and "wrench_test_passed" not in res
     for f in res:  # the first call of the nominal fixture: seeds 0-7
         np.testing.assert_array_equal(res[f], nominal[f][:8], err_msg=f)

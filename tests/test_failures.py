@@ -139,3 +139,22 @@ def test_bad_checks_are_refused_by_name():
         Check("x", "x", ("push",), lambda q, cfg: q["diverged"])
     with pytest.raises(ConfigError, match="Check.name"):
         Check("success", "x", ("lift",), lambda q, cfg: q["diverged"])
+
+
+def test_let_go_is_optional_and_fails_a_held_grasp_that_lost_every_contact():
+    """The built-in let_go check (not a default): a grasp held through the lift and the
+    perturbation whose hand had no contact with the object at some step after the judgement
+    fails as let_go when the config names it; the defaults still call it held."""
+    from mjxgrasp.metrics.failures import DEFAULT_CHECKS
+
+    assert "let_go" not in DEFAULT_CHECKS
+    cfg = mg.GraspConfig(checks=(*DEFAULT_CHECKS, "let_go"))
+    q = dict(diverged=np.zeros(3, bool), ik_converged=np.ones(3, bool),
+             plan_usable=np.ones(3, bool), contact_count=np.full(3, 5),
+             lift_passed=np.array([True, True, False]), perturbation_passed=np.ones(3, bool),
+             hold_contacts=np.array([0, 2, 0], np.int32))
+    names = cause_names(cfg)
+    ok, code = judge(q, cfg)
+    assert [names[c] for c in code] == ["let_go", "success", "lift_slip"]  # the slip first
+    assert judge(q, mg.GraspConfig())[0].tolist() == [True, True, False]
+    assert "let" in cause_text(cfg)["let_go"]

@@ -110,6 +110,15 @@ def register_check(check: Check) -> Check:
     return check
 
 
+# Optional, not in DEFAULT_CHECKS: name it in GraspConfig.checks to fail a held grasp that lost
+# every hand-object contact at some step after it was judged (let go and caught again). With
+# physics="cold" it made float32 MJX's verdicts and MuJoCo C's agree on 126 of 128 mixed worlds,
+# issue 16's box included (docs/engine_agreement.md).
+LET_GO = register_check(Check(
+    "let_go", "the hand let go of the object after the grasp and caught it again", ("lift",),
+    lambda q, cfg: q["hold_contacts"] < 1))
+
+
 def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:
     """The ordered checks of cfg (cfg.checks, or DEFAULT_CHECKS), of every protocol."""
     names = DEFAULT_CHECKS if cfg.checks is None else cfg.checks

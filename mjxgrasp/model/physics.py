@@ -15,6 +15,14 @@ sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
          96.9% of verdicts, "paper" on 98.4%.
          Cones, condim and iteration caps are not in it: each broke the gate (condim 4 dropped
          every held box, 10 iterations diverged).
+  cold   the paper's model with the solver's warm start off: each step's solve starts from the
+         unconstrained acceleration, not the last step's. MuJoCo C's verdicts do not depend on
+         it (converged in float64: paths 0.01 mm apart); float32 MJX's do: replaying issue 16's
+         recorded controls, warm-started float32 MJX holds the box (rise 85 mm) and cold-started
+         drops it as C does (2.5 mm; experiments/engine_agreement.py --no-warmstart). In its own
+         closed loop cold MJX still regrips that box after losing every contact (fragile);
+         docs/engine_agreement.md has its agreement table. C's solver iterations: 2.85 -> 3.36
+         a step on average.
 """
 
 from __future__ import annotations
@@ -26,12 +34,14 @@ import mujoco
 
 from mjxgrasp.errors import ConfigError
 
-PHYSICS = ("paper", "fast")
+PHYSICS = ("paper", "fast", "cold")
 
-# MjOption fields each profile sets (the scene's own values for "paper")
+# MjOption fields each profile sets (the scene's own values for "paper"); disableflags are
+# added to the scene's
 PROFILES: dict[str, dict[str, float]] = {
     "paper": {},
     "fast": {"tolerance": 1e-5, "ls_tolerance": 0.1},
+    "cold": {"disableflags": int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)},
 }
 
 
@@ -40,7 +50,7 @@ def apply_physics(m: mujoco.MjModel, physics: str) -> mujoco.MjModel:
     if physics not in PROFILES:
         raise ConfigError(f"physics must be one of {PHYSICS}, got {physics!r}")
     for k, v in PROFILES[physics].items():
-        setattr(m.opt, k, v)
+        setattr(m.opt, k, m.opt.disableflags | v if k == "disableflags" else v)
     return m
 
 

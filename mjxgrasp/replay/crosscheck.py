@@ -99,10 +99,10 @@ def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None)
     return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1)
 
 
-def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
+def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray, d: mujoco.MjData | None = None):
     """Hand-object contacts of MuJoCo C at configuration qpos (nq,): (pos (N, 3), normal into
-    the object (N, 3)), penetrating contacts only."""
-    d = mujoco.MjData(m)
+    the object (N, 3)), penetrating contacts only. d: an MjData of m to reuse."""
+    d = mujoco.MjData(m) if d is None else d
     d.qpos[:] = qpos
     mujoco.mj_forward(m, d)
     pos, nrm = [], []
@@ -119,6 +119,12 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray):
     return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
 
 
+def _fewest_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> int:
+    """Fewest hand-object contacts of MuJoCo C over the configurations qpos (T, nq)."""
+    d = mujoco.MjData(m)
+    return min((len(c_contacts(scene, m, q, d)[0]) for q in qpos), default=0)
+
+
 def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
     """The protocol's checks (failures.py, those of cfg) recomputed from C trajectories qpos
     (B, T + 1, nq).
@@ -126,10 +132,10 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
     mjx: MJX's GraspResult fields {field: (B, ...)} (at least plan_usable), or plan_usable (B,)
     bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
     not given) are MJX's, and so is every field a check reads that the replay does not recompute
-    (it recomputes diverged, contact_count, contact_spread, normal_sum_norm, lift_passed,
-    perturbation_passed, object_rise and max_displacement from positions; normal_sum_norm_force
-    needs contact forces and stays MJX's). Under "lift" the verdict is physical, as MJX's: an
-    unusable plan fails, an IK that merely missed its tolerance does not.
+    (it recomputes diverged, contact_count, contact_spread, normal_sum_norm, hold_contacts,
+    lift_passed, perturbation_passed, object_rise and max_displacement from positions;
+    normal_sum_norm_force needs contact forces and stays MJX's). Under "lift" the verdict is
+    physical, as MJX's: an unusable plan fails, an IK that merely missed its tolerance does not.
 
     MJX judges step t on the state it starts from (contacts and positions of step t are those
     of qpos[:, t]); the indices below follow that.
@@ -160,8 +166,12 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
             else np.zeros_like(finite))
     chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
         else normal_sum
+    # fewest hand-object contacts after the judged grasp, as MJX counts them (after each step
+    # from the lift's first on): what the optional let_go check reads
+    hold = np.array([_fewest_contacts(scene, m, q[tl.lift0 + 1:tl.total + 1]) if ok else 0
+                     for m, q, ok in zip(models, qpos, finite)], dtype=np.int32)
     out = dict(diverged=~finite, contact_count=count, contact_spread=spread,
-               normal_sum_norm=normal_sum,
+               normal_sum_norm=normal_sum, hold_contacts=hold,
                grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
                & (chosen <= cfg.max_normal_sum),
                lift_passed=lift, perturbation_passed=(disp <= cfg.max_displacement) & finite,

@@ -179,8 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "warp-lang is installed, else jax (default auto; summary.json's config "
                         "says which ran)")
     p.add_argument("--physics", choices=PHYSICS, default="paper",
-                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings) or "
-                        "'fast' (looser solver tolerance, same contact model) (default paper)")
+                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
+                        "'fast' (looser solver tolerance, same contact model) or 'cold' (the "
+                        "solver's warm start off) (default paper)")
     p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
                    help="worlds simulated per call; the study is split into batches of B (the last "
                         "one padded) and each finished batch is saved at once. Bigger is faster "
