@@ -122,3 +122,13 @@ def test_crosscheck_table_set_and_report():
     assert r["max_path_difference_both_held_mm"] == pytest.approx(1.0)
     assert r["fragile"] == 1 and r["disagreeing_flagged"] == 0  # the threshold case only
     assert r["issue16_box"] == {"mjx": "success", "c": "lift_slip", "fragile": False}
+    # with let_go in both engines: world 0 (MJX kept a contact, C let go) still disagrees, and
+    # a MJX hold after losing every contact would fail
+    assert r["success_agreement_contact_kept"] == 0.75
+    z["mjx_hold_contacts"] = np.array([0, 1, 0, 1])
+    assert t.table(z)["success_agreement_contact_kept"] == 1.0
+    # another set: other widths, heights and seeds, the same pairs and issue 16's box
+    s1, f1, m1, seeds1 = t.mixed_set(1)
+    assert not np.array_equal(s1, sizes) and set(seeds1).isdisjoint(seeds)
+    np.testing.assert_array_equal(f1, fr)
+    assert any(np.allclose(s, t.ISSUE16[0]) for s in s1)

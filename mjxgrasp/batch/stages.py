@@ -162,6 +162,8 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
         keys["force_test"] = (scene, static, avals)
     if all((stage, key) in _AHEAD_DONE for stage, key in keys.items()):
         return Ahead()
+    if len(_AHEAD_DONE) > 256:  # bounded like the stages' caches (it holds their scenes)
+        _AHEAD_DONE.clear()
     pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mjxgrasp-compile")
     jobs = {}
 
