@@ -105,18 +105,14 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray, d: mujoco.MjDa
     d = mujoco.MjData(m) if d is None else d
     d.qpos[:] = qpos
     mujoco.mj_forward(m, d)
-    pos, nrm = [], []
-    for c in d.contact[:d.ncon]:
-        g1, g2 = int(c.geom1), int(c.geom2)
-        if scene.object_geom not in (g1, g2) or c.dist >= 0:
-            continue
-        hand = g2 if g1 == scene.object_geom else g1
-        if scene.geom_finger[hand] < 0:
-            continue
-        n = np.array(c.frame[:3])
-        pos.append(np.array(c.pos))
-        nrm.append(n if g2 == scene.object_geom else -n)
-    return np.reshape(pos, (-1, 3)), np.reshape(nrm, (-1, 3))
+    con = d.contact  # every field as an (ncon, ...) array
+    g = np.reshape(con.geom, (-1, 2))
+    o = scene.object_geom
+    hand = np.where(g[:, 0] == o, g[:, 1], g[:, 0])
+    keep = np.any(g == o, axis=1) & (con.dist < 0) & (np.asarray(scene.geom_finger)[hand] >= 0)
+    # the contact normal points from geom1 to geom2: into the object when it is geom2
+    nrm = np.reshape(con.frame, (-1, 9))[:, :3] * np.where(g[:, 1] == o, 1.0, -1.0)[:, None]
+    return np.reshape(con.pos, (-1, 3))[keep], nrm[keep]
 
 
 def _fewest_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> int:
