@@ -12,8 +12,11 @@ lift, impl jax, no force test. `run` records every world in MJX (float32, or flo
 --x64) under one physics profile, replays the recorded controls and object forces in MuJoCo C
 under the same profile (crosscheck.replay) and saves both sides' verdicts, failure causes, the
 MJX fragility flag and the object-path difference per world. `report` prints, per saved run,
-the success agreement, the success and failure-cause confusion, the largest object-path
-difference of agreeing worlds, and what the fragility flag (mjxgrasp.metrics.margin) catches.
+the success agreement (also with the let_go check at several thresholds), the success and
+failure-cause confusion, the largest object-path difference of agreeing worlds, and what the
+fragility flag (mjxgrasp.metrics.margin) catches,
+then the runs of one configuration pooled over their sets, with McNemar's test of whether the
+disagreements lean toward one engine.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ X = (0.03, 0.04, 0.05, 0.055, 0.06, 0.065, 0.07, 0.10)  # m, grasp-axis extents 
 Y = (0.098, 0.128, 0.158, 0.188, 0.218)  # m, the robustness grid's widths
 Z = (0.17, 0.19, 0.21)
 ISSUE16 = ((0.065, 0.17, 0.20), 0.8, 0.9)  # size, friction, mass
+LET_GO_STEPS = (1, 2, 3, 5, 10, 20)  # let_go thresholds the report scores
 
 
 def mixed_set(seed: int = 0):
@@ -64,11 +68,11 @@ def run(a) -> None:
     sizes, fr, ms, seeds = mixed_set(a.set)
     n = len(seeds)
     keep = ("success", "failure", "verdict_margin", "fragile", "hold_contacts", "object_rise",
-            "max_displacement", "contact_count", "ik_converged")
+            "max_displacement", "contact_count", "ik_converged", "contact_lost_steps")
     out = {f"mjx_{k}": [None] * n for k in keep}
-    out.update({f"c_{k}": [None] * n for k in ("success", "failure", "object_rise",
-                                               "max_displacement", "contact_count",
-                                               "hold_contacts")})
+    c_keep = ("success", "failure", "object_rise", "max_displacement", "contact_count",
+              "hold_contacts", "contact_lost_steps")
+    out.update({f"c_{k}": [None] * n for k in c_keep})
     out["path_difference"] = [None] * n
     for k in ("mjx_object_z", "c_object_z", "c_hand_z", "wrist_cmd_z"):
         out[k] = [None] * n
@@ -88,8 +92,7 @@ def run(a) -> None:
         for j, i in enumerate(idx):
             for k in keep:
                 out[f"mjx_{k}"][i] = r[k][j]
-            for k in ("success", "failure", "object_rise", "max_displacement", "contact_count",
-                      "hold_contacts"):
+            for k in c_keep:
                 out[f"c_{k}"][i] = c[k][j]
             out["path_difference"][i] = dev[j]
             out["mjx_object_z"][i] = rec["object_pos"][j, :, 2]
@@ -115,6 +118,7 @@ def table(z) -> dict:
     import mjxgrasp as mg
 
     from mjxgrasp.metrics.margin import fragile as fragile_flag
+    from mjxgrasp.report.stats import paired_verdicts
 
     ms, cs = z["mjx_success"].astype(bool), z["c_success"].astype(bool)
     fields = dict(success=ms, diverged=z["mjx_failure"] == mg.FAILURE_CAUSES.index("diverged"),
@@ -127,7 +131,8 @@ def table(z) -> dict:
     np.add.at(conf, (z["mjx_failure"], z["c_failure"]), 1)
     causes = mg.FAILURE_CAUSES
     issue = np.flatnonzero(np.all(np.isclose(z["sizes"], ISSUE16[0]), axis=1)
-                           & np.isclose(z["friction"], ISSUE16[1]) & np.isclose(z["mass"], ISSUE16[2]))
+                           & np.isclose(z["friction"], ISSUE16[1])
+                           & np.isclose(z["mass"], ISSUE16[2]))
     path = z["path_difference"]
     return dict(
         physics=str(z["physics"]), precision=str(z["precision"]), worlds=int(len(same)),
@@ -138,10 +143,21 @@ def table(z) -> dict:
         # and the perturbation (hold_contacts >= 1: never let go and caught again)
         success_agreement_contact_kept=float(np.mean(
             (ms & (z["mjx_hold_contacts"] >= 1)) == (cs & (z["c_hold_contacts"] >= 1)))),
+        # ... and that asks for fewer than N consecutive contact-free steps (the let_go check
+        # at let_go_steps N; runs saved before that field have none)
+        success_agreement_let_go={n: float(np.mean(
+            (ms & (z["mjx_contact_lost_steps"] < n)) == (cs & (z["c_contact_lost_steps"] < n))))
+            for n in LET_GO_STEPS} if "c_contact_lost_steps" in z else None,
+        # the longest contact-free run of each world an engine held (sorted, steps)
+        held_contact_lost_steps={e: sorted(int(v) for v in z[f"{e}_contact_lost_steps"][h])
+                                 for e, h in (("mjx", ms), ("c", cs))}
+        if "c_contact_lost_steps" in z else None,
         success_confusion={"both failed": int(np.sum(~ms & ~cs)),
                            "MJX failed, C held": int(np.sum(~ms & cs)),
                            "MJX held, C failed": int(np.sum(ms & ~cs)),
                            "both held": int(np.sum(ms & cs))},
+        # McNemar's exact test on the disagreements: do they lean toward one engine?
+        bias_p_value=paired_verdicts(ms, cs)["p_value"],
         failure_agreement=float(np.mean(z["mjx_failure"] == z["c_failure"])),
         failure_confusion={f"{causes[i]} -> {causes[j]}": int(conf[i, j])
                            for i in range(k) for j in range(k) if conf[i, j]},
@@ -159,6 +175,9 @@ def table(z) -> dict:
                                  margin=round(float(z["mjx_verdict_margin"][i]), 3),
                                  hold_contacts=[int(z["mjx_hold_contacts"][i]),
                                                 int(z["c_hold_contacts"][i])],
+                                 contact_lost_steps=[int(z[f"{e}_contact_lost_steps"][i])
+                                                     for e in ("mjx", "c")]
+                                 if "c_contact_lost_steps" in z else None,
                                  fragile=bool(fragile[i]))
                             for i in np.flatnonzero(~same)],
         issue16_box={"mjx": causes[int(z["mjx_failure"][issue[0]])],
@@ -168,12 +187,41 @@ def table(z) -> dict:
     )
 
 
+def pooled(zs) -> list[dict]:
+    """Per (physics, precision): the saved runs' worlds together (every set): success agreement,
+    with let_go at each LET_GO_STEPS threshold, the disagreements each way and McNemar's p."""
+    from mjxgrasp.report.stats import paired_verdicts
+
+    out = []
+    for key in dict.fromkeys((str(z["physics"]), str(z["precision"])) for z in zs):
+        runs = [z for z in zs if (str(z["physics"]), str(z["precision"])) == key]
+        cat = {k: np.concatenate([np.asarray(z[k]) for z in runs])
+               for k in ("mjx_success", "c_success", "mjx_contact_lost_steps",
+                         "c_contact_lost_steps") if all(k in z for z in runs)}
+        ms, cs = cat["mjx_success"].astype(bool), cat["c_success"].astype(bool)
+        pair = paired_verdicts(ms, cs)
+        let_go = ({n: float(np.mean((ms & (cat["mjx_contact_lost_steps"] < n))
+                                   == (cs & (cat["c_contact_lost_steps"] < n))))
+                   for n in LET_GO_STEPS} if "c_contact_lost_steps" in cat else None)
+        out.append(dict(physics=key[0], precision=key[1],
+                        sets=[int(z["set"]) if "set" in z else 0 for z in runs],
+                        worlds=int(len(ms)), mjx_held=int(ms.sum()), c_held=int(cs.sum()),
+                        success_agreement=float(np.mean(ms == cs)),
+                        success_agreement_let_go=let_go,
+                        mjx_only_held=pair["a_only"], c_only_held=pair["b_only"],
+                        bias_p_value=pair["p_value"]))
+    return out
+
+
 def report(a) -> None:
-    rows = [table(np.load(p)) for p in a.runs]
+    zs = [np.load(p) for p in a.runs]
+    rows = [table(z) for z in zs]
     for r in rows:
         print(json.dumps(r, indent=1))
+    pool = pooled(zs)
+    print(json.dumps(pool, indent=1))
     if a.json:
-        pathlib.Path(a.json).write_text(json.dumps(rows, indent=1))
+        pathlib.Path(a.json).write_text(json.dumps({"runs": rows, "pooled": pool}, indent=1))
 
 
 def main(argv=None) -> int:

@@ -117,6 +117,12 @@ class GraspConfig:
     # is a rollout's `failure` cause; None: failures.DEFAULT_CHECKS. "diverged" must come first.
     # Static: part of the compile key
     checks: tuple[str, ...] | None = None
+    # the optional let_go check: this many consecutive steps after the judgement with no
+    # hand-object contact fail a held grasp (GraspResult.contact_lost_steps). 1, the default, is
+    # what made MJX and MuJoCo C agree on the mixed sets (docs/engine_agreement.md); it also
+    # fails a grip both engines hold through a single contact-free step. Longer gaps separated
+    # no disagreement there (issue 16's box: 1 step in float32 MJX, 18 in C)
+    let_go_steps: int = 1
 
     # --- output
     record_trajectory: bool = False  # fingertip positions over the closing phase
@@ -127,6 +133,7 @@ class GraspConfig:
         _choice("physics", self.physics, PHYSICS)
         _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
         _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
+        _int_in("let_go_steps", self.let_go_steps, 1, 100_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
         _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)

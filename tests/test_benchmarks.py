@@ -127,6 +127,22 @@ def test_crosscheck_table_set_and_report():
     assert r["success_agreement_contact_kept"] == 0.75
     z["mjx_hold_contacts"] = np.array([0, 1, 0, 1])
     assert t.table(z)["success_agreement_contact_kept"] == 1.0
+    # the let_go threshold: runs without the contact-free runs score none
+    assert r["success_agreement_let_go"] is None
+    z.update(mjx_contact_lost_steps=np.array([1, 0, 40, 3]), c_contact_lost_steps=np.array(
+        [30, 0, 40, 0]))
+    r = t.table(z)
+    # N=1: world 0 agrees (MJX's 1-step gap fails it too), world 3's 3-step MJX gap disagrees;
+    # N=2: world 0 disagrees again (chatter spared), world 3 still; N>=5 neither of MJX's gaps
+    assert r["success_agreement_let_go"][1] == 0.75 and r["success_agreement_let_go"][2] == 0.5
+    assert r["success_agreement_let_go"][5] == 0.75
+    assert r["held_contact_lost_steps"] == {"mjx": [0, 1, 3], "c": [0, 0]}
+    assert r["bias_p_value"] == 1.0  # one disagreement, MJX's way: no evidence of a lean
+    # two sets of one configuration pooled: 8 worlds, the lean counted each way
+    pool = t.pooled([z, dict(z, set=1)])
+    assert len(pool) == 1 and pool[0]["worlds"] == 8 and pool[0]["sets"] == [0, 1]
+    assert (pool[0]["mjx_only_held"], pool[0]["c_only_held"]) == (2, 0)
+    assert pool[0]["success_agreement_let_go"][2] == 0.5
     # another set: other widths, heights and seeds, the same pairs and issue 16's box
     s1, f1, m1, seeds1 = t.mixed_set(1)
     assert not np.array_equal(s1, sizes) and set(seeds1).isdisjoint(seeds)

@@ -91,6 +91,8 @@ def test_c_verdict_sees_a_dropped_object(scene, batches):
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
     # dropped: C counts no hand contact in some step of the lift (the let_go check's count)
     assert c["hold_contacts"][0] == 0 and res["hold_contacts"][0] >= 1
+    # the longest contact-free run agrees with that count: >= 1 step in C, none in MJX
+    assert c["contact_lost_steps"][0] >= 1 and res["contact_lost_steps"][0] == 0
 
 
 def test_mjx_and_c_models_agree(scene):

@@ -1,5 +1,7 @@
 """failure_code and the failure counts on arrays: the physical verdict under "lift" (no physics)."""
 
+import dataclasses
+
 import numpy as np
 
 import mjxgrasp as mg
@@ -143,18 +145,26 @@ def test_bad_checks_are_refused_by_name():
 
 def test_let_go_is_optional_and_fails_a_held_grasp_that_lost_every_contact():
     """The built-in let_go check (not a default): a grasp held through the lift and the
-    perturbation whose hand had no contact with the object at some step after the judgement
-    fails as let_go when the config names it; the defaults still call it held."""
+    perturbation whose hand had no contact with the object for let_go_steps consecutive steps
+    after the judgement fails as let_go when the config names it; a shorter gap (chatter) does
+    not; the defaults still call it held."""
     from mjxgrasp.metrics.failures import DEFAULT_CHECKS
 
     assert "let_go" not in DEFAULT_CHECKS
-    cfg = mg.GraspConfig(checks=(*DEFAULT_CHECKS, "let_go"))
-    q = dict(diverged=np.zeros(3, bool), ik_converged=np.ones(3, bool),
-             plan_usable=np.ones(3, bool), contact_count=np.full(3, 5),
-             lift_passed=np.array([True, True, False]), perturbation_passed=np.ones(3, bool),
-             hold_contacts=np.array([0, 2, 0], np.int32))
+    cfg = mg.GraspConfig(checks=(*DEFAULT_CHECKS, "let_go"), let_go_steps=2)
+    q = dict(diverged=np.zeros(4, bool), ik_converged=np.ones(4, bool),
+             plan_usable=np.ones(4, bool), contact_count=np.full(4, 5),
+             lift_passed=np.array([True, True, False, True]), perturbation_passed=np.ones(4, bool),
+             hold_contacts=np.array([0, 2, 0, 0], np.int32),
+             contact_lost_steps=np.array([2, 0, 7, 1], np.int32))
     names = cause_names(cfg)
     ok, code = judge(q, cfg)
-    assert [names[c] for c in code] == ["let_go", "success", "lift_slip"]  # the slip first
-    assert judge(q, mg.GraspConfig())[0].tolist() == [True, True, False]
+    assert [names[c] for c in code] == ["let_go", "success", "lift_slip", "success"]
+    strict = dataclasses.replace(cfg, let_go_steps=1)  # one contact-free step is enough
+    assert [names[c] for c in judge(q, strict)[1]] == ["let_go", "success", "lift_slip", "let_go"]
+    assert judge(q, mg.GraspConfig())[0].tolist() == [True, True, False, True]
+    default = mg.GraspConfig(checks=cfg.checks)  # let_go_steps 1
+    assert judge(q, default)[1].tolist() == judge(q, strict)[1].tolist()
+    with pytest.raises(ConfigError, match="let_go_steps"):
+        mg.GraspConfig(let_go_steps=0)
     assert "let" in cause_text(cfg)["let_go"]

@@ -93,3 +93,28 @@ def test_auc_matches_mann_whitney_and_roc_area():
     assert auc(-score, label) == pytest.approx(1 - auc(score, label))
     assert np.isnan(auc(score, np.ones(300, bool)))
     assert auc([1.0, 2.0, np.nan], [False, True, True]) == 1.0
+
+
+def test_paired_verdicts_is_mcnemars_exact_test():
+    """paired_verdicts against McNemar's exact p written out from binomial coefficients:
+    p = min(1, 2 * sum_{k <= min(b, c)} C(b + c, k) / 2^(b + c)); no discordance gives 1."""
+    import math
+
+    import pytest
+
+    from mjxgrasp.report.stats import paired_verdicts
+
+    rng = np.random.default_rng(3)
+    for b, c, same in ((0, 0, 5), (3, 3, 10), (7, 1, 4), (0, 9, 2), (12, 5, 40)):
+        a = np.array([True] * b + [False] * c + [True] * same)
+        o = np.array([False] * b + [True] * c + [True] * same)
+        order = rng.permutation(len(a))
+        r = paired_verdicts(a[order], o[order])
+        n = b + c
+        want = min(1.0, 2 * sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2 ** n) if n \
+            else 1.0
+        assert (r["a_only"], r["b_only"]) == (b, c)
+        assert r["p_value"] == pytest.approx(want, rel=1e-9)
+    assert paired_verdicts([True] * 9 + [False], [False] * 10)["p_value"] < 0.05
+    with pytest.raises(ValueError, match="same rollouts"):
+        paired_verdicts([True, False], [True])

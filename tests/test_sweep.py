@@ -312,6 +312,7 @@ def test_engine_check_in_summary(full_run):
     assert check["n"] == len(SIZES) * N_SEEDS  # 4 rollouts: all fit the one batch
     assert check["agreement"] == 1.0 and check["disagreeing"] == []
     assert check["max_object_deviation_m"] < 0.005
+    assert (check["mjx_only_held"], check["c_only_held"], check["bias_p_value"]) == (0, 0, 1.0)
     assert summary["fragile"]["n"] == check["fragile"] >= 0
     rows = read_results(full_run)
     assert rows["fragile"].dtype == bool

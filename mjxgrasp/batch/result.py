@@ -47,6 +47,8 @@ class GraspResult:
     |                       |              | success                                                    |
     | hold_contacts         | (B,) int32   | fewest hand-object contacts in a step after the judged     |
     |                       |              | grasp (lift, hold, perturbation); 0: let go, caught again  |
+    | contact_lost_steps    | (B,) int32   | longest run of consecutive steps after the judged grasp    |
+    |                       |              | with no hand-object contact (0: never let go)              |
     | verdict_margin        | (B,) float   | smallest normalised distance of a verdict quantity from    |
     |                       |              | its threshold, >= 0 for a success (mjxgrasp.metrics.margin)        |
     | fragile               | (B,) bool    | the verdict may flip in another engine or precision:       |
@@ -88,6 +90,7 @@ class GraspResult:
     movement_efficiency: jax.Array
     failure: jax.Array
     hold_contacts: jax.Array
+    contact_lost_steps: jax.Array
     verdict_margin: Optional[jax.Array] = None  # set by with_margins (outside the compiled rollout)
     fragile: Optional[jax.Array] = None
     force_margin: Optional[jax.Array] = None

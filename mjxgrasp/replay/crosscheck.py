@@ -35,6 +35,7 @@ from mjxgrasp.metrics.failures import judge
 from mjxgrasp.model.objects import compile_with_object
 from mjxgrasp.model.physics import apply_physics
 from mjxgrasp.model.scene import Scene, validate_sizes
+from mjxgrasp.report.stats import paired_verdicts
 from mjxgrasp.sim.rollout import Timeline
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -115,10 +116,18 @@ def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray, d: mujoco.MjDa
     return np.reshape(con.pos, (-1, 3))[keep], nrm[keep]
 
 
-def _fewest_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> int:
-    """Fewest hand-object contacts of MuJoCo C over the configurations qpos (T, nq)."""
+def _contact_hold(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> tuple[int, int]:
+    """(fewest hand-object contacts, longest run of consecutive contact-free configurations)
+    of MuJoCo C over the configurations qpos (T, nq)."""
     d = mujoco.MjData(m)
-    return min((len(c_contacts(scene, m, q, d)[0]) for q in qpos), default=0)
+    n = np.array([len(c_contacts(scene, m, q, d)[0]) for q in qpos], int)
+    if not len(n):
+        return 0, 0
+    run = longest = 0
+    for free in n == 0:
+        run = run + 1 if free else 0
+        longest = max(longest, run)
+    return int(n.min()), longest
 
 
 def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
@@ -129,7 +138,8 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
     bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
     not given) are MJX's, and so is every field a check reads that the replay does not recompute
     (it recomputes diverged, contact_count, contact_spread, normal_sum_norm, hold_contacts,
-    lift_passed, perturbation_passed, object_rise and max_displacement from positions;
+    contact_lost_steps, lift_passed, perturbation_passed, object_rise and max_displacement
+    from positions;
     normal_sum_norm_force needs contact forces and stays MJX's). Under "lift" the verdict is
     physical, as MJX's: an unusable plan fails, an IK that merely missed its tolerance does not.
 
@@ -162,12 +172,14 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
             else np.zeros_like(finite))
     chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
         else normal_sum
-    # fewest hand-object contacts after the judged grasp, as MJX counts them (after each step
-    # from the lift's first on): what the optional let_go check reads
-    hold = np.array([_fewest_contacts(scene, m, q[tl.lift0 + 1:tl.total + 1]) if ok else 0
-                     for m, q, ok in zip(models, qpos, finite)], dtype=np.int32)
+    # fewest hand-object contacts after the judged grasp and the longest contact-free run, as
+    # MJX counts them (after each step from the lift's first on): what the let_go check reads
+    held = [_contact_hold(scene, m, q[tl.lift0 + 1:tl.total + 1]) if ok else (0, 0)
+            for m, q, ok in zip(models, qpos, finite)]
+    hold, lost = (np.array(a, np.int32).reshape(len(held)) for a in zip(*held)) if held else (
+        np.zeros(0, np.int32), np.zeros(0, np.int32))
     out = dict(diverged=~finite, contact_count=count, contact_spread=spread,
-               normal_sum_norm=normal_sum, hold_contacts=hold,
+               normal_sum_norm=normal_sum, hold_contacts=hold, contact_lost_steps=lost,
                grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
                & (chosen <= cfg.max_normal_sum),
                lift_passed=lift, perturbation_passed=(disp <= cfg.max_displacement) & finite,
@@ -184,7 +196,8 @@ class CrossCheck:
     field_agreement: {verdict field: fraction equal} (success, grasp_valid, lift_passed,
     perturbation_passed, contact_count). max_object_deviation: largest distance between the
     object's MJX and C positions over all steps and rollouts, m. mjx / c: per-rollout verdicts
-    {field: (n,) array} (mjx also holds MJX's fragile, verdict_margin, hold_contacts and failure).
+    {field: (n,) array} (mjx also holds MJX's fragile, verdict_margin, hold_contacts,
+    contact_lost_steps and failure).
     deviation: (n,) largest object distance per rollout, m.
     """
 
@@ -208,11 +221,14 @@ def agreement_summary(size, seed, mjx: dict, c: dict, deviation) -> dict:
     mjx {GraspResult field: (B,)} (with fragile where computed), c (c_verdicts), deviation (B,)
     largest object distance, m. Keys: n, agreement (success), disagreeing [{size, seed,
     mjx_success, c_success, fragile}], fragile (flagged rollouts), agreement_unflagged (None
-    when every rollout is flagged), max_object_deviation_m (over the agreeing rollouts)."""
+    when every rollout is flagged), max_object_deviation_m (over the agreeing rollouts),
+    mjx_only_held / c_only_held / bias_p_value (report.stats.paired_verdicts: whether the
+    disagreements lean one way, i.e. the engines' success rates differ)."""
     ms, cs = np.asarray(mjx["success"], bool), np.asarray(c["success"], bool)
     flag = np.asarray(mjx.get("fragile", np.zeros_like(ms)), bool)
     same = ms == cs
     dev = np.asarray(deviation, float)
+    pair = paired_verdicts(ms, cs)
     return dict(
         n=int(len(ms)), agreement=float(same.mean()) if len(ms) else None,
         disagreeing=[dict(size=[float(v) for v in size[i]], seed=int(seed[i]),
@@ -220,7 +236,8 @@ def agreement_summary(size, seed, mjx: dict, c: dict, deviation) -> dict:
                      for i in np.flatnonzero(~same)],
         fragile=int(flag.sum()),
         agreement_unflagged=float(same[~flag].mean()) if (~flag).any() else None,
-        max_object_deviation_m=float(dev[same].max(initial=0.0)))
+        max_object_deviation_m=float(dev[same].max(initial=0.0)),
+        mjx_only_held=pair["a_only"], c_only_held=pair["b_only"], bias_p_value=pair["p_value"])
 
 
 FIELDS = ("success", "grasp_valid", "lift_passed", "perturbation_passed", "contact_count")
@@ -254,7 +271,8 @@ def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: di
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)
-    mjx = {f: res[f] for f in FIELDS + ("fragile", "verdict_margin", "hold_contacts", "failure")}
+    mjx = {f: res[f] for f in FIELDS + ("fragile", "verdict_margin", "hold_contacts",
+                                        "contact_lost_steps", "failure")}
     agree = {f: float(np.mean(mjx[f] == c[f])) for f in FIELDS}
     return CrossCheck(n=len(size), agreement=agree["success"], field_agreement=agree,
                       max_object_deviation=float(dev.max()), mjx=mjx, c=c, deviation=dev)

@@ -1,4 +1,5 @@
-"""Small statistics helpers: Wilson score intervals, NaN-safe means, grouping by object size.
+"""Small statistics helpers: Wilson score intervals, a paired verdict test, NaN-safe means,
+grouping by object size.
 
 Pure numpy/scipy; nothing here simulates.
 """
@@ -6,7 +7,7 @@ Pure numpy/scipy; nothing here simulates.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import norm, rankdata
+from scipy.stats import binomtest, norm, rankdata
 
 # Sizes (m) are compared after rounding to this many decimals (1e-9 m).
 SIZE_DECIMALS = 9
@@ -64,6 +65,22 @@ def rate_summary(success, confidence: float = 0.95) -> dict:
         "ci_low": float(low),
         "ci_high": float(high),
     }
+
+
+def paired_verdicts(a, b) -> dict:
+    """Two engines' verdicts on the same rollouts, a and b (N,) bool, as a paired comparison:
+    {"a_only", "b_only"}: the discordant counts (a held, b not; b held, a not), and "p_value":
+    McNemar's exact two-sided test of a bias between them (binomial on the discordant pairs at
+    1/2; 1.0 without any). A low p says the two engines' success rates differ systematically;
+    balanced disagreements on marginal rollouts leave the rates alike."""
+    a, b = np.asarray(a, bool).reshape(-1), np.asarray(b, bool).reshape(-1)
+    if a.shape != b.shape:
+        raise ValueError(f"paired_verdicts needs verdicts of the same rollouts, got {a.shape} "
+                         f"and {b.shape}")
+    a_only, b_only = int(np.sum(a & ~b)), int(np.sum(b & ~a))
+    n = a_only + b_only
+    return {"a_only": a_only, "b_only": b_only,
+            "p_value": float(binomtest(a_only, n, 0.5).pvalue) if n else 1.0}
 
 
 def finite_mean(values) -> tuple[float, int]:

@@ -116,6 +116,8 @@ class SimState:
     ref: jax.Array  # (3,) m: object position (relative to the hand under "lift") before it
     max_disp: jax.Array  # () m: largest displacement from ref during the perturbation
     hold_contacts: jax.Array  # () int32: fewest hand-object contacts after the judgement
+    lost_run: jax.Array  # () int32: consecutive steps up to now with no hand-object contact
+    lost_steps: jax.Array  # () int32: longest such run after the judgement
     overflow: jax.Array | None = None  # () bool: a MJX-Warp buffer overflowed
     peak_contacts: jax.Array | None = None  # () int32: most contacts of the world in a step
     peak_rows: jax.Array | None = None  # () int32: most constraint rows in a step
@@ -253,6 +255,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         judge_center=jnp.zeros(3, dt),
         z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
         max_disp=jnp.zeros((), dt), hold_contacts=jnp.array(n_con, jnp.int32),
+        lost_run=jnp.zeros((), jnp.int32), lost_steps=jnp.zeros((), jnp.int32),
     )
 
     def step(s: SimState, t):
@@ -292,6 +295,9 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         in_pert = t >= tl.pert0
         disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
 
+        n_hand = jnp.sum(con.mask, dtype=jnp.int32)
+        after = t >= tl.lift0
+        lost_run = jnp.where(after & (n_hand == 0), s.lost_run + 1, 0)
         new = SimState(
             **extra, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid,
             tip_prev=tips,
@@ -309,10 +315,10 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
             max_disp=jnp.maximum(s.max_disp, disp),
             # fewest hand-object contacts after the judged grasp (lift, hold, perturbation):
             # 0 means the object was let go and caught again, a grip the engines may not share
-            hold_contacts=jnp.where(t >= tl.lift0,
-                                    jnp.minimum(s.hold_contacts,
-                                                jnp.sum(con.mask, dtype=jnp.int32)),
+            hold_contacts=jnp.where(after, jnp.minimum(s.hold_contacts, n_hand),
                                     s.hold_contacts),
+            # how long it stayed let go: one contact-free step is contact chatter, more is not
+            lost_run=lost_run, lost_steps=jnp.maximum(s.lost_steps, lost_run),
         )
         obj_now = d_new.qpos[obj_q:obj_q + 3]
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
@@ -368,6 +374,7 @@ def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict
         first_valid_step=c.first_valid,
         q1=jnp.where(diverged, 0.0, q1),
         hold_contacts=c.hold_contacts,
+        contact_lost_steps=c.lost_steps,
         fingertip_error=err,
         fingertip_error_xyz=err_xyz,
         total_movement=c.path_len,
