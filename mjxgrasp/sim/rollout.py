@@ -134,6 +134,12 @@ class _JaxSteps:
     def slots(self, d0: mjx.Data) -> int:
         return d0._impl.contact.dist.shape[0]
 
+    def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
+        # kinematics only: mjx.step recomputes everything else from the state, and a full
+        # mjx.forward here was a second copy of the step's physics in the compiled stage
+        # (half of its trace and a third of its compile on the CPU)
+        return mjx.kinematics(m, d0)
+
     def initial(self) -> dict:
         return {}
 
@@ -156,6 +162,9 @@ class _WarpSteps:
 
     def slots(self, d0: mjx.Data) -> int:
         return self.sim.cap.hand_slots
+
+    def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
+        return mjx.forward(m, d0)  # one kernel launch per stage of MJX-Warp's forward
 
     def initial(self) -> dict:
         return dict(overflow=jnp.array(False), peak_contacts=jnp.array(0, jnp.int32),
@@ -241,7 +250,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     d0 = backend.empty(scene, m)
     d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
                     .at[scene.finger_act].set(plan["q_open"]))
-    d0 = mjx.forward(m, d0)
+    d0 = backend.start(m, d0)  # the fingertip sites of the initial state
     tips0 = d0.site_xpos[scene.tip_site]
 
     zeros_f = jnp.zeros(scene.hand.n_fingers, dt)
