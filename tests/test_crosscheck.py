@@ -177,3 +177,24 @@ def test_a_check_defined_in_a_test_judges_the_c_replay(scene, batches):
     assert "unsteady" in names[c["failure"]]
     np.testing.assert_array_equal(names[c["failure"][~shook]],
                                   np.array(mg.FAILURE_CAUSES)[plain["failure"][~shook]])
+
+
+@pytest.mark.slow
+def test_float64_mjx_gives_c_verdict_on_the_marginal_box(tmp_path):
+    """Issue 16: in float64 MJX's verdict is MuJoCo C's on the box the hand barely holds
+    (0.065 x 0.17 x 0.20 m at friction 0.8, 0.9 kg: float32 MJX holds it, C drops it) and on a
+    firm grip beside it, whose paths stay within 3 mm (a falling box lands elsewhere in each
+    engine). A process of its own: jax_enable_x64 is process-wide."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "x64.json"
+    subprocess.run([sys.executable, "-m", "mjxgrasp.replay.crosscheck", "--x64", "--sizes",
+                    ",".join(map(str, ISSUE16)), "0.05,0.218,0.19", "--seeds", "2",
+                    "--friction", "0.8", "--mass", "0.9", "--out", str(out)],
+                   check=True, timeout=1800)
+    s = json.loads(out.read_text())
+    assert s["c_success"] == [False, False, True, True], s
+    assert s["mjx_success"] == s["c_success"] and s["agreement"] == 1.0
+    assert max(s["deviation_m"][2:]) < 0.003, s["deviation_m"]

@@ -210,10 +210,14 @@ class CrossCheck:
     deviation: np.ndarray
 
     def summary(self) -> dict:
-        """JSON-ready summary (no per-rollout arrays except the disagreeing indices)."""
+        """JSON-ready summary: agreement, the disagreeing indices, and per rollout both
+        engines' success and the largest object distance (m)."""
         bad = np.flatnonzero(self.mjx["success"] != self.c["success"]).tolist()
         return dict(n=self.n, agreement=self.agreement, field_agreement=self.field_agreement,
-                    max_object_deviation_m=self.max_object_deviation, disagreeing=bad)
+                    max_object_deviation_m=self.max_object_deviation, disagreeing=bad,
+                    mjx_success=np.asarray(self.mjx["success"], bool).tolist(),
+                    c_success=np.asarray(self.c["success"], bool).tolist(),
+                    deviation_m=np.asarray(self.deviation, float).tolist())
 
 
 def agreement_summary(size, seed, mjx: dict, c: dict, deviation) -> dict:
@@ -291,8 +295,15 @@ def main(argv=None) -> int:
     add_hand_arguments(p)
     p.add_argument("--friction", type=float, default=GraspConfig.friction)
     p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
+    p.add_argument("--x64", action="store_true",
+                   help="MJX in float64 (jax_enable_x64, process-wide), the precision in which "
+                        "its verdicts are MuJoCo C's (docs/engine_agreement.md)")
     p.add_argument("--out", help="write the summary as JSON here")
     a = p.parse_args(argv)
+    if a.x64:
+        import jax  # noqa: PLC0415
+
+        jax.config.update("jax_enable_x64", True)  # before any model or array is built
     sizes = parse_sizes(a.sizes)
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
