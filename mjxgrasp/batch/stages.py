@@ -35,6 +35,19 @@ PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations"
                "grasp_strategy")
 
 
+# XLA:CPU's fusion emitters off for the stages: on a 2-core CPU the stages compile 9-19% faster
+# and the default call runs 15% faster, with the same agreement with MuJoCo C
+# (docs/performance.md). A per-program compile option, not XLA_FLAGS: nothing else in the
+# user's process changes. Other backends compile with their defaults.
+CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def _jit(fun):
+    """jax.jit of a stage, with CPU_COMPILER_OPTIONS where the default backend is the CPU."""
+    cpu = jax.default_backend() == "cpu"
+    return jax.jit(fun, compiler_options=dict(CPU_COMPILER_OPTIONS) if cpu else None)
+
+
 def plan_config(cfg: GraspConfig) -> GraspConfig:
     """The default config with cfg's PLAN_FIELDS: the static key of the planning stage."""
     return GraspConfig().replace(**{f: getattr(cfg, f) for f in PLAN_FIELDS})
@@ -51,7 +64,7 @@ def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
     def run(size):
         return jax.vmap(lambda s: plan_and_solve(scene, scene.mjx_model, s, pcfg))(size)
 
-    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=1, n_replicated=0))
+    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=1, n_replicated=0))
 
 
 @functools.lru_cache(maxsize=32)
@@ -85,7 +98,7 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
         res = GraspResult(**out)
         return (res, state, replay) if record_controls else (res, state)
 
-    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=2))
+    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=2))
 
 
 @functools.lru_cache(maxsize=32)
@@ -121,7 +134,7 @@ def compiled_force_test(scene: Scene, cfg: GraspConfig, mesh=None):
         out["force_margin"] = jnp.where(jnp.isfinite(out["force_margin"]), out["force_margin"], 0.0)
         return out
 
-    return jax.jit(run if mesh is None else shard_rows(run, mesh, n_batched=4, n_replicated=2))
+    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=4, n_replicated=2))
 
 
 class Ahead:
