@@ -35,9 +35,9 @@ PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations"
                "grasp_strategy")
 
 
-# XLA:CPU's fusion emitters off for the stages: on a 2-core CPU the stages compile 9-19% faster
-# and the default call runs 15% faster, with the same agreement with MuJoCo C
-# (docs/performance.md). A per-program compile option, not XLA_FLAGS: nothing else in the
+# XLA:CPU's fusion emitters off for the stages: on a 2-core CPU the stages compile 8-20% faster
+# and the default call runs 15% faster; agreement with MuJoCo C on the mixed sets 96.4% against
+# 94.8% (docs/performance.md). A per-program compile option, not XLA_FLAGS: nothing else in the
 # user's process changes. Other backends compile with their defaults.
 CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
