@@ -13,6 +13,7 @@ from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
+FORCE_LAYOUTS = ("auto", "sequential", "parallel")
 PHYSICS = ("paper", "fast", "cold")  # mjxgrasp.model.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
@@ -107,7 +108,13 @@ class GraspConfig:
     max_lift_slip: float = 0.02  # m, allowed sag of the object relative to the hand during the lift
 
     # --- six-axis force test after the protocol (wrench.py): force_margin, wrench_test_passed
-    force_test: bool = True  # run it (6 extra parallel copies of force_steps steps each)
+    force_test: bool = True  # run it (six directions of force_steps steps each)
+    # how the six directions run: "sequential", one after another as steps of the rollout's own
+    # loop (one compiled copy of the physics; a direction ends when the object slips;
+    # impl="jax" only), or "parallel", six copies of each world in a stage compiled apart
+    # (more parallel worlds on a GPU). "auto": sequential where JAX's default backend is the
+    # CPU and impl is jax, else parallel (batch.stages.resolve_force_layout). Same verdicts.
+    force_layout: str = "auto"
     force_steps: int = 120  # per direction: rise 10%, hold at the required force 30%, ramp 60%
     force_required: float = 1.0  # x object weight (m g): the force every direction must hold
     force_cap: float = 10.0  # x object weight: the ramp's end; a direction never slipping gets it
@@ -130,6 +137,10 @@ class GraspConfig:
     def __post_init__(self) -> None:
         _choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
+        _choice("force_layout", self.force_layout, FORCE_LAYOUTS)
+        if self.impl == "warp" and self.force_layout == "sequential":
+            raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
+                              "impl='warp' needs force_layout 'parallel' or 'auto'")
         _choice("physics", self.physics, PHYSICS)
         _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
         _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)

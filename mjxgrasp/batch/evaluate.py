@@ -20,6 +20,7 @@ from mjxgrasp.batch.stages import (
     compiled_plan,
     compiled_simulation,
     plan_config,
+    resolve_force_layout,
 )
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import BackendError, ConfigError, InputError
@@ -85,13 +86,15 @@ def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, 
     dtype = np.dtype(jnp.zeros(()).dtype)
     n = size.shape[0]
     size = size.astype(dtype)
-    static = resolve_impl(cfg).replace(**{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
+    static = resolve_force_layout(resolve_impl(cfg)).replace(
+        **{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
     # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
     # nothing next to a step there, and a second compile of the rollout costs minutes.
     record = record_controls or jax.default_backend() == "cpu"
     args = (place(size, mesh, True), place(seed.astype(np.uint32), mesh, True),
             place(contact_friction(cfg).astype(dtype), mesh, False),
-            place(np.asarray(cfg.object_mass, dtype), mesh, False))
+            place(np.asarray(cfg.object_mass, dtype), mesh, False),
+            place(np.asarray(static.force_test), mesh, False))
     ahead = (compile_ahead(scene, cfg, static, record,
                            jax.ShapeDtypeStruct((_plan_rows(n, mesh), 3), dtype), args)
              if mesh is None and static.impl == "jax" else Ahead())
@@ -105,13 +108,17 @@ def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, plan
               ahead: Ahead):
     """The compiled simulation stage on every world of args (size (n, 3), seed (n,), friction
     (3,), mass ()) with its plan (_plan), then (static.force_test) the compiled force test
-    stage from the final states: (GraspResult, replay or None)."""
-    size, seed, friction, mass = args
+    stage from the final states (force_layout "parallel"; under "sequential" the simulation ran
+    it): (GraspResult, replay or None)."""
+    size, seed, friction, mass, force_on = args
     ahead.wait("simulation")
     out = compiled_simulation(scene, static.replace(force_test=False), record, mesh)(
-        size, seed, planned, friction, mass)
+        size, seed, planned, friction, mass, force_on)
     res, state = out[:2]
-    if static.force_test:
+    if static.force_layout == "sequential":
+        if not static.force_test:
+            res = dataclasses.replace(res, force_margin=None, wrench_test_passed=None)
+    elif static.force_test:
         ahead.wait("force_test")
         force = compiled_force_test(scene, static, mesh)(size, state, res.lift_passed, res.diverged,
                                                      friction, mass)
@@ -181,7 +188,7 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
     cfg = GraspConfig() if cfg is None else cfg
     if not isinstance(cfg, GraspConfig):
         raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
-    cfg = resolve_impl(cfg)
+    cfg = resolve_force_layout(resolve_impl(cfg))
     checks_of(cfg)  # ConfigError for an unregistered check, before anything compiles
     if cfg.impl == "jax" and not scene.jax_contacts:
         raise BackendError(

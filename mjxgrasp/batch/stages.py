@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from mjxgrasp.batch.result import FLOAT_FIELDS, GraspResult
 from mjxgrasp.batch.sharding import shard_rows
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import ConfigError
 from mjxgrasp.grasp.plan import plan_and_solve
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS
 from mjxgrasp.model.scene import Scene
@@ -48,6 +49,19 @@ def _jit(fun):
     return jax.jit(fun, compiler_options=dict(CPU_COMPILER_OPTIONS) if cpu else None)
 
 
+def resolve_force_layout(cfg: GraspConfig) -> GraspConfig:
+    """cfg (impl resolved) with force_layout "auto" replaced by the layout that runs:
+    "sequential" under impl="jax" on the CPU backend (a compile costs there more than the
+    test's parallel copies gain), else "parallel"."""
+    if cfg.impl == "warp" and cfg.force_layout == "sequential":
+        raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
+                          f"impl resolved to 'warp' ({jax.default_backend()} backend)")
+    if cfg.force_layout != "auto":
+        return cfg
+    seq = cfg.impl == "jax" and jax.default_backend() == "cpu"
+    return cfg.replace(force_layout="sequential" if seq else "parallel")
+
+
 def plan_config(cfg: GraspConfig) -> GraspConfig:
     """The default config with cfg's PLAN_FIELDS: the static key of the planning stage."""
     return GraspConfig().replace(**{f: getattr(cfg, f) for f in PLAN_FIELDS})
@@ -69,12 +83,16 @@ def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
 
 @functools.lru_cache(maxsize=32)
 def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
-    """jit of the simulation stage: (size, seed, planned, friction, mass) -> (GraspResult without
-    the force test's fields, final states[, replay]). cfg.force_test is not part of it."""
+    """jit of the simulation stage: (size, seed, planned, friction, mass, force_on) ->
+    (GraspResult, final states[, replay]). cfg.force_test is not part of it: under
+    cfg.force_layout="sequential" the force test runs in the rollout's loop where force_on (a
+    traced () bool) says so, and the GraspResult has its fields; under "parallel" force_on is
+    not read and compiled_force_test runs it from the final states."""
     if cfg.impl == "warp":
         require_warp("GraspConfig.impl")
+    steps = cfg.force_layout == "sequential"
 
-    def run(size, seed, planned, friction, mass):
+    def run(size, seed, planned, friction, mass, force_on):
         # The plan and IK came from the planning stage (MJX-JAX). Under impl="warp" every step
         # runs on an MJX-Warp model with the same friction and object fields; under shard_map,
         # size holds this device's worlds: one warp call (its own contact buffer) per device.
@@ -84,7 +102,8 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
 
         def one(mw, s, k, p, w):
             return rollout(scene, mw, s, k, cfg, record_controls, planned=p,
-                           sim=None if sim is None else sim(w))
+                           sim=None if sim is None else sim(w),
+                           force_on=force_on if steps else None)
 
         out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
             m, size, seed, planned, jnp.arange(n, dtype=jnp.int32))
@@ -98,7 +117,7 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
         res = GraspResult(**out)
         return (res, state, replay) if record_controls else (res, state)
 
-    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=2))
+    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=3, n_replicated=3))
 
 
 @functools.lru_cache(maxsize=32)
@@ -165,13 +184,14 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
     cfg: the call's config; static: its static part (DYNAMIC_FIELDS at their defaults), which
     keys the force test and, with force_test off and `record`, the simulation; plan_size:
     ShapeDtypeStruct of the planning stage's argument (one call's rows); sim_args: the
-    simulation's (size, seed, friction, mass), whose planned input is traced from the plan's
-    outputs. Single device only (no mesh); a stage sent off before is not sent again."""
+    simulation's (size, seed, friction, mass, force_on), whose planned input is traced from the
+    plan's outputs. Single device only (no mesh); a stage sent off before is not sent again."""
     avals = tuple(jax.ShapeDtypeStruct(a.shape, a.dtype) for a in sim_args)
     sim_cfg = static.replace(force_test=False)
     keys = {"plan": (scene, plan_config(cfg), plan_size),
             "simulation": (scene, sim_cfg, record, avals)}
-    if static.force_test:
+    parallel = static.force_test and static.force_layout == "parallel"
+    if parallel:
         keys["force_test"] = (scene, static, avals)
     if all((stage, key) in _AHEAD_DONE for stage, key in keys.items()):
         return Ahead()
@@ -186,16 +206,16 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
             jobs[stage] = pool.submit(traced.lower().compile)
 
     try:
-        size, seed, friction, mass = sim_args
+        size, seed, friction, mass, force_on = sim_args
         plan = compiled_plan(scene, plan_config(cfg), None).trace(plan_size)
         send("plan", plan)
         n = size.shape[0]  # the plan runs in calls of plan_size's rows, concatenated
         planned = jax.tree_util.tree_map(
             lambda s: jax.ShapeDtypeStruct((n,) + s.shape[1:], s.dtype), plan.out_info)
         sim = compiled_simulation(scene, sim_cfg, record, None).trace(
-            size, seed, planned, friction, mass)
+            size, seed, planned, friction, mass, force_on)
         send("simulation", sim)
-        if static.force_test:
+        if parallel:
             res, state = sim.out_info[:2]
             send("force_test", compiled_force_test(scene, static, None).trace(
                 size, state, res.lift_passed, res.diverged, friction, mass))

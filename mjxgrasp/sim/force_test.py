@@ -1,17 +1,19 @@
 """The six-axis force test stage (metrics/wrench.py's force_test) of one world, started from its
-rollout's final state; evaluate.py compiles it apart from the rollout."""
+rollout's final state, its six directions as six parallel copies of the world; evaluate.py
+compiles it apart from the rollout (force_layout="parallel"; force_steps.py runs the same test
+as steps of the rollout's own loop)."""
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.failures import FAILURE_CODES
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_test
 from mjxgrasp.model.scene import BATCHED_FIELDS, Scene
+from mjxgrasp.sim.force_steps import holds_object, slip_point
 from mjxgrasp.sim.rollout import MAX_SPEED
 from mjxgrasp.sim.warp_backend import (
     WarpSim,
@@ -20,12 +22,6 @@ from mjxgrasp.sim.warp_backend import (
     freeze_state,
     tile_fields,
 )
-
-
-def holds_object(cfg: GraspConfig, lift_passed: jax.Array, diverged: jax.Array) -> jax.Array:
-    """Whether the force test applies to a world (any shape): under "lift" the object must be
-    in the hand after the lift; under "paper" it rests on the table. A diverged world never."""
-    return ~diverged & (lift_passed if cfg.protocol == "lift" else True)
 
 
 def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
@@ -43,12 +39,8 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
     Returns dict(force_margin (6,) N, wrench_test_passed () bool[, force_overflow () bool: a
     copy overflowed a buffer, under warp]).
     """
-    obj_q = scene.object_qpos
-    wrist = np.asarray(scene.wrist_qpos)
-
-    def rel(q):  # the object relative to the hand under "lift", to the world on the table
-        p = q[obj_q:obj_q + 3]
-        return p - q[wrist] if cfg.protocol == "lift" else p
+    def rel(q):
+        return slip_point(scene, cfg, q)
 
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
     args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,

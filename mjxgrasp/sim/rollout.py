@@ -7,9 +7,9 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   settle    the squeeze is held; at its end the grasp is judged (Algorithm 1, metrics)
   lift      ("lift" protocol) the wrist rises lift_height, then holds
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
-Everything runs in one lax.scan; the phase is a function of the step index. With
-cfg.force_test the six-axis force test (wrench.py, `force_test_stage`, compiled apart by
-evaluate.py) then starts from the final state.
+Everything runs in one loop; the phase is a function of the step index. The six-axis force
+test (wrench.py) then starts from the final state: under force_layout="sequential" as steps of
+the same loop (force_steps.py), else compiled apart (force_test.py's `force_test_stage`).
 Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
 (warp_backend.py: contacts of all worlds in one buffer, overflow reporting).
 """
@@ -31,15 +31,9 @@ from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
-from mjxgrasp.sim.warp_backend import (
-    STATE_FIELDS,
-    WarpSim,
-    buffer_overflow,
-    empty_data,
-    freeze_state,
-    world_contacts_rows,
-    world_usage,
-)
+from mjxgrasp.sim import force_steps as fst
+from mjxgrasp.sim.steps import JaxSteps, WarpSteps
+from mjxgrasp.sim.warp_backend import STATE_FIELDS, WarpSim
 
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
 MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
@@ -125,65 +119,6 @@ class SimState:
     replace = dataclasses.replace
 
 
-class _JaxSteps:
-    """impl="jax": each world steps its own MJX Data (every contact slot of the model)."""
-
-    def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
-        return mjx.make_data(m)
-
-    def slots(self, d0: mjx.Data) -> int:
-        return d0._impl.contact.dist.shape[0]
-
-    def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
-        # kinematics only: mjx.step recomputes everything else from the state, and a full
-        # mjx.forward here was a second copy of the step's physics in the compiled stage
-        # (half of its trace and a third of its compile on the CPU)
-        return mjx.kinematics(m, d0)
-
-    def initial(self) -> dict:
-        return {}
-
-    def after_step(self, scene: Scene, s: SimState, d_new: mjx.Data):
-        """(state fields, whether the step is to be trusted (None: yes), contact slots)."""
-        return {}, None, None
-
-    def freeze(self, d_new: mjx.Data, d: mjx.Data, diverged: jax.Array) -> mjx.Data:
-        return d_new.where(diverged, d)  # all of Data: nothing non-finite spreads
-
-
-@dataclasses.dataclass(frozen=True)
-class _WarpSteps:
-    """impl="warp": the world is one of the worlds of a shared MJX-Warp call (warp_backend)."""
-
-    sim: WarpSim
-
-    def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
-        return empty_data(scene, self.sim.cap.naconmax, self.sim.cap.njmax)
-
-    def slots(self, d0: mjx.Data) -> int:
-        return self.sim.cap.hand_slots
-
-    def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
-        return mjx.forward(m, d0)  # one kernel launch per stage of MJX-Warp's forward
-
-    def initial(self) -> dict:
-        return dict(overflow=jnp.array(False), peak_contacts=jnp.array(0, jnp.int32),
-                    peak_rows=jnp.array(0, jnp.int32))
-
-    def after_step(self, scene: Scene, s: SimState, d_new: mjx.Data):
-        wc = world_contacts_rows(scene, d_new, self.sim.cap)
-        overflow = s.overflow | buffer_overflow(d_new) | wc.truncated
-        n_con, n_rows = world_usage(d_new, self.sim.cap)
-        new = dict(overflow=overflow, peak_contacts=jnp.maximum(s.peak_contacts, n_con),
-                   peak_rows=jnp.maximum(s.peak_rows, n_rows))
-        return new, ~overflow, wc.slots  # dropped contacts: nothing after is trusted
-
-    def freeze(self, d_new: mjx.Data, d: mjx.Data, diverged: jax.Array) -> mjx.Data:
-        # the state fields only: the rest is recomputed from them at the next step, and the
-        # shared contact buffer must keep no per-world dimension
-        return freeze_state(d_new, d, diverged)
-
-
 def controls(cfg: GraspConfig, hand: HandTable, plan: dict, path: jax.Array, ik: dict,
              t: jax.Array, alpha: jax.Array) -> tuple[jax.Array, jax.Array]:
     """The position targets at step t: finger joints (J,) rad and wrist (3,) m.
@@ -214,7 +149,8 @@ def perturbation(cfg: GraspConfig, key: jax.Array, t: jax.Array, dtype) -> jax.A
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
-            record_controls: bool = False, planned=None, sim: WarpSim | None = None):
+            record_controls: bool = False, planned=None, sim: WarpSim | None = None,
+            force_on: jax.Array | None = None):
     """Run one grasp attempt; returns a dict of per-world results (see batch.result.GraspResult).
 
     `planned` is plan_and_solve's output for this world when it was computed beforehand
@@ -224,6 +160,10 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     a contact or constraint buffer overflowed (see warp_backend); such a world is diverged.
     `final_state` (a dict of the Data fields qpos, qvel, act, qacc_warmstart, time, ctrl) is
     where the force test (sim/force_test.py) starts; cfg.force_test is not read here.
+    With `force_on` (a traced () bool; impl="jax") the loop goes on with the six-axis force test
+    of a world that holds its object, when force_on, as steps of the same loop (force_steps.py),
+    and the dict also holds `force_margin` (6,) N and `wrench_test_passed` () bool (0 / False
+    where the test did not run): one compile serves configs with and without the test.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
     `qpos0` (nq,), `ctrl` (T, nu) and `force` (T, 3), the force on the object at each step, and
@@ -232,7 +172,10 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None and planned is None:
         raise ValueError("rollout: sim (impl='warp') needs `planned` (plan_and_solve on the "
                          "MJX-JAX model)")
-    backend = _JaxSteps() if sim is None else _WarpSteps(sim)
+    if sim is not None and force_on is not None:
+        raise ValueError("rollout: force_on (the force test as steps of the rollout) is "
+                         "impl='jax' only")
+    backend = JaxSteps() if sim is None else WarpSteps(sim)
     scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     tl = Timeline.of(cfg)
     dt = size.dtype
@@ -267,13 +210,21 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         lost_run=jnp.zeros((), jnp.int32), lost_steps=jnp.zeros((), jnp.int32),
     )
 
-    def step(s: SimState, t):
-        d = s.d
+    def inputs(s: SimState, t):
+        """(Data to step, ctrl, force on the object) at rollout step t."""
         q_cmd, w_cmd = controls(cfg, scene.hand, plan, path, ik, t, s.alpha)
-        ctrl = d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
+        ctrl = s.d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
         force = perturbation(cfg, key, t, dt)
-        d_new = mjx.step(m, d.replace(ctrl=ctrl, xfrc_applied=d.xfrc_applied.at[obj_b, :3]
-                                      .set(force)))
+        return s.d.replace(ctrl=ctrl, xfrc_applied=s.d.xfrc_applied.at[obj_b, :3].set(force)), \
+            ctrl, force
+
+    def step(s: SimState, t):
+        d_in, ctrl, force = inputs(s, t)
+        return after(s, t, mjx.step(m, d_in), ctrl, force)
+
+    def after(s: SimState, t, d_new, ctrl, force):
+        """(carry, per-step outputs) after rollout step t stepped s.d to d_new."""
+        d = s.d
         ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
               & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
         extra, trusted, slots = backend.after_step(scene, s, d_new)
@@ -332,15 +283,35 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         obj_now = d_new.qpos[obj_q:obj_q + 3]
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
-    s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
+    if force_on is None:
+        s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
+        # what the force test (compiled apart) starts from; ctrl stays as last applied
+        final = {f: getattr(s.d, f) for f in (*STATE_FIELDS, "ctrl")}
+    else:
+        held = lambda s: fst.holds_object(cfg, _lift_passed(cfg, s.rise, s.diverged),  # noqa: E731
+                                          s.diverged)
+        s, fs, ys = fst.with_force_steps(scene, cfg, m, tl.total, state0, inputs, after, held,
+                                         force_on, MAX_SPEED)
+        final = fs.start
     out = _verdicts(scene, cfg, tl, plan, ik, s, ys[0] if record_controls else ys, m, size)
     if sim is not None:
         out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
-    # what the force test (compiled apart) starts from; ctrl stays as last applied
-    out["final_state"] = {f: getattr(s.d, f) for f in (*STATE_FIELDS, "ctrl")}
+    if force_on is not None:
+        ran = force_on & fst.holds_object(cfg, out["lift_passed"], out["diverged"])
+        out.update(force_margin=jnp.where(ran, fs.margin, 0.0),
+                   wrench_test_passed=ran & jnp.all(fs.passed))
+    out["final_state"] = final
     if record_controls:
         out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
     return out
+
+
+def _lift_passed(cfg: GraspConfig, rise: jax.Array, diverged: jax.Array) -> jax.Array:
+    """() bool: the object rose by the lift (within max_lift_slip) and nothing diverged;
+    False under protocol "paper"."""
+    if cfg.protocol != "lift":
+        return jnp.array(False)
+    return (rise >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
 
 
 def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict, c: SimState,
@@ -355,10 +326,7 @@ def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict
     err_xyz = c.tip_judge - plan["contact"]
     err = jnp.linalg.norm(err_xyz, axis=-1)
     moved = jnp.linalg.norm(c.tip_judge - c.tip_start, axis=-1)
-    if cfg.protocol == "lift":
-        lift_passed = (c.rise >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
-    else:
-        lift_passed = jnp.array(False)
+    lift_passed = _lift_passed(cfg, c.rise, diverged)
     # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
     # by the object's circumscribed radius so Q1 is comparable across object sizes.
     radius = jnp.linalg.norm(size) / 2 if scene.object_shape == "box" else scene.shape.rbound(size)
