@@ -60,8 +60,8 @@ def _finger_step(J, e, lam, q, lo, hi):
     """One bounded damped step for one finger: J (3, n), e (3,), q/lo/hi (n,) -> dq (n,)."""
 
     def solve(Jm):
-        A = Jm @ Jm.T + lam * jnp.eye(3, dtype=J.dtype)
-        return Jm.T @ jnp.linalg.solve(A, e)
+        A = jnp.matmul(Jm, Jm.T, precision=jax.lax.Precision.HIGHEST) + lam * jnp.eye(3, dtype=J.dtype)
+        return jnp.matmul(Jm.T, jnp.linalg.solve(A, e), precision=jax.lax.Precision.HIGHEST)
 
     dq = solve(J)
     blocked = ((q <= lo + 1e-9) & (dq < 0)) | ((q >= hi - 1e-9) & (dq > 0))

@@ -147,7 +147,7 @@ def scene_chains(scene: Scene) -> Chains:
 
 
 def _mv(a, v):
-    return jnp.einsum("...ij,...j->...i", a, v)
+    return jnp.einsum("...ij,...j->...i", a, v, precision=jax.lax.Precision.HIGHEST)
 
 
 def _walk(steps: Steps, values, rot, pos, dtype):
@@ -164,16 +164,16 @@ def _walk(steps: Steps, values, rot, pos, dtype):
     angle, shift = delta * c(steps.hinge), delta * c(steps.slide)
     kx = jnp.asarray(np.cross(np.eye(3), steps.axis[..., None, :]), dtype)  # kx @ v = axis x v
     s, co = jnp.sin(angle)[..., None, None], jnp.cos(angle)[..., None, None]
-    r_joint = jnp.eye(3, dtype=dtype) + s * kx + (1 - co) * (kx @ kx)  # Rodrigues, (..., L, 3, 3)
+    r_joint = jnp.eye(3, dtype=dtype) + s * kx + (1 - co) * jnp.matmul(kx, kx, precision=jax.lax.Precision.HIGHEST)  # Rodrigues, (..., L, 3, 3)
     t_joint = anchor - _mv(r_joint, anchor) + axis * shift[..., None]
     anchors, axes = [], []
     for i in range(values.shape[-1]):
         pos = pos + _mv(rot, c(steps.pos[..., i, :]))
-        rot = rot @ c(steps.rot[..., i, :, :])
+        rot = jnp.matmul(rot, c(steps.rot[..., i, :, :]), precision=jax.lax.Precision.HIGHEST)
         anchors.append(pos + _mv(rot, anchor[..., i, :]))
         axes.append(_mv(rot, axis[..., i, :]))
         pos = pos + _mv(rot, t_joint[..., i, :])
-        rot = rot @ r_joint[..., i, :, :]
+        rot = jnp.matmul(rot, r_joint[..., i, :, :], precision=jax.lax.Precision.HIGHEST)
     return rot, pos, jnp.stack(anchors, -2), jnp.stack(axes, -2)
 
 
@@ -201,4 +201,4 @@ def tip_kinematics(scene: Scene, qpos_base: jax.Array, q: jax.Array):
     tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
     cols = (jnp.cross(axes, tip[:, None] - anchors) * jnp.asarray(f.hinge, dtype)[..., None]
             + axes * jnp.asarray(f.slide, dtype)[..., None])  # (F, L, 3)
-    return tip, jnp.einsum("kli,klj->kij", cols, jnp.asarray(ch.onehot, dtype))
+    return tip, jnp.einsum("kli,klj->kij", cols, jnp.asarray(ch.onehot, dtype), precision=jax.lax.Precision.HIGHEST)
