@@ -7,7 +7,6 @@ import types
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
@@ -18,7 +17,7 @@ from mjxgrasp.errors import ConfigError
 from mjxgrasp.metrics.wrench import force_test, phase_steps
 from mjxgrasp.sim import force_steps as fst
 
-from test_wrench import CAP, MASS, MU, G, SLIP, STEPS, XML
+from test_wrench import CAP, MASS, MU, G, SLIP, STEPS, settled_box
 
 T0 = 20  # steps of the "rollout" before the test: the box held still on the table
 
@@ -33,12 +32,7 @@ class Carry:
 
 @pytest.fixture(scope="module")
 def box():
-    mc = mujoco.MjModel.from_xml_string(XML)
-    dc = mujoco.MjData(mc)
-    for _ in range(240):  # settle onto the table
-        mujoco.mj_step(mc, dc)
-    m, d = mjx.put_model(mc), mjx.put_data(mc, dc)
-    body = mc.body("box").id
+    m, d, body = settled_box()
     scene = types.SimpleNamespace(object_qpos=0, object_body=body, wrist_qpos=[0, 1, 2])
     return m, d, scene
 

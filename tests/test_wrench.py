@@ -30,15 +30,18 @@ XML = f"""
 STEPS, SLIP, CAP = 480, 0.002, 2.0 * MASS * G
 
 
-@pytest.fixture(scope="module")
-def box():
+def settled_box():
+    """(MJX model, Data of the box settled on the table, the box's body id)."""
     mc = mujoco.MjModel.from_xml_string(XML)
     dc = mujoco.MjData(mc)
     for _ in range(240):  # settle onto the table
         mujoco.mj_step(mc, dc)
-    m = mjx.put_model(mc)
-    d = mjx.put_data(mc, dc)
-    body = mc.body("box").id
+    return mjx.put_model(mc), mjx.put_data(mc, dc), mc.body("box").id
+
+
+@pytest.fixture(scope="module")
+def box():
+    m, d, body = settled_box()
     fn = jax.jit(lambda req: force_test(m, d, body, lambda q: q[:3], req, CAP, STEPS, SLIP))
     return fn
 
