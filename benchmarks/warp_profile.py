@@ -154,7 +154,7 @@ def mixed_sizes(n, seed=0):
 
 def time_stages(scene, batch, cfg, repeats=1):
     """Plan stage and simulation stage of evaluate_grasp at `batch` mixed worlds, apart."""
-    mesh = mg.sharding.local_mesh()
+    mesh = ev.local_mesh()
     dtype = np.dtype(jnp.zeros(()).dtype)
     size = mixed_sizes(batch).astype(dtype)
     seed = np.arange(batch, dtype=np.uint32)
@@ -170,9 +170,11 @@ def time_stages(scene, batch, cfg, repeats=1):
         planned = jax.block_until_ready(ev._plan(scene, size, cfg, mesh))
         ts.append(time.perf_counter() - t0)
     row["plan_s"] = float(np.median(ts))
-    if hasattr(ev, "_simulate"):
+    if hasattr(ev, "stage_inputs"):
+        static, args = ev.stage_inputs(size, seed, cfg, mesh)
+
         def sim():
-            return ev._simulate(scene, size, seed, planned, cfg, mesh)
+            return ev._simulate(scene, static, False, args, planned, mesh)[0]
         plan_in_sim = 0.0
     else:  # an older mjxgrasp (a baseline run): the whole call, less the plan timed above
         def sim():

@@ -86,15 +86,10 @@ def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, 
     dtype = np.dtype(jnp.zeros(()).dtype)
     n = size.shape[0]
     size = size.astype(dtype)
-    static = resolve_force_layout(resolve_impl(cfg)).replace(
-        **{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
+    static, args = stage_inputs(size, seed, cfg, mesh)
     # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
     # nothing next to a step there, and a second compile of the rollout costs minutes.
     record = record_controls or jax.default_backend() == "cpu"
-    args = (place(size, mesh, True), place(seed.astype(np.uint32), mesh, True),
-            place(contact_friction(cfg).astype(dtype), mesh, False),
-            place(np.asarray(cfg.object_mass, dtype), mesh, False),
-            place(np.asarray(static.force_test), mesh, False))
     ahead = (compile_ahead(scene, cfg, static, record,
                            jax.ShapeDtypeStruct((_plan_rows(n, mesh), 3), dtype), args)
              if mesh is None and static.impl == "jax" else Ahead())
@@ -104,13 +99,28 @@ def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, 
     return (res, replay) if record_controls else res
 
 
+def stage_inputs(size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh=None):
+    """(static config, simulation inputs) of a call on size (n, 3), seed (n,): cfg with impl and
+    force_layout resolved and DYNAMIC_FIELDS at their defaults (the stages' compile key), and
+    (size, seed, friction (3,), mass (), force_on ()) placed on mesh's devices."""
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    static = resolve_force_layout(resolve_impl(cfg)).replace(
+        **{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
+    args = (place(size.astype(dtype), mesh, True), place(seed.astype(np.uint32), mesh, True),
+            place(contact_friction(cfg).astype(dtype), mesh, False),
+            place(np.asarray(cfg.object_mass, dtype), mesh, False),
+            place(np.asarray(static.force_test), mesh, False))
+    return static, args
+
+
 def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, planned, mesh,
-              ahead: Ahead):
-    """The compiled simulation stage on every world of args (size (n, 3), seed (n,), friction
-    (3,), mass ()) with its plan (_plan), then (static.force_test) the compiled force test
+              ahead: Ahead | None = None):
+    """The compiled simulation stage on every world of args (stage_inputs: size (n, 3), seed
+    (n,), friction (3,), mass (), force_on ()) with its plan (_plan), then (static.force_test) the compiled force test
     stage from the final states (force_layout "parallel"; under "sequential" the simulation ran
     it): (GraspResult, replay or None)."""
     size, seed, friction, mass, force_on = args
+    ahead = Ahead() if ahead is None else ahead
     ahead.wait("simulation")
     out = compiled_simulation(scene, static.replace(force_test=False), record, mesh)(
         size, seed, planned, friction, mass, force_on)
