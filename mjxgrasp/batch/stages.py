@@ -1,7 +1,8 @@
 """The compiled stages of evaluate_grasp: the plan (planner and IK), the simulation (approach,
 close, lift, perturbation) and the force test, each jit-compiled apart and cached by the config
 fields it reads, so that configs differing only elsewhere share a compile; compile_ahead
-compiles a first call's stages while it traces the next."""
+compiles a first call's stages while it traces the next. Under force_layout "sequential" (the
+CPU's default) the force test runs in the simulation's own loop and has no stage of its own."""
 
 from __future__ import annotations
 
