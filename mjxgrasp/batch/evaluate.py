@@ -116,9 +116,9 @@ def stage_inputs(size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh=None
 def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, planned, mesh,
               ahead: Ahead | None = None):
     """The compiled simulation stage on every world of args (stage_inputs: size (n, 3), seed
-    (n,), friction (3,), mass (), force_on ()) with its plan (_plan), then (static.force_test) the compiled force test
-    stage from the final states (force_layout "parallel"; under "sequential" the simulation ran
-    it): (GraspResult, replay or None)."""
+    (n,), friction (3,), mass (), force_on ()) with its plan (_plan), then (static.force_test)
+    the compiled force test stage from the final states (force_layout "parallel"; under
+    "sequential" the simulation ran it): (GraspResult, replay or None)."""
     size, seed, friction, mass, force_on = args
     ahead = Ahead() if ahead is None else ahead
     ahead.wait("simulation")

@@ -5,6 +5,8 @@ as steps of the rollout's own loop)."""
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
@@ -39,9 +41,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
     Returns dict(force_margin (6,) N, wrench_test_passed () bool[, force_overflow () bool: a
     copy overflowed a buffer, under warp]).
     """
-    def rel(q):
-        return slip_point(scene, cfg, q)
-
+    rel = functools.partial(slip_point, scene, cfg)
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
     args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
             cfg.force_steps, cfg.force_slip, MAX_SPEED)

@@ -283,13 +283,14 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         obj_now = d_new.qpos[obj_q:obj_q + 3]
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
+    def held(s: SimState):  # the force test applies (force_steps.holds_object)
+        return fst.holds_object(cfg, _lift_passed(cfg, s.rise, s.diverged), s.diverged)
+
     if force_on is None:
         s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
         # what the force test (compiled apart) starts from; ctrl stays as last applied
         final = {f: getattr(s.d, f) for f in (*STATE_FIELDS, "ctrl")}
     else:
-        held = lambda s: fst.holds_object(cfg, _lift_passed(cfg, s.rise, s.diverged),  # noqa: E731
-                                          s.diverged)
         s, fs, ys = fst.with_force_steps(scene, cfg, m, tl.total, state0, inputs, after, held,
                                          force_on, MAX_SPEED)
         final = fs.start
@@ -297,7 +298,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None:
         out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
     if force_on is not None:
-        ran = force_on & fst.holds_object(cfg, out["lift_passed"], out["diverged"])
+        ran = force_on & held(s)
         out.update(force_margin=jnp.where(ran, fs.margin, 0.0),
                    wrench_test_passed=ran & jnp.all(fs.passed))
     out["final_state"] = final
