@@ -16,17 +16,19 @@ import argparse
 import json
 import pathlib
 import platform
+import re
 import statistics
 import sys
 import time
 from importlib import metadata
 
 import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.grasp.ik import solve_ik
+from mjxgrasp.grasp.ik import _compiled_solve_ik, solve_ik
 from mjxgrasp.model.scene import load_scene
 
 GPU_BATCHES = (256, 4096, 16384)
@@ -47,6 +49,21 @@ def reachable_targets(scene, rng: np.random.Generator, n: int) -> np.ndarray:
     return out
 
 
+_NOT_KERNELS = {"parameter", "get-tuple-element", "tuple", "bitcast", "constant"}
+
+
+def loop_kernels(hlo: str) -> int:
+    """Instructions in the largest while loop's body of compiled HLO text that launch work (on
+    a GPU each is a kernel, a copy or a library call per iteration): fusions, custom calls, ..."""
+    comps = dict(re.findall(r"^(%[\w.\-]+) \(.*?\{\n(.*?)^\}", hlo, re.M | re.S))
+    best = 0
+    for body in re.findall(r"while\(.*?body=(%[\w.\-]+)", hlo):
+        ops = re.findall(r"^\s+(?:ROOT )?%[\w.\-]+ = .*? ([a-z][\w\-]*)\(", comps.get(body, ""),
+                         re.M)
+        best = max(best, sum(o not in _NOT_KERNELS for o in ops))
+    return best
+
+
 def _block(res):
     return jax.tree_util.tree_map(lambda x: np.asarray(jax.block_until_ready(x)), res)
 
@@ -63,6 +80,10 @@ def bench(scene, batch: int, repeats: int, seed: int, cfg: GraspConfig) -> dict:
         results.append(_block(solve_ik(scene, targets, cfg=cfg)))
         times.append(time.perf_counter() - t0)
     run = statistics.median(times)
+    fn = _compiled_solve_ik(scene, cfg.ik_iterations, cfg.ik_tolerance)
+    dtype = jnp.zeros(()).dtype
+    hlo = fn.lower(jnp.asarray(sets[0], dtype),
+                   jnp.zeros((batch, scene.hand.n_joints), dtype)).compile().as_text()
     it = np.concatenate([r.iterations for r in results]).astype(np.float64)
     resid = np.concatenate([r.residual for r in results]).astype(np.float64)
     conv = np.concatenate([r.converged for r in results])
@@ -83,6 +104,7 @@ def bench(scene, batch: int, repeats: int, seed: int, cfg: GraspConfig) -> dict:
         "converged_frac": float(conv.mean()),
         "within_1e-4_frac": float((resid <= 1e-4).mean()),
         "n_problems": int(conv.size),
+        "loop_kernels": loop_kernels(hlo),
     }
 
 
@@ -119,7 +141,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
 
     head = (f"{'B':>6} {'compile s':>9} {'ms/batch':>9} {'solves/s':>10} {'it p50/p90/max':>15} "
-            f"{'res p50 / p99 / max (m)':>28} {'conv':>6}")
+            f"{'res p50 / p99 / max (m)':>28} {'conv':>6} {'loop ops':>8}")
     print(f"solve_ik on {backend} ({jax.devices()[0].device_kind}), "
           f"{cfg.ik_iterations} iterations, tolerance {cfg.ik_tolerance} m")
     print(head)
@@ -128,7 +150,7 @@ def main(argv=None) -> int:
         its = f"{r['iterations_p50']:.0f}/{r['iterations_p90']:.0f}/{r['iterations_max']:.0f}"
         res = f"{r['residual_p50_m']:.1e} / {r['residual_p99_m']:.1e} / {r['residual_max_m']:.1e}"
         print(f"{r['batch']:>6} {r['compile_s']:>9.1f} {r['ms_per_batch']:>9.1f} "
-              f"{r['solves_per_s']:>10.0f} {its:>15} {res:>28} {100 * r['converged_frac']:>5.1f}%")
+              f"{r['solves_per_s']:>10.0f} {its:>15} {res:>28} {100 * r['converged_frac']:>5.1f}% {r['loop_kernels']:>8}")
 
     report = {
         "benchmark": "solve_ik",

@@ -25,7 +25,7 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import InputError
-from mjxgrasp.model.finger_kinematics import tip_kinematics
+from mjxgrasp.model.finger_kinematics import base_pose, chain_tips, scene_chains, step_values
 from mjxgrasp.model.scene import Scene
 
 _LAMBDA0 = 1e-4  # m^2, initial damping (J J^T is ~1e-2 m^2 for a 0.1 m finger)
@@ -56,16 +56,42 @@ def fingertip_fn(scene: Scene, m: mjx.Model, qpos_base: jax.Array):
     return f
 
 
-def _finger_step(J, e, lam, q, lo, hi):
-    """One bounded damped step for one finger: J (3, n), e (3,), q/lo/hi (n,) -> dq (n,)."""
+def _sum_last(x):
+    """Sum over the last (short) axis as explicit adds: a loop fusion on a GPU, not a reduction."""
+    return functools.reduce(jnp.add, [x[..., i] for i in range(x.shape[-1])])
 
-    def solve(Jm):
-        A = jnp.matmul(Jm, Jm.T, precision=jax.lax.Precision.HIGHEST) + lam * jnp.eye(3, dtype=J.dtype)
-        return jnp.matmul(Jm.T, jnp.linalg.solve(A, e), precision=jax.lax.Precision.HIGHEST)
 
-    dq = solve(J)
+def _damped_step(c, e, lam):
+    """dq = J^T (J J^T + lam I)^-1 e per finger, with J's columns c (..., L, 3), e (..., 3) and
+    lam (...) -> dq (..., L).
+
+    The 3 x 3 system is solved by a closed-form Cholesky factorization, elementwise: no dot or
+    solver kernel (a GPU fuses the whole step, in full float32). Its Schur complements are
+    >= lam in exact arithmetic, so clipping them there only absorbs rounding.
+    """
+    def g(i, j):
+        return _sum_last(c[..., i] * c[..., j]) + (lam if i == j else 0.0)
+
+    l00 = jnp.sqrt(g(0, 0))
+    l10, l20 = g(1, 0) / l00, g(2, 0) / l00
+    l11 = jnp.sqrt(jnp.maximum(g(1, 1) - l10 * l10, lam))
+    l21 = (g(2, 1) - l20 * l10) / l11
+    l22 = jnp.sqrt(jnp.maximum(g(2, 2) - l20 * l20 - l21 * l21, lam))
+    z0 = e[..., 0] / l00
+    z1 = (e[..., 1] - l10 * z0) / l11
+    z2 = (e[..., 2] - l20 * z0 - l21 * z1) / l22
+    y2 = z2 / l22
+    y1 = (z1 - l21 * y2) / l11
+    y0 = (z0 - l10 * y1 - l20 * y2) / l00
+    return c[..., 0] * y0[..., None] + c[..., 1] * y1[..., None] + c[..., 2] * y2[..., None]
+
+
+def _bounded_step(c, e, lam, q, lo, hi):
+    """One bounded damped step: joints at a limit whose step points outward are dropped (c's
+    columns zeroed) and the step solved again, then clipped to the box. All (..., L)."""
+    dq = _damped_step(c, e, lam)
     blocked = ((q <= lo + 1e-9) & (dq < 0)) | ((q >= hi - 1e-9) & (dq > 0))
-    dq = solve(J * (~blocked)[None, :].astype(J.dtype))
+    dq = _damped_step(jnp.where(blocked[..., None], 0.0, c), e, lam)
     return jnp.clip(q + dq, lo, hi) - q
 
 
@@ -80,77 +106,105 @@ def _limits(scene: Scene, dtype) -> tuple[jax.Array, jax.Array]:
     return jnp.asarray(lo_d), jnp.asarray(hi_d)
 
 
+def _slots(scene: Scene):
+    """The chains' step layout (F, L): joint mask, each step's column of q (0 where none), and
+    each column's flat step index (J,) into F * L."""
+    col = scene_chains(scene).fingers.finger_col
+    flat = np.full(int(col.max()) + 1, -1)
+    flat[col[col >= 0]] = np.flatnonzero(col >= 0)
+    return col >= 0, np.maximum(col, 0), flat
+
+
 def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0: jax.Array,
                      iterations: int, tolerance: float) -> IKResult:
     """Solve one problem: targets (F, 3) world tip positions from q0 (J,), every other joint
-    at qpos_base (nq,); pure JAX."""
-    lo, hi = _limits(scene, targets.dtype)
-    q0 = jnp.clip(q0.astype(targets.dtype), lo, hi)
-    starts = jnp.stack([q0, (lo + hi) / 2])  # (S, J)
-    S = starts.shape[0]
-    slices = scene.hand.slices
-    F, n_q = len(slices), q0.shape[-1]
+    at qpos_base (nq,); pure JAX.
 
-    def evaluate(q):  # (J,) -> tip errors (F, 3), Jacobian (F, 3, J)
-        p, J = tip_kinematics(scene, qpos_base, q)
-        return targets - p, J
+    The solver works on the chains' steps (F, L): finger k's joints are the joint steps of row
+    k, so the F fingers are solved as one batch of 3-D problems; steps without a finger joint
+    hold their qpos_base value and have zero Jacobian columns.
+    """
+    dtype = targets.dtype
+    is_joint, col, flat = _slots(scene)
+    lo_j, hi_j = _limits(scene, dtype)
+    lo, hi = (jnp.where(is_joint, x[col], 0.0) for x in (lo_j, hi_j))  # (F, L)
+    root = base_pose(scene, qpos_base)
+    fixed = step_values(scene, qpos_base, jnp.zeros(len(flat), dtype))  # (F, L)
+
+    def to_steps(q):  # (..., J) -> (..., F, L)
+        return jnp.where(is_joint, q[..., col], 0.0)
+
+    def evaluate(qs):  # (F, L) -> tip errors (F, 3), Jacobian columns (F, L, 3)
+        tip, c = chain_tips(scene, root, jnp.where(is_joint, qs, fixed))
+        return targets - tip, jnp.where(is_joint[..., None], c, 0.0)
 
     eval_s = jax.vmap(evaluate)
 
     def norms(e):
-        return jnp.linalg.norm(e, axis=-1)  # (..., F)
+        return jnp.sqrt(_sum_last(e * e))  # (..., F)
 
-    def per_joint(mask):  # (S, F) finger mask -> (S, J) joint mask
-        return jnp.concatenate([jnp.broadcast_to(mask[:, k:k + 1], (S, sl.stop - sl.start))
-                                for k, sl in enumerate(slices)], axis=1)
-
+    # over the few starts S, selections and reductions are written out: elementwise code, which
+    # fuses on a GPU, where a reduction or gather would be a kernel of its own
     def solved(err):  # (S, F) -> (F,) finger solved by some start
-        return jnp.any(err <= tolerance, axis=0)
+        return functools.reduce(jnp.logical_or, [x <= tolerance for x in err])
+
+    def pick(x, which):  # x (S, F, ...), which (S, F) one-hot -> (F, ...) at the chosen start
+        out = x[0]
+        for s in range(1, len(x)):
+            out = jnp.where(which[s].reshape(which.shape[1:] + (1,) * (x.ndim - 2)), x[s], out)
+        return out
+
+    def first_of(mask):  # (S, F) -> (S, F) one-hot of the first start where mask holds
+        seen = jnp.zeros_like(mask[0])
+        out = []
+        for m_s in mask:
+            out.append(m_s & ~seen)
+            seen = seen | m_s
+        return jnp.stack(out)
 
     def record(err, q, err_rec, q_rec):  # keep each finger's best point of the first descents
-        best = jnp.argmin(err, axis=0)  # (F,); err (S, F) is inf where a start was restarted
-        cand_err = jnp.take_along_axis(err, best[None], axis=0)[0]
-        cand_q = jnp.concatenate([q[best[k], sl] for k, sl in enumerate(slices)])
+        # err (S, F) is inf where a start was restarted; the first start among equals
+        best = first_of(err <= functools.reduce(jnp.minimum, list(err)))
+        cand_err, cand_q = pick(err, best), pick(q, best)
         take = cand_err < err_rec
-        q_rec = jnp.where(per_joint(take[None])[0], cand_q, q_rec)
-        return jnp.minimum(cand_err, err_rec), q_rec
+        return jnp.minimum(cand_err, err_rec), jnp.where(take[:, None], cand_q, q_rec)
 
-    e0, J0 = eval_s(starts)
+    q0 = jnp.clip(q0.astype(dtype), lo_j, hi_j)
+    starts = jnp.stack([to_steps(q0), (lo + hi) / 2])  # (S, F, L)
+    S, F, L = starts.shape
+    e0, c0 = eval_s(starts)
     err0 = norms(e0)
-    rec0 = record(err0, starts, jnp.full(F, jnp.inf, targets.dtype), starts[0])
+    rec0 = record(err0, starts, jnp.full(F, jnp.inf, dtype), starts[0])
     # iterations until solved: 0 when a start already meets the tolerance, the cap if never
     first0 = jnp.where(jnp.all(solved(err0)), 0, iterations).astype(jnp.int32)
     zeros = jnp.zeros((S, F), jnp.int32)
     fresh = jnp.ones((S, F), bool)  # (start, finger) still on its first descent from its start
-    state0 = (0, starts, e0, J0, jnp.full((S, F), _LAMBDA0, targets.dtype), zeros, fresh, rec0,
-              first0)
-    key = jax.random.PRNGKey(_RESTART_SEED)
+    state0 = (0, starts, e0, c0, jnp.full((S, F), _LAMBDA0, dtype), zeros, fresh, rec0, first0)
+    # restart draws, one table for every problem (a result does not depend on the batch) and
+    # drawn outside the loop: the random bits generator is a loop of its own, a kernel launch
+    # and a host sync per round on a GPU
+    draws = jax.random.uniform(jax.random.PRNGKey(_RESTART_SEED), (max(iterations, 1), S, F, L),
+                               dtype)
 
     def cond(state):
         it, _, e, *_ = state
         return (it < iterations) & ~jnp.all(solved(norms(e)))
 
     def body(state):
-        it, q, e, J, lam, rejected, fresh, rec, first = state
+        it, q, e, c, lam, rejected, fresh, rec, first = state
         err = norms(e)
-        dq = []
-        for k, sl in enumerate(slices):
-            step = jax.vmap(_finger_step)(J[:, k, :, sl], e[:, k], lam[:, k], q[:, sl],
-                                          jnp.broadcast_to(lo[sl], q[:, sl].shape),
-                                          jnp.broadcast_to(hi[sl], q[:, sl].shape))
-            dq.append(step)
+        dq = _bounded_step(c, e, lam, q, lo, hi)
         # a finger stuck in a local minimum (often against two limits) restarts from a random
-        # configuration; the same draws for every problem, so a result does not depend on the batch
+        # configuration
         restart = (rejected >= _STALL) & ~solved(err)[None, :]  # (S, F)
-        u = jax.random.uniform(jax.random.fold_in(key, it), (S, n_q), targets.dtype)
-        q_try = jnp.where(per_joint(restart), lo + u * (hi - lo), q + jnp.concatenate(dq, axis=1))
+        q_try = jnp.where(restart[..., None], lo + draws[it] * (hi - lo), q + dq)
         q_try = jnp.clip(q_try, lo, hi)  # again: q + (clip(q + dq) - q) can round past a limit
-        e_try, J_try = eval_s(q_try)
+        e_try, c_try = eval_s(q_try)
         better = norms(e_try) < err  # (S, F)
         accept = better | restart
-        q = jnp.where(per_joint(accept), q_try, q)
+        q = jnp.where(accept[..., None], q_try, q)
         e = jnp.where(accept[..., None], e_try, e)
-        J = jnp.where(accept[..., None, None], J_try, J)
+        c = jnp.where(accept[..., None, None], c_try, c)
         lam = jnp.where(restart, _LAMBDA0, jnp.where(better, lam * 0.5, lam * 4.0))
         lam = jnp.clip(lam, _LAMBDA_MIN, _LAMBDA_MAX)
         rejected = jnp.where(accept, 0, rejected + 1)
@@ -158,7 +212,7 @@ def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0:
         err = norms(e)
         rec = record(jnp.where(fresh, err, jnp.inf), q, *rec)
         first = jnp.where(jnp.all(solved(err)) & (first == iterations), it + 1, first)
-        return it + 1, q, e, J, lam, rejected, fresh, rec, first
+        return it + 1, q, e, c, lam, rejected, fresh, rec, first
 
     _, q, e, _, _, _, _, (err_rec, q_rec), first = jax.lax.while_loop(cond, body, state0)
     err = norms(e)  # (S, F)
@@ -167,11 +221,10 @@ def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0:
     # unsolved one (unreachable target) takes the best point of the descents from q0 and
     # mid-range, not of the random restarts, so nearby targets get nearby answers
     ok = err <= tolerance
-    pick = jnp.argmax(ok, axis=0)  # (F,)
-    q_ok = jnp.concatenate([q[pick[k], sl] for k, sl in enumerate(slices)])
-    ok_f = jnp.any(ok, axis=0)
-    q_best = jnp.where(per_joint(ok_f[None])[0], q_ok, q_rec)
-    tip_err = jnp.where(ok_f, jnp.take_along_axis(err, pick[None], axis=0)[0], err_rec)
+    first_ok = first_of(ok)  # (S, F)
+    ok_f = solved(err)
+    q_best = jnp.where(ok_f[:, None], pick(q, first_ok), q_rec).reshape(F * L)[flat]
+    tip_err = jnp.where(ok_f, pick(err, first_ok), err_rec)
     residual = jnp.max(tip_err)
     return IKResult(q=q_best, residual=residual, iterations=first,
                     converged=residual <= tolerance, tip_error=tip_err)

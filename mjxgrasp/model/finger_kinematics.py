@@ -146,8 +146,20 @@ def scene_chains(scene: Scene) -> Chains:
     return read_chains(scene.mj_model, scene.tip_site, scene.finger_qpos, scene.hand.slices)
 
 
+# The 3 x 3 products are written out as sums of elementwise products, not dots: on a GPU, XLA
+# runs a float32 dot in TF32 by default (a 10-bit mantissa: 0.1 mm at a 0.1 m finger, ten times
+# the IK's tolerance), and each tiny dot is a kernel of its own where elementwise code fuses.
+
+
 def _mv(a, v):
-    return jnp.einsum("...ij,...j->...i", a, v, precision=jax.lax.Precision.HIGHEST)
+    """a (..., 3, 3) @ v (..., 3) -> (..., 3)."""
+    return a[..., 0] * v[..., None, 0] + a[..., 1] * v[..., None, 1] + a[..., 2] * v[..., None, 2]
+
+
+def _mm(a, b):
+    """a (..., 3, 3) @ b (..., 3, 3) -> (..., 3, 3)."""
+    return (a[..., :, 0, None] * b[..., None, 0, :] + a[..., :, 1, None] * b[..., None, 1, :]
+            + a[..., :, 2, None] * b[..., None, 2, :])
 
 
 def _walk(steps: Steps, values, rot, pos, dtype):
@@ -162,19 +174,54 @@ def _walk(steps: Steps, values, rot, pos, dtype):
     axis, anchor = c(steps.axis), c(steps.anchor)
     delta = values - c(steps.qpos0)
     angle, shift = delta * c(steps.hinge), delta * c(steps.slide)
-    kx = jnp.asarray(np.cross(np.eye(3), steps.axis[..., None, :]), dtype)  # kx @ v = axis x v
+    kx = np.cross(np.eye(3), steps.axis[..., None, :])  # kx @ v = axis x v
     s, co = jnp.sin(angle)[..., None, None], jnp.cos(angle)[..., None, None]
-    r_joint = jnp.eye(3, dtype=dtype) + s * kx + (1 - co) * jnp.matmul(kx, kx, precision=jax.lax.Precision.HIGHEST)  # Rodrigues, (..., L, 3, 3)
+    r_joint = jnp.eye(3, dtype=dtype) + s * c(kx) + (1 - co) * c(kx @ kx)  # Rodrigues (..., L, 3, 3)
     t_joint = anchor - _mv(r_joint, anchor) + axis * shift[..., None]
     anchors, axes = [], []
     for i in range(values.shape[-1]):
         pos = pos + _mv(rot, c(steps.pos[..., i, :]))
-        rot = jnp.matmul(rot, c(steps.rot[..., i, :, :]), precision=jax.lax.Precision.HIGHEST)
+        rot = _mm(rot, c(steps.rot[..., i, :, :]))
         anchors.append(pos + _mv(rot, anchor[..., i, :]))
         axes.append(_mv(rot, axis[..., i, :]))
         pos = pos + _mv(rot, t_joint[..., i, :])
-        rot = jnp.matmul(rot, r_joint[..., i, :, :], precision=jax.lax.Precision.HIGHEST)
+        rot = _mm(rot, r_joint[..., i, :, :])
     return rot, pos, jnp.stack(anchors, -2), jnp.stack(axes, -2)
+
+
+def base_pose(scene: Scene, qpos_base: jax.Array):
+    """World pose of the fingers' common root body (the palm): rot (3, 3), pos (3,), m."""
+    ch = scene_chains(scene)
+    dtype = qpos_base.dtype
+    return _walk(ch.base, qpos_base[ch.base.qpos_adr], jnp.eye(3, dtype=dtype),
+                 jnp.zeros(3, dtype), dtype)[:2]
+
+
+def step_values(scene: Scene, qpos_base: jax.Array, q: jax.Array) -> jax.Array:
+    """(F, L) qpos of each step of the finger chains: q (J,) on finger joints, else qpos_base."""
+    f = scene_chains(scene).fingers
+    return jnp.where(f.finger_col >= 0, q[np.maximum(f.finger_col, 0)], qpos_base[f.qpos_adr])
+
+
+def chain_tips(scene: Scene, root, values: jax.Array):
+    """Tip sites and the Jacobian columns of every step, from the root's pose.
+
+    Args:
+      root: (rot (3, 3), pos (3,)) from base_pose.
+      values: (F, L) the steps' qpos (step_values).
+    Returns:
+      tip: (F, 3) tip site positions, m.
+      cols: (F, L, 3) d tip / d values, m/rad (m/m for a slide); zero on steps without a joint.
+    """
+    ch = scene_chains(scene)
+    dtype = values.dtype
+    f, n = ch.fingers, ch.site_pos.shape[0]
+    rot, pos, anchors, axes = _walk(f, values, jnp.broadcast_to(root[0], (n, 3, 3)),
+                                    jnp.broadcast_to(root[1], (n, 3)), dtype)
+    tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
+    cols = (jnp.cross(axes, tip[:, None] - anchors) * jnp.asarray(f.hinge, dtype)[..., None]
+            + axes * jnp.asarray(f.slide, dtype)[..., None])  # (F, L, 3)
+    return tip, cols
 
 
 def tip_kinematics(scene: Scene, qpos_base: jax.Array, q: jax.Array):
@@ -188,17 +235,8 @@ def tip_kinematics(scene: Scene, qpos_base: jax.Array, q: jax.Array):
       J: (F, 3, J) dp/dq, m/rad; finger k's block is J[k][:, scene.hand.slices[k]] and every
         other column of J[k] is exactly zero.
     """
-    ch = scene_chains(scene)
     dtype = jnp.result_type(q, qpos_base)
     q, qpos_base = q.astype(dtype), qpos_base.astype(dtype)
-    rot, pos = _walk(ch.base, qpos_base[ch.base.qpos_adr], jnp.eye(3, dtype=dtype),
-                     jnp.zeros(3, dtype), dtype)[:2]
-    f = ch.fingers
-    values = jnp.where(f.finger_col >= 0, q[np.maximum(f.finger_col, 0)], qpos_base[f.qpos_adr])
-    n = ch.site_pos.shape[0]
-    rot, pos, anchors, axes = _walk(f, values, jnp.broadcast_to(rot, (n, 3, 3)),
-                                    jnp.broadcast_to(pos, (n, 3)), dtype)
-    tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
-    cols = (jnp.cross(axes, tip[:, None] - anchors) * jnp.asarray(f.hinge, dtype)[..., None]
-            + axes * jnp.asarray(f.slide, dtype)[..., None])  # (F, L, 3)
-    return tip, jnp.einsum("kli,klj->kij", cols, jnp.asarray(ch.onehot, dtype), precision=jax.lax.Precision.HIGHEST)
+    tip, cols = chain_tips(scene, base_pose(scene, qpos_base), step_values(scene, qpos_base, q))
+    onehot = jnp.asarray(scene_chains(scene).onehot, dtype)  # (F, L, J) step -> finger column
+    return tip, jnp.sum(cols[:, :, :, None] * onehot[:, :, None, :], axis=1)
