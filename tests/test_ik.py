@@ -15,6 +15,7 @@ from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.model.finger_kinematics import read_chains, tip_kinematics
+from mjxgrasp.grasp import ik
 from mjxgrasp.grasp.ik import IKResult, fingertip_fn, solve_ik
 from mjxgrasp.model.scene import load_scene
 
@@ -275,6 +276,41 @@ def test_batched_equals_unbatched(scene, problems):
             np.testing.assert_allclose(c_tips(scene, one.q[0]), c_tips(scene, res.q[i]),
                                        atol=2 * GraspConfig().ik_tolerance, err_msg=str(i))
             assert abs(int(one.iterations[0]) - int(res.iterations[i])) <= 1, i
+
+
+def test_spd_solve_backward_stable():
+    """The closed-form 3 x 3 Cholesky solve leaves a float32 backward error, well-conditioned
+    or not: |A x - b| <= c eps |A| |x| (A = J J^T + lam I, lam 1e-9 to 1e-2 m^2)."""
+    rng = np.random.default_rng(7)
+    J = rng.normal(0, 0.05, (64, 3, 5))
+    J[16:32] = J[16:32, :, :1] * rng.normal(1, 1e-3, (16, 1, 5))  # nearly rank one
+    lam = 10.0 ** rng.uniform(-9, -2, 64)
+    A = J @ np.swapaxes(J, 1, 2) + lam[:, None, None] * np.eye(3)
+    b = rng.normal(0, 0.01, (64, 3))
+    A32, b32 = A.astype(np.float32), b.astype(np.float32)
+    x = np.asarray(ik._spd_solve3(jnp.asarray(A32), jnp.asarray(b32))).astype(np.float64)
+    res = np.linalg.norm(np.einsum("bij,bj->bi", A32.astype(np.float64), x) - b32, axis=1)
+    bound = np.linalg.norm(A32, 2, axis=(1, 2)) * np.linalg.norm(x, axis=1)
+    assert np.all(res <= 50 * np.finfo(np.float32).eps * bound), np.max(res / bound)
+    well = np.linalg.cond(A) < 1e3  # and there, the answer itself
+    np.testing.assert_allclose(x[well], np.linalg.solve(A[well], b[well][..., None])[..., 0],
+                               rtol=1e-4, atol=1e-4 * np.abs(x[well]).max())
+
+
+def test_damped_step_matches_numpy():
+    """dq = J^T (J J^T + lam I)^-1 e from the Jacobian's columns, against numpy (float64)."""
+    rng = np.random.default_rng(8)
+    c = rng.normal(0, 0.05, (32, 5, 3))  # (batch, L steps, 3): Jacobian columns, m/rad
+    c[:8, 4] = 0.0  # a step without a joint
+    e = rng.normal(0, 0.01, (32, 3))
+    lam = 10.0 ** rng.uniform(-6, -2, 32)
+    got = np.asarray(ik._damped_step(jnp.asarray(c, jnp.float32), jnp.asarray(e, jnp.float32),
+                                     jnp.asarray(lam, jnp.float32)))
+    JT = c  # (batch, L, 3) = J^T
+    A = np.swapaxes(JT, 1, 2) @ JT + lam[:, None, None] * np.eye(3)
+    want = np.einsum("blk,bk->bl", JT, np.linalg.solve(A, e[..., None])[..., 0])
+    np.testing.assert_allclose(got, want, atol=1e-4 * np.abs(want).max())
+    assert np.all(got[:8, 4] == 0.0)
 
 
 @pytest.mark.parametrize("targets, q0, match", [

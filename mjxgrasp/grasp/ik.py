@@ -61,29 +61,40 @@ def _sum_last(x):
     return functools.reduce(jnp.add, [x[..., i] for i in range(x.shape[-1])])
 
 
-def _damped_step(c, e, lam):
-    """dq = J^T (J J^T + lam I)^-1 e per finger, with J's columns c (..., L, 3), e (..., 3) and
-    lam (...) -> dq (..., L).
+def _spd_solve3(a, b):
+    """x = a^-1 b for symmetric positive definite a (..., 3, 3) (lower triangle read), b (..., 3)
+    -> (..., 3), by a closed-form Cholesky factorization: elementwise, no solver kernel (a GPU
+    fuses it, in full float32). Pivots are floored at `floor` (...), which absorbs rounding
+    when a is J J^T + floor I: its Schur complements are >= floor in exact arithmetic."""
+    return _spd_solve3_rows([[a[..., i, j] for j in range(i + 1)] for i in range(3)], b, None)
 
-    The 3 x 3 system is solved by a closed-form Cholesky factorization, elementwise: no dot or
-    solver kernel (a GPU fuses the whole step, in full float32). Its Schur complements are
-    >= lam in exact arithmetic, so clipping them there only absorbs rounding.
-    """
-    def g(i, j):
-        return _sum_last(c[..., i] * c[..., j]) + (lam if i == j else 0.0)
 
-    l00 = jnp.sqrt(g(0, 0))
-    l10, l20 = g(1, 0) / l00, g(2, 0) / l00
-    l11 = jnp.sqrt(jnp.maximum(g(1, 1) - l10 * l10, lam))
-    l21 = (g(2, 1) - l20 * l10) / l11
-    l22 = jnp.sqrt(jnp.maximum(g(2, 2) - l20 * l20 - l21 * l21, lam))
-    z0 = e[..., 0] / l00
-    z1 = (e[..., 1] - l10 * z0) / l11
-    z2 = (e[..., 2] - l20 * z0 - l21 * z1) / l22
+def _spd_solve3_rows(a, b, floor):
+    """_spd_solve3 on a's lower triangle as rows of arrays, a[i][j] (...) for j <= i."""
+    def piv(x):
+        return x if floor is None else jnp.maximum(x, floor)
+
+    l00 = jnp.sqrt(piv(a[0][0]))
+    l10, l20 = a[1][0] / l00, a[2][0] / l00
+    l11 = jnp.sqrt(piv(a[1][1] - l10 * l10))
+    l21 = (a[2][1] - l20 * l10) / l11
+    l22 = jnp.sqrt(piv(a[2][2] - l20 * l20 - l21 * l21))
+    z0 = b[..., 0] / l00
+    z1 = (b[..., 1] - l10 * z0) / l11
+    z2 = (b[..., 2] - l20 * z0 - l21 * z1) / l22
     y2 = z2 / l22
     y1 = (z1 - l21 * y2) / l11
     y0 = (z0 - l10 * y1 - l20 * y2) / l00
-    return c[..., 0] * y0[..., None] + c[..., 1] * y1[..., None] + c[..., 2] * y2[..., None]
+    return jnp.stack([y0, y1, y2], -1)
+
+
+def _damped_step(c, e, lam):
+    """dq = J^T (J J^T + lam I)^-1 e per finger, with J's columns c (..., L, 3), e (..., 3) and
+    lam (...) -> dq (..., L); the 3 x 3 system by _spd_solve3_rows, pivots floored at lam."""
+    a = [[_sum_last(c[..., i] * c[..., j]) + (lam if i == j else 0.0) for j in range(i + 1)]
+         for i in range(3)]  # the lower triangle of J J^T + lam I
+    y = _spd_solve3_rows(a, e, lam)
+    return c[..., 0] * y[..., None, 0] + c[..., 1] * y[..., None, 1] + c[..., 2] * y[..., None, 2]
 
 
 def _bounded_step(c, e, lam, q, lo, hi):
