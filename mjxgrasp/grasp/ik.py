@@ -11,6 +11,11 @@ inside the limits. Each finger keeps the first start that meets the tolerance, e
 point of the descents from q0 and mid-range. Tip positions and Jacobians come from each
 finger's own chain (finger_kinematics.py, analytic; tests compare them with mj_kinematics and
 mj_jacSite); fingertip_fn, MJX kinematics of the whole model, is kept as the reference.
+
+The loop works on the chains' steps (F fingers x L steps), all fingers at once, and is written
+elementwise (3 x 3 products as multiply-adds, a closed-form Cholesky solve, `where`s over the
+starts): on a GPU there is no TF32 dot and nothing that splits the fusions, so an iteration is
+a few kernels (docs/performance.md, "IK on the chains' steps").
 """
 
 from __future__ import annotations
@@ -64,13 +69,14 @@ def _sum_last(x):
 def _spd_solve3(a, b):
     """x = a^-1 b for symmetric positive definite a (..., 3, 3) (lower triangle read), b (..., 3)
     -> (..., 3), by a closed-form Cholesky factorization: elementwise, no solver kernel (a GPU
-    fuses it, in full float32). Pivots are floored at `floor` (...), which absorbs rounding
-    when a is J J^T + floor I: its Schur complements are >= floor in exact arithmetic."""
+    fuses it, in full float32)."""
     return _spd_solve3_rows([[a[..., i, j] for j in range(i + 1)] for i in range(3)], b, None)
 
 
 def _spd_solve3_rows(a, b, floor):
-    """_spd_solve3 on a's lower triangle as rows of arrays, a[i][j] (...) for j <= i."""
+    """_spd_solve3 on a's lower triangle as rows of arrays, a[i][j] (...) for j <= i. Pivots
+    are floored at `floor` (...) unless it is None: for a = J J^T + floor I the Schur
+    complements are >= floor in exact arithmetic, so the floor only absorbs rounding."""
     def piv(x):
         return x if floor is None else jnp.maximum(x, floor)
 
