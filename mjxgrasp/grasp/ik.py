@@ -30,7 +30,8 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import InputError
-from mjxgrasp.model.finger_kinematics import base_pose, chain_tips, scene_chains, step_values
+from mjxgrasp.model.finger_kinematics import (base_pose, chain_tips, matvec3, scene_chains,
+                                              step_values)
 from mjxgrasp.model.scene import Scene
 
 _LAMBDA0 = 1e-4  # m^2, initial damping (J J^T is ~1e-2 m^2 for a 0.1 m finger)
@@ -100,7 +101,7 @@ def _damped_step(c, e, lam):
     a = [[_sum_last(c[..., i] * c[..., j]) + (lam if i == j else 0.0) for j in range(i + 1)]
          for i in range(3)]  # the lower triangle of J J^T + lam I
     y = _spd_solve3_rows(a, e, lam)
-    return c[..., 0] * y[..., None, 0] + c[..., 1] * y[..., None, 1] + c[..., 2] * y[..., None, 2]
+    return matvec3(c, y)
 
 
 def _bounded_step(c, e, lam, q, lo, hi):

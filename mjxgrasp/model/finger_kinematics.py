@@ -151,8 +151,8 @@ def scene_chains(scene: Scene) -> Chains:
 # the IK's tolerance), and each tiny dot is a kernel of its own where elementwise code fuses.
 
 
-def _mv(a, v):
-    """a (..., 3, 3) @ v (..., 3) -> (..., 3)."""
+def matvec3(a, v):
+    """a (..., n, 3) @ v (..., 3) -> (..., n), as elementwise multiply-adds."""
     return a[..., 0] * v[..., None, 0] + a[..., 1] * v[..., None, 1] + a[..., 2] * v[..., None, 2]
 
 
@@ -177,14 +177,14 @@ def _walk(steps: Steps, values, rot, pos, dtype):
     kx = np.cross(np.eye(3), steps.axis[..., None, :])  # kx @ v = axis x v
     s, co = jnp.sin(angle)[..., None, None], jnp.cos(angle)[..., None, None]
     r_joint = jnp.eye(3, dtype=dtype) + s * c(kx) + (1 - co) * c(kx @ kx)  # Rodrigues (..., L, 3, 3)
-    t_joint = anchor - _mv(r_joint, anchor) + axis * shift[..., None]
+    t_joint = anchor - matvec3(r_joint, anchor) + axis * shift[..., None]
     anchors, axes = [], []
     for i in range(values.shape[-1]):
-        pos = pos + _mv(rot, c(steps.pos[..., i, :]))
+        pos = pos + matvec3(rot, c(steps.pos[..., i, :]))
         rot = _mm(rot, c(steps.rot[..., i, :, :]))
-        anchors.append(pos + _mv(rot, anchor[..., i, :]))
-        axes.append(_mv(rot, axis[..., i, :]))
-        pos = pos + _mv(rot, t_joint[..., i, :])
+        anchors.append(pos + matvec3(rot, anchor[..., i, :]))
+        axes.append(matvec3(rot, axis[..., i, :]))
+        pos = pos + matvec3(rot, t_joint[..., i, :])
         rot = _mm(rot, r_joint[..., i, :, :])
     return rot, pos, jnp.stack(anchors, -2), jnp.stack(axes, -2)
 
@@ -218,7 +218,7 @@ def chain_tips(scene: Scene, root, values: jax.Array):
     f, n = ch.fingers, ch.site_pos.shape[0]
     rot, pos, anchors, axes = _walk(f, values, jnp.broadcast_to(root[0], (n, 3, 3)),
                                     jnp.broadcast_to(root[1], (n, 3)), dtype)
-    tip = pos + _mv(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
+    tip = pos + matvec3(rot, jnp.asarray(ch.site_pos, dtype))  # (F, 3)
     cols = (jnp.cross(axes, tip[:, None] - anchors) * jnp.asarray(f.hinge, dtype)[..., None]
             + axes * jnp.asarray(f.slide, dtype)[..., None])  # (F, L, 3)
     return tip, cols
