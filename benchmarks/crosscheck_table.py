@@ -79,7 +79,7 @@ def run(a) -> None:
     t0 = time.perf_counter()
     for f, m in PAIRS:
         idx = np.flatnonzero((fr == f) & (ms == m))
-        cfg = mg.GraspConfig(friction=f, object_mass=m, physics=a.physics, impl="jax",
+        cfg = mg.GraspConfig(friction=f, object_mass=m, physics=a.physics, impl=a.impl,
                              force_test=False)
         res, rec = record_rollouts(scene, sizes[idx], seeds[idx], cfg)
         r = res.to_numpy()
@@ -106,7 +106,8 @@ def run(a) -> None:
     import jax
     out.update(sizes=sizes, friction=fr, mass=ms, seeds=seeds, set=a.set,
                seconds=time.perf_counter() - t0,
-               physics=a.physics, precision="float64" if a.x64 else "float32",
+               physics=a.physics, impl=a.impl,
+               precision="float64" if a.x64 or a.impl == "c" else "float32",
                device=str(jax.devices()[0].device_kind))
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     np.savez(a.out, **out)
@@ -224,6 +225,37 @@ def report(a) -> None:
         pathlib.Path(a.json).write_text(json.dumps({"runs": rows, "pooled": pool}, indent=1))
 
 
+def pair(a) -> None:
+    """Success and failure-cause agreement of the recorded engine's own verdicts ("mjx_*": MJX,
+    or impl c) between runs --a and --b of the same sets (e.g. impl c against float64 MJX),
+    and the object-height paths' largest difference."""
+    from mjxgrasp.report.stats import paired_verdicts
+
+    za, zb = [np.load(p) for p in a.a], [np.load(p) for p in a.b]
+    cat = {k: (np.concatenate([z[k] for z in za]), np.concatenate([z[k] for z in zb]))
+           for k in ("mjx_success", "mjx_failure", "sizes", "seeds")}
+    if not (np.allclose(*cat["sizes"]) and np.array_equal(*cat["seeds"])):
+        raise SystemExit("pair: --a and --b must be runs of the same sets, in the same order")
+    sa, sb = (x.astype(bool) for x in cat["mjx_success"])
+    fa, fb = cat["mjx_failure"]
+    dz = np.concatenate([np.abs(x["mjx_object_z"] - y["mjx_object_z"]).max(axis=1)
+                         for x, y in zip(za, zb)])
+    both = sa & sb
+    p = paired_verdicts(sa, sb)
+    row = dict(a=[str(x) for x in a.a], b=[str(x) for x in a.b], worlds=int(len(sa)),
+               a_held=int(sa.sum()), b_held=int(sb.sum()),
+               success_agreement=float(np.mean(sa == sb)),
+               failure_agreement=float(np.mean(fa == fb)),
+               a_only_held=p["a_only"], b_only_held=p["b_only"], bias_p_value=p["p_value"],
+               disagreeing=[int(i) for i in np.flatnonzero(sa != sb)],
+               max_object_z_difference_both_held_mm=float(1000 * dz[both].max()) if both.any()
+               else None,
+               median_object_z_difference_mm=float(1000 * np.median(dz)))
+    print(json.dumps(row, indent=1))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(row, indent=1))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -232,12 +264,18 @@ def main(argv=None) -> int:
     r.add_argument("--physics", default="paper", choices=list(PHYSICS))
     r.add_argument("--x64", action="store_true", help="MJX in float64 (jax_enable_x64)")
     r.add_argument("--set", type=int, default=0, help="which mixed set (mixed_set's seed)")
+    r.add_argument("--impl", default="jax", choices=("jax", "c"),
+                   help="the recorded engine: MJX-JAX, or impl='c' (MuJoCo C closed loop)")
     r.add_argument("--out", required=True)
+    c = sub.add_parser("pair", help="the recorded engines of two sets of runs, world by world")
+    c.add_argument("--a", nargs="+", required=True)
+    c.add_argument("--b", nargs="+", required=True)
+    c.add_argument("--json")
     q = sub.add_parser("report")
     q.add_argument("runs", nargs="+")
     q.add_argument("--json")
     a = p.parse_args(argv)
-    (run if a.stage == "run" else report)(a)
+    {"run": run, "report": report, "pair": pair}[a.stage](a)
     return 0
 
 

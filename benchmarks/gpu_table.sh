@@ -4,7 +4,8 @@
 #
 #   bash benchmarks/gpu_table.sh [ROWS...]     ROWS: off on pieces (default: all three)
 #
-# off     16-thread MuJoCo C pool; evaluate_grasp's plan and simulation stages under impl="warp"
+# off     16-thread MuJoCo C pool (open-loop replay, and impl="c" closed loop on 1024 worlds);
+#         evaluate_grasp's plan and simulation stages under impl="warp"
 #         at 4096 and 16384 mixed worlds, physics paper and fast, force test off
 # on      the same at 4096 worlds, physics paper, force test on
 # pieces  the per-step pieces at 16384 worlds (16 contacts / 112 rows a world)
@@ -20,7 +21,7 @@ $B install || exit 1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT/gpu.txt"
 for row in ${@:-off on pieces}; do
   case $row in
-    off) timeout "${T_OFF:-330}" $R --batches 4096 16384 --tables c stages --force-test off \
+    off) timeout "${T_OFF:-330}" $R --batches 4096 16384 --tables c c_closed stages --force-test off \
            --stage-configs default physics=fast --threads 16 --out "$OUT/table_off.json" ;;
     on) timeout "${T_ON:-150}" $R --batches 4096 --tables stages --force-test on \
           --stage-configs default --out "$OUT/table_on.json" ;;

@@ -14,6 +14,8 @@ it measured):
            the palm pair): which physics setting costs what.
   stages   evaluate_grasp's two compiled stages on a mixed batch: the plan (planner + IK on
            MJX-JAX) and the simulation (632 steps, force test off and on), timed apart.
+  c_closed evaluate_grasp with impl="c" (the closed-loop rollout in MuJoCo C on --threads
+           threads) on the same mixed worlds (at most --c-batch): the project's own CPU path.
 The MuJoCo C pool (benchmarks/throughput.py's replay of recorded rollouts) runs first.
 """
 
@@ -207,6 +209,24 @@ def time_stages(scene, batch, cfg, repeats=1):
     return row
 
 
+def time_c_closed(scene, batch, force_test, threads):
+    """impl="c" (the closed-loop rollout in MuJoCo C on `threads` threads) on `batch` mixed
+    worlds: first call (the plan's compile included) and a second call, apart."""
+    cfg = mg.GraspConfig(impl="c", force_test=force_test, c_threads=threads)
+    size, seed = mixed_sizes(batch), np.arange(batch)
+    t0 = time.perf_counter()
+    mg.evaluate_grasp(scene, size, seed, cfg)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = mg.evaluate_grasp(scene, size, seed, cfg)
+    sec = time.perf_counter() - t0
+    return dict(engine=f"mjxgrasp impl c, {threads} thread(s)", batch=batch, force_test=force_test,
+                first_call_s=first, seconds=sec, rollouts_per_s=batch / sec,
+                success_rate=float(np.mean(res.success)),
+                verdicts="".join("1" if v else "0" for v in np.asarray(res.success)),
+                failure_codes="".join(str(int(v)) for v in np.asarray(res.failure)))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--batches", type=int, nargs="+", default=[8])
@@ -222,6 +242,8 @@ def main(argv=None):
     p.add_argument("--force-test", choices=["off", "on", "both"], default="both",
                    help="stages table: the simulation stage without and/or with the force test")
     p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--c-batch", type=int, default=1024,
+                   help="c_closed table: at most this many worlds (MuJoCo C runs them in turn)")
     p.add_argument("--c-inputs", type=pathlib.Path,
                    default=pathlib.Path(__file__).parent / "data" / "c_inputs_nominal16.npz")
     p.add_argument("--out", type=pathlib.Path,
@@ -246,6 +268,13 @@ def main(argv=None):
         for r in rows:
             add(dict(table="c", **r))
         add(dict(table="c_check", **check))
+    if "c_closed" in a.tables:
+        for b in sorted({min(b, a.c_batch) for b in a.batches}):
+            for ft in {"off": (False,), "on": (True,), "both": (False, True)}[a.force_test]:
+                try:
+                    add(dict(table="c_closed", **time_c_closed(scene, b, ft, a.threads)))
+                except Exception as e:  # noqa: BLE001
+                    add(dict(table="c_closed", batch=b, force_test=ft, error=repr(e)[:400]))
     sizing = a.sizing or [(38, 252)]
     if "pieces" in a.tables:
         for b in a.batches:
@@ -302,7 +331,8 @@ def main(argv=None):
                   f"sim {r['sim_s']:.3f} s -> {r['rollouts_per_s']:.0f} rollouts/s "
                   f"(first calls {r['plan_first_s']:.0f}+{r['sim_first_s']:.0f} s)")
         elif "rollouts_per_s" in r:
-            print(f"c        {r['engine']:38s} {r['rollouts_per_s']:.1f} rollouts/s")
+            print(f"{r['table']:8s} {r['engine']:38s} B={r['batch']} {r['rollouts_per_s']:.1f} "
+                  "rollouts/s")
     print(f"wrote {a.out}")
 
 

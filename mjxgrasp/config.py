@@ -12,7 +12,7 @@ import math
 from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")
-IMPLS = ("auto", "jax", "warp")
+IMPLS = ("auto", "jax", "warp", "c")
 FORCE_LAYOUTS = ("auto", "sequential", "parallel")
 PHYSICS = ("paper", "fast", "cold")  # mjxgrasp.model.physics.PROFILES
 NORMAL_WEIGHTINGS = ("unit", "force")
@@ -47,7 +47,9 @@ class GraspConfig:
     impl: str = "auto"  # MJX backend: "jax" (CPU/GPU, differentiable), "warp" (MuJoCo Warp:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
     # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
-    # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
+    # results say which ran: summary.json's config, GraspResult.overflow is None under jax).
+    # "c": MuJoCo C (float64) on a thread pool, the closed-loop rollout with the JAX plan
+    # (sim/c_rollout.py): the fast choice on a machine without a GPU; asked for explicitly
     physics: str = "paper"  # solver profile (mjxgrasp.model.physics): "paper" (the scene's settings),
     # "fast" (looser stopping tolerance; same contact model; passed the verdict gate) or "cold"
     # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C)
@@ -61,6 +63,9 @@ class GraspConfig:
     # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
     warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
     # 0: as many as impl="jax" allocates (252)
+    # impl="c" only: worker threads stepping worlds in MuJoCo C; 0: every CPU of the process.
+    # Results do not depend on it
+    c_threads: int = 0
 
     # --- physics of the hand-object contact
     friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0)
@@ -144,6 +149,7 @@ class GraspConfig:
         _choice("physics", self.physics, PHYSICS)
         _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
         _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
+        _int_in("c_threads", self.c_threads, 0, 4096)
         _int_in("let_go_steps", self.let_go_steps, 1, 100_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)

@@ -187,7 +187,7 @@ def _backend_for(study: dict, scene) -> str | None:
     from mjxgrasp.sim.warp_backend import resolve_impl, warp_available  # noqa: PLC0415
 
     cfg = resolve_impl(study["cfg"])
-    if cfg.impl == "warp" or scene.jax_contacts:
+    if cfg.impl in ("warp", "c") or scene.jax_contacts:
         return None
     if not warp_available():
         return (f"MJX-JAX has no collision of a {scene.object_shape} with the hand's box palm; "

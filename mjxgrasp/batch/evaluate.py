@@ -136,6 +136,24 @@ def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, plan
     return res, (out[2] if record else None)
 
 
+def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
+           record_controls: bool):
+    """impl="c": the compiled plan stage on the batch (padded to a bucket size, as MJX's), then
+    the MuJoCo C rollout of every real world (sim/c_rollout.py): (GraspResult, replay or None)."""
+    from mjxgrasp.sim import c_rollout  # noqa: PLC0415 (mujoco's C rollout: only when asked for)
+
+    mesh = local_mesh()
+    b = size.shape[0]
+    dtype = np.dtype(jnp.zeros(()).dtype)
+    pad = pad_index(b, bucket_size(b, mesh_size(mesh)))
+    planned = jax.tree_util.tree_map(lambda x: np.asarray(x)[:b],
+                                     _plan(scene, size[pad].astype(dtype), cfg, mesh))
+    fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls)
+    if not cfg.force_test:
+        fields.update(force_margin=None, wrench_test_passed=None)
+    return GraspResult(**fields), replay
+
+
 def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
     """res with the force test's fields; under impl="warp" a world whose test overflowed a
     buffer gets every verdict a diverged world gets (rollout.fold_force_overflow)."""
@@ -208,9 +226,12 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
     size = validate_sizes(object_size, shape=scene.shape)
     seed = validate_seeds(seeds, size.shape[0])
     scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
-    out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),
-               record_controls)
-    res, replay = out if record_controls else (out, None)
+    if cfg.impl == "c":
+        res, replay = _run_c(scene, size, seed, cfg, record_controls)
+    else:
+        out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),
+                   record_controls)
+        res, replay = out if record_controls else (out, None)
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
     _warn_overflow(res, cfg)

@@ -1,8 +1,9 @@
 """Algorithm 1 of the seed paper (validate grasp) on padded contact arrays.
 
 A grasp is valid when it has enough contacts, the contacts lie close together and their normals
-roughly cancel (the hand squeezes from opposite sides). Pure JAX: works under jit and vmap, and
-padding entries are ignored entirely, whatever they hold (NaN included).
+roughly cancel (the hand squeezes from opposite sides). JAX (under jit and vmap) or, for numpy
+inputs, numpy with the same operations; padding entries are ignored entirely, whatever they hold
+(NaN included).
 """
 
 from __future__ import annotations
@@ -103,36 +104,40 @@ def validate_grasp(contact_pos, contact_normal, contact_mask, cfg: GraspConfig |
     ):
         _check_shapes(contact_pos, contact_normal, contact_mask, weights)
 
-    pos = jnp.asarray(contact_pos)
-    pos = pos.astype(jnp.result_type(pos.dtype, jnp.float32))
-    nrm = jnp.asarray(contact_normal).astype(pos.dtype)
-    mask = jnp.asarray(contact_mask).astype(bool)
-    lead = jnp.broadcast_shapes(pos.shape[:-1], nrm.shape[:-1], mask.shape)
-    pos = jnp.broadcast_to(pos, lead + (3,))
-    nrm = jnp.broadcast_to(nrm, lead + (3,))
-    mask = jnp.broadcast_to(mask, lead)
+    # numpy inputs are judged in numpy (the MuJoCo C rollout, per step), anything else in jax
+    args = (contact_pos, contact_normal, contact_mask, weights)
+    xp = np if all(isinstance(a, (np.ndarray, np.generic)) or a is None for a in args) \
+        else jnp
+    pos = xp.asarray(contact_pos)
+    pos = pos.astype(xp.result_type(pos.dtype, xp.float32))
+    nrm = xp.asarray(contact_normal).astype(pos.dtype)
+    mask = xp.asarray(contact_mask).astype(bool)
+    lead = xp.broadcast_shapes(pos.shape[:-1], nrm.shape[:-1], mask.shape)
+    pos = xp.broadcast_to(pos, lead + (3,))
+    nrm = xp.broadcast_to(nrm, lead + (3,))
+    mask = xp.broadcast_to(mask, lead)
     m3 = mask[..., None]
 
     # Padding (possibly NaN) is replaced before any arithmetic touches it.
-    pos = jnp.where(m3, pos, 0.0)
-    nrm = jnp.where(m3, nrm, 0.0)
-    count = jnp.sum(mask, axis=-1, dtype=jnp.int32)
-    denom = jnp.maximum(count, 1).astype(pos.dtype)[..., None]
-    centroid = jnp.sum(pos, axis=-2) / denom
-    dist = jnp.linalg.norm(jnp.where(m3, pos - centroid[..., None, :], 0.0), axis=-1)
-    spread = jnp.max(jnp.where(mask, dist, 0.0), axis=-1)
+    pos = xp.where(m3, pos, 0.0)
+    nrm = xp.where(m3, nrm, 0.0)
+    count = xp.sum(mask, axis=-1, dtype=xp.int32)
+    denom = xp.maximum(count, 1).astype(pos.dtype)[..., None]
+    centroid = xp.sum(pos, axis=-2) / denom
+    dist = xp.linalg.norm(xp.where(m3, pos - centroid[..., None, :], 0.0), axis=-1)
+    spread = xp.max(xp.where(mask, dist, 0.0), axis=-1)
 
-    length = jnp.linalg.norm(nrm, axis=-1, keepdims=True)
-    unit = jnp.where(m3 & (length > 0), nrm / jnp.where(length > 0, length, 1.0), 0.0)
+    length = xp.linalg.norm(nrm, axis=-1, keepdims=True)
+    unit = xp.where(m3 & (length > 0), nrm / xp.where(length > 0, length, 1.0), 0.0)
     if weights is None:
-        normal_sum = jnp.sum(unit, axis=-2)
+        normal_sum = xp.sum(unit, axis=-2)
     else:
-        w = jnp.broadcast_to(jnp.asarray(weights).astype(pos.dtype), lead)
-        w = jnp.where(mask, w, 0.0)
-        w_total = jnp.sum(w, axis=-1, keepdims=True)
-        safe_total = jnp.where(w_total > 0, w_total, 1.0)
-        normal_sum = jnp.where(w_total > 0, jnp.sum(w[..., None] * unit, axis=-2) / safe_total, 0.0)
-    normal_sum_norm = jnp.linalg.norm(normal_sum, axis=-1)
+        w = xp.broadcast_to(xp.asarray(weights).astype(pos.dtype), lead)
+        w = xp.where(mask, w, 0.0)
+        w_total = xp.sum(w, axis=-1, keepdims=True)
+        safe_total = xp.where(w_total > 0, w_total, 1.0)
+        normal_sum = xp.where(w_total > 0, xp.sum(w[..., None] * unit, axis=-2) / safe_total, 0.0)
+    normal_sum_norm = xp.linalg.norm(normal_sum, axis=-1)
 
     valid = (count >= cfg.min_contacts) & (spread <= cfg.max_spread) & (
         normal_sum_norm <= cfg.max_normal_sum

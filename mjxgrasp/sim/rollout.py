@@ -20,6 +20,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
@@ -284,7 +285,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
     def held(s: SimState):  # the force test applies (force_steps.holds_object)
-        return fst.holds_object(cfg, _lift_passed(cfg, s.rise, s.diverged), s.diverged)
+        return fst.holds_object(cfg, lift_passed(cfg, s.rise, s.diverged), s.diverged)
 
     if force_on is None:
         s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
@@ -294,7 +295,9 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         s, fs, ys = fst.with_force_steps(scene, cfg, m, tl.total, state0, inputs, after, held,
                                          force_on, MAX_SPEED)
         final = fs.start
-    out = _verdicts(scene, cfg, tl, plan, ik, s, ys[0] if record_controls else ys, m, size)
+    tips = ys[0] if record_controls else ys
+    out = verdicts(scene, cfg, plan, ik, s, tips[tl.close0:tl.judge],
+                   m.geom_friction[scene.object_geom, 0], size)
     if sim is not None:
         out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
     if force_on is not None:
@@ -307,17 +310,20 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     return out
 
 
-def _lift_passed(cfg: GraspConfig, rise: jax.Array, diverged: jax.Array) -> jax.Array:
+def lift_passed(cfg: GraspConfig, rise, diverged):
     """() bool: the object rose by the lift (within max_lift_slip) and nothing diverged;
-    False under protocol "paper"."""
+    False under protocol "paper". numpy or jax arrays alike."""
     if cfg.protocol != "lift":
-        return jnp.array(False)
+        return jnp.array(False) if isinstance(rise, jax.Array) else np.array(False)
     return (rise >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
 
 
-def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict, c: SimState,
-              traj: jax.Array, m: mjx.Model, size: jax.Array) -> dict:
-    """The per-world results (GraspResult's fields) from the final carry and the tip path."""
+def verdicts(scene: Scene, cfg: GraspConfig, plan: dict, ik: dict, c: SimState,
+             traj: jax.Array, friction: jax.Array, size: jax.Array) -> dict:
+    """The per-world results (GraspResult's fields) from the final carry (the fields of c that
+    the bookkeeping accumulates; d, alpha and the running ones are not read), the fingertip
+    path over close and settle traj (judge - close0, F, 3) m and the object's sliding friction
+    (): what every engine's rollout ends with (MJX here, MuJoCo C in c_rollout.py)."""
     unit = validate_grasp(c.judge_pos, c.judge_normal, c.judge_mask, cfg)
     weighted = validate_grasp(c.judge_pos, c.judge_normal, c.judge_mask, cfg,
                               weights=c.judge_force)
@@ -327,12 +333,12 @@ def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict
     err_xyz = c.tip_judge - plan["contact"]
     err = jnp.linalg.norm(err_xyz, axis=-1)
     moved = jnp.linalg.norm(c.tip_judge - c.tip_start, axis=-1)
-    lift_passed = _lift_passed(cfg, c.rise, diverged)
+    lifted = lift_passed(cfg, c.rise, diverged)
     # Ferrari-Canny Q1 of the judged contacts at the configured friction; torques are scaled
     # by the object's circumscribed radius so Q1 is comparable across object sizes.
     radius = jnp.linalg.norm(size) / 2 if scene.object_shape == "box" else scene.shape.rbound(size)
     q1 = ferrari_canny(c.judge_pos, c.judge_normal, c.judge_mask,
-                       friction=m.geom_friction[scene.object_geom, 0], center=c.judge_center,
+                       friction=friction, center=c.judge_center,
                        radius=radius)
     out = dict(
         reach_success=err < cfg.reach_threshold,
@@ -346,7 +352,7 @@ def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict
         grasp_valid=grasp_valid,
         perturbation_passed=perturbation_passed,
         max_displacement=c.max_disp,
-        lift_passed=lift_passed,
+        lift_passed=lifted,
         object_rise=c.rise,
         diverged=diverged,
         first_valid_step=c.first_valid,
@@ -362,5 +368,5 @@ def _verdicts(scene: Scene, cfg: GraspConfig, tl: Timeline, plan: dict, ik: dict
     out["success"], out["failure"] = judge(out, cfg)  # failures.py: the checks of cfg
     # Recorded always (evaluate_grasp drops it unless asked) so that one compiled function
     # serves both settings of record_trajectory.
-    out["trajectory"] = traj[tl.close0:tl.judge]
+    out["trajectory"] = traj
     return out

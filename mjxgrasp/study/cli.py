@@ -174,10 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
                         "object on the table) (default: the preset's)")
     p.add_argument("--impl", choices=IMPLS, default="auto",
-                   help="MJX backend: 'jax' (CPU or GPU), 'warp' (MuJoCo Warp: NVIDIA GPU, "
-                        "or small CPU batches; needs warp-lang) or 'auto': warp on a GPU where "
-                        "warp-lang is installed, else jax (default auto; summary.json's config "
-                        "says which ran)")
+                   help="physics backend: 'jax' (MJX-JAX, CPU or GPU), 'warp' (MuJoCo Warp: "
+                        "NVIDIA GPU, or small CPU batches; needs warp-lang), 'c' (MuJoCo C on "
+                        "every CPU thread, the closed-loop rollout: the fast choice without a "
+                        "GPU) or 'auto': warp on a GPU where warp-lang is installed, else jax "
+                        "(default auto; summary.json's config says which ran)")
     p.add_argument("--physics", choices=PHYSICS, default="paper",
                    help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
                         "'fast' (looser solver tolerance, same contact model) or 'cold' (the "

@@ -25,6 +25,11 @@ from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
 from mjxgrasp.study.session import CompileClock, Session, seed_array, study_pairs
 
+# one line when a study runs MJX-JAX on a CPU: MuJoCo C is the faster engine there
+CPU_HINT = ("note: MJX-JAX on the CPU (no GPU here); impl 'c' (--impl c: MuJoCo C, the same "
+            "closed-loop rollout on every CPU thread) gives the same verdicts tens of times faster "
+            "(docs/performance.md)")
+
 
 def _object_key(scene) -> str:
     """How meta.json names a non-box object: its shape, or mesh:SOURCE@SCALE for a mesh."""
@@ -134,6 +139,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
         raise InputError("seeds must be integers in [0, 2**31)")
     from mjxgrasp.sim.warp_backend import require_warp, resolve_impl  # noqa: PLC0415 (imports jax)
+    import jax  # noqa: PLC0415
 
     cfg = resolve_impl(cfg)  # summary.json and the resume fingerprint name the backend that ran
     if cfg.impl == "warp":  # fail before anything is written
@@ -141,6 +147,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     batch_size = int(batch_size)
     out = Path(out)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
+    if cfg.impl == "jax" and jax.default_backend() == "cpu":
+        say(CPU_HINT)
 
     all_sizes, all_seeds = study_pairs(sizes, seeds)
     contiguous = np.array_equal(seeds, np.arange(seeds[0], seeds[0] + len(seeds)))
