@@ -295,13 +295,23 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
         models[k] = c_model(scene, np.array(k[0]), k[1], cfg.friction, cfg.physics,
                             cfg.torsional_friction, cfg.rolling_friction)
     worlds = [_World(scene, cfg, models[k], x, record) for k, x in zip(keys, inputs)]
+    friction = np.asarray([models[k].geom_friction[scene.object_geom, 0] for k in keys])
     threads = min(resolve_threads(cfg), n)
-    if threads == 1:
-        runs = [w.run() for w in worlds]
-    else:
-        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
-            runs = list(pool.map(_World.run, worlds))
-    fields = _results(scene, cfg, planned, runs, models, keys, size)
+    # the verdicts' first compile (Ferrari-Canny Q1 dominates it) runs on its own thread while
+    # MuJoCo C steps the worlds: XLA's compile and mj_step both release the GIL
+    F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
+    empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
+                          [np.zeros((tl.judge - tl.close0, F, 3))] * n, friction, size, N_SLOTS)
+    with concurrent.futures.ThreadPoolExecutor(1) as compiler:
+        warm = compiler.submit(lambda: jax.block_until_ready(
+            _verdicts_fn(scene, static_config(cfg))(*empty)))
+        if threads == 1:
+            runs = [w.run() for w in worlds]
+        else:
+            with concurrent.futures.ThreadPoolExecutor(threads) as pool:
+                runs = list(pool.map(_World.run, worlds))
+        warm.result()
+    fields = _results(scene, cfg, planned, runs, friction, size)
     replay = None
     if record:
         replay = dict(qpos0=np.stack([x["qpos0"] for x in inputs]),
@@ -311,45 +321,60 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     return fields, replay
 
 
-def _results(scene: Scene, cfg: GraspConfig, planned, runs: list, models: dict, keys: list,
-             size: np.ndarray) -> dict:
-    """GraspResult's fields from the worlds' carries, through rollout.verdicts (vmapped)."""
-    F = scene.hand.n_fingers
-    n = len(runs)
-    k_max = max([len(r["state"]["judge"][0]) for r in runs if r["state"]["judge"] is not None],
-                default=0)
-    slots = N_SLOTS * max(1, -(-k_max // N_SLOTS))
+def _verdict_args(scene: Scene, planned, states: list, trajs: list, friction: np.ndarray,
+                  size: np.ndarray, slots: int) -> tuple:
+    """rollout.verdicts' inputs for the worlds' carries `states` (_World.run's) and fingertip
+    paths, with `slots` judged-contact slots, padded to a few batch sizes (repeats of real
+    rows): one compile serves many batches."""
+    n = len(states)
     jp, jn = np.zeros((n, slots, 3)), np.zeros((n, slots, 3))
     jm, jf = np.zeros((n, slots), bool), np.zeros((n, slots))
-    for i, r in enumerate(runs):
-        c = r["state"]["judge"]
+    for i, s in enumerate(states):
+        c = s["judge"]
         if c is not None:
             k = len(c[0])
             jp[i, :k], jn[i, :k], jm[i, :k], jf[i, :k] = c[0], c[1], True, c[3]
-    st = [r["state"] for r in runs]
 
     def col(name, dtype=np.float64):
-        return np.asarray([s[name] for s in st], dtype)
+        return np.asarray([s[name] for s in states], dtype)
 
-    hold = np.asarray([s["hold_contacts"] if s["hold_contacts"] is not None else slots
-                       for s in st], np.int32)
+    hold = np.asarray([slots if s["hold_contacts"] is None else s["hold_contacts"]
+                       for s in states], np.int32)
     carry = dict(diverged=col("diverged", bool), first_valid=col("first_valid", np.int32),
                  tip_start=col("tip_start"), path_len=col("path_len"), tip_judge=col("tip_judge"),
                  judge_pos=jp, judge_normal=jn, judge_mask=jm, judge_force=jf,
                  judge_center=col("judge_center"), rise=col("rise"), max_disp=col("max_disp"),
                  hold_contacts=hold, lost_steps=col("lost_steps", np.int32))
-    friction = np.asarray([models[k].geom_friction[scene.object_geom, 0] for k in keys])
-    traj = np.stack([r["traj"] for r in runs]).reshape(n, -1, F, 3)
     dtype = np.dtype(jnp.zeros(()).dtype)
-    carry = {k: v.astype(dtype) if v.dtype == np.float64 else v for k, v in carry.items()}
     plan, _, ik = planned
-    # padded to a few batch sizes (repeats of real rows, dropped below): one compile serves many
     pad = np.arange(max(8, 1 << (n - 1).bit_length())) % n
-    args = jax.tree_util.tree_map(lambda a: np.asarray(a)[pad], (
-        plan, ik, carry, traj.astype(dtype), friction.astype(dtype), size.astype(dtype)))
+    return jax.tree_util.tree_map(
+        lambda a: (a.astype(dtype) if a.dtype == np.float64 else a)[pad],
+        (plan, ik, carry, np.stack(trajs), np.asarray(friction, np.float64),
+         np.asarray(size, np.float64)))
+
+
+def _empty_state(F: int) -> dict:
+    """A carry of _World.run's form holding zeros (the verdicts' compile ahead of the physics)."""
+    z3 = np.zeros((F, 3))
+    return dict(diverged=False, first_valid=-1, tip_start=z3, path_len=np.zeros(F),
+                tip_judge=z3, judge=None, judge_center=np.zeros(3), rise=0.0, max_disp=0.0,
+                hold_contacts=None, lost_steps=0)
+
+
+def _results(scene: Scene, cfg: GraspConfig, planned, runs: list, friction: np.ndarray,
+             size: np.ndarray) -> dict:
+    """GraspResult's fields from the worlds' runs, through rollout.verdicts (vmapped)."""
+    n = len(runs)
+    k_max = max([len(r["state"]["judge"][0]) for r in runs if r["state"]["judge"] is not None],
+                default=0)
+    slots = N_SLOTS * max(1, -(-k_max // N_SLOTS))
+    args = _verdict_args(scene, planned, [r["state"] for r in runs], [r["traj"] for r in runs],
+                         friction, size, slots)
     out = _verdicts_fn(scene, static_config(cfg))(*args)
     out = {k: np.asarray(v)[:n] for k, v in out.items() if k != "judge_contacts"}
     if cfg.force_test:
+        dtype = np.dtype(jnp.zeros(()).dtype)
         out["force_margin"] = np.stack([r["force"][0] for r in runs]).astype(dtype)
         out["wrench_test_passed"] = np.asarray([bool(np.all(r["force"][1])) for r in runs])
     return out
