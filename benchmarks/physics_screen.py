@@ -89,8 +89,9 @@ def variants(scene):
                 out[f"{name} + iterations {n}/{n}"] = both(condim(c, cone),
                                                             opt(iterations=n, ls_iterations=n))
             out[f"{name} + palm collisions off"] = both(condim(c, cone), no_palm)
-            out[f"{name} + palm collisions off + iterations 5/5"] = both(
-                condim(c, cone), no_palm, opt(iterations=5, ls_iterations=5))
+            for n in (10, 5):
+                out[f"{name} + palm collisions off + iterations {n}/{n}"] = both(
+                    condim(c, cone), no_palm, opt(iterations=n, ls_iterations=n))
     return out
 
 
@@ -138,9 +139,10 @@ def record(scene, n, path=None, cfg=None):
     return out
 
 
-def replay_variant(scene, rec, edit, threads, cfg=None):
+def replay_variant(scene, rec, edit, threads, cfg=None, repeats=1):
     """C replay of the recorded batch on models edited by `edit`; scene mounted for
-    cfg.grasp_strategy (strategy_scene), cfg as recorded (screen_config())."""
+    cfg.grasp_strategy (strategy_scene), cfg as recorded (screen_config()). The replay is
+    timed `repeats` times (the fastest counts: a shared machine's noise only adds)."""
     cfg = screen_config() if cfg is None else cfg
     models = []
     for s, f, mass in zip(rec["sizes"], rec["friction"], rec["mass"]):
@@ -151,9 +153,11 @@ def replay_variant(scene, rec, edit, threads, cfg=None):
     init, control = replay_inputs(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
     nthread = max(1, min(threads, len(models)))
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
-    t0 = time.perf_counter()
-    state, _ = mujoco.rollout.rollout(models, datas, init, control, control_spec=CONTROL)
-    seconds = time.perf_counter() - t0
+    seconds = np.inf
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        state, _ = mujoco.rollout.rollout(models, datas, init, control, control_spec=CONTROL)
+        seconds = min(seconds, time.perf_counter() - t0)
     nq = models[0].nq
     qpos = np.concatenate([rec["qpos0"][:, None], state[:, :, 1:1 + nq]], axis=1)
     v = c_verdicts(scene, cfg, models, qpos, rec["plan_usable"])
@@ -179,6 +183,8 @@ def main(argv=None):
     p.add_argument("--worlds", type=int, default=64)
     p.add_argument("--threads", type=int, default=os.cpu_count())
     p.add_argument("--inputs", type=pathlib.Path, help=".npz cache of the recorded batch")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="time each variant's C replay this many times, report the fastest")
     p.add_argument("--only", nargs="*", help="substrings of variant names")
     p.add_argument("--strategy", default="thumb_over", choices=mg.config.GRASP_STRATEGIES,
                    help="GraspConfig.grasp_strategy of the recording and the C models")
@@ -195,7 +201,7 @@ def main(argv=None):
     for name, edit in variants(scene).items():
         if a.only and not any(s in name for s in a.only) and ref is not None:
             continue
-        v, qpos, stats = replay_variant(scene, rec, edit, a.threads, cfg)
+        v, qpos, stats = replay_variant(scene, rec, edit, a.threads, cfg, a.repeats)
         path = qpos[:, 1:, oq:oq + 3]
         if ref is None:
             ref = (v, path)
@@ -210,14 +216,15 @@ def main(argv=None):
                    median_path_vs_paper_c_m=float(np.nanmedian(dpath)), **stats)
         rows.append(row)
         print(f"{name:48s} held {row['success_rate']:.3f}  agree C-paper {row['agree_paper_c']:.3f}"
-              f"  agree MJX {row['agree_mjx']:.3f}  path max {1000 * row['max_path_vs_paper_c_m']:6.1f} mm"
+              f"  cause {row['failure_agree_paper_c']:.3f}  agree MJX {row['agree_mjx']:.3f}  path max {1000 * row['max_path_vs_paper_c_m']:6.1f} mm"
               f"  iters {row['solver_iterations_mean']:5.1f}  rows {row['rows_mean']:5.1f}/"
               f"{row['rows_max']}  C {row['c_us_per_step_thread']:6.1f} us/step", flush=True)
         a.out.parent.mkdir(parents=True, exist_ok=True)
         a.out.write_text(json.dumps(dict(
             worlds=a.worlds, grasp_strategy=cfg.grasp_strategy,
             torsional_friction=cfg.torsional_friction, rolling_friction=cfg.rolling_friction,
-            threads=a.threads, mjx_success_rate=float(np.mean(rec["success"])), rows=rows),
+            threads=a.threads, repeats=a.repeats,
+            mjx_success_rate=float(np.mean(rec["success"])), rows=rows),
             indent=1))
     print(f"wrote {a.out}")
 
