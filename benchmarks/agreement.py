@@ -21,6 +21,7 @@ import itertools
 import json
 import pathlib
 import time
+import typing
 
 import jax
 import numpy as np
@@ -43,16 +44,32 @@ def mixed_batch(n: int, seed: int = 0):
     return sizes, fm[:, 0], fm[:, 1], np.arange(n)
 
 
+def _field_kind(key: str):
+    """(type, whether None is allowed) of GraspConfig field `key`, from its annotation
+    ('float | None' -> (float, True)); tuple-valued fields are not parsed."""
+    hints = typing.get_type_hints(mg.GraspConfig)
+    args = typing.get_args(hints[key]) or (hints[key],)
+    kinds = [a for a in args if a is not type(None)]
+    if len(kinds) != 1 or kinds[0] not in (bool, int, float, str):
+        raise ValueError(f"GraspConfig.{key}: a {hints[key]} is not parsed here")
+    return kinds[0], len(kinds) < len(args)
+
+
 def parse_config(spec: str) -> mg.GraspConfig:
-    """'impl=warp,warp_contacts=16' -> GraspConfig (types from the dataclass's defaults)."""
+    """'impl=warp,warp_contacts=16,torsional_friction=0.005' -> GraspConfig (types from the
+    dataclass's annotations; 'none' for a field that may be None)."""
     base = mg.GraspConfig()
     changes = {}
     for item in filter(None, (s.strip() for s in spec.split(","))):
         key, _, value = item.partition("=")
         if key not in {f.name for f in dataclasses.fields(base)}:
             raise ValueError(f"unknown GraspConfig field {key!r} in {spec!r}")
-        kind = type(getattr(base, key))
-        changes[key] = (value.lower() in ("1", "true", "yes")) if kind is bool else kind(value)
+        kind, optional = _field_kind(key)
+        if optional and value.lower() == "none":
+            changes[key] = None
+        else:
+            changes[key] = (value.lower() in ("1", "true", "yes")) if kind is bool else kind(value)
+    # one replace: fields checked together (physics and grasp_strategy) are set at once
     return base.replace(**changes)
 
 

@@ -14,7 +14,9 @@ from mjxgrasp.errors import ConfigError
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp")
 FORCE_LAYOUTS = ("auto", "sequential", "parallel")
-PHYSICS = ("paper", "fast", "cold")  # mjxgrasp.model.physics.PROFILES
+PHYSICS = ("paper", "fast", "cold", "point")  # mjxgrasp.model.physics.PROFILES
+# physics profiles that cannot hold a strategy's grasp (physics.REFUSED_STRATEGIES)
+PHYSICS_STRATEGY_REFUSED = {("point", "thumb_over")}
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.grasp.planner
@@ -49,8 +51,10 @@ class GraspConfig:
     # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
     # results say which ran: summary.json's config, GraspResult.overflow is None under jax)
     physics: str = "paper"  # solver profile (mjxgrasp.model.physics): "paper" (the scene's settings),
-    # "fast" (looser stopping tolerance; same contact model; passed the verdict gate) or "cold"
-    # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C)
+    # "fast" (looser stopping tolerance; same contact model; passed the verdict gate), "cold"
+    # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C) or "point"
+    # (point contacts with sliding friction only, pyramidal cones, no palm collisions; for
+    # grasp_strategy="opposition" only, refused with "thumb_over")
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
@@ -148,6 +152,12 @@ class GraspConfig:
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
         _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
+        if (self.physics, self.grasp_strategy) in PHYSICS_STRATEGY_REFUSED:
+            raise ConfigError(
+                f"GraspConfig.physics={self.physics!r} does not hold "
+                f"grasp_strategy={self.grasp_strategy!r}: its point contacts lack the torsional "
+                "and rolling friction that grasp holds by (mjxgrasp.model.physics); use "
+                "grasp_strategy='opposition' or another physics")
         _positive("friction", self.friction, allow_zero=True)
         for name in ("torsional_friction", "rolling_friction"):
             if getattr(self, name) is not None:

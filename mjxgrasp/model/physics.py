@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import copy
 import functools
+from typing import NamedTuple
 
 import mujoco
+import numpy as np
 
 from mjxgrasp.errors import ConfigError
 
-PHYSICS = ("paper", "fast", "cold")
+PHYSICS = ("paper", "fast", "cold", "point")
 
 # MjOption fields each profile sets (the scene's own values for "paper"); disableflags are
 # added to the scene's
@@ -42,15 +44,52 @@ PROFILES: dict[str, dict[str, float]] = {
     "paper": {},
     "fast": {"tolerance": 1e-5, "ls_tolerance": 0.1},
     "cold": {"disableflags": int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)},
+    "point": {"cone": int(mujoco.mjtCone.mjCONE_PYRAMIDAL)},
+}
+
+# geom edits beyond MjOption (ProfileGeoms says which geoms): "condim", the contact dimension of
+# every hand geom and the object (a hand-object contact takes it; the object-table contact
+# keeps the table's 6, MuJoCo taking the larger of a pair's); "palm_collides": False clears the
+# palm's contype / conaffinity, so it collides with nothing
+GEOM_EDITS: dict[str, dict[str, int | bool]] = {
+    "point": {"condim": 3, "palm_collides": False},
 }
 
 
-def apply_physics(m: mujoco.MjModel, physics: str) -> mujoco.MjModel:
-    """Set the options of profile `physics` on `m` in place; returns m."""
+class ProfileGeoms(NamedTuple):
+    """The geoms a profile's GEOM_EDITS apply to, by index in the scene's models."""
+
+    hand_object: list[int]  # every hand geom and the object (GraspConfig.friction's geoms too)
+    palm: list[int]  # the palm's geoms
+
+
+def profile_geoms(scene) -> ProfileGeoms:
+    """ProfileGeoms of `scene` (its geom_finger: finger index, hand.palm_index the palm, -1
+    neither); the same indices in every model compiled from the scene's file."""
+    gf = np.asarray(scene.geom_finger)
+    return ProfileGeoms(
+        hand_object=[int(g) for g in np.flatnonzero(gf >= 0)] + [int(scene.object_geom)],
+        palm=[int(g) for g in np.flatnonzero(gf == scene.hand.palm_index)])
+
+
+def apply_physics(m: mujoco.MjModel, physics: str, geoms: ProfileGeoms | None = None
+                  ) -> mujoco.MjModel:
+    """Set profile `physics` on `m` in place: its MjOption fields (PROFILES) and its geom edits
+    (GEOM_EDITS) on `geoms` (profile_geoms of m's scene; required by a profile with geom
+    edits). Returns m."""
     if physics not in PROFILES:
         raise ConfigError(f"physics must be one of {PHYSICS}, got {physics!r}")
+    edits = GEOM_EDITS.get(physics, {})
+    if edits and geoms is None:
+        raise ValueError(f"apply_physics: profile {physics!r} edits the hand's and object's "
+                         "geoms; pass geoms (profile_geoms(scene))")
     for k, v in PROFILES[physics].items():
         setattr(m.opt, k, m.opt.disableflags | v if k == "disableflags" else v)
+    if "condim" in edits:
+        m.geom_condim[geoms.hand_object] = edits["condim"]
+    if edits.get("palm_collides") is False:
+        m.geom_contype[geoms.palm] = 0
+        m.geom_conaffinity[geoms.palm] = 0
     return m
 
 
@@ -59,4 +98,4 @@ def physics_mj_model(scene, physics: str) -> mujoco.MjModel:
     """scene.mj_model itself for "paper", else a copy with the profile applied (cached)."""
     if physics == "paper":
         return scene.mj_model
-    return apply_physics(copy.copy(scene.mj_model), physics)
+    return apply_physics(copy.copy(scene.mj_model), physics, profile_geoms(scene))

@@ -33,7 +33,7 @@ from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.model.objects import compile_with_object
-from mjxgrasp.model.physics import apply_physics
+from mjxgrasp.model.physics import apply_physics, profile_geoms
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
 from mjxgrasp.sim.rollout import Timeline
@@ -60,7 +60,7 @@ def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "pa
     for k, v in ((1, torsional), (2, rolling)):
         if v is not None:
             m.geom_friction[hand, k] = v
-    return apply_physics(m, physics)
+    return apply_physics(m, physics, profile_geoms(scene))
 
 
 def replay_inputs(scene: Scene, models, qpos0, ctrl, force):

@@ -22,24 +22,40 @@ class HandContacts(NamedTuple):
     force: jax.Array  # (N,) normal force, N (0 where masked)
 
 
-def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None) -> HandContacts:
+def _normal_force(efc_force: jax.Array, adr, dim, pyramidal: bool) -> jax.Array:
+    """(N,) normal force of contacts whose constraint rows start at adr (N,) (-1: none), of
+    contact dimension dim (N,). An elliptic cone's first row is the normal force; a pyramidal
+    cone's 2 (dim - 1) rows are edge forces whose sum is the normal force (mju_decodePyramid)."""
+    last = efc_force.shape[0] - 1  # an address past njmax (a Warp overflow) must not wrap
+    if not pyramidal:
+        return jnp.where(adr >= 0, efc_force[jnp.clip(adr, 0, last)], 0.0)
+    k = jnp.arange(10)  # condim 6: 10 edges
+    rows = jnp.maximum(2 * (jnp.asarray(dim) - 1), 1)  # condim 1 (frictionless): one row
+    f = efc_force[jnp.clip(jnp.asarray(adr)[:, None] + k, 0, last)]
+    return jnp.where(adr >= 0, jnp.sum(jnp.where(k < rows[:, None], f, 0.0), axis=1), 0.0)
+
+
+def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None,
+                  pyramidal: bool = False) -> HandContacts:
     """Every active contact between a hand geom and the object, from `d` after a step.
 
     MJX-JAX Data (slots None): its N contact slots are this world's. MJX-Warp Data keeps the
     contacts of all worlds in one buffer: `slots` (K,) int32 are this world's entries in it, -1
-    for an empty one (warp_backend.world_contacts); N is then K.
+    for an empty one (warp_backend.world_contacts); N is then K. pyramidal: the model's cone is
+    pyramidal (m.opt.cone; physics profile "point"), which changes how the normal force is read.
     """
     if slots is None:
         c = d._impl.contact
         geom, dist, frame, pos = c.geom, c.dist, c.frame, c.pos
-        adr = np.asarray(c.efc_address)
+        adr, dim = np.asarray(c.efc_address), np.asarray(c.dim)
         live = True
     else:
         i = d._impl
         j = jnp.maximum(slots, 0)
         geom, dist = i.contact__geom[j], i.contact__dist[j]
         frame, pos = i.contact__frame[j], i.contact__pos[j]
-        adr = i.contact__efc_address[j, 0]  # the normal row: efc rows are per world
+        adr = i.contact__efc_address[j, 0]  # the first row: efc rows are per world
+        dim = i.contact__dim[j]
         live = slots >= 0
     efc_force = d._impl.efc_force if slots is None else d._impl.efc__force
     geom_finger = jnp.asarray(scene.geom_finger)
@@ -52,11 +68,7 @@ def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None) -> 
     # MuJoCo's frame[0] points from geom1 to geom2: into the object when the object is geom2.
     n = frame[:, 0, :]
     normal = jnp.where((g2 == obj)[:, None], n, -n)
-    if slots is None:
-        force = jnp.where(adr >= 0, efc_force[np.maximum(adr, 0)], 0.0)
-    else:  # an address past njmax (an overflow, reported) must not wrap around
-        force = jnp.where(adr >= 0, efc_force[jnp.clip(adr, 0, efc_force.shape[0] - 1)], 0.0)
-    force = jnp.where(mask, force, 0.0)
+    force = jnp.where(mask, _normal_force(efc_force, adr, dim, pyramidal), 0.0)
     return HandContacts(pos=pos, normal=normal, mask=mask, finger=finger.astype(jnp.int32),
                         force=force)
 

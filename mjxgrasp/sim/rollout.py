@@ -20,6 +20,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import mujoco
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
@@ -185,6 +186,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     obj_q = scene.object_qpos
     obj_b = scene.object_body
     n_overshoot = max(1, cfg.close_steps - tl.n_close)
+    pyramidal = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)  # static (physics profile)
 
     qpos0 = jnp.asarray(scene.home_qpos, dt)
     qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
@@ -234,7 +236,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         # a diverged world is frozen at its last finite state so nothing non-finite spreads
         d_new = backend.freeze(d_new, d, diverged)
 
-        con = hand_contacts(scene, d_new, slots)
+        con = hand_contacts(scene, d_new, slots, pyramidal)
         touching = finger_touching(con, scene.hand.n_fingers)
         tips = d_new.site_xpos[scene.tip_site]
         overshooting = t >= tl.overshoot0

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.physics import physics_mj_model
+from mjxgrasp.model.physics import physics_mj_model, profile_geoms
 from mjxgrasp.model.scene import Scene, batch_models, mjx_model_of
 from mjxgrasp.sim.warp_backend import WarpSim, capacity, warp_model
 
@@ -45,7 +45,7 @@ def with_friction(scene: Scene, m, friction):
 
 def friction_geoms(scene: Scene) -> list[int]:
     """Geoms whose friction GraspConfig.friction sets: every hand geom and the object."""
-    return np.flatnonzero(scene.geom_finger >= 0).tolist() + [scene.object_geom]
+    return profile_geoms(scene).hand_object
 
 
 @functools.lru_cache(maxsize=8)

@@ -180,8 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "says which ran)")
     p.add_argument("--physics", choices=PHYSICS, default="paper",
                    help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
-                        "'fast' (looser solver tolerance, same contact model) or 'cold' (the "
-                        "solver's warm start off) (default paper)")
+                        "'fast' (looser solver tolerance, same contact model), 'cold' (the "
+                        "solver's warm start off) or 'point' (point contacts, pyramidal cones, "
+                        "no palm collisions; the opposition grasp only) (default paper)")
     p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
                    help="worlds simulated per call; the study is split into batches of B (the last "
                         "one padded) and each finished batch is saved at once. Bigger is faster "
