@@ -51,6 +51,14 @@ def test_agreement_compares_worlds_one_by_one():
     assert (cfg.impl, cfg.warp_contacts, cfg.force_test, cfg.friction) == ("warp", 8, False, 0.5)
     with pytest.raises(ValueError, match="nope"):
         ag.parse_config("nope=1")
+    # None-able fields take a value or 'none'; fields checked together are set at once
+    cfg = ag.parse_config("grasp_strategy=opposition,torsional_friction=0.005,"
+                          "rolling_friction=0.0001,physics=point")
+    assert (cfg.grasp_strategy, cfg.torsional_friction, cfg.rolling_friction, cfg.physics) == (
+        "opposition", 0.005, 0.0001, "point")
+    assert ag.parse_config("torsional_friction=none").torsional_friction is None
+    with pytest.raises(ValueError, match="checks"):
+        ag.parse_config("checks=diverged")
     sizes, fr, ms, seeds = ag.mixed_batch(24)
     assert len(set(zip(fr, ms))) == 12 and sizes.min() >= 0.03 and sizes[:, 0].max() <= 0.12
     import numpy as np
