@@ -216,7 +216,8 @@ def main(argv=None):
                    median_path_vs_paper_c_m=float(np.nanmedian(dpath)), **stats)
         rows.append(row)
         print(f"{name:48s} held {row['success_rate']:.3f}  agree C-paper {row['agree_paper_c']:.3f}"
-              f"  cause {row['failure_agree_paper_c']:.3f}  agree MJX {row['agree_mjx']:.3f}  path max {1000 * row['max_path_vs_paper_c_m']:6.1f} mm"
+              f"  cause {row['failure_agree_paper_c']:.3f}  agree MJX {row['agree_mjx']:.3f}"
+              f"  path max {1000 * row['max_path_vs_paper_c_m']:6.1f} mm"
               f"  iters {row['solver_iterations_mean']:5.1f}  rows {row['rows_mean']:5.1f}/"
               f"{row['rows_max']}  C {row['c_us_per_step_thread']:6.1f} us/step", flush=True)
         a.out.parent.mkdir(parents=True, exist_ok=True)

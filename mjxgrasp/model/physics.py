@@ -23,6 +23,21 @@ sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
          closed loop cold MJX still regrips that box after losing every contact (fragile);
          docs/engine_agreement.md has its agreement table. C's solver iterations: 2.85 -> 3.36
          a step on average.
+  point  point contacts for force-closure grasps: condim 3 (sliding friction only, no
+         torsional or rolling) on every hand geom and the object, pyramidal friction cones,
+         and the palm colliding with nothing; Newton 30/20 and tolerance as "paper". For
+         grasp_strategy="opposition", which holds by Coulomb friction alone (Q1 > 0);
+         GraspConfig refuses it with "thumb_over", whose grasp needs the torsional and
+         rolling friction. Screened in MuJoCo C (benchmarks/physics_screen.py --strategy
+         opposition --torsional 0.005 --rolling 0.0001, 64 mixed worlds): verdicts as the
+         paper model's C replay on 64/64, the fastest variant there at that agreement (condim
+         4 and elliptic cones no faster; 5/5 iteration caps 64-73%, 10/10 with elliptic cones
+         70-83%). Gated in MJX-JAX on the CPU (benchmarks/agreement.py, 64 mixed worlds,
+         opposition with torsional 0.005 / rolling 0.0001, force test off, against "paper"):
+         success agreement 98.4%, failure-cause agreement 98.4% (gate 98% / 95%).
+         docs/performance.md has the table. The object-table contact keeps the table's
+         condim 6 (pyramidal: 10 rows), so a box on the table has more rows, a grasped one
+         fewer.
 """
 
 from __future__ import annotations
