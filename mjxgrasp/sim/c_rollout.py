@@ -74,10 +74,11 @@ def _open_loop(scene: Scene, cfg: GraspConfig):
     return jax.jit(jax.vmap(one))
 
 
-def _hand_contacts(scene: Scene, d: mujoco.MjData, hand_geom: np.ndarray):
-    """Hand-object contacts of MuJoCo C after a step, as rollout.py reads them from MJX:
+def _hand_contacts(scene: Scene, d: mujoco.MjData, hand_geom: np.ndarray, pyramidal: bool):
+    """Hand-object contacts of MuJoCo C after a step, as sim/contacts.py reads them from MJX:
     (pos (k, 3), normal into the object (k, 3), finger (k,), normal force (k,)) of the
-    penetrating contacts between the object and a hand geom."""
+    penetrating contacts between the object and a hand geom; a pyramidal cone's normal force
+    is the sum of its 2 (dim - 1) edge rows."""
     if d.ncon == 0:
         return None
     c = d.contact
@@ -90,7 +91,12 @@ def _hand_contacts(scene: Scene, d: mujoco.MjData, hand_geom: np.ndarray):
         return None
     nrm = c.frame[keep, :3] * np.where(g2[keep] == o, 1.0, -1.0)[:, None]
     adr = c.efc_address[keep]
-    force = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
+    if pyramidal:
+        rows = np.maximum(2 * (c.dim[keep] - 1), 1)
+        force = np.array([d.efc_force[a:a + r].sum() if a >= 0 else 0.0
+                          for a, r in zip(adr, rows)])
+    else:
+        force = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
     return c.pos[keep], nrm, scene.geom_finger[other[keep]], force
 
 
@@ -102,6 +108,7 @@ class _World:
         self.scene, self.cfg, self.m, self.x, self.record = scene, cfg, m, inputs, record
         self.tl = ro.Timeline.of(cfg)
         self.hand_geom = scene.geom_finger >= 0
+        self.pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
 
     def run(self) -> dict:
         """Step the world through the protocol (and the force test); returns dict(state: the
@@ -157,7 +164,7 @@ class _World:
             if t == tl.close0 - 1:
                 tip_start, tips = new_tips.copy(), new_tips.copy()
                 continue
-            con = _hand_contacts(scene, d, self.hand_geom)
+            con = _hand_contacts(scene, d, self.hand_geom, self.pyramidal)
             sets.append(con)
             if t < tl.judge:
                 path_len = path_len + np.linalg.norm(new_tips - tips, axis=-1)
