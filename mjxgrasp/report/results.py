@@ -177,8 +177,9 @@ class ResultsWriter:
 def _comparable(old: dict, new: dict) -> tuple[dict, dict]:
     """The two fingerprints as compared on resume: a GraspConfig field that the saved config
     lacks (written before the field existed) counts as equal where the new value is the
-    field's default (the behaviour the old version had), and the warp-only buffer sizes do not
-    count where both ran impl "jax"."""
+    field's default (the behaviour the old version had), the warp-only buffer sizes do not
+    count where both ran impl "jax", and impl c's thread count (results do not depend on it)
+    never counts."""
     import dataclasses  # noqa: PLC0415
 
     from mjxgrasp.config import GraspConfig  # noqa: PLC0415
@@ -195,6 +196,8 @@ def _comparable(old: dict, new: dict) -> tuple[dict, dict]:
         for c in (oc, nc):
             for k in [k for k in c if k.startswith("warp_")]:
                 del c[k]
+    for c in (oc, nc):
+        c.pop("c_threads", None)
     return dict(old, config=oc), dict(new, config=nc)
 
 

@@ -179,6 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "every CPU thread, the closed-loop rollout: the fast choice without a "
                         "GPU) or 'auto': warp on a GPU where warp-lang is installed, else jax "
                         "(default auto; summary.json's config says which ran)")
+    p.add_argument("--c-threads", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
+                   help="--impl c: threads stepping worlds in MuJoCo C (default 0: every CPU); "
+                        "results do not depend on it")
     p.add_argument("--physics", choices=PHYSICS, default="paper",
                    help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
                         "'fast' (looser solver tolerance, same contact model), 'cold' (the "
@@ -316,14 +319,15 @@ def resolve(args: argparse.Namespace) -> dict:
     if args.first_seed + n_seeds > 2**31:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
     seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
-    cfg = GraspConfig(
-        protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
-        record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
     hand = HANDS[getattr(args, "hand", "dexhand")][1]
     strategy = args.strategy or preset.get("strategy", "thumb_over")
     if args.strategy is None and strategy not in hand.strategies:
         strategy = hand.default_strategy  # the hand's own grasp (fourfinger: opposition)
-    cfg = cfg.replace(force_test=args.force_test, grasp_strategy=strategy)
+    # one construction: a physics profile may hold only with some strategies (point)
+    cfg = GraspConfig(
+        protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
+        record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory,
+        force_test=args.force_test, grasp_strategy=strategy, c_threads=args.c_threads)
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:
