@@ -208,7 +208,7 @@ def test_mesh_contact_targets_sit_a_pad_radius_off_the_hull(meshed):
 def test_shipped_meshes_are_held_in_both_engines(kind):
     """A shipped hull, four seeds at its one size: lifted and held in MJX and in MuJoCo C
     replaying the rollouts, the object within a few millimetres in both. (The bottle, grasped
-    at its neck, is not here: MJX drops it and C holds it, README's object shapes.)"""
+    at its neck, is not here: MJX drops it and C holds it, docs/results.md's object shapes.)"""
     scene = mg.load_scene(object=kind)
     r = _crosschecked(kind, np.tile(scene.nominal_size, (4, 1)), "jax")
     assert r.mjx["success"].all(), r.mjx["failure"]
