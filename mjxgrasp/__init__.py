@@ -5,19 +5,13 @@
     res = mg.evaluate_grasp(scene, sizes, seeds, mg.GraspConfig())
 """
 
-import os as _os
+# The one change importing mjxgrasp makes to JAX's state (docs/import_effects.md): on
+# jaxlib < 0.11, JAX's CPU lowerings of cholesky / triangular_solve / lu, whose LAPACK kernels can
+# hang XLA:CPU for good (mjxgrasp/_cpu_linalg.py). Done before anything here is compiled;
+# MJXGRASP_CPU_LAPACK=1 skips it. No environment variable is written.
+from mjxgrasp import _cpu_linalg
 
-# XLA:CPU hangs for good when jaxlib 0.10's LAPACK kernels re-enter its intra-op thread pool
-# (mjxgrasp/_cpu_linalg.py): lower CPU linear algebra without them.
-from mjxgrasp import _cpu_linalg  # noqa: E402, F401  (before anything is compiled)
-
-# Single-threaded Eigen on XLA:CPU as well: another project traced a hang of the same kind (a
-# kernel fanning out into the pool it runs on) and measured this flag removing it
-# (PyAutoLabs/PyAutoFit#1528); it costs nothing measurable here. It only takes effect if set
-# before JAX parses its flags; an explicit setting is kept.
-if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
-    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "")
-                                + " --xla_cpu_multi_thread_eigen=false").strip()
+_cpu_linalg.apply()
 
 from mjxgrasp import errors
 from mjxgrasp.batch.evaluate import evaluate_grasp
