@@ -62,6 +62,10 @@ print(json.dumps(dict(
     replaced=sorted(k for k in rules_before
                     if k in rules_after and rules_after[k] is not rules_before[k]),
     removed=sorted(set(rules_before) - set(rules_after)),
+    # a rule added for a primitive that had one before (another platform's): an override too;
+    # rules of primitives first defined by modules imported with mjxgrasp are not
+    added_over=sorted(k for k in set(rules_after) - set(rules_before)
+                      if k.split(":", 1)[1] in {r.split(":", 1)[1] for r in rules_before}),
     cholesky_rule=getattr(getattr(rules_after["cpu:cholesky"], "rule", None), "__name__", "?"),
     records=records[:n_records],
     second_apply_changed=sorted(k for k in again if again[k] is not rules_after.get(k)),
@@ -92,7 +96,7 @@ def _import(path: str, **env) -> dict:
 
 def _unchanged_apart_from_lowerings(out: dict) -> None:
     assert out["env_changed"] == [], "import mjxgrasp changed os.environ"
-    assert out["removed"] == []
+    assert out["removed"] == [] and out["added_over"] == []
     assert out["backends_started"] is False, "import mjxgrasp started JAX's backends"
 
 
