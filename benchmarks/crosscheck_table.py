@@ -233,7 +233,7 @@ def pair(a) -> None:
 
     za, zb = [np.load(p) for p in a.a], [np.load(p) for p in a.b]
     cat = {k: (np.concatenate([z[k] for z in za]), np.concatenate([z[k] for z in zb]))
-           for k in ("mjx_success", "mjx_failure", "sizes", "seeds")}
+           for k in ("mjx_success", "mjx_failure", "sizes", "seeds", "c_success")}
     if not (np.allclose(*cat["sizes"]) and np.array_equal(*cat["seeds"])):
         raise SystemExit("pair: --a and --b must be runs of the same sets, in the same order")
     sa, sb = (x.astype(bool) for x in cat["mjx_success"])
@@ -246,6 +246,10 @@ def pair(a) -> None:
                a_held=int(sa.sum()), b_held=int(sb.sum()),
                success_agreement=float(np.mean(sa == sb)),
                failure_agreement=float(np.mean(fa == fb)),
+               # a's engine against MuJoCo C's open-loop replay of b's recorded controls
+               success_agreement_with_b_c_replay=float(np.mean(sa == cat["c_success"][1])),
+               disagreeing_with_b_c_replay=[int(i) for i in
+                                            np.flatnonzero(sa != cat["c_success"][1])],
                a_only_held=p["a_only"], b_only_held=p["b_only"], bias_p_value=p["p_value"],
                disagreeing=[int(i) for i in np.flatnonzero(sa != sb)],
                max_object_z_difference_both_held_mm=float(1000 * dz[both].max()) if both.any()
