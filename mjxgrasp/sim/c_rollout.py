@@ -74,22 +74,36 @@ def _open_loop(scene: Scene, cfg: GraspConfig):
     return jax.jit(jax.vmap(one))
 
 
-def _hand_contacts(scene: Scene, d: mujoco.MjData, hand_geom: np.ndarray, pyramidal: bool):
+def contact_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """(finger (ngeom, ngeom) int: the finger index (hand.palm_index the palm) of a contact
+    between those two geoms where one is the object and the other a hand geom, else -1;
+    sign (ngeom, ngeom): +1 where the object is the second geom (MuJoCo's normal points from
+    geom1 to geom2: into the object), -1 where it is the first)."""
+    gf = np.asarray(scene.geom_finger)
+    n, o = len(gf), scene.object_geom
+    finger = np.full((n, n), -1, np.int64)
+    finger[o, gf >= 0] = gf[gf >= 0]
+    finger[gf >= 0, o] = gf[gf >= 0]
+    sign = np.ones((n, n))
+    sign[o, :] = -1.0
+    return finger, sign
+
+
+def _hand_contacts(d: mujoco.MjData, tables, pyramidal: bool):
     """Hand-object contacts of MuJoCo C after a step, as sim/contacts.py reads them from MJX:
     (pos (k, 3), normal into the object (k, 3), finger (k,), normal force (k,)) of the
-    penetrating contacts between the object and a hand geom; a pyramidal cone's normal force
-    is the sum of its 2 (dim - 1) edge rows."""
+    penetrating contacts between the object and a hand geom (None: none); a pyramidal cone's
+    normal force is the sum of its 2 (dim - 1) edge rows."""
     if d.ncon == 0:
         return None
     c = d.contact
     g = c.geom
-    o = scene.object_geom
-    g1, g2 = g[:, 0], g[:, 1]
-    other = np.where(g1 == o, g2, g1)
-    keep = ((g1 == o) | (g2 == o)) & hand_geom[other] & (c.dist < 0)
+    fingers = tables[0][g[:, 0], g[:, 1]]
+    keep = (fingers >= 0) & (c.dist < 0)
     if not keep.any():
         return None
-    nrm = c.frame[keep, :3] * np.where(g2[keep] == o, 1.0, -1.0)[:, None]
+    gk = g[keep]
+    nrm = c.frame[keep, :3] * tables[1][gk[:, 0], gk[:, 1]][:, None]
     adr = c.efc_address[keep]
     if pyramidal:
         rows = np.maximum(2 * (c.dim[keep] - 1), 1)
@@ -97,7 +111,7 @@ def _hand_contacts(scene: Scene, d: mujoco.MjData, hand_geom: np.ndarray, pyrami
                           for a, r in zip(adr, rows)])
     else:
         force = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
-    return c.pos[keep], nrm, scene.geom_finger[other[keep]], force
+    return c.pos[keep], nrm, fingers[keep], force
 
 
 class _World:
@@ -107,7 +121,7 @@ class _World:
                  record: bool):
         self.scene, self.cfg, self.m, self.x, self.record = scene, cfg, m, inputs, record
         self.tl = ro.Timeline.of(cfg)
-        self.hand_geom = scene.geom_finger >= 0
+        self.tables = contact_tables(scene)
         self.pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
 
     def run(self) -> dict:
@@ -164,7 +178,7 @@ class _World:
             if t == tl.close0 - 1:
                 tip_start, tips = new_tips.copy(), new_tips.copy()
                 continue
-            con = _hand_contacts(scene, d, self.hand_geom, self.pyramidal)
+            con = _hand_contacts(d, self.tables, self.pyramidal)
             sets.append(con)
             if t < tl.judge:
                 path_len = path_len + np.linalg.norm(new_tips - tips, axis=-1)
@@ -232,19 +246,22 @@ class _World:
         prof = np.asarray(force_profile(np.arange(cfg.force_steps), cfg.force_steps,
                                         cfg.force_required * weight, cfg.force_cap * weight))
         rise, hold, _ = phase_steps(cfg.force_steps)
-        bad = mujoco.mjtWarning.mjWARN_BADQACC
-        ob = scene.object_body
+        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        qpos, qvel, xfrc = d.qpos, d.qvel, d.xfrc_applied[scene.object_body]
+        slip2 = cfg.force_slip ** 2  # |moved| <= slip, without the square root
         for j, u in enumerate(DIRECTION_VECTORS):
             mujoco.mj_setState(m, d, start, spec)
             d.xfrc_applied[:] = 0.0
-            d.warning[bad].number = 0
+            warn.number = 0
+            push = prof[:, None] * u
             for k in range(cfg.force_steps):
-                d.xfrc_applied[ob, :3] = prof[k] * u
+                xfrc[:3] = push[k]
                 mujoco.mj_step(m, d)
-                ok = (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-                      and np.max(np.abs(d.qvel)) < ro.MAX_SPEED and d.warning[bad].number == 0)
-                moved = np.linalg.norm(slip_point(scene, cfg, d.qpos) - ref)
-                if not ok or not moved <= cfg.force_slip:
+                if not (np.isfinite(qpos).all() and np.abs(qvel).max() < ro.MAX_SPEED
+                        and warn.number == 0):  # a NaN velocity fails the comparison too
+                    break
+                dx = slip_point(scene, cfg, qpos) - ref
+                if not dx @ dx <= slip2:
                     break
                 margin[j] = prof[k]
                 if k == rise + hold - 1:
