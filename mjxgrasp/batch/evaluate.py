@@ -33,21 +33,25 @@ from mjxgrasp.sim.warp_backend import resolve_impl
 from mjxgrasp.sim.world import contact_friction
 
 
-def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh):
+def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False):
     """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
     of at most _plan_chunk() worlds per device so that one compiled shape serves every larger
     batch. Each call takes the next rows of every device's block, so the result keeps the
-    block layout that the simulation stage is split by."""
+    block layout that the simulation stage is split by. as_numpy: numpy arrays on the host
+    (impl c), put together there."""
     fn = compiled_plan(scene, plan_config(cfg), mesh)
     n_dev = mesh_size(mesh)
     per = size.shape[0] // n_dev
     c = _plan_rows(size.shape[0], mesh)
     if c == per:
-        return fn(place(size, mesh, True))
+        out = fn(place(size, mesh, True))
+        return jax.tree_util.tree_map(np.asarray, out) if as_numpy else out
     blocks = np.arange(size.shape[0]).reshape(n_dev, per)
     idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
     outs = [fn(place(size[ix], mesh, True)) for ix in idx]
     order = np.argsort(np.concatenate(idx))
+    if as_numpy:
+        return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order], *outs)
     return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[order], *outs)
 
 
@@ -146,8 +150,8 @@ def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
     b = size.shape[0]
     dtype = np.dtype(jnp.zeros(()).dtype)
     pad = pad_index(b, bucket_size(b, mesh_size(mesh)))
-    planned = jax.tree_util.tree_map(lambda x: np.asarray(x)[:b],
-                                     _plan(scene, size[pad].astype(dtype), cfg, mesh))
+    planned = jax.tree_util.tree_map(lambda x: x[:b], _plan(scene, size[pad].astype(dtype), cfg,
+                                                            mesh, as_numpy=True))
     fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls)
     if not cfg.force_test:
         fields.update(force_margin=None, wrench_test_passed=None)

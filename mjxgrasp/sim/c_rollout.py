@@ -278,13 +278,14 @@ def world_inputs(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndar
     plan = {k: np.asarray(v, np.float64) for k, v in plan.items()}
     path = np.asarray(path, np.float64)
     q_over = np.asarray(ik["q_overshoot"], np.float64)
+    rest = np.asarray(jax.vmap(resting_object_qpos)(jnp.asarray(size, jnp.float32)), np.float64)
     out = []
     for i in range(size.shape[0]):
         qpos0 = np.asarray(scene.home_qpos, np.float64).copy()
         qpos0[np.asarray(scene.wrist_qpos)] = plan["wrist_start"][i]
         qpos0[scene.finger_qpos] = plan["q_open"][i]
         oq = scene.object_qpos
-        qpos0[oq:oq + 7] = np.asarray(resting_object_qpos(jnp.asarray(size[i], jnp.float32)))
+        qpos0[oq:oq + 7] = rest[i]
         qpos0[oq + 2] = size[i, 2] / 2  # exact in float64
         out.append(dict(qpos0=qpos0, q=q[i], wrist=w[i], force=force[i],
                         wrist_start=plan["wrist_start"][i], q_open=plan["q_open"][i],
