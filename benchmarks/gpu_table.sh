@@ -25,8 +25,8 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT
 OPP=grasp_strategy=opposition,torsional_friction=0.005,rolling_friction=0.0001
 for row in ${@:-off point on fast pieces}; do
   case $row in
-    off) timeout "${T_OFF:-220}" $R --batches 4096 16384 --tables c c_closed stages \
-           --force-test off --c-batch 512 --threads 16 --out "$OUT/table_off.json" ;;
+    off) timeout "${T_OFF:-220}" $R --batches ${OFF_BATCHES:-4096 16384} --tables c c_closed stages \
+           --force-test off --c-batch ${C_BATCH:-512} --threads 16 --out "$OUT/table_off.json" ;;
     point) timeout "${T_POINT:-140}" $R --batches 4096 --tables stages --force-test off \
              --stage-configs $OPP $OPP,physics=point --out "$OUT/table_point.json" ;;
     on) timeout "${T_ON:-100}" $R --batches 4096 --tables stages --force-test on \
