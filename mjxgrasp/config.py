@@ -20,6 +20,10 @@ PHYSICS_STRATEGY_REFUSED = {("point", "thumb_over")}
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.grasp.planner
+# Fields that enter the compiled functions as traced values (or not at all: c_threads), not as
+# part of their static key, so that studies over friction and mass reuse one compilation.
+DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_mass",
+                  "record_trajectory", "c_threads")
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:

@@ -13,7 +13,6 @@ import numpy as np
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index, place, round_up
 from mjxgrasp.batch.stages import (
-    DYNAMIC_FIELDS,
     Ahead,
     compile_ahead,
     compiled_force_test,
@@ -22,7 +21,7 @@ from mjxgrasp.batch.stages import (
     plan_config,
     resolve_force_layout,
 )
-from mjxgrasp.config import GraspConfig
+from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
 from mjxgrasp.errors import BackendError, ConfigError, InputError
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.failures import checks_of

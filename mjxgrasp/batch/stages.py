@@ -24,10 +24,6 @@ from mjxgrasp.sim.rollout import rollout
 from mjxgrasp.sim.warp_backend import require_warp
 from mjxgrasp.sim.world import world_models, world_sims
 
-# Fields that enter the compiled function as traced values, not as part of its static key,
-# so that studies over friction and mass reuse one compilation.
-DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_mass",
-                   "record_trajectory", "c_threads")
 
 
 # The only fields the grasp plan and its IK read (planner.plan_grasp, plan.plan_and_solve):

@@ -26,41 +26,18 @@ import mujoco.rollout
 import numpy as np
 
 from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
-from mjxgrasp.sim.world import friction_geoms
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
-from mjxgrasp.model.objects import compile_with_object
-from mjxgrasp.model.physics import apply_physics, profile_geoms
+from mjxgrasp.model.c_model import c_model  # noqa: F401 (its home before model/)
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
 from mjxgrasp.sim.rollout import Timeline
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-
-
-def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "paper",
-            torsional: float | None = None, rolling: float | None = None) -> mujoco.MjModel:
-    """The scene compiled by MuJoCo C with the object (its shape's) of full extents `size` (3,) m and
-    mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
-    torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
-    physics profile `physics` (mjxgrasp.model.physics, as MJX gets it); `torsional` / `rolling` (m)
-    set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
-    palm is mounted as in scene.mj_model (planner.strategy_scene)."""
-    m = compile_with_object(scene.path, scene.object_shape, size, mass, scene.object_mesh)
-    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.hand.palm)
-    m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
-    hand = friction_geoms(scene)
-    b0 = m.geom_friction[hand, :1]
-    m.geom_friction[hand] *= friction / np.where(b0 > 0, b0, 1.0)
-    m.geom_friction[hand, 0] = friction
-    for k, v in ((1, torsional), (2, rolling)):
-        if v is not None:
-            m.geom_friction[hand, k] = v
-    return apply_physics(m, physics, profile_geoms(scene))
 
 
 def replay_inputs(scene: Scene, models, qpos0, ctrl, force):

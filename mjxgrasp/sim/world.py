@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.physics import physics_mj_model, profile_geoms
+from mjxgrasp.model.c_model import friction_geoms  # noqa: F401 (this module's name for it too)
+from mjxgrasp.model.physics import physics_mj_model
 from mjxgrasp.model.scene import Scene, batch_models, mjx_model_of
 from mjxgrasp.sim.warp_backend import WarpSim, capacity, warp_model
 
@@ -41,11 +42,6 @@ def with_friction(scene: Scene, m, friction):
     # MuJoCo C clamps contact friction to mjMINMU; MJX's elliptic cones divide by it (NaN at 0)
     scaled = jnp.maximum(scaled, MJMINMU)
     return m.replace(geom_friction=m.geom_friction.at[hand].set(scaled))
-
-
-def friction_geoms(scene: Scene) -> list[int]:
-    """Geoms whose friction GraspConfig.friction sets: every hand geom and the object."""
-    return profile_geoms(scene).hand_object
 
 
 @functools.lru_cache(maxsize=8)
