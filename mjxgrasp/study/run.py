@@ -27,7 +27,7 @@ from mjxgrasp.study.session import CompileClock, Session, seed_array, study_pair
 
 # one line when a study runs MJX-JAX on a CPU: MuJoCo C is the faster engine there
 CPU_HINT = ("note: MJX-JAX on the CPU (no GPU here); impl 'c' (--impl c: MuJoCo C, the same "
-            "closed-loop rollout on every CPU thread) gives the same verdicts tens of times faster "
+            "closed-loop rollout on every CPU thread) runs 10-25 times faster on a 2-core CPU "
             "(docs/performance.md)")
 
 
