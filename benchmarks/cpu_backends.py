@@ -20,7 +20,6 @@ import platform
 import sys
 import time
 
-import numpy as np
 
 
 def main(argv=None) -> int:
@@ -38,7 +37,7 @@ def main(argv=None) -> int:
     import mjxgrasp as mg  # noqa: PLC0415
 
     sys.path.insert(0, str(pathlib.Path(__file__).parent))
-    from warp_profile import mixed_sizes  # noqa: PLC0415
+    from warp_profile import time_twice  # noqa: PLC0415
 
     scene = mg.load_scene()
     cfg = mg.GraspConfig(impl=a.impl, force_test=a.force_test == "on", c_threads=a.threads)
@@ -46,17 +45,7 @@ def main(argv=None) -> int:
                cores=os.cpu_count(), jax=jax.__version__, date=time.strftime("%Y-%m-%d %H:%M"),
                import_and_scene_s=time.perf_counter() - t0, rows=[])
     for b in a.batches:
-        size, seed = mixed_sizes(b), np.arange(b)
-        t = time.perf_counter()
-        mg.evaluate_grasp(scene, size, seed, cfg)
-        first = time.perf_counter() - t
-        t = time.perf_counter()
-        res = mg.evaluate_grasp(scene, size, seed, cfg)
-        sec = time.perf_counter() - t
-        row = dict(batch=b, first_call_s=first, seconds=sec, rollouts_per_s=b / sec,
-                   held=int(np.sum(res.success)),
-                   verdicts="".join("1" if v else "0" for v in np.asarray(res.success)),
-                   failure_codes="".join(str(int(v)) for v in np.asarray(res.failure)))
+        row = time_twice(scene, b, cfg)
         doc["rows"].append(row)
         a.out.parent.mkdir(parents=True, exist_ok=True)
         a.out.write_text(json.dumps(doc, indent=1))

@@ -209,10 +209,9 @@ def time_stages(scene, batch, cfg, repeats=1):
     return row
 
 
-def time_c_closed(scene, batch, force_test, threads):
-    """impl="c" (the closed-loop rollout in MuJoCo C on `threads` threads) on `batch` mixed
-    worlds: first call (the plan's compile included) and a second call, apart."""
-    cfg = mg.GraspConfig(impl="c", force_test=force_test, c_threads=threads)
+def time_twice(scene, batch, cfg):
+    """evaluate_grasp on `batch` mixed worlds (mixed_sizes, seeds 0..B-1) twice: the first call
+    (its compiles included) and the second, apart, with the verdicts of the second."""
     size, seed = mixed_sizes(batch), np.arange(batch)
     t0 = time.perf_counter()
     mg.evaluate_grasp(scene, size, seed, cfg)
@@ -220,11 +219,17 @@ def time_c_closed(scene, batch, force_test, threads):
     t0 = time.perf_counter()
     res = mg.evaluate_grasp(scene, size, seed, cfg)
     sec = time.perf_counter() - t0
-    return dict(engine=f"mjxgrasp impl c, {threads} thread(s)", batch=batch, force_test=force_test,
-                first_call_s=first, seconds=sec, rollouts_per_s=batch / sec,
-                success_rate=float(np.mean(res.success)),
+    return dict(batch=batch, first_call_s=first, seconds=sec, rollouts_per_s=batch / sec,
+                held=int(np.sum(res.success)), success_rate=float(np.mean(res.success)),
                 verdicts="".join("1" if v else "0" for v in np.asarray(res.success)),
                 failure_codes="".join(str(int(v)) for v in np.asarray(res.failure)))
+
+
+def time_c_closed(scene, batch, force_test, threads):
+    """impl="c" (the closed-loop rollout in MuJoCo C on `threads` threads): time_twice."""
+    cfg = mg.GraspConfig(impl="c", force_test=force_test, c_threads=threads)
+    return dict(engine=f"mjxgrasp impl c, {threads} thread(s)", force_test=force_test,
+                **time_twice(scene, batch, cfg))
 
 
 def main(argv=None):
