@@ -149,9 +149,12 @@ def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
     b = size.shape[0]
     dtype = np.dtype(jnp.zeros(()).dtype)
     pad = pad_index(b, bucket_size(b, mesh_size(mesh)))
+    shapes = jax.eval_shape(compiled_plan(scene, plan_config(cfg), mesh),
+                            jax.ShapeDtypeStruct((_plan_rows(pad.size, mesh), 3), dtype))
+    warm = c_rollout.warm_up(scene, cfg, shapes, b)  # compiles while the plan does
     planned = jax.tree_util.tree_map(lambda x: x[:b], _plan(scene, size[pad].astype(dtype), cfg,
                                                             mesh, as_numpy=True))
-    fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls)
+    fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls, warm)
     if not cfg.force_test:
         fields.update(force_margin=None, wrench_test_passed=None)
     return GraspResult(**fields), replay

@@ -104,14 +104,44 @@ def world_model_keys(scene: Scene, cfg: GraspConfig, size: np.ndarray) -> list[t
     return [(tuple(float(v) for v in s), float(mm)) for s, mm in zip(size, mass)]
 
 
+def warm_up(scene: Scene, cfg: GraspConfig, plan_shapes, n: int) -> tuple:
+    """Compile (by calling them on zeros) the open-loop inputs and the verdicts of n worlds,
+    each on a thread of its own, while the caller compiles and runs the plan stage: XLA's
+    compiles release the GIL. plan_shapes: jax.eval_shape of the plan stage (any leading size).
+    Returns (inputs, verdicts) futures for simulate's `warm`."""
+    planned = jax.tree_util.tree_map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype),
+                                     plan_shapes)
+    size = np.full((n, 3), 0.05)
+    F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
+    scfg = static_config(cfg)
+
+    def inputs():
+        world_inputs(scene, scfg, size, np.zeros(n, np.int64), planned)
+
+    def verdicts():
+        empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
+                              [np.zeros((tl.judge - tl.close0, F, 3))] * n, np.ones(n), size,
+                              N_SLOTS)
+        jax.block_until_ready(_verdicts_fn(scene, scfg)(*empty))
+
+    pool = concurrent.futures.ThreadPoolExecutor(2)
+    futures = (pool.submit(inputs), pool.submit(verdicts))
+    pool.shutdown(wait=False)
+    return futures
+
+
 def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray, planned,
-             record: bool = False) -> tuple[dict, dict | None]:
+             record: bool = False, warm: tuple | None = None) -> tuple[dict, dict | None]:
     """Every world of size (n, 3), seed (n,) with its plan (batch.evaluate._plan's output for
-    these rows), stepped by MuJoCo C on resolve_threads(cfg) threads.
+    these rows), stepped by MuJoCo C on resolve_threads(cfg) threads. warm: warm_up's futures
+    (started before the plan), each waited for where its compile is needed; None: the
+    verdicts compile while MuJoCo C steps the worlds.
 
     Returns (GraspResult's fields {name: (n, ...) numpy}, replay dict as record_rollouts
     gives it (qpos0, ctrl, force, object_pos) or None)."""
     n = size.shape[0]
+    if warm is not None:
+        warm[0].result()
     inputs = world_inputs(scene, cfg, size, seed, planned)
     keys = world_model_keys(scene, cfg, size)
     models = {}
@@ -123,18 +153,21 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     threads = min(resolve_threads(cfg), n)
     # the verdicts' first compile (Ferrari-Canny Q1 dominates it) runs on its own thread while
     # MuJoCo C steps the worlds: XLA's compile and mj_step both release the GIL
-    F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
-    empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
-                          [np.zeros((tl.judge - tl.close0, F, 3))] * n, friction, size, N_SLOTS)
-    with concurrent.futures.ThreadPoolExecutor(1) as compiler:
-        warm = compiler.submit(lambda: jax.block_until_ready(
-            _verdicts_fn(scene, static_config(cfg))(*empty)))
-        if threads == 1:
-            runs = [w.run() for w in worlds]
-        else:
-            with concurrent.futures.ThreadPoolExecutor(threads) as pool:
-                runs = list(pool.map(World.run, worlds))
-        warm.result()
+    if warm is None:
+        F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
+        empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
+                              [np.zeros((tl.judge - tl.close0, F, 3))] * n, friction, size,
+                              N_SLOTS)
+        pool = concurrent.futures.ThreadPoolExecutor(1)
+        warm = (None, pool.submit(lambda: jax.block_until_ready(
+            _verdicts_fn(scene, static_config(cfg))(*empty))))
+        pool.shutdown(wait=False)
+    if threads == 1:
+        runs = [w.run() for w in worlds]
+    else:
+        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
+            runs = list(pool.map(World.run, worlds))
+    warm[1].result()
     fields = _results(scene, cfg, planned, runs, friction, size)
     replay = None
     if record:
