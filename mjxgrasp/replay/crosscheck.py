@@ -26,7 +26,7 @@ import mujoco.rollout
 import numpy as np
 
 from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
-from mjxgrasp.config import GraspConfig
+from mjxgrasp.config import IMPLS, GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.checks import validate_grasp
@@ -276,6 +276,9 @@ def main(argv=None) -> int:
                    help="MJX in float64 (jax_enable_x64, process-wide), the precision in which "
                         "its verdicts are MuJoCo C's (docs/engine_agreement.md)")
     p.add_argument("--out", help="write the summary as JSON here")
+    p.add_argument("--impl", choices=IMPLS, default="auto",
+                   help="the recorded engine: MJX ('jax', 'warp', 'auto') or MuJoCo C's "
+                        "closed loop ('c'); the replay is MuJoCo C's open loop either way")
     a = p.parse_args(argv)
     if a.x64:
         import jax  # noqa: PLC0415
@@ -285,7 +288,7 @@ def main(argv=None) -> int:
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
     cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                      grasp_strategy=hand_strategy(a))
+                      grasp_strategy=hand_strategy(a), impl=a.impl)
     r = crosscheck(load_scene(hand=a.hand), size, seeds, cfg)
     s = r.summary()
     print(f"MJX vs MuJoCo C on {r.n} rollouts: verdict agreement {r.agreement:.3f}; "

@@ -26,7 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjxgrasp.config import GraspConfig
+from mjxgrasp.config import IMPLS, GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.failures import cause_names, cause_text
@@ -330,12 +330,15 @@ def main(argv=None) -> int:
                    help="draw hand-object contact points and normals (into the object)")
     p.add_argument("--width", type=int, default=320, help="panel width, px (default 320)")
     p.add_argument("--height", type=int, default=240, help="panel height, px (default 240)")
+    p.add_argument("--impl", choices=IMPLS, default="auto",
+                   help="the recorded engine: MJX ('jax', 'warp', 'auto') or MuJoCo C's "
+                        "closed loop ('c'); the replay is MuJoCo C's open loop either way")
     a = p.parse_args(argv)
     try:
         sizes = parse_sizes(a.size)
         seeds = [int(s) for s in a.seed.split(",")]
         cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                          grasp_strategy=hand_strategy(a))
+                          grasp_strategy=hand_strategy(a), impl=a.impl)
     except ValueError as e:
         p.error(str(e))
     enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile
