@@ -98,16 +98,18 @@ def world_model_keys(scene: Scene, cfg: GraspConfig, size: np.ndarray) -> list[t
     """Per world: (size (3,) tuple, mass kg) of its MuJoCo C model under cfg's mass policy."""
     if cfg.mass_policy == "fixed":
         mass = np.full(size.shape[0], cfg.object_mass)
-    else:  # as MJX computes it (scene.object_mass), per world
-        mass = np.asarray([object_mass(jnp.asarray(s), cfg.object_mass, cfg.mass_policy,
-                                       scene.nominal_size, scene.shape) for s in size])
+    else:  # as MJX computes it (scene.object_mass), every world in one call
+        mass = np.asarray(jax.vmap(lambda s: object_mass(
+            s, cfg.object_mass, cfg.mass_policy, scene.nominal_size, scene.shape))(
+            jnp.asarray(size, jnp.float32)), np.float64)
     return [(tuple(float(v) for v in s), float(mm)) for s, mm in zip(size, mass)]
 
 
 def warm_up(scene: Scene, cfg: GraspConfig, plan_shapes, n: int) -> tuple:
     """Compile (by calling them on zeros) the open-loop inputs and the verdicts of n worlds,
     each on a thread of its own, while the caller compiles and runs the plan stage: XLA's
-    compiles release the GIL. plan_shapes: jax.eval_shape of the plan stage (any leading size).
+    compiles release the GIL. plan_shapes: jax.eval_shape of the plan stage, or its output
+    (any leading size).
     Returns (inputs, verdicts) futures for simulate's `warm`."""
     planned = jax.tree_util.tree_map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype),
                                      plan_shapes)
@@ -134,14 +136,15 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
              record: bool = False, warm: tuple | None = None) -> tuple[dict, dict | None]:
     """Every world of size (n, 3), seed (n,) with its plan (batch.evaluate._plan's output for
     these rows), stepped by MuJoCo C on resolve_threads(cfg) threads. warm: warm_up's futures
-    (started before the plan), each waited for where its compile is needed; None: the
-    verdicts compile while MuJoCo C steps the worlds.
+    (started before the plan), each waited for where its compile is needed; None: started
+    here, so the verdicts compile while MuJoCo C steps the worlds.
 
     Returns (GraspResult's fields {name: (n, ...) numpy}, replay dict as record_rollouts
     gives it (qpos0, ctrl, force, object_pos) or None)."""
     n = size.shape[0]
-    if warm is not None:
-        warm[0].result()
+    if warm is None:  # the verdicts' compile (Q1 dominates it) then overlaps the physics
+        warm = warm_up(scene, cfg, planned, n)
+    warm[0].result()
     inputs = world_inputs(scene, cfg, size, seed, planned)
     keys = world_model_keys(scene, cfg, size)
     models = {}
@@ -151,17 +154,6 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     worlds = [World(scene, cfg, models[k], x, record) for k, x in zip(keys, inputs)]
     friction = np.asarray([models[k].geom_friction[scene.object_geom, 0] for k in keys])
     threads = min(resolve_threads(cfg), n)
-    # the verdicts' first compile (Ferrari-Canny Q1 dominates it) runs on its own thread while
-    # MuJoCo C steps the worlds: XLA's compile and mj_step both release the GIL
-    if warm is None:
-        F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
-        empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
-                              [np.zeros((tl.judge - tl.close0, F, 3))] * n, friction, size,
-                              N_SLOTS)
-        pool = concurrent.futures.ThreadPoolExecutor(1)
-        warm = (None, pool.submit(lambda: jax.block_until_ready(
-            _verdicts_fn(scene, static_config(cfg))(*empty))))
-        pool.shutdown(wait=False)
     if threads == 1:
         runs = [w.run() for w in worlds]
     else:
