@@ -17,14 +17,16 @@ def friction_geoms(scene: Scene) -> list[int]:
 
 
 def c_model(scene: Scene, size, mass: float, friction: float, physics: str = "paper",
-            torsional: float | None = None, rolling: float | None = None) -> mujoco.MjModel:
+            torsional: float | None = None, rolling: float | None = None,
+            edit=None) -> mujoco.MjModel:
     """The scene compiled by MuJoCo C with the object (its shape's) of full extents `size` (3,) m and
     mass `mass` kg, and sliding friction `friction` on every hand geom and the object, their
     torsional and rolling friction scaled with it (as evaluate_grasp sets them in MJX), under
     physics profile `physics` (mjxgrasp.model.physics, as MJX gets it); `torsional` / `rolling` (m)
     set those coefficients instead (GraspConfig.torsional_friction / rolling_friction). The
-    palm is mounted as in scene.mj_model (planner.strategy_scene)."""
-    m = compile_with_object(scene.path, scene.object_shape, size, mass, scene.object_mesh)
+    palm is mounted as in scene.mj_model (planner.strategy_scene). edit: a function of the
+    MjSpec applied before the compile (objects.compile_with_object), or None."""
+    m = compile_with_object(scene.path, scene.object_shape, size, mass, scene.object_mesh, edit)
     palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.hand.palm)
     m.body_quat[palm] = scene.mj_model.body_quat[palm]  # the strategy's mount (strategy_scene)
     hand = friction_geoms(scene)

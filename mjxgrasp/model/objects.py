@@ -281,13 +281,13 @@ def hull_planes(vertices: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- the object's MJCF
 def compile_with_object(path, kind: str | None, size=None, mass: float | None = None,
-                        mesh: MeshShape | None = None) -> mujoco.MjModel:
+                        mesh: MeshShape | None = None, edit=None) -> mujoco.MjModel:
     """MuJoCo C's compile of the scene at `path` with its object geom made shape `kind` (None:
     the file's; "mesh": `mesh`'s hull) of full extents `size` (3,) m (None: objects.NOMINAL of
     a new shape, else the file's; a mesh has its own) and mass `mass` kg (None: the file's).
     The one place an object's MJCF is written: load_scene and crosscheck.c_model both compile
     through it."""
-    if kind is None and size is None and mass is None:
+    if kind is None and size is None and mass is None and edit is None:
         return mujoco.MjModel.from_xml_path(str(path))
     spec = mujoco.MjSpec.from_file(str(path))
     g = spec.geom("object")
@@ -304,6 +304,8 @@ def compile_with_object(path, kind: str | None, size=None, mass: float | None = 
             g.size = s.geom_size(np.asarray(size, np.float64))
     if mass is not None:
         g.mass = float(mass)
+    if edit is not None:
+        edit(spec)
     return spec.compile()
 
 

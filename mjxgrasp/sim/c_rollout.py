@@ -22,6 +22,7 @@ import concurrent.futures
 import dataclasses
 import functools
 import os
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -31,9 +32,10 @@ from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.c_world import World
+from mjxgrasp.sim.c_world import World, add_sensors
 
 N_SLOTS = 16  # hand-object contact slots of the judged grasp (more are kept: rounded up by 16)
+WORLD_SLOTS = 8  # contacts a contact sensor of a finger reports at first (doubled if filled)
 
 
 def resolve_threads(cfg: GraspConfig) -> int:
@@ -147,12 +149,20 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     warm[0].result()
     inputs = world_inputs(scene, cfg, size, seed, planned)
     keys = world_model_keys(scene, cfg, size)
-    models = {}
-    for k in dict.fromkeys(keys):
-        models[k] = c_model(scene, np.array(k[0]), k[1], cfg.friction, cfg.physics,
-                            cfg.torsional_friction, cfg.rolling_friction)
-    worlds = [World(scene, cfg, models[k], x, record) for k, x in zip(keys, inputs)]
-    friction = np.asarray([models[k].geom_friction[scene.object_geom, 0] for k in keys])
+    models, lock = {}, threading.Lock()
+
+    def model(key, slots=WORLD_SLOTS):
+        """The MjModel of a world key with `slots` contact slots a sensor (built once)."""
+        with lock:
+            if (key, slots) not in models:
+                models[key, slots] = c_model(
+                    scene, np.array(key[0]), key[1], cfg.friction, cfg.physics,
+                    cfg.torsional_friction, cfg.rolling_friction, edit=add_sensors(scene, slots))
+            return models[key, slots]
+
+    worlds = [World(scene, cfg, functools.partial(model, k), x, record)
+              for k, x in zip(keys, inputs)]
+    friction = np.asarray([model(k).geom_friction[scene.object_geom, 0] for k in keys])
     threads = min(resolve_threads(cfg), n)
     if threads == 1:
         runs = [w.run() for w in worlds]

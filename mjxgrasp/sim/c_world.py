@@ -1,11 +1,22 @@
 """One world's grasp rollout in MuJoCo C (impl="c"): the phases of sim/rollout.py, its closed
-loop and per-step bookkeeping on MjData, then the six-axis force test as steps of the same world
-(force_steps.py's rules). sim/c_rollout.py prepares the inputs and runs the worlds on a pool."""
+loop and per-step bookkeeping, then the six-axis force test (force_steps.py's rules).
+
+The open-loop stretches (approach and straight close; lift, hold and perturbation; each force
+direction) run in `mujoco.rollout`, which steps in C without the GIL and returns every step's
+state and sensors; only the overshoot, whose finger targets follow each step's contacts, steps
+one mj_step at a time from Python. What the bookkeeping reads per step comes from sensors the
+world's model carries (add_sensors): the fingertip sites, the object's frame and centre of
+mass, and the hand-object contacts (position, normal into the object, normal force, depth) per
+finger and the palm. The bookkeeping is then computed over all steps at once with the rules of
+rollout.rollout. sim/c_rollout.py prepares the inputs and runs the worlds on a pool."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
+from mujoco import rollout as mj_rollout
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.checks import validate_grasp
@@ -14,197 +25,335 @@ from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim import rollout as ro
 from mjxgrasp.sim.force_steps import holds_object, slip_point
 
-
-def contact_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """(finger (ngeom, ngeom) int: the finger index (hand.palm_index the palm) of a contact
-    between those two geoms where one is the object and the other a hand geom, else -1;
-    sign (ngeom, ngeom): +1 where the object is the second geom (MuJoCo's normal points from
-    geom1 to geom2: into the object), -1 where it is the first)."""
-    gf = np.asarray(scene.geom_finger)
-    n, o = len(gf), scene.object_geom
-    finger = np.full((n, n), -1, np.int64)
-    finger[o, gf >= 0] = gf[gf >= 0]
-    finger[gf >= 0, o] = gf[gf >= 0]
-    sign = np.ones((n, n))
-    sign[o, :] = -1.0
-    return finger, sign
+_FIELDS = mujoco.mjtConDataField
+# per contact slot: found (1), force in the contact frame (3), dist (1), pos (3), normal (3)
+_CONTACT_DATA = sum(1 << int(f) for f in (_FIELDS.mjCONDATA_FOUND, _FIELDS.mjCONDATA_FORCE,
+                                           _FIELDS.mjCONDATA_DIST, _FIELDS.mjCONDATA_POS,
+                                           _FIELDS.mjCONDATA_NORMAL))
+_SLOT = 11
+_CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # mujoco.rollout's state: time, qpos, qvel, ...
+_START = _STATE | mujoco.mjtState.mjSTATE_WARMSTART | mujoco.mjtState.mjSTATE_CTRL
+assert (int(mujoco.mjtState.mjSTATE_TIME), int(mujoco.mjtState.mjSTATE_QPOS),
+        int(mujoco.mjtState.mjSTATE_QVEL)) == (1, 2, 4)  # the state's first fields, in order
 
 
-def _hand_contacts(d: mujoco.MjData, tables, pyramidal: bool):
-    """Hand-object contacts of MuJoCo C after a step, as sim/contacts.py reads them from MJX:
-    (pos (k, 3), normal into the object (k, 3), finger (k,), normal force (k,)) of the
-    penetrating contacts between the object and a hand geom (None: none); a pyramidal cone's
-    normal force is the sum of its 2 (dim - 1) edge rows."""
-    if d.ncon == 0:
-        return None
-    c = d.contact
-    g = c.geom
-    fingers = tables[0][g[:, 0], g[:, 1]]
-    keep = (fingers >= 0) & (c.dist < 0)
-    if not keep.any():
-        return None
-    gk = g[keep]
-    nrm = c.frame[keep, :3] * tables[1][gk[:, 0], gk[:, 1]][:, None]
-    adr = c.efc_address[keep]
-    if pyramidal:
-        rows = np.maximum(2 * (c.dim[keep] - 1), 1)
-        force = np.array([d.efc_force[a:a + r].sum() if a >= 0 else 0.0
-                          for a, r in zip(adr, rows)])
-    else:
-        force = np.where(adr >= 0, d.efc_force[np.maximum(adr, 0)], 0.0)
-    return c.pos[keep], nrm, fingers[keep], force
+def add_sensors(scene: Scene, slots: int):
+    """An MjSpec edit (c_model's `edit`) adding the sensors World reads: contact sensors of
+    up to `slots` contacts between the object geom and each finger's subtree and the palm
+    body, framepos of each fingertip site, of the object's frame and its centre of mass."""
+    hand = scene.hand
+    obj = mujoco.mj_id2name(scene.mj_model, mujoco.mjtObj.mjOBJ_BODY, scene.object_body)
+    contact = mujoco.mjtSensor.mjSENS_CONTACT
+    O = mujoco.mjtObj
+
+    def edit(spec):
+        for k, root in enumerate(hand.roots):
+            spec.add_sensor(name=f"mjxgrasp_contact_{k}", type=contact, objtype=O.mjOBJ_XBODY,
+                            objname=root, reftype=O.mjOBJ_GEOM, refname="object",
+                            intprm=[_CONTACT_DATA, 0, slots])
+        spec.add_sensor(name="mjxgrasp_contact_palm", type=contact, objtype=O.mjOBJ_BODY,
+                        objname=hand.palm, reftype=O.mjOBJ_GEOM, refname="object",
+                        intprm=[_CONTACT_DATA, 0, slots])
+        for k, tip in enumerate(hand.tips):
+            spec.add_sensor(name=f"mjxgrasp_tip_{k}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+                            objtype=O.mjOBJ_SITE, objname=tip)
+        for kind, name in ((O.mjOBJ_XBODY, "mjxgrasp_object_frame"),
+                           (O.mjOBJ_BODY, "mjxgrasp_object_com")):
+            spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=kind,
+                            objname=obj)
+
+    return edit
+
+
+@dataclasses.dataclass(frozen=True)
+class Readings:
+    """Per-step readings of T steps: tips (T, F, 3) m, object frame (T, 3) m and centre of
+    mass (T, 3) m, hand-object contacts in S slots: pos (T, S, 3), normal into the object
+    (T, S, 3), normal force (T, S) N, mask (T, S) (found and penetrating); finger (S,) the
+    finger index of each slot (hand.palm_index the palm's); full (T,) bool where a sensor
+    was filled (contacts may have been left out)."""
+
+    tips: np.ndarray
+    frame: np.ndarray
+    com: np.ndarray
+    pos: np.ndarray
+    normal: np.ndarray
+    force: np.ndarray
+    mask: np.ndarray
+    finger: np.ndarray
+    full: np.ndarray
+
+    @staticmethod
+    def of(layout: "Layout", sd: np.ndarray) -> "Readings":
+        """From sensordata rows sd (T, nsensordata) of a model built with add_sensors."""
+        T, F = len(sd), layout.n_fingers
+        c = layout.contacts(sd)
+        found = c[:, :, :1, 0]  # min(matched, slots), in every filled slot
+        mask = (np.arange(layout.slots) < found) & (c[..., 4] < 0)
+        return Readings(
+            tips=sd[:, layout.tips].reshape(T, F, 3), frame=sd[:, layout.frame],
+            com=sd[:, layout.com], pos=c[..., 5:8].reshape(T, -1, 3),
+            normal=c[..., 8:11].reshape(T, -1, 3), force=c[..., 1].reshape(T, -1),
+            mask=mask.reshape(T, -1), finger=layout.finger,
+            full=(found[..., 0] >= layout.slots).any(axis=1))
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Where add_sensors' readings lie in a model's sensordata."""
+
+    n_fingers: int
+    slots: int  # contacts a contact sensor reports
+    block: slice  # the contact sensors: fingers, then the palm, (F + 1) * slots * _SLOT values
+    tips: np.ndarray  # (3 F,) indices
+    frame: np.ndarray  # (3,)
+    com: np.ndarray  # (3,)
+    finger: np.ndarray  # (S,) each contact slot's finger (hand.palm_index the palm's)
+
+    @staticmethod
+    def of(scene: Scene, m: mujoco.MjModel) -> "Layout":
+        hand = scene.hand
+        F = hand.n_fingers
+
+        def sensor(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+
+        first = sensor("mjxgrasp_contact_0")
+        slots = int(m.sensor_dim[first]) // _SLOT
+        c0 = int(m.sensor_adr[first])
+        t0 = int(m.sensor_adr[sensor("mjxgrasp_tip_0")])
+        return Layout(
+            n_fingers=F, slots=slots, block=slice(c0, c0 + (F + 1) * slots * _SLOT),
+            tips=t0 + np.arange(3 * F),
+            frame=int(m.sensor_adr[sensor("mjxgrasp_object_frame")]) + np.arange(3),
+            com=int(m.sensor_adr[sensor("mjxgrasp_object_com")]) + np.arange(3),
+            finger=np.repeat(np.append(np.arange(F), hand.palm_index), slots))
+
+    def contacts(self, sd: np.ndarray) -> np.ndarray:
+        """(T, F + 1, slots, _SLOT): the contact sensors' values of sensordata rows sd."""
+        return sd[:, self.block].reshape(len(sd), self.n_fingers + 1, self.slots, _SLOT)
+
+    def touching(self, row: np.ndarray) -> np.ndarray:
+        """(F,) bool: each finger has a penetrating contact with the object in one step's
+        sensordata row."""
+        c = row[self.block].reshape(self.n_fingers + 1, self.slots, _SLOT)[:-1]
+        return ((np.arange(self.slots) < c[:, :1, 0]) & (c[..., 4] < 0)).any(axis=1)
+
+
+class SlotsFull(Exception):
+    """A contact sensor was filled: run the world again with more slots."""
+
+
+def _diverged(qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray, t_start: float,
+              reset: bool) -> int:
+    """The first diverged step of a stretch (len(qpos) if none): a non-finite state, a speed
+    of rollout.MAX_SPEED or more, or MuJoCo's BADQACC reset (`reset`: its warning count rose;
+    the step is where the time went back)."""
+    bad = ~(np.isfinite(qpos).all(axis=1) & (np.abs(qvel).max(axis=1) < ro.MAX_SPEED))
+    if reset:
+        back = np.diff(time, prepend=t_start) <= 0
+        bad |= back if back.any() else np.arange(len(time)) == 0
+    hit = np.flatnonzero(bad)
+    return int(hit[0]) if hit.size else len(qpos)
 
 
 class World:
-    """One world's MuJoCo C rollout: what rollout.rollout computes for it, as numpy arrays."""
+    """One world's MuJoCo C rollout: what rollout.rollout computes for it, as numpy arrays.
+    model(slots): its MjModel with add_sensors(scene, slots)."""
 
-    def __init__(self, scene: Scene, cfg: GraspConfig, m: mujoco.MjModel, inputs: dict,
-                 record: bool):
-        self.scene, self.cfg, self.m, self.x, self.record = scene, cfg, m, inputs, record
+    def __init__(self, scene: Scene, cfg: GraspConfig, model, inputs: dict, record: bool):
+        self.scene, self.cfg, self.model, self.x, self.record = scene, cfg, model, inputs, record
         self.tl = ro.Timeline.of(cfg)
-        self.tables = contact_tables(scene)
-        self.pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
 
-    def run(self) -> dict:
+    def run(self, slots: int = 8) -> dict:
         """Step the world through the protocol (and the force test); returns dict(state: the
         carry's fields rollout.verdicts reads, traj: fingertips over close and settle, record:
         the replay's inputs or None, force: (margin, passed) under cfg.force_test)."""
-        scene, cfg, m, x, tl = self.scene, self.cfg, self.m, self.x, self.tl
-        F = scene.hand.n_fingers
+        while True:
+            try:
+                return self._run(self.model(slots))
+            except SlotsFull:
+                slots *= 2
+
+    def _run(self, m: mujoco.MjModel) -> dict:
+        scene, cfg, x, tl = self.scene, self.cfg, self.x, self.tl
+        self.m, self.layout = m, Layout.of(scene, m)
         d = mujoco.MjData(m)
         d.qpos[:] = x["qpos0"]
         d.ctrl[scene.wrist_act] = x["wrist_start"]
         d.ctrl[scene.finger_act] = x["q_open"]
         mujoco.mj_forward(m, d)
-        qpos, qvel, ctrl, sites = d.qpos, d.qvel, d.ctrl, d.site_xpos
-        obj_x, obj_i = d.xpos[scene.object_body], d.xipos[scene.object_body]
-        xfrc = d.xfrc_applied[scene.object_body]
-        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        tip_site, fa, wa = scene.tip_site, scene.finger_act, scene.wrist_act
-        wq, oq = np.asarray(scene.wrist_qpos), scene.object_qpos
-        lift = cfg.protocol == "lift"
+        tips0 = d.site_xpos[scene.tip_site].copy()
         joint_finger = np.concatenate([np.full(sl.stop - sl.start, k)
                                        for k, sl in enumerate(scene.hand.slices)])
         q_sq, dq = x["q_squeeze"], x["q_overshoot"] - x["q_squeeze"]
-        step_alpha = 1.0 / max(1, cfg.close_steps - tl.n_close)
 
-        tips = sites[tip_site].copy()
-        alpha = np.zeros(F)
-        diverged = False
-        tip_start = tip_judge = tips
-        path_len = np.zeros(F)
-        judge_con, judge_center, z_lift0 = None, np.zeros(3), 0.0
-        rise, ref, max_disp = 0.0, np.zeros(3), 0.0
-        hold, lost_run, lost_steps = None, 0, 0
-        sets = []  # hand-object contacts (pos, normal) of every step from the close on
-        traj = np.zeros((tl.judge - tl.close0, F, 3))
-        rec = dict(ctrl=np.zeros((tl.total, m.nu)), force=x["force"],
-                   object_pos=np.zeros((tl.total, 3))) if self.record else None
-        for t in range(tl.total):
-            ctrl[fa] = x["q"][t] if t < tl.overshoot0 else q_sq + alpha[joint_finger] * dq
-            ctrl[wa] = x["wrist"][t]
-            xfrc[:3] = x["force"][t]
-            if rec is not None:
-                rec["ctrl"][t] = ctrl
-            mujoco.mj_step(m, d)
-            if not (np.isfinite(qpos).all() and np.abs(qvel).max() < ro.MAX_SPEED
-                    and warn.number == 0):  # a NaN velocity fails the comparison too
-                diverged = True
-                break
-            if rec is not None:
-                rec["object_pos"][t] = qpos[oq:oq + 3]
-            if t < tl.close0 - 1:
-                continue
-            new_tips = sites[tip_site]
-            if t == tl.close0 - 1:
-                tip_start, tips = new_tips.copy(), new_tips.copy()
-                continue
-            con = _hand_contacts(d, self.tables, self.pyramidal)
-            sets.append(con)
-            if t < tl.judge:
-                path_len = path_len + np.linalg.norm(new_tips - tips, axis=-1)
-                traj[t - tl.close0] = new_tips
-                if t >= tl.overshoot0:
-                    touching = np.zeros(F, bool)
-                    if con is not None:
-                        touching[con[2][con[2] < F]] = True
-                    alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
-            tips = new_tips.copy()
-            if t == tl.judge - 1:
-                tip_judge, judge_con = tips, con
-                judge_center, z_lift0 = obj_i.copy(), float(obj_x[2])
-            if t < tl.lift0:
-                continue
-            rel = obj_x - qpos[wq] if lift else obj_x.copy()
-            if t == tl.pert0 - 1:
-                ref, rise = rel, float(obj_x[2]) - z_lift0
-            elif t >= tl.pert0:
-                max_disp = max(max_disp, float(np.linalg.norm(rel - ref)))
-            n_hand = 0 if con is None else len(con[0])
-            hold = n_hand if hold is None else min(hold, n_hand)
-            lost_run = lost_run + 1 if n_hand == 0 else 0
-            lost_steps = max(lost_steps, lost_run)
-        state = dict(diverged=diverged, first_valid=self._first_valid(sets), tip_start=tip_start,
-                     path_len=path_len, tip_judge=tip_judge, judge=judge_con,
-                     judge_center=judge_center, rise=rise, max_disp=max_disp,
-                     hold_contacts=hold, lost_steps=lost_steps)
-        state["lift_passed"] = bool(ro.lift_passed(cfg, np.float64(rise), np.bool_(diverged)))
+        ctrl = np.tile(d.ctrl, (tl.total, 1))
+        ctrl[:, scene.finger_act] = x["q"]
+        ctrl[:, scene.wrist_act] = x["wrist"]
+        xfrc = np.zeros((tl.total, m.nbody, 6))
+        xfrc[:, scene.object_body, :3] = x["force"]
+        xfrc = xfrc.reshape(tl.total, -1)
+
+        parts = [self._roll(d, ctrl[:tl.overshoot0], xfrc[:tl.overshoot0])]
+        alpha = np.zeros(scene.hand.n_fingers)
+        if parts[0][3] == tl.overshoot0:
+            step_alpha = 1.0 / max(1, cfg.close_steps - tl.n_close)
+            closed = self._closed_loop(d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha)
+            parts.append(closed[0])
+            alpha = closed[1]
+            if closed[0][3] == tl.judge - tl.overshoot0:
+                ctrl[tl.judge:, scene.finger_act] = q_sq + alpha[joint_finger] * dq
+                parts.append(self._roll(d, ctrl[tl.judge:], xfrc[tl.judge:]))
+        qpos = np.concatenate([p[0] for p in parts])
+        sd = np.concatenate([p[1] for p in parts])
+        t_stop = sum(p[3] for p in parts)
+        diverged = t_stop < tl.total
+        r = Readings.of(self.layout, sd[:t_stop])
+        if r.full.any():
+            raise SlotsFull
+        state, traj = self._carry(r, qpos[:t_stop], tips0)
+        state["diverged"] = diverged
+        state["lift_passed"] = bool(ro.lift_passed(cfg, np.float64(state["rise"]),
+                                                   np.bool_(diverged)))
+        rec = None
+        if self.record:
+            ctrl[t_stop + 1:] = 0.0
+            pos = np.zeros((tl.total, 3))
+            oq = scene.object_qpos
+            pos[:t_stop] = qpos[:t_stop, oq:oq + 3]
+            rec = dict(ctrl=ctrl, force=x["force"], object_pos=pos)
         out = dict(state=state, traj=traj, record=rec)
         if cfg.force_test:
             out["force"] = self._force_test(d, state)
         return out
 
-    def _first_valid(self, sets: list) -> int:
-        """rollout's first_valid_step from the contact sets of the steps close0, close0 + 1,
-        ...: 1 + the first step whose contacts pass Algorithm 1, -1 if none did."""
-        k = max([len(c[0]) for c in sets if c is not None], default=0)
-        if k < self.cfg.min_contacts:
-            return -1
-        n = len(sets)
-        pos, nrm, mask = np.zeros((n, k, 3)), np.zeros((n, k, 3)), np.zeros((n, k), bool)
-        for i, c in enumerate(sets):
-            if c is not None:
-                j = len(c[0])
-                pos[i, :j], nrm[i, :j], mask[i, :j] = c[0], c[1], True
-        valid = validate_grasp(pos, nrm, mask, self.cfg).valid
-        hit = np.flatnonzero(valid)
-        return int(self.tl.close0 + hit[0] + 1) if hit.size else -1
+    def _roll(self, d: mujoco.MjData, ctrl: np.ndarray, xfrc: np.ndarray) -> tuple:
+        """Step d open loop through the controls ctrl (T, nu) and object forces xfrc
+        (T, nbody * 6) in mujoco.rollout. Returns (qpos (T, nq), sensordata (T, n), qvel
+        (T, nv), the steps before the first diverged one); d holds the last step's state."""
+        m = self.m
+        start = np.empty(mujoco.mj_stateSize(m, _STATE))
+        mujoco.mj_getState(m, d, start, _STATE)
+        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        warn0 = warn.number
+        state, sd = mj_rollout.rollout(
+            m, d, start[None], np.concatenate([ctrl, xfrc], axis=1)[None], control_spec=_CONTROL,
+            initial_warmstart=d.qacc_warmstart[None].copy())
+        state, sd = state[0], sd[0]
+        qpos, qvel = state[:, 1:1 + m.nq], state[:, 1 + m.nq:1 + m.nq + m.nv]
+        good = _diverged(qpos, qvel, state[:, 0], start[0], warn.number > warn0)
+        d.ctrl[:] = ctrl[-1]
+        return qpos, sd, qvel, good
+
+    def _closed_loop(self, d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha) -> tuple:
+        """The overshoot, one mj_step at a time: each finger not touching the object after a
+        step moves step_alpha further toward its overshoot target. Returns (the _roll tuple
+        of its steps, alpha (F,) at the judge)."""
+        scene, m, tl = self.scene, self.m, self.tl
+        F = scene.hand.n_fingers
+        n = tl.judge - tl.overshoot0
+        qpos, sd, qvel = np.zeros((n, m.nq)), np.zeros((n, m.nsensordata)), np.zeros((n, m.nv))
+        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        body = d.xfrc_applied.reshape(-1)
+        fa = scene.finger_act
+        for i, t in enumerate(range(tl.overshoot0, tl.judge)):
+            ctrl[t, fa] = q_sq + alpha[joint_finger] * dq
+            d.ctrl[:] = ctrl[t]
+            body[:] = xfrc[t]
+            mujoco.mj_step(m, d)
+            qpos[i], sd[i], qvel[i] = d.qpos, d.sensordata, d.qvel
+            if not (np.isfinite(d.qpos).all() and np.abs(d.qvel).max() < ro.MAX_SPEED
+                    and warn.number == 0):  # a NaN velocity fails the comparison too
+                return (qpos[:i + 1], sd[:i + 1], qvel[:i + 1], i), alpha
+            touching = self.layout.touching(sd[i])
+            alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
+        return (qpos, sd, qvel, n), alpha
+
+    def _carry(self, r: Readings, qpos: np.ndarray, tips0: np.ndarray) -> tuple[dict, np.ndarray]:
+        """The carry's fields of rollout.rollout from the readings of the steps before any
+        divergence (T = len(qpos)), and the fingertips over close and settle."""
+        tl, cfg, scene = self.tl, self.cfg, self.scene
+        T, F = len(qpos), scene.hand.n_fingers
+        t = np.arange(T)
+
+        def at(step, a, default):
+            return a[step].copy() if 0 <= step < T else default
+
+        prev = np.concatenate([tips0[None], r.tips[:-1]])
+        closing = (t >= tl.close0) & (t < tl.judge)
+        path_len = (np.linalg.norm(r.tips - prev, axis=-1) * closing[:, None]).sum(axis=0)
+        traj = np.zeros((tl.judge - tl.close0, F, 3))
+        k = min(T, tl.judge)
+        traj[:max(0, k - tl.close0)] = r.tips[tl.close0:k]
+        j = tl.judge - 1
+        judge = None
+        if j < T and r.mask[j].any():
+            keep = r.mask[j]
+            judge = (r.pos[j, keep], r.normal[j, keep], r.finger[keep], r.force[j, keep])
+        z_lift0 = at(j, r.frame[:, 2], 0.0)
+        rel = r.frame - qpos[:, np.asarray(scene.wrist_qpos)] if cfg.protocol == "lift" \
+            else r.frame
+        p = tl.pert0 - 1
+        ref = at(p, rel, np.zeros(3))
+        # the rise uses the lift's start as set before step pert0 - 1 (rollout's carry)
+        rise = float(r.frame[p, 2] - (z_lift0 if j < p else 0.0)) if p < T else 0.0
+        pert = t >= tl.pert0
+        max_disp = float(np.linalg.norm(rel[pert] - ref, axis=-1).max(initial=0.0))
+        n_hand = r.mask.sum(axis=1)
+        after = t >= tl.lift0
+        hold = int(n_hand[after].min()) if after.any() else None
+        lost = after & (n_hand == 0)
+        runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost, [0]]))))[::2]
+        closing_from = t >= tl.close0
+        first_valid = -1
+        if closing_from.any() and n_hand[closing_from].max() >= cfg.min_contacts:
+            valid = validate_grasp(r.pos[closing_from], r.normal[closing_from],
+                                   r.mask[closing_from], cfg).valid
+            hit = np.flatnonzero(valid)
+            first_valid = int(tl.close0 + hit[0] + 1) if hit.size else -1
+        state = dict(first_valid=first_valid, tip_start=at(tl.close0 - 1, r.tips, tips0),
+                     path_len=path_len, tip_judge=at(j, r.tips, tips0), judge=judge,
+                     judge_center=at(j, r.com, np.zeros(3)), rise=rise, max_disp=max_disp,
+                     hold_contacts=hold, lost_steps=int(runs.max(initial=0)))
+        return state, traj
 
     def _force_test(self, d: mujoco.MjData, s: dict) -> tuple[np.ndarray, np.ndarray]:
         """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_steps.py's rules)
-        from the rollout's final state in d; zeros where it does not apply."""
+        from the rollout's final state in d; zeros where it does not apply. The six directions
+        run from the same start in one mujoco.rollout."""
         scene, cfg, m = self.scene, self.cfg, self.m
         n = len(DIRECTION_VECTORS)
         margin, passed = np.zeros(n), np.zeros(n, bool)
         if not holds_object(cfg, np.bool_(s["lift_passed"]), np.bool_(s["diverged"])):
             return margin, passed
-        spec = (mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
-                | mujoco.mjtState.mjSTATE_CTRL)
-        start = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, start, spec)
+        start = np.empty(mujoco.mj_stateSize(m, _STATE))
+        mujoco.mj_getState(m, d, start, _STATE)
         ref = slip_point(scene, cfg, d.qpos.copy())
         weight = m.body_mass[scene.object_body] * np.linalg.norm(m.opt.gravity)
-        prof = np.asarray(force_profile(np.arange(cfg.force_steps), cfg.force_steps,
-                                        cfg.force_required * weight, cfg.force_cap * weight))
-        rise, hold, _ = phase_steps(cfg.force_steps)
+        K = cfg.force_steps
+        prof = np.asarray(force_profile(np.arange(K), K, cfg.force_required * weight,
+                                        cfg.force_cap * weight))
+        rise, hold, _ = phase_steps(K)
+        control = np.zeros((n, K, m.nu + 6 * m.nbody))
+        control[:, :, :m.nu] = d.ctrl
+        xfrc = control[:, :, m.nu:].reshape(n, K, m.nbody, 6)
+        xfrc[:, :, scene.object_body, :3] = prof[None, :, None] * np.asarray(DIRECTION_VECTORS)[
+            :, None, :]
         warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        qpos, qvel, xfrc = d.qpos, d.qvel, d.xfrc_applied[scene.object_body]
+        warmstart = np.tile(d.qacc_warmstart, (n, 1))
         slip2 = cfg.force_slip ** 2  # |moved| <= slip, without the square root
-        for j, u in enumerate(DIRECTION_VECTORS):
-            mujoco.mj_setState(m, d, start, spec)
-            d.xfrc_applied[:] = 0.0
-            warn.number = 0
-            push = prof[:, None] * u
-            for k in range(cfg.force_steps):
-                xfrc[:3] = push[k]
-                mujoco.mj_step(m, d)
-                if not (np.isfinite(qpos).all() and np.abs(qvel).max() < ro.MAX_SPEED
-                        and warn.number == 0):  # a NaN velocity fails the comparison too
-                    break
-                dx = slip_point(scene, cfg, qpos) - ref
-                if not dx @ dx <= slip2:
-                    break
-                margin[j] = prof[k]
-                if k == rise + hold - 1:
-                    passed[j] = True
+        for j in range(n):  # one direction a call: a BADQACC reset is then its own
+            warn0 = warn.number
+            state, _ = mj_rollout.rollout(m, d, start[None], control[j:j + 1],
+                                          control_spec=_CONTROL, initial_warmstart=warmstart[j:j + 1])
+            qpos, qvel = state[0, :, 1:1 + m.nq], state[0, :, 1 + m.nq:1 + m.nq + m.nv]
+            good = _diverged(qpos, qvel, state[0, :, 0], start[0], warn.number > warn0)
+            dx = slip_point(scene, cfg, qpos[:good].T).T - ref
+            ok = np.flatnonzero(~(np.einsum("ki,ki->k", dx, dx) <= slip2))
+            f = int(ok[0]) if ok.size else good
+            if f > 0:
+                margin[j] = prof[f - 1]
+            passed[j] = f > rise + hold - 1
         return margin, passed
