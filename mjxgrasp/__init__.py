@@ -31,6 +31,7 @@ from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
+from mjxgrasp.model.hand_mjcf import hand_from_mjcf
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
 
 __version__ = "0.1.0"
@@ -58,6 +59,7 @@ __all__ = [
     "errors",
     "evaluate_grasp",
     "ferrari_canny",
+    "hand_from_mjcf",
     "load_scene",
     "solve_ik",
     "validate_grasp",

@@ -40,7 +40,10 @@ class HandTable:
     joint whose arc its "thumb_over" targets follow (its pitch joint). open_pose: each finger's
     pre-grasp pose of "thumb_over". thumb_depths: depths of the opposing finger's target below
     the object's top that "thumb_over" tries, in order (open_pose None: the hand has no
-    "thumb_over" grasp). opposition: the "opposition" grasp's table (None: no such grasp)."""
+    "thumb_over" grasp). opposition: the "opposition" grasp's table (None: no such grasp).
+    mjcf: the hand's own MJCF where the table was read from one (model/hand_mjcf.py; None: a
+    shipped hand, whose scene file holds it). source: the table file (JSON) it was loaded from,
+    what a study records to load it again (None: a shipped hand, known by its name)."""
 
     name: str
     fingers: tuple[str, ...]
@@ -54,6 +57,8 @@ class HandTable:
     open_pose: tuple[tuple[float, ...], ...] | None
     thumb_depths: tuple[float, ...]
     opposition: OppositionTable | None = None
+    mjcf: str | None = None
+    source: str | None = None
 
     def __post_init__(self):
         n = len(self.fingers)
@@ -91,7 +96,17 @@ class HandTable:
     def default_strategy(self) -> str:
         """The strategy a call that names none gets: "thumb_over" (GraspConfig's default) where
         the hand has it, else its first."""
+        if not self.strategies:
+            raise SceneError(f"hand {self.name!r} has no grasp table yet (no open_pose, no "
+                             "opposition table): build its opposition table with `python -m "
+                             "mjxgrasp.hand table MJCF ...` (docs/hands.md)")
         return "thumb_over" if "thumb_over" in self.strategies else self.strategies[0]
+
+    @property
+    def key(self) -> str:
+        """What load_scene(hand=...) loads this hand from again: its table file, else the
+        shipped hand's name."""
+        return self.source or self.name
 
     @property
     def n_fingers(self) -> int:

@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import importlib.resources
 import math
+import os
 import pathlib
 
 import jax
@@ -22,6 +23,7 @@ from mujoco import mjx
 
 from mjxgrasp.constants import OBJECT, SIZE_MAX, SIZE_MIN
 from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.model.custom_hand import load_hand, scene_file
 from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.hands import HANDS
@@ -110,7 +112,9 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
     hand: a shipped hand's name (model.hands.HANDS: "dexhand", the default, or "fourfinger"),
-    whose scene is then the default path, or a model.hand.HandTable for the scene at `path`.
+    whose scene is then the default path, or a model.hand.HandTable for the scene at `path`,
+    or a user's hand (docs/hands.md): its table file or MJCF path, or hand_from_mjcf's table,
+    whose scene (path None) is the hand with the project's table and object (custom_hand.py).
     A custom scene must have the hand's names (the DexHand's: the 21 finger joints,
     wrist_x/y/z, the five `<finger>_tip` sites, the palm and the `<finger>_base` bodies), a
     free body and geom named `object` (a box, cylinder, sphere or capsule: objects.SHAPES), a
@@ -128,6 +132,10 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     beside it) and shape, so loading
     the same scene twice returns the same object and reuses its compiled functions.
     """
+    if isinstance(hand, (str, os.PathLike)) and str(hand) not in HANDS:
+        hand = load_hand(hand)  # a hand table file, or a hand MJCF with its table beside it
+    if isinstance(hand, HandTable) and hand.mjcf is not None and path is None:
+        path = scene_file(hand)  # the project's table, object and lights around the hand
     if isinstance(hand, str):
         if hand not in HANDS:
             raise SceneError(f"hand must be one of {tuple(HANDS)} or a model.hand.HandTable, "

@@ -11,6 +11,7 @@ import numpy as np
 
 from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
+from mjxgrasp.model.custom_hand import hand_of, judged_config
 from mjxgrasp.model.hands import HANDS
 from mjxgrasp.model.objects import MESHES, NOMINAL, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import (
@@ -150,10 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
-    p.add_argument("--hand", choices=tuple(HANDS), default="dexhand",
+    p.add_argument("--hand", type=_arg(_hand_arg, "hand"), default="dexhand",
+                   metavar="{" + ",".join(HANDS) + ",PATH}",
                    help="the hand (mjxgrasp.model.hands: dexhand, the default, the paper's "
                         "five-finger DexHand v2 layout; fourfinger, a thumb and three fingers "
-                        "in the Allegro / LEAP layout, opposition grasp only)")
+                        "in the Allegro / LEAP layout, opposition grasp only; or your own "
+                        "hand's MJCF or table JSON, from python -m mjxgrasp.hand table: "
+                        "docs/hands.md)")
     p.add_argument("--object", type=_arg(_object_arg, "object"), default="box",
                    metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
                    help="the object (mjxgrasp.model.objects; default box): for a cylinder or capsule "
@@ -270,6 +274,15 @@ def _size_arg(text: str):
     return parse_size_token(text)
 
 
+def _hand_arg(text: str) -> str:
+    """--hand: a shipped hand's name, or a hand MJCF / table file (checked to exist)."""
+    if text in HANDS:
+        return text
+    if not Path(text).is_file():
+        raise ValueError(f"{text!r} is neither a shipped hand ({', '.join(HANDS)}) nor a file")
+    return str(Path(text).resolve())
+
+
 def _object_arg(text: str) -> str:
     """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
     if text not in SHAPES:
@@ -319,7 +332,7 @@ def resolve(args: argparse.Namespace) -> dict:
     if args.first_seed + n_seeds > 2**31:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
     seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
-    hand = HANDS[getattr(args, "hand", "dexhand")][1]
+    hand = hand_of(getattr(args, "hand", "dexhand"))
     strategy = args.strategy or preset.get("strategy", "thumb_over")
     if args.strategy is None and strategy not in hand.strategies:
         strategy = hand.default_strategy  # the hand's own grasp (fourfinger: opposition)
@@ -338,7 +351,8 @@ def resolve(args: argparse.Namespace) -> dict:
         cfg = cfg.replace(rolling_friction=args.rolling_friction)
     if args.mass is not None:
         cfg = cfg.replace(object_mass=args.mass)
+    cfg = judged_config(cfg, hand)  # a hand of fewer fingers than the check's contacts
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
                 batch_size=args.batch_size or preset["batch_size"],
                 out=args.out if args.out is not None else default_out_dir(), object=kind,
-                scale=getattr(args, "scale", 1.0), hand=hand.name)
+                scale=getattr(args, "scale", 1.0), hand=hand.key)

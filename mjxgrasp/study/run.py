@@ -165,7 +165,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         meta["object"] = _object_key(scene)
     hand = getattr(scene, "hand", None)  # None: a stand-in scene (tests' fakes)
     if hand is not None and hand.name != "dexhand":  # so is a DexHand study's
-        meta["hand"] = hand.name
+        meta["hand"] = getattr(hand, "key", hand.name)  # a user's hand: its table file
     if extra_meta:
         meta.update(extra_meta)
     # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
