@@ -155,3 +155,24 @@ def test_it_holds_the_boxes_it_spans_and_fails_the_one_it_cannot(held):
     assert res["q1"][3] == 0 and res["object_rise"][3] < 0.01
     assert check.agreement == 1.0, check.summary()  # MuJoCo C's replay gives the same verdicts
     assert check.max_object_deviation < 0.005, check.deviation
+
+
+@pytest.mark.slow
+def test_the_sweep_runs_with_its_table(table, tmp_path):
+    """python -m mjxgrasp.sweep --hand PATH end to end: the study, the engine check, the phase
+    strips and per-finger columns named by the hand's fingers."""
+    from mjxgrasp.report.results import read_results
+    from mjxgrasp.sweep import main
+
+    out = tmp_path / "sweep"
+    assert main(["--hand", str(table[0].mjcf), "--impl", "c", "--mujoco-friction",
+                 "--sizes", "0.05,0.12,0.15", "0.17,0.12,0.15", "--seeds", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    rows = read_results(out)
+    assert {"total_movement_left", "total_movement_thumb"} <= set(rows)
+    assert not any(k.endswith("_index") for k in rows)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["hand"] == "three" and s["config"]["min_contacts"] == 3
+    assert s["engine_check"]["agreement"] == 1.0
+    assert list(rows["success"]) == [True, True, False, False]
+    assert len(list((out / "figures").glob("phases_*.png"))) == 2  # a held and a failed one

@@ -115,8 +115,11 @@ def load_hand(hand: str | os.PathLike) -> HandTable:
     if p.suffix == ".json":
         return load_table(p)
     if not p.is_file():
-        raise SceneError(f"hand: no file at {str(p)!r} (a shipped hand's name, a hand table "
-                         ".json or a hand MJCF)")
+        from mjxgrasp.model.hands import HANDS  # noqa: PLC0415
+
+        raise SceneError(f"hand must be one of {tuple(HANDS)} (the shipped hands), a "
+                         f"model.hand.HandTable, a hand table (.json) or a hand MJCF; there is "
+                         f"no file at {str(p)!r}")
     t = table_path(p)
     if not t.is_file():
         raise SceneError(f"hand: {str(p)!r} has no table beside it ({t.name}); build it: "

@@ -20,7 +20,7 @@ from mjxgrasp.errors import SceneError
 @dataclasses.dataclass(frozen=True)
 class OppositionTable:
     """The opposition grasp's wrist and IK start per object thickness w, from an offline MuJoCo
-    C kinematics search (experiments/opposition_table.py): W rows, w increasing."""
+    C kinematics search (model/opposition_search.py): W rows, w increasing."""
 
     w: tuple[float, ...]  # (W,) object thickness along the grasp axis, m
     x: tuple[float, ...]  # (W,) the object centre's x relative to the wrist, m

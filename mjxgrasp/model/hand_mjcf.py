@@ -171,7 +171,7 @@ def hand_from_mjcf(path: str | pathlib.Path, tips, palm: str, opposing: str,
         world x, y, z).
       name: the hand's name (default: the MJCF's model name, else the file's stem).
       pivots: each finger's pitch joint (default: the first of its last three joints).
-      opposition: the opposition grasp's table (opposition_table.build_table; None: none yet).
+      opposition: the opposition grasp's table (opposition_search.build_table; None: none yet).
     Raises SceneError naming what is missing or inconsistent and what the file has.
     """
     m = compile_hand(path)
