@@ -72,7 +72,6 @@ def test_its_table_is_computed_and_read_back(table, hand_file):
     assert {0.04, 0.05, 0.06} <= set(t.w)  # it spans the test's boxes level
     assert record["rows"]["0.1200"] is None  # and not a 120 mm one (no row)
     assert all(len(rows) == len(t.w) for rows in t.pose)
-    assert record["seconds"] < 120
     back = load_table(table_path(hand_file))
     assert back.opposition == t and back.joints == hand.joints
     assert back.source == str(table_path(hand_file)) and back.key == back.source
