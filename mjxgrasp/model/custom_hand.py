@@ -109,15 +109,14 @@ def _fields(hand: HandTable) -> dict:
     return {f: getattr(hand, f) for f in HandTable.__dataclass_fields__}
 
 
-def load_hand(hand: str | os.PathLike) -> HandTable:
-    """A hand from a path: a table file (.json), or a hand MJCF whose table lies beside it."""
+def load_hand(hand: str | os.PathLike, shipped: tuple[str, ...] = ()) -> HandTable:
+    """A hand from a path: a table file (.json), or a hand MJCF whose table lies beside it
+    (shipped: the shipped hands' names, for the message where there is no such file)."""
     p = pathlib.Path(hand)
     if p.suffix == ".json":
         return load_table(p)
     if not p.is_file():
-        from mjxgrasp.model.hands import HANDS  # noqa: PLC0415
-
-        raise SceneError(f"hand must be one of {tuple(HANDS)} (the shipped hands), a "
+        raise SceneError(f"hand must be one of {shipped} (the shipped hands), a "
                          f"model.hand.HandTable, a hand table (.json) or a hand MJCF; there is "
                          f"no file at {str(p)!r}")
     t = table_path(p)
@@ -126,23 +125,6 @@ def load_hand(hand: str | os.PathLike) -> HandTable:
                          f"python -m mjxgrasp.hand table {p} --tips SITE ... --palm BODY "
                          "--opposing FINGER (docs/hands.md)")
     return load_table(t)
-
-
-def hand_of(key: str | os.PathLike) -> HandTable:
-    """The table of a shipped hand's name (model.hands.HANDS) or of a user's hand path
-    (load_hand): what a study's --hand names."""
-    from mjxgrasp.model.hands import HANDS  # noqa: PLC0415 (hands.py's tables import scene data)
-
-    return HANDS[key][1] if str(key) in HANDS else load_hand(key)
-
-
-def judged_config(cfg, hand: HandTable):
-    """cfg for a hand of fewer fingers than cfg.min_contacts: min_contacts its finger count and
-    force-weighted normals (a two-against-one grasp's three unit normals sum to one, so the
-    paper's four-contact, unit-normal check could never pass it); else cfg as it is."""
-    if hand.n_fingers >= cfg.min_contacts:
-        return cfg
-    return cfg.replace(min_contacts=hand.n_fingers, normal_weighting="force")
 
 
 def _element(tag: str, **attrs) -> ET.Element:

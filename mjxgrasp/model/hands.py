@@ -2,24 +2,66 @@
 
     load_scene(hand="fourfinger")        # models/scene_fourfinger.xml with FOURFINGER
     python -m mjxgrasp.sweep --hand fourfinger --strategy opposition
+
+A user's own hand is named by its MJCF or table file instead (docs/hands.md, custom_hand.py).
 """
 
+import os
+import pathlib
+
 from mjxgrasp.config import GRASP_STRATEGIES
+from mjxgrasp.model.custom_hand import load_hand
 from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.fourfinger import FOURFINGER
 
 HANDS = {"dexhand": ("scene.xml", DEXHAND), "fourfinger": ("scene_fourfinger.xml", FOURFINGER)}
 
 
+def hand_of(key: str | os.PathLike):
+    """The HandTable of a shipped hand's name or of a user's hand file (custom_hand.load_hand):
+    what --hand names."""
+    return HANDS[key][1] if str(key) in HANDS else load_hand(key, tuple(HANDS))
+
+
+def hand_arg(text: str) -> str:
+    """--hand's value: a shipped hand's name, or a hand MJCF / table file as an absolute path
+    (ValueError if it is neither)."""
+    if text in HANDS:
+        return text
+    if not pathlib.Path(text).is_file():
+        raise ValueError(f"{text!r} is neither a shipped hand ({', '.join(HANDS)}) nor a file")
+    return str(pathlib.Path(text).resolve())
+
+
+def judged_config(cfg, hand):
+    """cfg for a hand of fewer fingers than cfg.min_contacts: min_contacts its finger count and
+    force-weighted normals (a two-against-one grasp's three unit normals sum to one, so the
+    paper's four-contact, unit-normal check could never pass it); else cfg as it is."""
+    if hand.n_fingers >= cfg.min_contacts:
+        return cfg
+    return cfg.replace(min_contacts=hand.n_fingers, normal_weighting="force")
+
+
+def _hand_type(text: str) -> str:
+    import argparse  # noqa: PLC0415
+
+    try:
+        return hand_arg(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def add_hand_arguments(parser) -> None:
     """--hand and --strategy on an argparse parser (the render and crosscheck commands);
     hand_strategy(args) then gives the strategy to run."""
-    parser.add_argument("--hand", default="dexhand", choices=tuple(HANDS),
-                        help="the hand (mjxgrasp.model.hands; default dexhand)")
+    parser.add_argument("--hand", default="dexhand", type=_hand_type,
+                        metavar="{" + ",".join(HANDS) + ",PATH}",
+                        help="the hand (mjxgrasp.model.hands; default dexhand), or a hand "
+                             "MJCF / table file (docs/hands.md)")
     parser.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
                         help="grasp strategy (default: thumb_over, or the hand's only one)")
 
 
 def hand_strategy(args) -> str:
     """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
-    return args.strategy or HANDS[args.hand][1].default_strategy
+    return args.strategy or hand_of(args.hand).default_strategy

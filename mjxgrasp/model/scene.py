@@ -133,7 +133,7 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     the same scene twice returns the same object and reuses its compiled functions.
     """
     if isinstance(hand, (str, os.PathLike)) and str(hand) not in HANDS:
-        hand = load_hand(hand)  # a hand table file, or a hand MJCF with its table beside it
+        hand = load_hand(hand, tuple(HANDS))  # a table file, or a hand MJCF with one beside it
     if isinstance(hand, HandTable) and hand.mjcf is not None and path is None:
         path = scene_file(hand)  # the project's table, object and lights around the hand
     if isinstance(hand, str):

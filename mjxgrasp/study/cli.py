@@ -11,8 +11,7 @@ import numpy as np
 
 from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
-from mjxgrasp.model.custom_hand import hand_of, judged_config
-from mjxgrasp.model.hands import HANDS
+from mjxgrasp.model.hands import HANDS, hand_arg, hand_of, judged_config
 from mjxgrasp.model.objects import MESHES, NOMINAL, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import (
     parse_float,
@@ -151,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
-    p.add_argument("--hand", type=_arg(_hand_arg, "hand"), default="dexhand",
+    p.add_argument("--hand", type=_arg(hand_arg, "hand"), default="dexhand",
                    metavar="{" + ",".join(HANDS) + ",PATH}",
                    help="the hand (mjxgrasp.model.hands: dexhand, the default, the paper's "
                         "five-finger DexHand v2 layout; fourfinger, a thumb and three fingers "
@@ -272,15 +271,6 @@ def _size_arg(text: str):
     if "=" in text and not text.strip().startswith("grid:"):
         return text
     return parse_size_token(text)
-
-
-def _hand_arg(text: str) -> str:
-    """--hand: a shipped hand's name, or a hand MJCF / table file (checked to exist)."""
-    if text in HANDS:
-        return text
-    if not Path(text).is_file():
-        raise ValueError(f"{text!r} is neither a shipped hand ({', '.join(HANDS)}) nor a file")
-    return str(Path(text).resolve())
 
 
 def _object_arg(text: str) -> str:
