@@ -175,3 +175,32 @@ def test_the_sweep_runs_with_its_table(table, tmp_path):
     assert s["engine_check"]["agreement"] == 1.0
     assert list(rows["success"]) == [True, True, False, False]
     assert len(list((out / "figures").glob("phases_*.png"))) == 2  # a held and a failed one
+
+
+def test_the_shipped_example_and_its_table_agree():
+    """examples/threefinger_hand.xml (docs/hands.md) and the table beside it are current: the
+    table loads (the MJCF's hash matches) and the search gives it again."""
+    import pathlib
+
+    example = pathlib.Path(__file__).resolve().parents[1] / "examples" / "threefinger_hand.xml"
+    shipped = load_table(table_path(example))
+    fresh, _ = build_hand_table(example, tips=TIPS, palm="palm", opposing="thumb")
+    assert shipped.opposition == fresh.opposition and shipped.joints == fresh.joints
+
+
+def test_a_hand_with_its_own_keyframe_is_refused(tmp_path):
+    path = hand_xml(tmp_path / "key.xml")
+    path.write_text(path.read_text().replace(
+        "</mujoco>", '<keyframe><key name="k" qpos="0 0 0.3 0 0 0 0 0 0 0 0 0"/></keyframe>'
+                     "</mujoco>"))
+    hand = mg.hand_from_mjcf(path, tips=TIPS, palm="palm", opposing="thumb")
+    with pytest.raises(SceneError, match="keyframes of its own"):
+        mg.load_scene(hand=hand)
+
+
+def test_the_sweep_refuses_a_hand_that_is_no_file(capsys):
+    from mjxgrasp.sweep import main
+
+    with pytest.raises(SystemExit):
+        main(["--hand", "no_such_hand.xml", "--no-progress"])
+    assert "neither a shipped hand" in capsys.readouterr().err
