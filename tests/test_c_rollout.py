@@ -82,6 +82,32 @@ def test_thread_count_does_not_change_results(scene, batches):
     assert np.all(one["force_margin"][~one["lift_passed"]] == 0)
 
 
+def test_a_filled_contact_sensor_reruns_the_world_with_more_slots(scene, batches, monkeypatch):
+    """Contact sensors report a fixed number of contacts; a world whose sensor fills is run
+    again with twice as many, so what it reports is every contact: with one slot a sensor (a
+    finger's two links touching fill it) the results are those of the default."""
+    from mjxgrasp.sim import c_world
+
+    b = batches("mixed")
+    sizes, seeds = b["sizes"][:4], b["seeds"][:4]
+    cfg = b["cfg"].replace(impl="c", force_test=False, c_threads=1)
+    reruns = []
+    run = c_world.World._run
+
+    def counted(self, m):
+        reruns.append(c_world.Layout.of(scene, m).slots)
+        return run(self, m)
+
+    monkeypatch.setattr(c_world.World, "_run", counted)
+    ref = mg.evaluate_grasp(scene, sizes, seeds, cfg).to_numpy()
+    monkeypatch.setattr(c_world, "FIRST_SLOTS", 1)
+    reruns.clear()
+    one = mg.evaluate_grasp(scene, sizes, seeds, cfg).to_numpy()
+    assert max(reruns) > 1  # some world filled a one-contact sensor and ran again
+    for k in ref:
+        np.testing.assert_allclose(one[k], ref[k], rtol=1e-6, atol=1e-9, err_msg=k)
+
+
 def test_a_diverging_world_is_flagged(scene):
     """A push far beyond what the hand holds flings the box faster than rollout.MAX_SPEED:
     that world is diverged (failure 'diverged'), the other is not."""

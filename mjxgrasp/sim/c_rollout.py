@@ -32,10 +32,9 @@ from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.c_world import World, add_sensors
+from mjxgrasp.sim.c_world import FIRST_SLOTS, World, add_sensors
 
 N_SLOTS = 16  # hand-object contact slots of the judged grasp (more are kept: rounded up by 16)
-WORLD_SLOTS = 8  # contacts a contact sensor of a finger reports at first (doubled if filled)
 
 
 def resolve_threads(cfg: GraspConfig) -> int:
@@ -151,8 +150,8 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     keys = world_model_keys(scene, cfg, size)
     models, lock = {}, threading.Lock()
 
-    def model(key, slots=WORLD_SLOTS):
-        """The MjModel of a world key with `slots` contact slots a sensor (built once)."""
+    def model(key, slots=FIRST_SLOTS):
+        """The MjModel of a world key with `slots` contacts a contact sensor (built once)."""
         with lock:
             if (key, slots) not in models:
                 models[key, slots] = c_model(

@@ -31,6 +31,7 @@ _CONTACT_DATA = sum(1 << int(f) for f in (_FIELDS.mjCONDATA_FOUND, _FIELDS.mjCON
                                            _FIELDS.mjCONDATA_DIST, _FIELDS.mjCONDATA_POS,
                                            _FIELDS.mjCONDATA_NORMAL))
 _SLOT = 11
+FIRST_SLOTS = 8  # contacts a contact sensor reports at first; a world that fills one reruns
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # mujoco.rollout's state: time, qpos, qvel, ...
 _START = _STATE | mujoco.mjtState.mjSTATE_WARMSTART | mujoco.mjtState.mjSTATE_CTRL
@@ -166,10 +167,12 @@ class World:
         self.scene, self.cfg, self.model, self.x, self.record = scene, cfg, model, inputs, record
         self.tl = ro.Timeline.of(cfg)
 
-    def run(self, slots: int = 8) -> dict:
+    def run(self, slots: int | None = None) -> dict:
         """Step the world through the protocol (and the force test); returns dict(state: the
         carry's fields rollout.verdicts reads, traj: fingertips over close and settle, record:
-        the replay's inputs or None, force: (margin, passed) under cfg.force_test)."""
+        the replay's inputs or None, force: (margin, passed) under cfg.force_test). slots:
+        contacts per contact sensor (None: FIRST_SLOTS), doubled until none is filled."""
+        slots = slots or FIRST_SLOTS
         while True:
             try:
                 return self._run(self.model(slots))
