@@ -18,7 +18,8 @@ JAX's CPU lowering rules of those three primitives for the whole process (JAX ha
 switch for them); programs for other backends, and every other primitive, are untouched.
 
 `import mjxgrasp` calls apply() once. MJXGRASP_CPU_LAPACK=1 (set before the import) skips it and
-keeps the LAPACK kernels. What the import changes is described in docs/import_effects.md and
+keeps the LAPACK kernels. The private JAX functions it replaces are reached through
+mjxgrasp/mjx_compat.py. What the import changes is described in docs/import_effects.md and
 checked by tests/test_import_effects.py.
 """
 
@@ -57,14 +58,9 @@ def apply(version: tuple[int, ...] | None = None) -> bool:
         return True
     if not needed(version):
         return False
-    from jax._src.interpreters import mlir  # noqa: PLC0415
-    from jax._src.lax import linalg  # noqa: PLC0415
+    from mjxgrasp import mjx_compat  # noqa: PLC0415 (imports jax)
 
-    mlir.register_lowering(linalg.cholesky_p, linalg._cholesky_lowering, platform="cpu")
-    mlir.register_lowering(linalg.triangular_solve_p, linalg._triangular_solve_lowering,
-                           platform="cpu")
-    mlir.register_lowering(linalg.lu_p, mlir.lower_fun(linalg._lu_python, multiple_results=True),
-                           platform="cpu")
+    mjx_compat.register_lapack_free_cpu_lowerings()
     _applied = True
     _log.debug("mjxgrasp: replaced JAX's CPU lowerings of %s with LAPACK-free ones for this "
                "process (jaxlib %s < %s: its LAPACK kernels can deadlock XLA:CPU's thread pool; "

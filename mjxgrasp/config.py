@@ -67,7 +67,7 @@ class GraspConfig:
     # Defaults sized from what grasps use (issue 14: a mixed batch of boxes 30-120 mm, frictions
     # 0.3-1, masses 0.2-5 kg peaked at 11 active contacts, table ones included, and 68 rows in a
     # world, CPU, 2026-12-15; GraspResult.peak_contacts / peak_rows report them per rollout).
-    warp_contacts: int = 16  # contact slots per world (naconmax = warp_contacts x B); 0: the
+    warp_contacts: int = 16  # contact slots per world (the buffer: warp_contacts x B); 0: the
     # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
     warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
     # 0: as many as impl="jax" allocates (252)

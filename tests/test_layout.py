@@ -2,7 +2,9 @@
 modules small enough to read in one sitting (ast of the source; nothing is imported)."""
 
 import ast
+import io
 import pathlib
+import tokenize
 
 import pytest
 
@@ -103,3 +105,42 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     assert _imports("mjxgrasp.sim.x", src) == {"mjxgrasp.batch.evaluate", "mjxgrasp.viz.render",
                                                "mjxgrasp.metrics.checks"}
     assert len(_upward({"mjxgrasp.sim.x": src})) == 2  # the two above sim; metrics is below
+
+
+
+# Private internals of MJX, MuJoCo Warp and JAX: names only mjxgrasp/mjx_compat.py may use (as
+# code: comments and strings are not read)
+PRIVATE_NAMES = {"_impl", "_src", "collision_driver", "naconmax", "naccdmax"}
+PRIVATE_PREFIXES = ("contact__", "efc__")
+COMPAT = "mjxgrasp.mjx_compat"
+
+
+def _private_uses(path: pathlib.Path) -> list[tuple[int, str]]:
+    """(line, name) of every private name the source uses as code."""
+    toks = tokenize.generate_tokens(io.StringIO(path.read_text()).readline)
+    return [(t.start[0], t.string) for t in toks if t.type == tokenize.NAME and (
+        t.string in PRIVATE_NAMES or t.string.startswith(PRIVATE_PREFIXES))]
+
+
+def test_only_the_adapter_touches_mjx_internals():
+    bad = [f"{n}:{line}: {word}" for n, p in MODULES.items() if n != COMPAT
+           for line, word in _private_uses(p)]
+    assert not bad, "\n".join(bad)
+    assert _private_uses(MODULES[COMPAT])  # the adapter is where they are
+
+
+def test_the_adapter_sits_below_its_users():
+    # base level: every package (model ... study) and the base helpers may import it
+    assert _level(COMPAT) == (0, "base")
+    users = {n for n, p in MODULES.items() if COMPAT in _imports(n, p)}
+    assert {"mjxgrasp.sim.warp_backend", "mjxgrasp.sim.contacts", "mjxgrasp.batch.multihost",
+            "mjxgrasp._cpu_linalg"} <= users
+    # it imports nothing of mjxgrasp, so no module can reach it through a cycle
+    assert _imports(COMPAT, MODULES[COMPAT]) == set()
+
+
+def test_the_internals_check_sees_a_private_field(tmp_path):
+    src = tmp_path / "m.py"
+    src.write_text("x = d._impl.contact__geom  # _impl in a comment is fine\n"
+                   "s = '_src'\nfrom jax._src import distributed\n")
+    assert _private_uses(src) == [(1, "_impl"), (1, "contact__geom"), (3, "_src")]

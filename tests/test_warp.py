@@ -105,7 +105,7 @@ def _worlds(scene, heights, naconmax, hand_slots=None):
     (0.105 rests on it) it has no hand contacts, raised into the open hand it has some."""
     m = wb.warp_model(scene)
     d0 = wb.empty_data(scene, naconmax, 252)
-    cap = wb.Capacity(nworld=len(heights), naconmax=naconmax, njmax=252,
+    cap = wb.Capacity(nworld=len(heights), contact_slots=naconmax, njmax=252,
                       hand_slots=hand_slots or wb.capacity(scene, 1).hand_slots)
     q = jnp.asarray(scene.home_qpos, jnp.float32)
     oz = scene.object_qpos + 2

@@ -96,9 +96,9 @@ def barrier(name: str, timeout_s: float) -> None:
     """
     if process_info()[1] == 1:
         return
-    from jax._src import distributed
+    from mjxgrasp.mjx_compat import coordination_client  # noqa: PLC0415
 
-    client = getattr(distributed.global_state, "client", None)
+    client = coordination_client()
     if client is not None and hasattr(client, "wait_at_barrier"):
         client.wait_at_barrier(name, int(timeout_s * 1000))
     else:

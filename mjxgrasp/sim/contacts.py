@@ -9,6 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
+from mjxgrasp import mjx_compat
+
 from mjxgrasp.model.scene import Scene
 
 
@@ -45,19 +47,20 @@ def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None,
     pyramidal (m.opt.cone; physics profile "point"), which changes how the normal force is read.
     """
     if slots is None:
-        c = d._impl.contact
+        c = mjx_compat.jax_contact(d)
         geom, dist, frame, pos = c.geom, c.dist, c.frame, c.pos
         adr, dim = np.asarray(c.efc_address), np.asarray(c.dim)
         live = True
     else:
-        i = d._impl
+        i = mjx_compat.warp_contacts(d)
         j = jnp.maximum(slots, 0)
-        geom, dist = i.contact__geom[j], i.contact__dist[j]
-        frame, pos = i.contact__frame[j], i.contact__pos[j]
-        adr = i.contact__efc_address[j, 0]  # the first row: efc rows are per world
-        dim = i.contact__dim[j]
+        geom, dist = i.geom[j], i.dist[j]
+        frame, pos = i.frame[j], i.pos[j]
+        adr = i.efc_address[j, 0]  # the first row: efc rows are per world
+        dim = i.dim[j]
         live = slots >= 0
-    efc_force = d._impl.efc_force if slots is None else d._impl.efc__force
+    efc_force = (mjx_compat.jax_efc_force(d) if slots is None
+                 else mjx_compat.warp_rows(d).force)
     geom_finger = jnp.asarray(scene.geom_finger)
     g1, g2 = geom[:, 0], geom[:, 1]
     obj = scene.object_geom

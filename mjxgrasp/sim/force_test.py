@@ -37,7 +37,8 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
     failed; under "paper" the object is on the table, which takes part (a push down always holds).
 
     Under impl="warp" (`sim`) the six copies of a world are six MJX-Warp worlds: they step in
-    Data with 6 x naconmax contact slots, each with its own copy of the world's object fields.
+    Data with 6 x Capacity.contact_slots contact slots, each with its own copy of the world's
+    object fields.
     Returns dict(force_margin (6,) N, wrench_test_passed () bool[, force_overflow () bool: a
     copy overflowed a buffer, under warp]).
     """
@@ -51,7 +52,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
         extra = {}
     else:
         n = len(DIRECTION_VECTORS)
-        d = empty_data(scene, n * sim.cap.naconmax, sim.cap.njmax).replace(**state)
+        d = empty_data(scene, n * sim.cap.contact_slots, sim.cap.njmax).replace(**state)
         m6, axes = tile_fields(m, BATCHED_FIELDS, n)
         margin, passed, over = force_test(m6, d, *args, model_axes=axes,
                                           overflow_fn=buffer_overflow, freeze_fn=freeze_state)

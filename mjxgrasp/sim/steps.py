@@ -8,6 +8,7 @@ import dataclasses
 import jax.numpy as jnp
 from mujoco import mjx
 
+from mjxgrasp import mjx_compat
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.warp_backend import (
     WarpSim,
@@ -26,7 +27,7 @@ class JaxSteps:
         return mjx.make_data(m)
 
     def slots(self, d0: mjx.Data) -> int:
-        return d0._impl.contact.dist.shape[0]
+        return mjx_compat.jax_contact(d0).dist.shape[0]
 
     def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
         # kinematics only: mjx.step recomputes everything else from the state, and a full
@@ -52,7 +53,7 @@ class WarpSteps:
     sim: WarpSim
 
     def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
-        return empty_data(scene, self.sim.cap.naconmax, self.sim.cap.njmax)
+        return empty_data(scene, self.sim.cap.contact_slots, self.sim.cap.njmax)
 
     def slots(self, d0: mjx.Data) -> int:
         return self.sim.cap.hand_slots

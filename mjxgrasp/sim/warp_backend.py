@@ -7,13 +7,11 @@ and per-world object fields (scene.batch_models works on either).
 
 Two things differ from MJX-JAX inside the vmapped per-world function:
   * Contacts are not per world. MJX-Warp writes the contacts of all B worlds into one buffer of
-    `naconmax` slots (d._impl.contact__*, unbatched under vmap, `nacon` of them in use, each
-    tagged with contact__worldid). `world_contacts` sorts that buffer by world once per step
-    (unbatched: computed once for all worlds) and each world then gathers its own K slots
-    through its world index, so a step costs O(naconmax log naconmax + B K), not O(B naconmax).
-    Constraint rows (efc_*) are per world, njmax of them.
-  * Buffers can overflow: more contacts than naconmax, rows than njmax (MJX-Warp then drops
-    contacts or rows and sets bits of the per-world d._impl.overflow), or more hand-object
+    Capacity.contact_slots slots (mjx_compat.warp_contacts: unbatched under vmap, `nacon` of
+    them in use, each tagged with its world). `world_contacts_rows` finds a world's own through
+    its constraint rows, which are per world (njmax of them).
+  * Buffers can overflow: more contacts than the buffer's slots, rows than njmax (MJX-Warp then
+    drops contacts or rows and sets the world's overflow bits), or more hand-object
     contacts in a world than the K slots gathered (`buffer_overflow`, WorldContacts.truncated);
     the rollout reports such a world in GraspResult.overflow and as diverged.
 Data fields without a per-world batch dimension (contacts) must never get one: merge Data with
@@ -30,11 +28,12 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
+from mjxgrasp import mjx_compat
 from mjxgrasp.errors import BackendError
 from mjxgrasp.model.scene import Scene
 
 # MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
-# njmax_nnz, broadphase and narrowphase > naconmax, CCD > naccdmax). The solver's iteration
+# njmax_nnz, broadphase and narrowphase or CCD beyond the contact slots). The solver's iteration
 # limits (ITERATIONS, LS_ITERATIONS) also set bits; they are not overflows of a buffer.
 OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
 
@@ -75,41 +74,36 @@ def warp_model(scene: Scene, physics: str = "paper") -> mjx.Model:
         m = mjx.put_model(physics_mj_model(scene, physics), impl="warp",
                           device=jax.local_devices()[0])
     # No printf from the kernels (once per world and step on a GPU): overflows are read from
-    # d._impl.overflow and reported per rollout; the solver's iteration limits are not errors.
-    return m.replace(opt=m.opt.replace(_impl=m.opt._impl.replace(warn_overflow=0)))
+    # the Data and reported per rollout; the solver's iteration limits are not errors.
+    return mjx_compat.silence_overflow_warnings(m)
 
 
 @functools.lru_cache(maxsize=8)
 def _contact_pairs(scene: Scene) -> tuple[int, int]:
     """(all contact slots, hand-object slots) that MJX-JAX allocates for the scene: each geom
     pair its collision function's most contacts (a pair MJX-JAX has no function for, such as
-    a cylinder and a box, MJX's largest count, _MAX_NCON)."""
-    from mujoco.mjx._src import collision_driver as cd  # noqa: PLC0415
-
-    m, obj = scene.mj_model, scene.object_geom
+    a cylinder and a box, MJX's largest count)."""
+    obj = scene.object_geom
     n_all = n_hand = 0
-    for key, pairs in cd._geom_groups(m).items():
-        fn = cd._COLLISION_FUNC.get(key.types)
-        ncon = fn.ncon if fn is not None else cd._MAX_NCON
-        for g1, g2, _ in pairs:
-            n_all += ncon
-            other = g2 if g1 == obj else g1
-            if obj in (g1, g2) and scene.geom_finger[other] >= 0:
-                n_hand += ncon
+    for g1, g2, ncon in mjx_compat.pair_contacts(scene.mj_model):
+        n_all += ncon
+        other = g2 if g1 == obj else g1
+        if obj in (g1, g2) and scene.geom_finger[other] >= 0:
+            n_hand += ncon
     return n_all, n_hand
 
 
 @functools.lru_cache(maxsize=8)
 def _default_njmax(scene: Scene) -> int:
     with jax.ensure_compile_time_eval():
-        return int(mjx.make_data(scene.mjx_model)._impl.efc_force.shape[0])
+        return int(mjx_compat.jax_efc_force(mjx.make_data(scene.mjx_model)).shape[0])
 
 
 class Capacity(NamedTuple):
     """Static buffer sizes of one compiled batch of `nworld` worlds."""
 
     nworld: int  # worlds per warp call (per device)
-    naconmax: int  # contact slots shared by all worlds
+    contact_slots: int  # contact buffer slots shared by all worlds
     njmax: int  # constraint rows per world
     hand_slots: int  # K: hand-object contacts gathered per world per step
 
@@ -121,19 +115,18 @@ def capacity(scene: Scene, nworld: int, contacts_per_world: int = 0, njmax: int 
     per = contacts_per_world or n_all
     # a world with more hand-object contacts than it has slots on average is truncated and
     # reported (WorldContacts.truncated), never silently cut
-    return Capacity(nworld=int(nworld), naconmax=int(per) * int(nworld),
+    return Capacity(nworld=int(nworld), contact_slots=int(per) * int(nworld),
                     njmax=int(njmax or _default_njmax(scene)), hand_slots=min(n_hand, int(per)))
 
 
 def template_data(mj_model: mujoco.MjModel, njmax: int) -> mjx.Data:
     """MJX-Warp Data of `mj_model` with one contact slot and `njmax` rows (grow_contacts makes
     the slots), on this process's first local device."""
-    # One contact slot: the naconmax-sized fields are broadcast from it inside the trace
+    # One contact slot: the buffer-sized fields are broadcast from it inside the trace
     # (`empty_data`), so no buffer of B-dependent size is ever a constant of the program.
     require_warp()
     with jax.ensure_compile_time_eval():
-        return mjx.make_data(mj_model, impl="warp", naconmax=1, njmax=njmax,
-                             device=jax.local_devices()[0])
+        return mjx_compat.warp_make_data(mj_model, njmax, jax.local_devices()[0])
 
 
 @functools.lru_cache(maxsize=16)
@@ -141,24 +134,13 @@ def _template(scene: Scene, njmax: int) -> mjx.Data:
     return template_data(scene.mj_model, njmax)
 
 
-def empty_data(scene: Scene, naconmax: int, njmax: int) -> mjx.Data:
-    """Fresh MJX-Warp Data (the model's qpos0) with `naconmax` contact slots for all worlds
-    and `njmax` constraint rows per world; per-world fields have no batch dimension."""
-    return grow_contacts(_template(scene, njmax), naconmax)
+def empty_data(scene: Scene, contact_slots: int, njmax: int) -> mjx.Data:
+    """Fresh MJX-Warp Data (the model's qpos0) with `contact_slots` contact slots for all
+    worlds and `njmax` constraint rows per world; per-world fields have no batch dimension."""
+    return mjx_compat.grow_contacts(_template(scene, njmax), contact_slots)
 
 
-def grow_contacts(t: mjx.Data, naconmax: int) -> mjx.Data:
-    """MJX-Warp Data `t` made with one contact slot, its contact fields broadcast to
-    `naconmax` slots inside the trace."""
-    from mujoco.mjx._src.types import tree_path_to_attr_str  # noqa: PLC0415
-
-    def grow(path, x):
-        if tree_path_to_attr_str(path).startswith("contact__") and x.shape[:1] == (1,):
-            return jnp.broadcast_to(x, (naconmax,) + x.shape[1:])
-        return x
-
-    d = jax.tree_util.tree_map_with_path(grow, t)
-    return d.replace(_impl=d._impl.replace(naconmax=int(naconmax), naccdmax=int(naconmax)))
+grow_contacts = mjx_compat.grow_contacts
 
 
 # What the next step is computed from: a world frozen in these stays at its last finite state.
@@ -197,11 +179,11 @@ def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -
     The sort by world runs on the unbatched contact buffer, so under vmap it is computed once
     for all worlds; only the final gathers (K per world) are batched.
     """
-    i = d._impl
-    n = cap.naconmax
-    hand = _hand_object(scene, i.contact__geom[:, 0], i.contact__geom[:, 1])
+    i = mjx_compat.warp_contacts(d)
+    n = cap.contact_slots
+    hand = _hand_object(scene, i.geom[:, 0], i.geom[:, 1])
     live = jnp.arange(n) < jnp.minimum(i.nacon[0], n)
-    key = jnp.where(live & hand & (i.contact__dist < 0), i.contact__worldid, cap.nworld)
+    key = jnp.where(live & hand & (i.dist < 0), i.worldid, cap.nworld)
     order = jnp.argsort(key, stable=True).astype(jnp.int32)
     ranks = jnp.arange(cap.nworld, dtype=key.dtype)
     start = jnp.searchsorted(key[order], ranks, side="left").astype(jnp.int32)
@@ -222,16 +204,16 @@ def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContac
     """`world_contacts` read through this world's own constraint rows instead of a sort.
 
     MuJoCo Warp gives every active contact (dist < margin - gap, here dist < 0) a contiguous
-    block of its world's efc rows and records the buffer index in efc__id; the block's first
+    block of its world's efc rows and records the buffer index in the rows' id; the block's first
     row is the contact's efc_address[0]. So a world finds its contacts among its njmax rows,
     O(B njmax) for all worlds and no global sort; every contact that has rows is found (one
     whose rows did not fit is an overflow, reported by buffer_overflow). Called per world
     under vmap; the slots are in row order, not buffer order.
     """
-    i = d._impl
+    i = mjx_compat.warp_contacts(d)
     cid, first = _contact_rows(d, cap)
-    hand = _hand_object(scene, i.contact__geom[cid, 0], i.contact__geom[cid, 1])
-    keep = first & hand & (i.contact__dist[cid] < 0)
+    hand = _hand_object(scene, i.geom[cid, 0], i.geom[cid, 1])
+    keep = first & hand & (i.dist[cid] < 0)
     count = jnp.sum(keep, dtype=jnp.int32)
     (idx,) = jnp.nonzero(keep, size=cap.hand_slots, fill_value=-1)
     slots = jnp.where(idx >= 0, cid[jnp.maximum(idx, 0)], -1).astype(jnp.int32)
@@ -241,12 +223,13 @@ def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContac
 def _contact_rows(d: mjx.Data, cap: Capacity):
     """(njmax,) buffer index each efc row refers to, and (njmax,) bool: the row is the first
     row of a contact (one True per contact of this world that has rows)."""
-    i = d._impl
+    r = mjx_compat.warp_rows(d)
     rows = jnp.arange(cap.njmax, dtype=jnp.int32)
-    cid = jnp.clip(i.efc__id, 0, cap.naconmax - 1)
-    typ = i.efc__type
+    cid = jnp.clip(r.id, 0, cap.contact_slots - 1)
+    typ = r.type
     is_contact = functools.reduce(jnp.logical_or, [typ == c for c in _CONTACT_ROW_TYPES])
-    first = is_contact & (rows < i.nefc) & (i.contact__efc_address[cid, 0] == rows)
+    first = is_contact & (rows < r.nefc) & (
+        mjx_compat.warp_contacts(d).efc_address[cid, 0] == rows)
     return cid, first
 
 
@@ -254,13 +237,14 @@ def world_usage(d: mjx.Data, cap: Capacity) -> tuple[jax.Array, jax.Array]:
     """(contacts, rows) this world uses after a step: its active contacts of every pair (table
     included) and its constraint rows; () int32 each, per world under vmap. Their peaks over a
     rollout say how small GraspConfig.warp_contacts / warp_njmax can be."""
-    return jnp.sum(_contact_rows(d, cap)[1], dtype=jnp.int32), d._impl.nefc.astype(jnp.int32)
+    return (jnp.sum(_contact_rows(d, cap)[1], dtype=jnp.int32),
+            mjx_compat.warp_rows(d).nefc.astype(jnp.int32))
 
 
 def buffer_overflow(d: mjx.Data) -> jax.Array:
     """() bool per world: MJX-Warp dropped contacts or constraint rows of this world so far
     (its overflow bits are sticky until the Data is reset)."""
-    return (d._impl.overflow & OVERFLOW_BITS) != 0
+    return (mjx_compat.warp_overflow(d) & OVERFLOW_BITS) != 0
 
 
 def tile_fields(m: mjx.Model, fields, n: int):
