@@ -58,7 +58,7 @@ def physical_study(out: Path, seeds: int) -> dict:
                              torsional_friction=spin,
                              rolling_friction=0.0001 if strategy == "opposition" else spin)
         res = mg.evaluate_grasp(scene, box, np.arange(seeds), cfg)
-        c, _ = flatten_result(res, box, np.arange(seeds))
+        c, _ = flatten_result(res, box, np.arange(seeds), fingers=scene.hand.fingers)
         c.update(strategy=np.full(seeds, strategy), friction=np.full(seeds, mu),
                  mass=np.full(seeds, kg), spin=np.full(seeds, spin))
         for k, v in c.items():

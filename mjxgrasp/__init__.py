@@ -17,20 +17,13 @@ from mjxgrasp import errors
 from mjxgrasp.batch.evaluate import evaluate_grasp
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import (
-    CRACKER_BOX_MASS,
-    CRACKER_BOX_SIZE,
-    FINGER_JOINTS,
-    FINGERS,
-    SIZE_MAX,
-    SIZE_MIN,
-    TIP_SITES,
-)
+from mjxgrasp.constants import CRACKER_BOX_MASS, CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
 from mjxgrasp.grasp.ik import IKResult, solve_ik
 from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
+from mjxgrasp.model.dexhand import FINGERS  # the default hand's finger order
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
 
 __version__ = "0.1.0"
@@ -42,7 +35,6 @@ __all__ = [
     "DEFAULT_CHECKS",
     "Check",
     "register_check",
-    "FINGER_JOINTS",
     "FINGERS",
     "FORCE_DIRECTIONS",
     "GraspConfig",
@@ -52,7 +44,6 @@ __all__ = [
     "SIZE_MAX",
     "SIZE_MIN",
     "Scene",
-    "TIP_SITES",
     "__version__",
     "batch_models",
     "errors",

@@ -14,12 +14,12 @@ from mjxgrasp.errors import ConfigError
 PROTOCOLS = ("lift", "paper")
 IMPLS = ("auto", "jax", "warp", "c")
 FORCE_LAYOUTS = ("auto", "sequential", "parallel")
-PHYSICS = ("paper", "fast", "cold", "point")  # mjxgrasp.model.physics.PROFILES
+PHYSICS = ("paper", "fast", "cold", "point")  # their settings: mjxgrasp.model.physics.PROFILES
 # physics profiles that cannot hold a strategy's grasp (physics.REFUSED_STRATEGIES)
 PHYSICS_STRATEGY_REFUSED = {("point", "thumb_over")}
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
-GRASP_STRATEGIES = ("thumb_over", "opposition")  # mjxgrasp.grasp.planner
+GRASP_STRATEGIES = ("thumb_over", "opposition")  # how each places the hand: grasp.planner
 # Fields that enter the compiled functions as traced values (or not at all: c_threads), not as
 # part of their static key, so that studies over friction and mass reuse one compilation.
 DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_mass",

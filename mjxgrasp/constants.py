@@ -1,21 +1,7 @@
-"""Names and fixed numbers shared by every module (order matters everywhere)."""
-
-FINGERS = ("thumb", "index", "middle", "ring", "pinky")
-
-FINGER_JOINTS = (
-    "thumb_yaw", "thumb_roll", "thumb_pitch", "thumb_flexor", "thumb_dip",
-    *(f"{f}_{j}" for f in FINGERS[1:] for j in ("yaw", "pitch", "flexor", "dip")),
-)
-# Slice of FINGER_JOINTS (and of q arrays of shape (..., 21)) belonging to each finger.
-FINGER_JOINT_SLICES = {
-    "thumb": slice(0, 5),
-    "index": slice(5, 9),
-    "middle": slice(9, 13),
-    "ring": slice(13, 17),
-    "pinky": slice(17, 21),
-}
-TIP_SITES = tuple(f"{f}_tip" for f in FINGERS)
-WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z")
+"""Names and fixed numbers shared by every module, whatever the hand (a hand's own names live
+in its table: model/dexhand.py, model/fourfinger.py)."""
+# the order of an object's extents and of every per-axis column (x = the grasp axis)
+AXES = ("x", "y", "z")
 
 OBJECT = "object"
 

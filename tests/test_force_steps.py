@@ -58,7 +58,7 @@ def layouts(box):
     @jax.jit
     def loop(mu, on):
         s, fs, ys = fst.with_force_steps(scene, cfg, model(mu), T0, Carry(d, jnp.int32(0)),
-                                         inputs, after, lambda s: jnp.array(True), on, 50.0)
+                                         inputs, after, lambda s: jnp.array(True), on)
         return fs.margin, fs.passed, s.n, ys, fs.start
 
     @jax.jit

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.model.dexhand import FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.errors import SceneError
 from mjxgrasp.grasp import planner
 from mjxgrasp.model.dexhand import DEXHAND
@@ -34,7 +34,7 @@ def four():
 def test_the_dexhand_table_is_the_contracts_names():
     assert DEXHAND.fingers == FINGERS and DEXHAND.joint_names == FINGER_JOINTS
     assert DEXHAND.tips == TIP_SITES and DEXHAND.n_joints == 21
-    assert DEXHAND.slices == tuple(FINGER_JOINT_SLICES[f] for f in FINGERS)
+    assert DEXHAND.slices == (slice(0, 5), slice(5, 9), slice(9, 13), slice(13, 17), slice(17, 21))
     assert DEXHAND.opposing_index == 0 and list(DEXHAND.others) == [1, 2, 3, 4]
     np.testing.assert_array_equal(DEXHAND.per_joint(jnp.arange(5.0)),
                                   np.repeat(np.arange(5.0), [5, 4, 4, 4, 4]))

@@ -11,9 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.constants import FINGER_JOINT_SLICES, FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.model.dexhand import DEXHAND, FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.model.finger_kinematics import read_chains, tip_kinematics
 from mjxgrasp.grasp import ik
 from mjxgrasp.grasp.ik import IKResult, fingertip_fn, solve_ik
@@ -119,7 +118,7 @@ def test_jacobian_matches_mj_jacsite(scene):
             np.testing.assert_allclose(jac[i, k], want, atol=JAC_TOL, err_msg=f"tip {k} q {i}")
             # each tip depends only on its own finger's joints
             other = np.ones(21, bool)
-            other[FINGER_JOINT_SLICES[FINGERS[k]]] = False
+            other[DEXHAND.slices[k]] = False
             assert np.all(jac[i, k][:, other] == 0)
     print(f"Jacobian max error vs mj_jacSite: {worst:.3g}")
 
@@ -147,7 +146,7 @@ def test_finger_kinematics_match_mujoco_c(scene):
         worst_p = max(worst_p, np.abs(p[i] - d.site_xpos[scene.tip_site]).max())
         for k, s in enumerate(scene.tip_site):
             mujoco.mj_jacSite(m, d, jacp, None, s)
-            sl = FINGER_JOINT_SLICES[FINGERS[k]]
+            sl = DEXHAND.slices[k]
             want = jacp[:, scene.finger_dof[sl]]
             np.testing.assert_allclose(jac[i, k][:, sl], want, atol=FK_TOL, rtol=0,
                                        err_msg=f"tip {k} q {i}")

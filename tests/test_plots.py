@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.report.plots import make_all, plot_success_vs_size
 from mjxgrasp.report.results import ResultsWriter, read_results
 
@@ -34,7 +35,7 @@ def synthetic(sizes, seeds, t=20, trajectory=True):
 def folder(path, grid, n_seeds=15, trajectory=True):
     sizes = np.array([s for s in grid for _ in range(n_seeds)], dtype=np.float64)
     seeds = np.tile(np.arange(n_seeds), len(grid))
-    w = ResultsWriter(path)
+    w = ResultsWriter(path, fingers=FINGERS)
     w.write_chunk(synthetic(sizes, seeds, trajectory=trajectory), sizes, seeds)
     w.finalize()
     return path

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.report.columns import finger_array, finger_axis_array, flatten_result
-from mjxgrasp.constants import FINGERS
+from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.report.tables import PAPER_TABLE1
 from mjxgrasp.report.results import (
     ResultsWriter, format_summary, read_results, read_trajectories, summarize, write_json, write_table1,
@@ -65,7 +65,7 @@ def study(n_seeds=20):
 
 
 def run(out, sizes, seeds, batch, resume=False, padded=False):
-    w = ResultsWriter(out, resume=resume)
+    w = ResultsWriter(out, resume=resume, fingers=FINGERS)
     todo = ~w.is_done(sizes, seeds)
     sizes, seeds = sizes[todo], seeds[todo]
     for i in range(0, len(seeds), batch):
@@ -82,11 +82,11 @@ def run(out, sizes, seeds, batch, resume=False, padded=False):
 def test_round_trip(tmp_path):
     sizes, seeds = study(7)
     res = fake_eval(sizes, seeds)
-    w = ResultsWriter(tmp_path)
+    w = ResultsWriter(tmp_path, fingers=FINGERS)
     w.write_chunk(res, sizes, seeds)
     w.finalize()
     rows = read_results(tmp_path / "results.csv")
-    cols, arrays = flatten_result(res, sizes, seeds)
+    cols, arrays = flatten_result(res, sizes, seeds, fingers=FINGERS)
     names = list(rows)
     assert names[:4] == ["size_x", "size_y", "size_z", "seed"]
     assert names == list(cols)
@@ -115,15 +115,15 @@ def test_resume_gives_identical_results(tmp_path):
     run(full, sizes, seeds, batch=8).finalize()
 
     part = tmp_path / "part"
-    w = ResultsWriter(part)
+    w = ResultsWriter(part, fingers=FINGERS)
     for i in range(3):  # chunks 1..3 finish, then the run "crashes" before chunk 4
         sl = slice(8 * i, 8 * (i + 1))
         w.write_chunk(fake_eval(sizes[sl], seeds[sl]), sizes[sl], seeds[sl])
     (part / "chunks" / ".chunk_00003.csv.123.tmp").write_text("size_x,size_y\n0.0")  # half-written
     del w
     with pytest.raises(FileExistsError):
-        ResultsWriter(part)
-    w = ResultsWriter(part, resume=True)
+        ResultsWriter(part, fingers=FINGERS)
+    w = ResultsWriter(part, resume=True, fingers=FINGERS)
     assert w.n_done == 24
     done = w.done_pairs()
     assert (0.06, 0.158, 0.21, 3) in done and (0.05, 0.158, 0.21, 3) in done
@@ -143,7 +143,7 @@ def test_resume_gives_identical_results(tmp_path):
 
 def test_no_duplicates(tmp_path):
     sizes, seeds = study()
-    w = ResultsWriter(tmp_path)
+    w = ResultsWriter(tmp_path, fingers=FINGERS)
     w.write_chunk(fake_eval(sizes, seeds), sizes, seeds)
     w.write_chunk(fake_eval(sizes[:10], seeds[:10]), sizes[:10], seeds[:10])  # written twice
     # the same sizes as float values a rounding error away still count as the same rollout
@@ -159,7 +159,7 @@ def test_no_duplicates(tmp_path):
 
 
 def test_meta_and_bad_input(tmp_path):
-    w = ResultsWriter(tmp_path, meta={"protocol": "lift", "friction": 1.0})
+    w = ResultsWriter(tmp_path, fingers=FINGERS, meta={"protocol": "lift", "friction": 1.0})
     sizes, seeds = study(2)
     w.write_chunk(fake_eval(sizes, seeds, trajectory=False), sizes, seeds)
     ResultsWriter(tmp_path, resume=True, meta={"protocol": "lift", "friction": 1.0})
@@ -177,7 +177,7 @@ def test_generic_fields(tmp_path):
     sizes, seeds = study(2)
     res = {"success": np.ones(4, bool), "failure": np.array([0, 2, 1, 2]),
            "new_per_finger": np.ones((4, 5)), "pair": np.zeros((4, 2)), "trajectory": np.zeros((4, 3, 5, 3))}
-    cols, arrays = flatten_result(res, sizes, seeds)
+    cols, arrays = flatten_result(res, sizes, seeds, fingers=FINGERS)
     assert {"failure", "new_per_finger_ring", "pair_0", "pair_1"} <= set(cols)
     assert list(arrays) == ["trajectory"]
 
@@ -190,7 +190,7 @@ def strict_json(path):
 
 def test_summary_and_table(tmp_path):
     sizes, seeds = study(30)
-    w = ResultsWriter(tmp_path)
+    w = ResultsWriter(tmp_path, fingers=FINGERS)
     w.write_chunk(fake_eval(sizes, seeds), sizes, seeds)
     w.finalize()
     rows = read_results(tmp_path)

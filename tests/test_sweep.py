@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from mjxgrasp.report.columns import finger_array
-from mjxgrasp.constants import CRACKER_BOX_SIZE, FINGERS
+from mjxgrasp.constants import CRACKER_BOX_SIZE
+from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.report.results import read_results, read_trajectories
 from mjxgrasp.config import GraspConfig

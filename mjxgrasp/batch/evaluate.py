@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import warnings
 
 import jax
@@ -11,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.batch.result import GraspResult
-from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index, place, round_up
+from mjxgrasp.batch.sharding import local_mesh, mesh_size, place
+from mjxgrasp.batching import bucket_size, cpu_chunk, pad_index, plan_chunk
 from mjxgrasp.batch.stages import (
     Ahead,
     compile_ahead,
@@ -34,7 +34,7 @@ from mjxgrasp.sim.world import contact_friction
 
 def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False):
     """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
-    of at most _plan_chunk() worlds per device so that one compiled shape serves every larger
+    of at most batching.plan_chunk worlds per device so that one compiled shape serves every larger
     batch. Each call takes the next rows of every device's block, so the result keeps the
     block layout that the simulation stage is split by. as_numpy: numpy arrays on the host
     (impl c), put together there."""
@@ -56,13 +56,8 @@ def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool
 
 def _plan_rows(n: int, mesh) -> int:
     """Rows of one call of the planning stage for n worlds (_plan's split)."""
-    per, c = n // mesh_size(mesh), _plan_chunk()
+    per, c = n // mesh_size(mesh), plan_chunk(jax.default_backend())
     return per if per <= c or per % c else c
-
-
-def _plan_chunk() -> int:
-    """Worlds per device in one call of the planning stage: 4096 (8 on the CPU backend)."""
-    return 8 if jax.default_backend() == "cpu" else 4096
 
 
 def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
@@ -71,7 +66,7 @@ def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: 
     local devices; returns the outputs of the B real worlds."""
     mesh = local_mesh()
     n_dev = mesh_size(mesh)
-    chunk = _cpu_chunk() * n_dev
+    chunk = cpu_chunk() * n_dev
     if chunk and jax.default_backend() == "cpu" and n > chunk:
         outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls)
                 for i in range(0, size.shape[0], chunk)]
@@ -170,16 +165,6 @@ def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
     return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
 
 
-def _cpu_chunk() -> int:
-    """Worlds per device and call on the CPU backend (MJXGRASP_CPU_CHUNK, default 8; 0: no limit).
-
-    With jax 0.10.2 on a 2-core CPU, executing the compiled rollout for 16 or more worlds per
-    call hung for good right after the compile (every thread in a futex wait; single-threaded
-    Eigen did not help), while 8 worlds never did; so larger CPU batches run as several calls
-    of 8, which costs nothing on a CPU (the worlds run one after another anyway)."""
-    return int(os.environ.get("MJXGRASP_CPU_CHUNK", "8"))
-
-
 def validate_seeds(seeds, batch: int) -> np.ndarray:
     """Check seeds: integers of shape (B,) matching the batch; return int64 numpy."""
     a = np.asarray(seeds)
@@ -262,20 +247,6 @@ def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
             f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity: 38 and 252); they are reported "
             "as diverged (GraspResult.overflow). Raise those settings.",
             RuntimeWarning, stacklevel=3)
-
-
-def bucket_size(b: int, n_devices: int = 1) -> int:
-    """Batch size actually compiled for b worlds split evenly over n_devices: each device gets
-    a power of two >= 8 worlds, or a multiple of 4096.
-
-    Padding to a few bucket sizes keeps recompilation rare when callers vary B. Bucketing per
-    device keeps each device's program one that a single device also runs: a world's result
-    depends on its (size, seed) and on that per-device batch shape (XLA's float rounding), not on
-    how many devices there are.
-    """
-    per = -(-b // n_devices)
-    per = max(8, 1 << (per - 1).bit_length()) if per <= 4096 else round_up(per, 4096)
-    return per * n_devices
 
 
 def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None, *,

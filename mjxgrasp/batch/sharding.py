@@ -19,23 +19,9 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from mjxgrasp.batching import pad_index, round_up  # noqa: F401 (this module's names for them)
+
 DATA_AXIS = "data"
-
-
-def round_up(n: int, multiple: int) -> int:
-    """Smallest multiple of `multiple` (>= 1) that is >= n."""
-    return -(-n // multiple) * multiple
-
-
-def pad_index(b: int, n: int) -> np.ndarray:
-    """(n,) row indices into a batch of b rows: 0..b-1, then padding that repeats real rows.
-
-    Taking the first b rows of a result computed on `x[pad_index(b, n)]` recovers one result
-    per original row, in order; n >= b >= 1.
-    """
-    if b < 1 or n < b:
-        raise ValueError(f"need n >= b >= 1, got b={b}, n={n}")
-    return np.arange(n) % b
 
 
 def local_mesh() -> Mesh | None:

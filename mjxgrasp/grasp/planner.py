@@ -43,12 +43,12 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjxgrasp.config import GraspConfig
+from mjxgrasp.config import GRASP_STRATEGIES, GraspConfig
 from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.model.scene import Scene, mjx_model_of
 
 TOP_GAP = 0.05  # m, palm base (wrist) above the box top
-STRATEGIES = ("thumb_over", "opposition")  # config.GRASP_STRATEGIES
+STRATEGIES = GRASP_STRATEGIES  # the planner's name for them
 
 # --- "opposition"
 OPPOSITION_TILT = np.pi / 4  # rad, the palm turned about world y (fingers down and toward -x)

@@ -30,6 +30,7 @@ import numpy as np
 
 from mjxgrasp.config import PROTOCOLS, GraspConfig
 from mjxgrasp.errors import ConfigError
+from mjxgrasp.metrics import thresholds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +117,7 @@ def register_check(check: Check) -> Check:
 # MuJoCo C's agree on 126 of 128 mixed worlds, issue 16's box included (docs/engine_agreement.md).
 LET_GO = register_check(Check(
     "let_go", "the hand let go of the object after the grasp and caught it again", ("lift",),
-    lambda q, cfg: q["contact_lost_steps"] >= cfg.let_go_steps))
+    lambda q, cfg: thresholds.let_go(cfg, q["contact_lost_steps"])))
 
 
 def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:

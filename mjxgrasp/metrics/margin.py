@@ -30,7 +30,7 @@ float64 MJX (docs/engine_agreement.md).
 The margins are computed in numpy from GraspResult fields, outside the compiled rollout: changing
 the constants recompiles nothing, and no eager JAX operation runs after the rollout (on the CPU
 with jaxlib 0.10.2 one such small dispatch hung after a rollout's compile, see
-evaluate._cpu_chunk).
+batching.cpu_chunk).
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.metrics import thresholds
 
 FRAGILE_MARGIN = 0.1  # |verdict_margin| below this flags the verdict
 # a held object with fewer hand contacts at some step after judging is fragile. Robust holds of
@@ -57,15 +58,15 @@ def verdict_terms(r, cfg: GraspConfig) -> dict:
         return np.where(np.asarray(ok), 1.0, -1.0).astype(np.float32)
 
     count = np.asarray(get("contact_count"))
+    limit = thresholds.displacement_limit(cfg)
     terms = {
         "diverged": boolean(~np.asarray(get("diverged"))),
         "contacts": clip((count - cfg.min_contacts + 0.5) / cfg.min_contacts),
-        "perturbation": clip((cfg.max_displacement - np.asarray(get("max_displacement")))
-                             / cfg.max_displacement),
+        "perturbation": clip((limit - np.asarray(get("max_displacement"))) / limit),
     }
     if cfg.protocol == "lift":
         terms["ik"] = boolean(get("ik_converged"))
-        terms["lift"] = clip((np.asarray(get("object_rise")) - (cfg.lift_height - cfg.max_lift_slip))
+        terms["lift"] = clip((np.asarray(get("object_rise")) - thresholds.lift_floor(cfg))
                              / cfg.max_lift_slip)
     else:
         nsn = get("normal_sum_norm_force" if cfg.normal_weighting == "force" else "normal_sum_norm")

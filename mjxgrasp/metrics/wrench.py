@@ -22,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
+from mjxgrasp.metrics.thresholds import state_ok
+
 FORCE_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 DIRECTION_VECTORS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
                              dtype=np.float64)
@@ -45,7 +47,7 @@ def force_profile(k, steps: int, required, cap):
 
 
 def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array], jax.Array],
-               required, cap, steps: int, slip: float, max_speed: float = 50.0,
+               required, cap, steps: int, slip: float,
                model_axes=None, overflow_fn: Callable[[mjx.Data], jax.Array] | None = None,
                freeze_fn: Callable[[mjx.Data, mjx.Data, jax.Array], mjx.Data] | None = None):
     """Ramp a force on `body` along each of the six DIRECTION_VECTORS, from state `d`.
@@ -57,7 +59,8 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
       required: force (N) the grasp must hold through the hold phase to pass.
       cap: largest force (N) applied; a direction that never slips has margin = cap.
       steps: static length of the test per direction (all six run in parallel).
-      slip: displacement (m) of rel_fn from its start that counts as slipping.
+      slip: displacement (m) of rel_fn from its start that counts as slipping (a state that
+        thresholds.state_ok rejects ends a direction too).
       model_axes: None: `m` is shared by the six copies. Else `m` already holds six copies
         along axis 0 of the fields marked 0 in this in_axes tree (MJX-Warp:
         warp_backend.tile_fields).
@@ -80,8 +83,7 @@ def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array
             dk, margin, slipped = c[:3]
             f = force_profile(k, steps, required, cap).astype(dt)
             d_new = mjx.step(m, dk.replace(xfrc_applied=dk.xfrc_applied.at[body, :3].set(f * u)))
-            ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
-                  & (jnp.max(jnp.abs(d_new.qvel)) < max_speed))
+            ok = state_ok(d_new.qpos, d_new.qvel)
             moved = jnp.linalg.norm(rel_fn(d_new.qpos) - ref)
             slip_now = slipped | ~ok | ~(moved <= slip)
             margin = jnp.where(slip_now, margin, f)

@@ -1,8 +1,15 @@
 """The DexHand v2 layout of models/hand.xml: its table (model/hand.py), every number of it in one
 place (as MuJoCo Playground's leap_hand_constants.py)."""
 
-from mjxgrasp.constants import FINGER_JOINTS, FINGERS, TIP_SITES, WRIST_JOINTS
 from mjxgrasp.model.hand import HandTable, OppositionTable
+
+FINGERS = ("thumb", "index", "middle", "ring", "pinky")  # mjxgrasp.FINGERS
+FINGER_JOINTS = (
+    "thumb_yaw", "thumb_roll", "thumb_pitch", "thumb_flexor", "thumb_dip",
+    *(f"{f}_{j}" for f in FINGERS[1:] for j in ("yaw", "pitch", "flexor", "dip")),
+)
+TIP_SITES = tuple(f"{f}_tip" for f in FINGERS)
+WRIST_JOINTS = ("wrist_x", "wrist_y", "wrist_z")
 
 FINGER_OPEN = (0.0, 0.0, 0.1, 0.1)  # yaw, pitch, flexor, dip of each finger before closing, rad
 # Thumb start: curled over the top and down beyond the far face. It is the collision-free

@@ -49,9 +49,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from mjxgrasp.config import PHYSICS
 from mjxgrasp.errors import ConfigError
-
-PHYSICS = ("paper", "fast", "cold", "point")
 
 # MjOption fields each profile sets (the scene's own values for "paper"); disableflags are
 # added to the scene's

@@ -11,10 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mjxgrasp.constants import CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
+from mjxgrasp.constants import AXES, CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
 from mjxgrasp.errors import InputError
-
-AXES = ("x", "y", "z")
 
 
 def parse_float(text: str, what: str) -> float:

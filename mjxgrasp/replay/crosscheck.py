@@ -31,6 +31,7 @@ from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
+from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed
 from mjxgrasp.model.c_model import c_model  # noqa: F401 (its home before model/)
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
@@ -145,8 +146,7 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
     finite = np.all(np.isfinite(qpos), axis=(1, 2))
     disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
     rise = obj[:, pert0, 2] - obj[:, judged, 2]
-    lift = ((rise >= cfg.lift_height - cfg.max_lift_slip) & finite if cfg.protocol == "lift"
-            else np.zeros_like(finite))
+    lift = lift_passed(cfg, rise, ~finite)
     chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
         else normal_sum
     # fewest hand-object contacts after the judged grasp and the longest contact-free run, as
@@ -159,7 +159,7 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
                normal_sum_norm=normal_sum, hold_contacts=hold, contact_lost_steps=lost,
                grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
                & (chosen <= cfg.max_normal_sum),
-               lift_passed=lift, perturbation_passed=(disp <= cfg.max_displacement) & finite,
+               lift_passed=lift, perturbation_passed=perturbation_passed(cfg, disp, ~finite),
                object_rise=rise, max_displacement=disp)
     success, failure = judge({**given, **out}, cfg)
     return dict(success=success, failure=failure, **out)

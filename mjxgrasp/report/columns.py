@@ -15,10 +15,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from mjxgrasp.constants import FINGERS
+from mjxgrasp.constants import AXES
 from mjxgrasp.report.stats import round_sizes
 
-AXES = ("x", "y", "z")
 SIZE_COLUMNS = ("size_x", "size_y", "size_z")
 KEY_COLUMNS = (*SIZE_COLUMNS, "seed")
 # Columns a study of another shape than the box adds (model.objects.Shape.values, MeshShape):
@@ -59,7 +58,7 @@ def _ordered(names, preferred) -> list[str]:
     return [n for n in preferred if n in names] + [n for n in names if n not in preferred]
 
 
-def flatten_result(result, sizes, seeds, mask=None, fingers=FINGERS
+def flatten_result(result, sizes, seeds, mask=None, *, fingers: tuple[str, ...]
                    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Flatten one batch into columns.
 
@@ -148,18 +147,18 @@ def parse_column(texts: list[str]) -> np.ndarray:
 
 def fingers_of(rows: Mapping) -> tuple[str, ...]:
     """The finger names of a results table, in column order: from its `fingertip_error_<finger>`
-    columns (any hand's), else the DexHand's (constants.FINGERS)."""
+    columns (any hand's); () for a table without per-finger columns."""
     pre = "fingertip_error_"
     names = tuple(c[len(pre):] for c in rows
                   if c.startswith(pre) and not c.startswith(pre + "xyz_"))
-    return names or FINGERS
+    return names
 
 
 def finger_array(rows: Mapping, field: str) -> np.ndarray | None:
     """(N, F) array of a per-finger field from flat columns (`<field>_<finger>`, the fingers of
     fingers_of(rows)), or None if any finger's column is missing."""
     names = [f"{field}_{f}" for f in fingers_of(rows)]
-    if not all(n in rows for n in names):
+    if not names or not all(n in rows for n in names):
         return None
     return np.stack([np.asarray(rows[n]) for n in names], axis=1)
 
@@ -168,7 +167,7 @@ def finger_axis_array(rows: Mapping, field: str) -> np.ndarray | None:
     """(N, F, 3) array of a per-finger vector field from `<field>_<finger>_<axis>` columns, or
     None."""
     names = [[f"{field}_{f}_{ax}" for ax in AXES] for f in fingers_of(rows)]
-    if not all(n in rows for row in names for n in row):
+    if not names or not all(n in rows for row in names for n in row):
         return None
     return np.stack([np.stack([np.asarray(rows[n]) for n in row], axis=1) for row in names], axis=1)
 

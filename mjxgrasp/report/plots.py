@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mjxgrasp.constants import FINGERS
 from mjxgrasp.report.columns import (AXES, PARAMETER_COLUMNS, SIZE_COLUMNS, finger_array,
                                      finger_axis_array, fingers_of, n_rows,
                                      parameter_columns)
@@ -87,9 +86,10 @@ def plot_per_finger_metrics(rows: Mapping, path) -> Path:
 def plot_trajectories(traj: Mapping, path, n_examples: int = 3) -> Path:
     """Paper Fig. 3: fingertip x, y, z (mm) over the closing phase (steps), per finger: the mean
     over stored rollouts (thick) and n_examples single rollouts (thin).
-    traj["trajectory"]: (M, T, F, 3) m; traj["fingers"]: their names (default the DexHand's)."""
+    traj["trajectory"]: (M, T, F, 3) m; traj["fingers"]: their names (default their indices)."""
     t = np.asarray(traj["trajectory"], dtype=np.float64) * 1000.0
-    fingers = [str(f) for f in traj["fingers"]] if "fingers" in traj else list(FINGERS)
+    fingers = ([str(f) for f in traj["fingers"]] if "fingers" in traj
+               else [f"finger {j}" for j in range(t.shape[2])])
     m, steps = t.shape[0], np.arange(t.shape[1])
     fig = Figure(figsize=(13, 3.8), layout="constrained")
     axes = fig.subplots(1, 3)

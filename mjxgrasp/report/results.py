@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write, to_jsonable, write_json  # noqa: F401
-from mjxgrasp.constants import FINGERS
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.report.columns import (KEY_COLUMNS, fingers_of, flatten_result, format_column,
                                      parse_column)
@@ -94,12 +93,14 @@ class ResultsWriter:
     them up: `done_pairs()` / `is_done()` tell which (size, seed) rollouts need not run again.
     meta: optional JSON-able settings (e.g. the config dict); saved on the first run and, when
     resuming, compared with the saved one (ValueError if they differ).
+    fingers: the finger names of the hand that ran (scene.hand.fingers): the per-finger
+    columns' names; needed to write chunks, not to resume or finalize.
     """
 
     def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None,
-                 fingers: tuple[str, ...] = FINGERS):
+                 fingers: tuple[str, ...] | None = None):
         self.out_dir = Path(out_dir)
-        self.fingers = tuple(fingers)  # the hand's: the per-finger columns' names
+        self.fingers = None if fingers is None else tuple(fingers)
         self.chunk_dir = self.out_dir / "chunks"
         self.chunk_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
@@ -147,7 +148,10 @@ class ResultsWriter:
         """Save one finished batch as its own chunk file (atomic). result: mapping/dataclass of
         (B, ...) arrays; sizes (B, 3) m (float64 as requested); seeds (B,) int; mask (B,) bool
         selects rows to keep (padding). Returns the chunk path, or None if no row is kept."""
-        cols, arrays = flatten_result(result, sizes, seeds, mask, self.fingers)
+        if self.fingers is None:
+            raise ValueError("ResultsWriter(fingers=...) names the per-finger columns: pass the "
+                             "hand's finger names (scene.hand.fingers) to write chunks")
+        cols, arrays = flatten_result(result, sizes, seeds, mask, fingers=self.fingers)
         n = int(cols["seed"].shape[0])
         if n == 0:
             return None
@@ -274,7 +278,7 @@ def _merge(out_dir: Path, dirs: list[Path], per_size: int | None) -> Path:
 
 
 def _merge_trajectories(out_dir: Path, dirs: list[Path], keys: list[Key],
-                        per_size: int | None, fingers: tuple[str, ...] = FINGERS) -> None:
+                        per_size: int | None, fingers: tuple[str, ...]) -> None:
     files = [f for d in dirs for f in sorted(d.glob("traj_*.npz"))]
     if not files:
         return

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.batching import bucket_size
 from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
@@ -173,8 +174,8 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
 def _verdict_args(scene: Scene, planned, states: list, trajs: list, friction: np.ndarray,
                   size: np.ndarray, slots: int) -> tuple:
     """rollout.verdicts' inputs for the worlds' carries `states` (World.run's) and fingertip
-    paths, with `slots` judged-contact slots, padded to a few batch sizes (repeats of real
-    rows): one compile serves many batches."""
+    paths, with `slots` judged-contact slots, padded to a bucket size (batching.bucket_size,
+    repeats of real rows): one compile serves many batches."""
     n = len(states)
     jp, jn = np.zeros((n, slots, 3)), np.zeros((n, slots, 3))
     jm, jf = np.zeros((n, slots), bool), np.zeros((n, slots))
@@ -196,7 +197,7 @@ def _verdict_args(scene: Scene, planned, states: list, trajs: list, friction: np
                  hold_contacts=hold, lost_steps=col("lost_steps", np.int32))
     dtype = np.dtype(jnp.zeros(()).dtype)
     plan, _, ik = planned
-    pad = np.arange(max(8, 1 << (n - 1).bit_length())) % n
+    pad = np.arange(bucket_size(n)) % n
     return jax.tree_util.tree_map(
         lambda a: (a.astype(dtype) if a.dtype == np.float64 else a)[pad],
         (plan, ik, carry, np.stack(trajs), np.asarray(friction, np.float64),

@@ -9,6 +9,7 @@ import numpy as np
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.checks import validate_grasp
+from mjxgrasp.metrics.thresholds import lift_passed, state_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim import rollout as ro
@@ -107,8 +108,7 @@ class World:
             if rec is not None:
                 rec["ctrl"][t] = ctrl
             mujoco.mj_step(m, d)
-            if not (np.isfinite(qpos).all() and np.abs(qvel).max() < ro.MAX_SPEED
-                    and warn.number == 0):  # a NaN velocity fails the comparison too
+            if not (state_ok(qpos, qvel) and warn.number == 0):
                 diverged = True
                 break
             if rec is not None:
@@ -148,7 +148,7 @@ class World:
                      path_len=path_len, tip_judge=tip_judge, judge=judge_con,
                      judge_center=judge_center, rise=rise, max_disp=max_disp,
                      hold_contacts=hold, lost_steps=lost_steps)
-        state["lift_passed"] = bool(ro.lift_passed(cfg, np.float64(rise), np.bool_(diverged)))
+        state["lift_passed"] = bool(lift_passed(cfg, np.float64(rise), np.bool_(diverged)))
         out = dict(state=state, traj=traj, record=rec)
         if cfg.force_test:
             out["force"] = self._force_test(d, state)
@@ -198,8 +198,7 @@ class World:
             for k in range(cfg.force_steps):
                 xfrc[:3] = push[k]
                 mujoco.mj_step(m, d)
-                if not (np.isfinite(qpos).all() and np.abs(qvel).max() < ro.MAX_SPEED
-                        and warn.number == 0):  # a NaN velocity fails the comparison too
+                if not (state_ok(qpos, qvel) and warn.number == 0):
                     break
                 dx = slip_point(scene, cfg, qpos) - ref
                 if not dx @ dx <= slip2:

@@ -19,11 +19,11 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.state import START_FIELDS
 
-# the fields a step is computed from (with ctrl and xfrc_applied): a direction starts from them
-START_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")
 N_DIRECTIONS = len(DIRECTION_VECTORS)
 
 
@@ -84,13 +84,12 @@ def force_input(scene: Scene, cfg: GraspConfig, m: mjx.Model, fs: ForceState, d:
 
 
 def force_update(scene: Scene, cfg: GraspConfig, fs: ForceState, d_in: mjx.Data,
-                 d_new: mjx.Data, j: jax.Array, k: jax.Array, f: jax.Array, max_speed: float):
+                 d_new: mjx.Data, j: jax.Array, k: jax.Array, f: jax.Array):
     """After step k of direction j (d_in stepped to d_new under push f): (ForceState, Data to
     carry, slipped () bool). A slip (or a non-finite or too fast state) ends the direction: its
     margin is the last force held, and it passed if it held through the hold (wrench.py's
     rules); the carried Data is then d_in, so nothing non-finite is kept."""
-    ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
-          & (jnp.max(jnp.abs(d_new.qvel)) < max_speed))
+    ok = state_ok(d_new.qpos, d_new.qvel)
     moved = jnp.linalg.norm(slip_point(scene, cfg, d_new.qpos) - fs.ref)
     slipped = ~ok | ~(moved <= cfg.force_slip)
     rise, hold, _ = phase_steps(cfg.force_steps)
@@ -105,7 +104,7 @@ def force_next(t: jax.Array, t0: int, steps: int, j: jax.Array, slipped: jax.Arr
 
 
 def with_force_steps(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, state0, inputs,
-                     after, held, force_on: jax.Array, max_speed: float):
+                     after, held, force_on: jax.Array):
     """One world's loop: the rollout's t0 steps, then, where force_on and held(carry), the six
     directions of the force test through the same `mjx.step` (a slipped direction ends at
     once). The rollout's own pieces: inputs(carry, t) -> (Data to step, ctrl, force) and
@@ -130,7 +129,7 @@ def with_force_steps(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, stat
         d_in = d_roll.where(testing, d_push)
         d_new = mjx.step(m, d_in)
         s_roll, y = after(s, t, d_new, ctrl, force)
-        fs_push, d_kept, slipped = force_update(scene, cfg, fs, d_in, d_new, j, k, f, max_speed)
+        fs_push, d_kept, slipped = force_update(scene, cfg, fs, d_in, d_new, j, k, f)
         s_next = jax.tree.map(lambda a, b: jnp.where(testing, a, b), s.replace(d=d_kept), s_roll)
         fs_next = jax.tree.map(lambda a, b: jnp.where(testing, a, b), fs_push, fs)
         fs_next = jax.tree.map(lambda a, b: jnp.where(t == t0 - 1, a, b),

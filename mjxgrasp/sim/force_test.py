@@ -16,7 +16,6 @@ from mjxgrasp.metrics.failures import FAILURE_CODES
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_test
 from mjxgrasp.model.scene import BATCHED_FIELDS, Scene
 from mjxgrasp.sim.force_steps import holds_object, slip_point
-from mjxgrasp.sim.rollout import MAX_SPEED
 from mjxgrasp.sim.warp_backend import (
     WarpSim,
     buffer_overflow,
@@ -45,7 +44,7 @@ def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,
     rel = functools.partial(slip_point, scene, cfg)
     weight = m.body_mass[scene.object_body] * jnp.linalg.norm(m.opt.gravity)
     args = (scene.object_body, rel, cfg.force_required * weight, cfg.force_cap * weight,
-            cfg.force_steps, cfg.force_slip, MAX_SPEED)
+            cfg.force_steps, cfg.force_slip)
     ok = holds_object(cfg, lift_passed, diverged)
     if sim is None:
         margin, passed = force_test(m, mjx.make_data(m).replace(**state), *args)

@@ -21,7 +21,6 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
@@ -30,15 +29,21 @@ from mjxgrasp.grasp.plan import plan_and_solve
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.quality import ferrari_canny
+from mjxgrasp.metrics.thresholds import (  # noqa: F401 (MAX_SPEED, lift_passed: their old names)
+    MAX_SPEED,
+    lift_passed,
+    perturbation_passed,
+    state_ok,
+)
 from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
 from mjxgrasp.sim import force_steps as fst
 from mjxgrasp.sim.steps import JaxSteps, WarpSteps
-from mjxgrasp.sim.warp_backend import STATE_FIELDS, WarpSim
+from mjxgrasp.sim.state import START_FIELDS
+from mjxgrasp.sim.warp_backend import WarpSim
 
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
-MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,8 +233,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     def after(s: SimState, t, d_new, ctrl, force):
         """(carry, per-step outputs) after rollout step t stepped s.d to d_new."""
         d = s.d
-        ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
-              & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
+        ok = state_ok(d_new.qpos, d_new.qvel)
         extra, trusted, slots = backend.after_step(scene, s, d_new)
         if trusted is not None:
             ok = ok & trusted
@@ -292,10 +296,10 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if force_on is None:
         s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
         # what the force test (compiled apart) starts from; ctrl stays as last applied
-        final = {f: getattr(s.d, f) for f in (*STATE_FIELDS, "ctrl")}
+        final = {f: getattr(s.d, f) for f in START_FIELDS}
     else:
         s, fs, ys = fst.with_force_steps(scene, cfg, m, tl.total, state0, inputs, after, held,
-                                         force_on, MAX_SPEED)
+                                         force_on)
         final = fs.start
     tips = ys[0] if record_controls else ys
     out = verdicts(scene, cfg, plan, ik, s, tips[tl.close0:tl.judge],
@@ -312,14 +316,6 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     return out
 
 
-def lift_passed(cfg: GraspConfig, rise, diverged):
-    """() bool: the object rose by the lift (within max_lift_slip) and nothing diverged;
-    False under protocol "paper". numpy or jax arrays alike."""
-    if cfg.protocol != "lift":
-        return jnp.array(False) if isinstance(rise, jax.Array) else np.array(False)
-    return (rise >= cfg.lift_height - cfg.max_lift_slip) & ~diverged
-
-
 def verdicts(scene: Scene, cfg: GraspConfig, plan: dict, ik: dict, c: SimState,
              traj: jax.Array, friction: jax.Array, size: jax.Array) -> dict:
     """The per-world results (GraspResult's fields) from the final carry (the fields of c that
@@ -331,7 +327,7 @@ def verdicts(scene: Scene, cfg: GraspConfig, plan: dict, ik: dict, c: SimState,
                               weights=c.judge_force)
     grasp_valid = weighted.valid if cfg.normal_weighting == "force" else unit.valid
     diverged = c.diverged
-    perturbation_passed = (c.max_disp <= cfg.max_displacement) & ~diverged
+    perturbed_ok = perturbation_passed(cfg, c.max_disp, diverged)
     err_xyz = c.tip_judge - plan["contact"]
     err = jnp.linalg.norm(err_xyz, axis=-1)
     moved = jnp.linalg.norm(c.tip_judge - c.tip_start, axis=-1)
@@ -352,7 +348,7 @@ def verdicts(scene: Scene, cfg: GraspConfig, plan: dict, ik: dict, c: SimState,
         normal_sum_norm=unit.normal_sum_norm,
         normal_sum_norm_force=weighted.normal_sum_norm,
         grasp_valid=grasp_valid,
-        perturbation_passed=perturbation_passed,
+        perturbation_passed=perturbed_ok,
         max_displacement=c.max_disp,
         lift_passed=lifted,
         object_rise=c.rise,

@@ -31,6 +31,7 @@ from mujoco import mjx
 from mjxgrasp import mjx_compat
 from mjxgrasp.errors import BackendError
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.state import STATE_FIELDS
 
 # MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
 # njmax_nnz, broadphase and narrowphase or CCD beyond the contact slots). The solver's iteration
@@ -141,10 +142,6 @@ def empty_data(scene: Scene, contact_slots: int, njmax: int) -> mjx.Data:
 
 
 grow_contacts = mjx_compat.grow_contacts
-
-
-# What the next step is computed from: a world frozen in these stays at its last finite state.
-STATE_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "time")
 
 
 def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:

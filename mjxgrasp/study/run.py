@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxgrasp.batching import pad_index
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError
+from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.model.sizespec import AXES, check_extent, unique_rows
 from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
@@ -180,8 +182,9 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     done = saved_pairs(out)
     barrier(_barrier_name("start", out), START_TIMEOUT_S)
     had_meta = (part / "chunks" / "meta.json").exists()
+    # the per-finger columns are named by the hand that ran (a stand-in scene: the default's)
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
-                           **({} if hand is None else {"fingers": hand.fingers}))
+                           fingers=(DEXHAND if hand is None else hand).fingers)
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
     todo = mine[np.array([k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])],
                          dtype=bool)]
@@ -208,8 +211,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     pictures = _PictureRollouts() if render and index == 0 else None
     try:
         for bi, idx in enumerate(batches):
-            pad = batch_size - len(idx)
-            take = np.concatenate([idx, np.full(pad, idx[-1])]) if pad else idx
+            take = idx[pad_index(len(idx), batch_size)]  # every call one shape: one compile
             mask = np.arange(batch_size) < len(idx)
             b_sizes, b_seeds = all_sizes[take], all_seeds[take]
             t = time.perf_counter()

@@ -1,0 +1,62 @@
+"""The thresholds of the protocol's verdicts, each defined once.
+
+Every engine reads these: the MJX rollout (sim/rollout.py, its force test in sim/force_steps.py
+and metrics/wrench.py), the MuJoCo C rollout of impl="c" (sim/c_world.py, whose carry is judged
+by rollout.verdicts), the MuJoCo C replay (replay/crosscheck.py), the checks (failures.py) and
+the verdict margins (margin.py). So the engines can only disagree through their physics.
+
+The functions take jax or numpy arrays (numpy in, numpy out) and use only the operations each
+copy used before, so the compiled programs are unchanged.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.config import GraspConfig
+
+MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulation
+
+
+def _xp(*arrays):
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+
+
+def state_ok(qpos, qvel):
+    """() bool: a state to trust: qpos (nq,) and qvel (nv,) finite and no |qvel| above
+    MAX_SPEED (a NaN velocity fails the comparison too)."""
+    xp = _xp(qpos, qvel)
+    return (xp.all(xp.isfinite(qpos)) & xp.all(xp.isfinite(qvel))
+            & (xp.max(xp.abs(qvel)) < MAX_SPEED))
+
+
+def lift_floor(cfg: GraspConfig) -> float:
+    """m: the least object rise over the lift that holds it (lift_height less max_lift_slip)."""
+    return cfg.lift_height - cfg.max_lift_slip
+
+
+def lift_passed(cfg: GraspConfig, rise, diverged):
+    """bool, the shape of rise and diverged: the object rose by at least lift_floor(cfg) (m)
+    and nothing diverged; False under protocol "paper"."""
+    xp = _xp(rise, diverged)
+    if cfg.protocol != "lift":
+        return xp.zeros(np.broadcast_shapes(np.shape(rise), np.shape(diverged)), bool)
+    return (rise >= lift_floor(cfg)) & ~diverged
+
+
+def displacement_limit(cfg: GraspConfig) -> float:
+    """m: the largest object displacement the perturbation may cause (Algorithm 2)."""
+    return cfg.max_displacement
+
+
+def perturbation_passed(cfg: GraspConfig, max_disp, diverged):
+    """bool: Algorithm 2 held (max_disp m within displacement_limit(cfg)) and nothing diverged."""
+    return (max_disp <= displacement_limit(cfg)) & ~diverged
+
+
+def let_go(cfg: GraspConfig, lost_steps):
+    """bool: the hand lost every contact with the object for let_go_steps consecutive steps
+    after the grasp was judged (lost_steps: the longest such run)."""
+    return lost_steps >= cfg.let_go_steps
