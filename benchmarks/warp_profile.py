@@ -39,9 +39,10 @@ from mjxgrasp.batch import evaluate as ev
 from mjxgrasp.sim import warp_backend as wb
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
-from mjxgrasp.sim.rollout import MAX_SPEED
+from mjxgrasp.metrics.thresholds import state_ok
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from sorted_contacts import world_contacts  # noqa: E402
 from step_profile import DATA, variants as model_variants  # noqa: E402
 
 PIECES = ("step", "freeze", "gather_sort", "gather_rows", "contacts_sort", "contacts_rows",
@@ -57,24 +58,23 @@ def _warp_model(m_c: mujoco.MjModel, graph_mode=None) -> mjx.Model:
 def make_runner(scene, m_c, batch, per_world, njmax, piece, steps, graph_mode=None):
     """jit(qpos, qvel, ctrl (B, .)) -> summary after `steps` steps with the given piece set."""
     m = _warp_model(m_c, graph_mode)
-    cap = wb.Capacity(nworld=batch, naconmax=per_world * batch, njmax=njmax,
+    cap = wb.Capacity(nworld=batch, contact_slots=per_world * batch, njmax=njmax,
                       hand_slots=wb.capacity(scene, 1).hand_slots)
     tmpl = wb.template_data(m_c, njmax)
     cfg = mg.GraspConfig()
 
     def world(qpos, qvel, ctrl, w):
-        d = wb.grow_contacts(tmpl, cap.naconmax)
+        d = wb.grow_contacts(tmpl, cap.contact_slots)
         d = mjx.forward(m, d.replace(qpos=qpos, qvel=qvel, ctrl=ctrl))
 
         def body(c, t):
             d, diverged, acc = c
             d_new = mjx.step(m, d)
             if piece != "step":
-                ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
-                      & (jnp.max(jnp.abs(d_new.qvel)) < MAX_SPEED))
+                ok = state_ok(d_new.qpos, d_new.qvel)
                 slots = None
                 if piece in ("gather_sort", "contacts_sort"):
-                    wc = wb.world_contacts(scene, d_new, w, cap)
+                    wc = world_contacts(scene, d_new, w, cap)
                 elif piece in ("gather_rows", "contacts_rows", "state_freeze_rows"):
                     wc = wb.world_contacts_rows(scene, d_new, cap)
                 else:

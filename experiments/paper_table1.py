@@ -27,7 +27,8 @@ from mjxgrasp.constants import CRACKER_BOX_SIZE, FINGERS
 from mjxgrasp.report.tables import PAPER_TABLE1
 from mjxgrasp.report.results import read_results
 from mjxgrasp.report.stats import finite_mean, rate_summary
-from mjxgrasp.sweep import default_out_dir, run_study, sigterm_as_interrupt
+from mjxgrasp.study.session import default_out_dir
+from mjxgrasp.sweep import run_study, sigterm_as_interrupt
 
 SCALES = {  # seeds per protocol, worlds per batch
     "small": dict(seeds=8, batch_size=8),

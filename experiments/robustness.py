@@ -26,7 +26,9 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_SIZE
 from mjxgrasp.report.plots import plot_success_vs_size
 from mjxgrasp.report.results import read_results
-from mjxgrasp.sweep import default_out_dir, parse_sizes, run_study, sigterm_as_interrupt
+from mjxgrasp.model.sizespec import parse_sizes
+from mjxgrasp.study.session import default_out_dir
+from mjxgrasp.sweep import run_study, sigterm_as_interrupt
 
 AXES = ("x", "y", "z")
 NAMES = ("x (grasp axis)", "y (width)", "z (height)")

@@ -1,11 +1,14 @@
-"""The old name of mjxgrasp.replay.crosscheck, kept for `python -m mjxgrasp.crosscheck` and old
-imports: importing it gives that module itself (one module object: attributes and patches are
-shared)."""
+"""`python -m mjxgrasp.crosscheck`: the MuJoCo C cross-check's CLI under its first name; the
+code is mjxgrasp.replay.crosscheck, whose main names are importable from here too."""
 
-import sys
-
-from mjxgrasp.replay import crosscheck as _module
+from mjxgrasp.replay.crosscheck import (  # noqa: F401 (the old import path)
+    CrossCheck,
+    c_verdicts,
+    crosscheck,
+    crosscheck_recorded,
+    main,
+    replay,
+)
 
 if __name__ == "__main__":
-    raise SystemExit(_module.main())
-sys.modules[__name__] = _module
+    raise SystemExit(main())

@@ -1,11 +1,13 @@
-"""The old name of mjxgrasp.viz.render, kept for `python -m mjxgrasp.render` and old
-imports: importing it gives that module itself (one module object: attributes and patches are
-shared)."""
+"""`python -m mjxgrasp.render`: the rollout pictures' CLI under its first name; the code is
+mjxgrasp.viz.render, whose main names are importable from here too."""
 
-import sys
-
-from mjxgrasp.viz import render as _module
+from mjxgrasp.viz.render import (  # noqa: F401 (the old import path)
+    Replay,
+    render_rollouts,
+    render_study,
+    replay_rollouts,
+    main,
+)
 
 if __name__ == "__main__":
-    raise SystemExit(_module.main())
-sys.modules[__name__] = _module
+    raise SystemExit(main())

@@ -36,29 +36,9 @@ import numpy as np
 
 from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
 from mjxgrasp.model.objects import SHAPES
-from mjxgrasp.model.sizespec import (  # noqa: F401  (re-exported: the CLI's size syntax)
-    AXES,
-    parse_float,
-    parse_grid,
-    parse_shape_sizes,
-    parse_size,
-    parse_size_token,
-    parse_sizes,
-    unique_rows,
-)
-from mjxgrasp.study.cli import PRESETS, build_parser, resolve, resolve_all  # noqa: F401
-# re-exported: library use of the sweep
-from mjxgrasp.study.finish import default_scene, merge_study  # noqa: F401
-from mjxgrasp.study.run import run_study  # noqa: F401
-from mjxgrasp.study.session import (  # noqa: F401
-    RATE_NOTE,
-    RUNS_FILE,
-    default_out_dir,
-    device_info,
-    study_pairs,
-    study_totals,
-    versions,
-)
+from mjxgrasp.study.cli import build_parser, resolve_all
+from mjxgrasp.study.finish import default_scene, merge_study  # merge_study: library use
+from mjxgrasp.study.run import run_study  # library use of the sweep (the module docstring)
 
 
 def study_scene(study: dict):

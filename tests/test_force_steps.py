@@ -1,4 +1,4 @@
-"""The force test as steps of a rollout's loop (sim/force_steps.py) against the six parallel
+"""The force test as steps of a rollout's loop (sim/force_sequential.py) against the six parallel
 copies of metrics/wrench.py's force_test, on test_wrench's box resting on a table (a known
 answer: it slides at mu m g, lifts at m g, and the table holds any push down)."""
 
@@ -15,7 +15,7 @@ import mjxgrasp as mg
 from mjxgrasp.batch.stages import resolve_force_layout
 from mjxgrasp.errors import ConfigError
 from mjxgrasp.metrics.wrench import force_test, phase_steps
-from mjxgrasp.sim import force_steps as fst
+from mjxgrasp.sim import force_sequential as fst
 
 from test_wrench import CAP, MASS, MU, G, SLIP, STEPS, settled_box
 
@@ -57,7 +57,7 @@ def layouts(box):
 
     @jax.jit
     def loop(mu, on):
-        s, fs, ys = fst.with_force_steps(scene, cfg, model(mu), T0, Carry(d, jnp.int32(0)),
+        s, fs, ys = fst.with_force_test(scene, cfg, model(mu), T0, Carry(d, jnp.int32(0)),
                                          inputs, after, lambda s: jnp.array(True), on)
         return fs.margin, fs.passed, s.n, ys, fs.start
 

@@ -22,10 +22,9 @@ from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.report.results import read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.sweep import (
-    PRESETS, _resume_command, build_parser, main, parse_grid, parse_size, parse_sizes, resolve,
-    run_study, sigterm_as_interrupt,
-)
+from mjxgrasp.model.sizespec import parse_grid, parse_size, parse_sizes
+from mjxgrasp.study.cli import PRESETS, build_parser, resolve
+from mjxgrasp.sweep import _resume_command, main, run_study, sigterm_as_interrupt
 
 # ----------------------------------------------------------------------------- parsing (no simulation)
 

@@ -25,6 +25,9 @@ from mjxgrasp.sim import warp_backend as wb  # noqa: E402
 from mjxgrasp.sim.contacts import hand_contacts  # noqa: E402
 
 from batches import NOMINAL, THICK  # noqa: E402
+from scripts import load_script  # noqa: E402
+
+SORTED = load_script("benchmarks", "sorted_contacts")  # the sort-based gather it replaced
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +115,7 @@ def _worlds(scene, heights, naconmax, hand_slots=None):
 
     def one(z, w):
         d = mjx.step(m, d0.replace(qpos=q.at[oz].set(z), ctrl=jnp.asarray(scene.home_ctrl)))
-        wc = wb.world_contacts(scene, d, w, cap)
+        wc = SORTED.world_contacts(scene, d, w, cap)
         con = hand_contacts(scene, d, wc.slots)
         rows = wb.world_contacts_rows(scene, d, cap)  # what the rollout uses
         return (wc.slots, wc.truncated, wb.buffer_overflow(d), con.mask, d,

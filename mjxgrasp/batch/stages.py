@@ -87,7 +87,7 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
     not read and compiled_force_test runs it from the final states."""
     if cfg.impl == "warp":
         require_warp("GraspConfig.impl")
-    steps = cfg.force_layout == "sequential"
+    sequential = cfg.force_layout == "sequential"
 
     def run(size, seed, planned, friction, mass, force_on):
         # The plan and IK came from the planning stage (MJX-JAX). Under impl="warp" every step
@@ -100,7 +100,7 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
         def one(mw, s, k, p, w):
             return rollout(scene, mw, s, k, cfg, record_controls, planned=p,
                            sim=None if sim is None else sim(w),
-                           force_on=force_on if steps else None)
+                           force_on=force_on if sequential else None)
 
         out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
             m, size, seed, planned, jnp.arange(n, dtype=jnp.int32))

@@ -1,6 +1,6 @@
 """The thresholds of the protocol's verdicts, each defined once.
 
-Every engine reads these: the MJX rollout (sim/rollout.py, its force test in sim/force_steps.py
+Every engine reads these: the MJX rollout (sim/rollout.py, its force test in sim/force_sequential.py
 and metrics/wrench.py), the MuJoCo C rollout of impl="c" (sim/c_world.py, whose carry is judged
 by rollout.verdicts), the MuJoCo C replay (replay/crosscheck.py), the checks (failures.py) and
 the verdict margins (margin.py). So the engines can only disagree through their physics.

@@ -28,7 +28,7 @@ from mjxgrasp.model.scene import Scene
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 
 
-class Steps(NamedTuple):
+class Links(NamedTuple):
     """A chain of L steps (numpy, float64), each a body offset then one joint (or none).
 
     Leading dims (...) stack chains (the fingers). A body with several joints takes one step
@@ -50,8 +50,8 @@ class Steps(NamedTuple):
 class Chains(NamedTuple):
     """Everything the kinematics read from the model, resolved once (numpy)."""
 
-    base: Steps  # world -> root body (the palm); no finger joints
-    fingers: Steps  # (F, L) root -> each tip site's body, the hand's finger order
+    base: Links  # world -> root body (the palm); no finger joints
+    fingers: Links  # (F, L) root -> each tip site's body, the hand's finger order
     site_pos: np.ndarray  # (F, 3) tip site in its body's frame, m
     onehot: np.ndarray  # (F, L, J) step -> column of the finger Jacobian
 
@@ -72,7 +72,7 @@ def _path(m: mujoco.MjModel, body: int) -> list[int]:
 
 
 def _steps(m: mujoco.MjModel, bodies: list[int], col_of_qpos: dict[int, int], length: int):
-    """Steps of the chain through `bodies` (root first), padded to `length` steps."""
+    """Links of the chain through `bodies` (root first), padded to `length` steps."""
     rows = []
     for b in bodies:
         if m.body_mocapid[b] >= 0:
@@ -96,7 +96,7 @@ def _steps(m: mujoco.MjModel, bodies: list[int], col_of_qpos: dict[int, int], le
     pad = (np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0, 0, -1)
     rows += [pad] * (length - len(rows))
     cols = [np.array(c) for c in zip(*rows)]
-    return Steps(*(c.astype(np.int32) if c.dtype.kind == "i" else c.astype(np.float64)
+    return Links(*(c.astype(np.int32) if c.dtype.kind == "i" else c.astype(np.float64)
                    for c in cols))
 
 
@@ -135,7 +135,7 @@ def read_chains(m: mujoco.MjModel, tip_site, finger_qpos, slices) -> Chains:
             raise SceneError(f"finger kinematics: the chain of tip site {int(tip_site[k])} "
                              f"holds finger joints {sorted(got)}, expected finger {k}'s "
                              f"{sorted(want)}")
-    fingers = Steps(*(np.stack(c) for c in zip(*per)))
+    fingers = Links(*(np.stack(c) for c in zip(*per)))
     onehot = (fingers.finger_col[..., None] == np.arange(n_q)).astype(np.float64)
     return Chains(base_steps, fingers, m.site_pos[np.asarray(tip_site)].copy(), onehot)
 
@@ -162,7 +162,7 @@ def _mm(a, b):
             + a[..., :, 2, None] * b[..., None, 2, :])
 
 
-def _walk(steps: Steps, values, rot, pos, dtype):
+def _walk(steps: Links, values, rot, pos, dtype):
     """Pose after every step of `steps`, starting from (rot (..., 3, 3), pos (..., 3)).
 
     values (..., L) are the joints' qpos. Returns the final (rot, pos) and each joint's world

@@ -1,6 +1,7 @@
 """One world's grasp rollout in MuJoCo C (impl="c"): the phases of sim/rollout.py, its closed
 loop and per-step bookkeeping on MjData, then the six-axis force test as steps of the same world
-(force_steps.py's rules). sim/c_rollout.py prepares the inputs and runs the worlds on a pool."""
+(force_sequential.py's rules). sim/c_rollout.py prepares the inputs and runs the worlds on a
+pool."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from mjxgrasp.metrics.thresholds import lift_passed, state_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.force_steps import holds_object, slip_point
+from mjxgrasp.sim.force_sequential import holds_object, slip_point
 
 
 def contact_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -171,8 +172,8 @@ class World:
         return int(self.tl.close0 + hit[0] + 1) if hit.size else -1
 
     def _force_test(self, d: mujoco.MjData, s: dict) -> tuple[np.ndarray, np.ndarray]:
-        """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_steps.py's rules)
-        from the rollout's final state in d; zeros where it does not apply."""
+        """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_sequential.py's
+        rules) from the rollout's final state in d; zeros where it does not apply."""
         scene, cfg, m = self.scene, self.cfg, self.m
         n = len(DIRECTION_VECTORS)
         margin, passed = np.zeros(n), np.zeros(n, bool)

@@ -43,7 +43,7 @@ def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None,
 
     MJX-JAX Data (slots None): its N contact slots are this world's. MJX-Warp Data keeps the
     contacts of all worlds in one buffer: `slots` (K,) int32 are this world's entries in it, -1
-    for an empty one (warp_backend.world_contacts); N is then K. pyramidal: the model's cone is
+    for an empty one (warp_backend.world_contacts_rows); N is then K. pyramidal: the model's cone is
     pyramidal (m.opt.cone; physics profile "point"), which changes how the normal force is read.
     """
     if slots is None:

@@ -1,6 +1,6 @@
 """The six-axis force test stage (metrics/wrench.py's force_test) of one world, started from its
 rollout's final state, its six directions as six parallel copies of the world; evaluate.py
-compiles it apart from the rollout (force_layout="parallel"; force_steps.py runs the same test
+compiles it apart from the rollout (force_layout="parallel"; force_sequential.py runs the same test
 as steps of the rollout's own loop)."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.failures import FAILURE_CODES
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_test
 from mjxgrasp.model.scene import BATCHED_FIELDS, Scene
-from mjxgrasp.sim.force_steps import holds_object, slip_point
+from mjxgrasp.sim.force_sequential import holds_object, slip_point
 from mjxgrasp.sim.warp_backend import (
     WarpSim,
     buffer_overflow,

@@ -9,7 +9,7 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
 Everything runs in one loop; the phase is a function of the step index. The six-axis force
 test (wrench.py) then starts from the final state: under force_layout="sequential" as steps of
-the same loop (force_steps.py), else compiled apart (force_test.py's `force_test_stage`).
+the same loop (force_sequential.py), else compiled apart (force_test.py's `force_test_stage`).
 Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
 (warp_backend.py: contacts of all worlds in one buffer, overflow reporting).
 """
@@ -38,8 +38,8 @@ from mjxgrasp.metrics.thresholds import (  # noqa: F401 (MAX_SPEED, lift_passed:
 from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
-from mjxgrasp.sim import force_steps as fst
-from mjxgrasp.sim.steps import JaxSteps, WarpSteps
+from mjxgrasp.sim import force_sequential as fst
+from mjxgrasp.sim.stepper import JaxStepper, WarpStepper
 from mjxgrasp.sim.state import START_FIELDS
 from mjxgrasp.sim.warp_backend import WarpSim
 
@@ -168,8 +168,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     `final_state` (a dict of the Data fields qpos, qvel, act, qacc_warmstart, time, ctrl) is
     where the force test (sim/force_test.py) starts; cfg.force_test is not read here.
     With `force_on` (a traced () bool; impl="jax") the loop goes on with the six-axis force test
-    of a world that holds its object, when force_on, as steps of the same loop (force_steps.py),
-    and the dict also holds `force_margin` (6,) N and `wrench_test_passed` () bool (0 / False
+    of a world that holds its object, when force_on, as steps of the same loop
+    (force_sequential.py), and the dict also holds `force_margin` (6,) N and `wrench_test_passed` () bool (0 / False
     where the test did not run): one compile serves configs with and without the test.
 
     With record_controls (static) the dict also holds what a replay in MuJoCo C needs:
@@ -182,7 +182,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None and force_on is not None:
         raise ValueError("rollout: force_on (the force test as steps of the rollout) is "
                          "impl='jax' only")
-    backend = JaxSteps() if sim is None else WarpSteps(sim)
+    backend = JaxStepper() if sim is None else WarpStepper(sim)
     scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     tl = Timeline.of(cfg)
     dt = size.dtype
@@ -290,7 +290,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         obj_now = d_new.qpos[obj_q:obj_q + 3]
         return new, (tips, ctrl, force, obj_now) if record_controls else tips
 
-    def held(s: SimState):  # the force test applies (force_steps.holds_object)
+    def held(s: SimState):  # the force test applies (force_sequential.holds_object)
         return fst.holds_object(cfg, lift_passed(cfg, s.rise, s.diverged), s.diverged)
 
     if force_on is None:
@@ -298,7 +298,7 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         # what the force test (compiled apart) starts from; ctrl stays as last applied
         final = {f: getattr(s.d, f) for f in START_FIELDS}
     else:
-        s, fs, ys = fst.with_force_steps(scene, cfg, m, tl.total, state0, inputs, after, held,
+        s, fs, ys = fst.with_force_test(scene, cfg, m, tl.total, state0, inputs, after, held,
                                          force_on)
         final = fs.start
     tips = ys[0] if record_controls else ys

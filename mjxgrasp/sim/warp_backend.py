@@ -154,7 +154,7 @@ def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:
                             for f in STATE_FIELDS})
 
 
-def _hand_object(scene: Scene, g1: jax.Array, g2: jax.Array) -> jax.Array:
+def hand_object(scene: Scene, g1: jax.Array, g2: jax.Array) -> jax.Array:
     """bool, same shape: the geom pair (g1, g2) is a hand geom and the object."""
     obj = scene.object_geom
     other = jnp.where(g1 == obj, g2, g1)
@@ -169,28 +169,6 @@ class WorldContacts(NamedTuple):
     truncated: jax.Array  # () bool: the world had more than K active hand-object contacts
 
 
-def world_contacts(scene: Scene, d: mjx.Data, world: jax.Array, cap: Capacity) -> WorldContacts:
-    """The active (penetrating) hand-object contacts of world `world` (int32 scalar, batched
-    under vmap) in MJX-Warp Data `d` after a step, in buffer order.
-
-    The sort by world runs on the unbatched contact buffer, so under vmap it is computed once
-    for all worlds; only the final gathers (K per world) are batched.
-    """
-    i = mjx_compat.warp_contacts(d)
-    n = cap.contact_slots
-    hand = _hand_object(scene, i.geom[:, 0], i.geom[:, 1])
-    live = jnp.arange(n) < jnp.minimum(i.nacon[0], n)
-    key = jnp.where(live & hand & (i.dist < 0), i.worldid, cap.nworld)
-    order = jnp.argsort(key, stable=True).astype(jnp.int32)
-    ranks = jnp.arange(cap.nworld, dtype=key.dtype)
-    start = jnp.searchsorted(key[order], ranks, side="left").astype(jnp.int32)
-    stop = jnp.searchsorted(key[order], ranks, side="right").astype(jnp.int32)
-    s, count = start[world], stop[world] - start[world]
-    k = jnp.arange(cap.hand_slots, dtype=jnp.int32)
-    slots = jnp.where(k < count, order[jnp.minimum(s + k, n - 1)], -1)
-    return WorldContacts(slots=slots, truncated=count > cap.hand_slots)
-
-
 # the constraint types of contact rows
 _CONTACT_ROW_TYPES = tuple(int(c) for c in (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
                                             mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
@@ -198,7 +176,8 @@ _CONTACT_ROW_TYPES = tuple(int(c) for c in (mujoco.mjtConstraint.mjCNSTR_CONTACT
 
 
 def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContacts:
-    """`world_contacts` read through this world's own constraint rows instead of a sort.
+    """The active (penetrating) hand-object contacts of this world in MJX-Warp Data `d` after
+    a step, read through its own constraint rows (no sort of the shared buffer).
 
     MuJoCo Warp gives every active contact (dist < margin - gap, here dist < 0) a contiguous
     block of its world's efc rows and records the buffer index in the rows' id; the block's first
@@ -209,7 +188,7 @@ def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContac
     """
     i = mjx_compat.warp_contacts(d)
     cid, first = _contact_rows(d, cap)
-    hand = _hand_object(scene, i.geom[cid, 0], i.geom[cid, 1])
+    hand = hand_object(scene, i.geom[cid, 0], i.geom[cid, 1])
     keep = first & hand & (i.dist[cid] < 0)
     count = jnp.sum(keep, dtype=jnp.int32)
     (idx,) = jnp.nonzero(keep, size=cap.hand_slots, fill_value=-1)

@@ -20,7 +20,7 @@ from mjxgrasp.sim.warp_backend import (
 )
 
 
-class JaxSteps:
+class JaxStepper:
     """impl="jax": each world steps its own MJX Data (every contact slot of the model)."""
 
     def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
@@ -47,7 +47,7 @@ class JaxSteps:
 
 
 @dataclasses.dataclass(frozen=True)
-class WarpSteps:
+class WarpStepper:
     """impl="warp": the world is one of the worlds of a shared MJX-Warp call (warp_backend)."""
 
     sim: WarpSim

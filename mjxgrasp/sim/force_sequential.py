@@ -103,7 +103,7 @@ def force_next(t: jax.Array, t0: int, steps: int, j: jax.Array, slipped: jax.Arr
     return jnp.where(slipped, t0 + (j + 1) * steps, t + 1)
 
 
-def with_force_steps(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, state0, inputs,
+def with_force_test(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, state0, inputs,
                      after, held, force_on: jax.Array):
     """One world's loop: the rollout's t0 steps, then, where force_on and held(carry), the six
     directions of the force test through the same `mjx.step` (a slipped direction ends at
