@@ -1,5 +1,5 @@
 """The force test as steps of a rollout's loop (sim/force_sequential.py) against the six parallel
-copies of metrics/wrench.py's force_test, on test_wrench's box resting on a table (a known
+copies of sim/force_test.py's force_test, on test_wrench's box resting on a table (a known
 answer: it slides at mu m g, lifts at m g, and the table holds any push down)."""
 
 import dataclasses
@@ -14,7 +14,8 @@ from mujoco import mjx
 import mjxgrasp as mg
 from mjxgrasp.batch.stages import resolve_force_layout
 from mjxgrasp.errors import ConfigError
-from mjxgrasp.metrics.wrench import force_test, phase_steps
+from mjxgrasp.metrics.wrench import phase_steps
+from mjxgrasp.sim.force_test import force_test
 from mjxgrasp.sim import force_sequential as fst
 
 from test_wrench import CAP, MASS, MU, G, SLIP, STEPS, settled_box

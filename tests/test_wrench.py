@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, FORCE_DIRECTIONS, force_profile, phase_steps, force_test
+from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, FORCE_DIRECTIONS, force_profile, phase_steps
+from mjxgrasp.sim.force_test import force_test
 
 MU, MASS, G = 0.5, 1.0, 9.81
 XML = f"""

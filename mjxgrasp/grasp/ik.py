@@ -133,118 +133,156 @@ def _slots(scene: Scene):
     return col >= 0, np.maximum(col, 0), flat
 
 
+def _norms(e):
+    return jnp.sqrt(_sum_last(e * e))  # (..., F)
+
+
+# Over the few starts S, selections and reductions are written out: elementwise code, which
+# fuses on a GPU, where a reduction or gather would be a kernel of its own.
+def _solved(err, tolerance):
+    """(S, F) -> (F,): the finger is solved by some start."""
+    return functools.reduce(jnp.logical_or, [x <= tolerance for x in err])
+
+
+def _pick(x, which):
+    """x (S, F, ...), which (S, F) one-hot -> (F, ...) at the chosen start."""
+    out = x[0]
+    for s in range(1, len(x)):
+        out = jnp.where(which[s].reshape(which.shape[1:] + (1,) * (x.ndim - 2)), x[s], out)
+    return out
+
+
+def _first_of(mask):
+    """(S, F) -> (S, F) one-hot of the first start where mask holds."""
+    seen = jnp.zeros_like(mask[0])
+    out = []
+    for m_s in mask:
+        out.append(m_s & ~seen)
+        seen = seen | m_s
+    return jnp.stack(out)
+
+
+def _record(err, q, err_rec, q_rec):
+    """Each finger's best point of the first descents so far: err (S, F) is inf where a start
+    was restarted; the first start among equals. Returns (err_rec (F,), q_rec (F, L))."""
+    best = _first_of(err <= functools.reduce(jnp.minimum, list(err)))
+    cand_err, cand_q = _pick(err, best), _pick(q, best)
+    take = cand_err < err_rec
+    return jnp.minimum(cand_err, err_rec), jnp.where(take[:, None], cand_q, q_rec)
+
+
+class _Problem(NamedTuple):
+    """One IK problem on the chains' steps (F, L), constant over the iterations."""
+
+    scene: Scene
+    is_joint: jax.Array  # (F, L) bool: the step is a finger joint
+    fixed: jax.Array  # (F, L) the other steps' values (qpos_base)
+    root: tuple  # base_pose of qpos_base
+    targets: jax.Array  # (F, 3) m
+    lo: jax.Array  # (F, L) joint limits on the steps (0 off the joints)
+    hi: jax.Array
+    draws: jax.Array  # (iterations, S, F, L) restart draws in [0, 1)
+    iterations: int
+    tolerance: float
+
+    def evaluate(self, qs):
+        """(S, F, L) -> tip errors (S, F, 3), Jacobian columns (S, F, L, 3)."""
+        def one(qs):
+            tip, c = chain_tips(self.scene, self.root, jnp.where(self.is_joint, qs, self.fixed))
+            return self.targets - tip, jnp.where(self.is_joint[..., None], c, 0.0)
+
+        return jax.vmap(one)(qs)
+
+
+class _Carry(NamedTuple):
+    """The damped least-squares descent's loop carry (S starts, F fingers, L steps)."""
+
+    it: jax.Array  # () iterations done
+    q: jax.Array  # (S, F, L) the current points
+    e: jax.Array  # (S, F, 3) their tip errors, m
+    c: jax.Array  # (S, F, L, 3) their Jacobian columns
+    lam: jax.Array  # (S, F) damping
+    rejected: jax.Array  # (S, F) int32 consecutive rejected steps
+    fresh: jax.Array  # (S, F) bool: still on the first descent from its start
+    rec: tuple  # (err (F,), q (F, L)): the best point of the first descents
+    first: jax.Array  # () int32 iterations until solved (the cap if never)
+
+
+def _running(p: _Problem, s: _Carry):
+    return (s.it < p.iterations) & ~jnp.all(_solved(_norms(s.e), p.tolerance))
+
+
+def _iterate(p: _Problem, s: _Carry) -> _Carry:
+    """One damped step of every (start, finger); a finger stuck in a local minimum (often
+    against two limits) restarts from a random configuration."""
+    err = _norms(s.e)
+    dq = _bounded_step(s.c, s.e, s.lam, s.q, p.lo, p.hi)
+    restart = (s.rejected >= _STALL) & ~_solved(err, p.tolerance)[None, :]  # (S, F)
+    q_try = jnp.where(restart[..., None], p.lo + p.draws[s.it] * (p.hi - p.lo), s.q + dq)
+    q_try = jnp.clip(q_try, p.lo, p.hi)  # again: q + (clip(q + dq) - q) can round past a limit
+    e_try, c_try = p.evaluate(q_try)
+    better = _norms(e_try) < err  # (S, F)
+    accept = better | restart
+    q = jnp.where(accept[..., None], q_try, s.q)
+    e = jnp.where(accept[..., None], e_try, s.e)
+    c = jnp.where(accept[..., None, None], c_try, s.c)
+    lam = jnp.where(restart, _LAMBDA0, jnp.where(better, s.lam * 0.5, s.lam * 4.0))
+    lam = jnp.clip(lam, _LAMBDA_MIN, _LAMBDA_MAX)
+    rejected = jnp.where(accept, 0, s.rejected + 1)
+    fresh = s.fresh & ~restart
+    err = _norms(e)
+    rec = _record(jnp.where(fresh, err, jnp.inf), q, *s.rec)
+    first = jnp.where(jnp.all(_solved(err, p.tolerance)) & (s.first == p.iterations),
+                      s.it + 1, s.first)
+    return _Carry(s.it + 1, q, e, c, lam, rejected, fresh, rec, first)
+
+
 def solve_fingertips(scene: Scene, qpos_base: jax.Array, targets: jax.Array, q0: jax.Array,
                      iterations: int, tolerance: float) -> IKResult:
     """Solve one problem: targets (F, 3) world tip positions from q0 (J,), every other joint
     at qpos_base (nq,); pure JAX.
 
     The solver works on the chains' steps (F, L): finger k's joints are the joint steps of row
-    k, so the F fingers are solved as one batch of 3-D problems; steps without a finger joint
-    hold their qpos_base value and have zero Jacobian columns.
+    k, so the F fingers are solved as one batch of 3-D problems (from S = 2 starts: q0 and
+    mid-range); steps without a finger joint hold their qpos_base value and have zero Jacobian
+    columns.
     """
     dtype = targets.dtype
     is_joint, col, flat = _slots(scene)
     lo_j, hi_j = _limits(scene, dtype)
     lo, hi = (jnp.where(is_joint, x[col], 0.0) for x in (lo_j, hi_j))  # (F, L)
-    root = base_pose(scene, qpos_base)
-    fixed = step_values(scene, qpos_base, jnp.zeros(len(flat), dtype))  # (F, L)
-
-    def to_steps(q):  # (..., J) -> (..., F, L)
-        return jnp.where(is_joint, q[..., col], 0.0)
-
-    def evaluate(qs):  # (F, L) -> tip errors (F, 3), Jacobian columns (F, L, 3)
-        tip, c = chain_tips(scene, root, jnp.where(is_joint, qs, fixed))
-        return targets - tip, jnp.where(is_joint[..., None], c, 0.0)
-
-    eval_s = jax.vmap(evaluate)
-
-    def norms(e):
-        return jnp.sqrt(_sum_last(e * e))  # (..., F)
-
-    # over the few starts S, selections and reductions are written out: elementwise code, which
-    # fuses on a GPU, where a reduction or gather would be a kernel of its own
-    def solved(err):  # (S, F) -> (F,) finger solved by some start
-        return functools.reduce(jnp.logical_or, [x <= tolerance for x in err])
-
-    def pick(x, which):  # x (S, F, ...), which (S, F) one-hot -> (F, ...) at the chosen start
-        out = x[0]
-        for s in range(1, len(x)):
-            out = jnp.where(which[s].reshape(which.shape[1:] + (1,) * (x.ndim - 2)), x[s], out)
-        return out
-
-    def first_of(mask):  # (S, F) -> (S, F) one-hot of the first start where mask holds
-        seen = jnp.zeros_like(mask[0])
-        out = []
-        for m_s in mask:
-            out.append(m_s & ~seen)
-            seen = seen | m_s
-        return jnp.stack(out)
-
-    def record(err, q, err_rec, q_rec):  # keep each finger's best point of the first descents
-        # err (S, F) is inf where a start was restarted; the first start among equals
-        best = first_of(err <= functools.reduce(jnp.minimum, list(err)))
-        cand_err, cand_q = pick(err, best), pick(q, best)
-        take = cand_err < err_rec
-        return jnp.minimum(cand_err, err_rec), jnp.where(take[:, None], cand_q, q_rec)
-
     q0 = jnp.clip(q0.astype(dtype), lo_j, hi_j)
-    starts = jnp.stack([to_steps(q0), (lo + hi) / 2])  # (S, F, L)
+    starts = jnp.stack([jnp.where(is_joint, q0[..., col], 0.0), (lo + hi) / 2])  # (S, F, L)
     S, F, L = starts.shape
-    e0, c0 = eval_s(starts)
-    err0 = norms(e0)
-    rec0 = record(err0, starts, jnp.full(F, jnp.inf, dtype), starts[0])
-    # iterations until solved: 0 when a start already meets the tolerance, the cap if never
-    first0 = jnp.where(jnp.all(solved(err0)), 0, iterations).astype(jnp.int32)
-    zeros = jnp.zeros((S, F), jnp.int32)
-    fresh = jnp.ones((S, F), bool)  # (start, finger) still on its first descent from its start
-    state0 = (0, starts, e0, c0, jnp.full((S, F), _LAMBDA0, dtype), zeros, fresh, rec0, first0)
     # restart draws, one table for every problem (a result does not depend on the batch) and
     # drawn outside the loop: the random bits generator is a loop of its own, a kernel launch
     # and a host sync per round on a GPU
     draws = jax.random.uniform(jax.random.PRNGKey(_RESTART_SEED), (max(iterations, 1), S, F, L),
                                dtype)
-
-    def cond(state):
-        it, _, e, *_ = state
-        return (it < iterations) & ~jnp.all(solved(norms(e)))
-
-    def body(state):
-        it, q, e, c, lam, rejected, fresh, rec, first = state
-        err = norms(e)
-        dq = _bounded_step(c, e, lam, q, lo, hi)
-        # a finger stuck in a local minimum (often against two limits) restarts from a random
-        # configuration
-        restart = (rejected >= _STALL) & ~solved(err)[None, :]  # (S, F)
-        q_try = jnp.where(restart[..., None], lo + draws[it] * (hi - lo), q + dq)
-        q_try = jnp.clip(q_try, lo, hi)  # again: q + (clip(q + dq) - q) can round past a limit
-        e_try, c_try = eval_s(q_try)
-        better = norms(e_try) < err  # (S, F)
-        accept = better | restart
-        q = jnp.where(accept[..., None], q_try, q)
-        e = jnp.where(accept[..., None], e_try, e)
-        c = jnp.where(accept[..., None, None], c_try, c)
-        lam = jnp.where(restart, _LAMBDA0, jnp.where(better, lam * 0.5, lam * 4.0))
-        lam = jnp.clip(lam, _LAMBDA_MIN, _LAMBDA_MAX)
-        rejected = jnp.where(accept, 0, rejected + 1)
-        fresh = fresh & ~restart
-        err = norms(e)
-        rec = record(jnp.where(fresh, err, jnp.inf), q, *rec)
-        first = jnp.where(jnp.all(solved(err)) & (first == iterations), it + 1, first)
-        return it + 1, q, e, c, lam, rejected, fresh, rec, first
-
-    _, q, e, _, _, _, _, (err_rec, q_rec), first = jax.lax.while_loop(cond, body, state0)
-    err = norms(e)  # (S, F)
+    p = _Problem(scene=scene, is_joint=is_joint, root=base_pose(scene, qpos_base),
+                 fixed=step_values(scene, qpos_base, jnp.zeros(len(flat), dtype)),
+                 targets=targets, lo=lo, hi=hi, draws=draws, iterations=iterations,
+                 tolerance=tolerance)
+    e0, c0 = p.evaluate(starts)
+    err0 = _norms(e0)
+    rec0 = _record(err0, starts, jnp.full(F, jnp.inf, dtype), starts[0])
+    # iterations until solved: 0 when a start already meets the tolerance, the cap if never
+    first0 = jnp.where(jnp.all(_solved(err0, tolerance)), 0, iterations).astype(jnp.int32)
+    s0 = _Carry(0, starts, e0, c0, jnp.full((S, F), _LAMBDA0, dtype), jnp.zeros((S, F), jnp.int32),
+                jnp.ones((S, F), bool), rec0, first0)
+    s = jax.lax.while_loop(functools.partial(_running, p), functools.partial(_iterate, p), s0)
+    err = _norms(s.e)  # (S, F)
     # a solved finger takes the first start (q0 before mid-range) that meets the tolerance: the
     # answer stays near q0 and does not hinge on float noise between two solved starts. An
     # unsolved one (unreachable target) takes the best point of the descents from q0 and
     # mid-range, not of the random restarts, so nearby targets get nearby answers
-    ok = err <= tolerance
-    first_ok = first_of(ok)  # (S, F)
-    ok_f = solved(err)
-    q_best = jnp.where(ok_f[:, None], pick(q, first_ok), q_rec).reshape(F * L)[flat]
-    tip_err = jnp.where(ok_f, pick(err, first_ok), err_rec)
+    first_ok = _first_of(err <= tolerance)  # (S, F)
+    ok_f = _solved(err, tolerance)
+    err_rec, q_rec = s.rec
+    q_best = jnp.where(ok_f[:, None], _pick(s.q, first_ok), q_rec).reshape(F * L)[flat]
+    tip_err = jnp.where(ok_f, _pick(err, first_ok), err_rec)
     residual = jnp.max(tip_err)
-    return IKResult(q=q_best, residual=residual, iterations=first,
+    return IKResult(q=q_best, residual=residual, iterations=s.first,
                     converged=residual <= tolerance, tip_error=tip_err)
 
 

@@ -2,9 +2,9 @@
 
 Under GraspConfig.force_layout="sequential" each world runs the six directions one after
 another from its rollout's final state, through the rollout's own `mjx.step`: the physics is
-traced and compiled once per stage instead of twice (on a 2-core CPU the force test's own
-copy cost 38-41 s of a first call's compile), and a direction ends as soon as the object slips.
-metrics.wrench.force_test runs the same test as six parallel copies of the world (the layout
+traced and compiled once per stage instead of twice (docs/performance.md has what that saves),
+and a direction ends as soon as the object slips.
+sim.force_test.force_test runs the same test as six parallel copies of the world (the layout
 for GPUs and MJX-Warp: sim/force_test.py). Both start each direction from the same state with
 the same force profile, slip rule and pass rule, so their margins agree (tests/test_force_steps.py).
 """
@@ -87,7 +87,7 @@ def force_update(scene: Scene, cfg: GraspConfig, fs: ForceState, d_in: mjx.Data,
                  d_new: mjx.Data, j: jax.Array, k: jax.Array, f: jax.Array):
     """After step k of direction j (d_in stepped to d_new under push f): (ForceState, Data to
     carry, slipped () bool). A slip (or a non-finite or too fast state) ends the direction: its
-    margin is the last force held, and it passed if it held through the hold (wrench.py's
+    margin is the last force held, and it passed if it held through the hold (force_test's
     rules); the carried Data is then d_in, so nothing non-finite is kept."""
     ok = state_ok(d_new.qpos, d_new.qvel)
     moved = jnp.linalg.norm(slip_point(scene, cfg, d_new.qpos) - fs.ref)

@@ -1,11 +1,12 @@
-"""The six-axis force test stage (metrics/wrench.py's force_test) of one world, started from its
-rollout's final state, its six directions as six parallel copies of the world; evaluate.py
-compiles it apart from the rollout (force_layout="parallel"; force_sequential.py runs the same test
-as steps of the rollout's own loop)."""
+"""The six-axis force test (metrics/wrench.py's directions and profile) of one world, started
+from its rollout's final state, its six directions as six parallel copies of the world;
+evaluate.py compiles it apart from the rollout (force_layout="parallel"; force_sequential.py
+runs the same test as steps of the rollout's own loop)."""
 
 from __future__ import annotations
 
 import functools
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -13,7 +14,8 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.failures import FAILURE_CODES
-from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_test
+from mjxgrasp.metrics.thresholds import state_ok
+from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import BATCHED_FIELDS, Scene
 from mjxgrasp.sim.force_sequential import holds_object, slip_point
 from mjxgrasp.sim.warp_backend import (
@@ -23,6 +25,63 @@ from mjxgrasp.sim.warp_backend import (
     freeze_state,
     tile_fields,
 )
+
+
+def force_test(m: mjx.Model, d: mjx.Data, body: int, rel_fn: Callable[[jax.Array], jax.Array],
+               required, cap, steps: int, slip: float,
+               model_axes=None, overflow_fn: Callable[[mjx.Data], jax.Array] | None = None,
+               freeze_fn: Callable[[mjx.Data, mjx.Data, jax.Array], mjx.Data] | None = None):
+    """Ramp a force on `body` along each of the six DIRECTION_VECTORS, from state `d`.
+
+    Args:
+      m, d: the model and the state to start from (one world; controls are held at d.ctrl).
+      body: id of the pushed body; the force acts at its centre of mass (xfrc_applied).
+      rel_fn: qpos (nq,) -> (3,) the position whose change counts as slip (m).
+      required: force (N) the grasp must hold through the hold phase to pass.
+      cap: largest force (N) applied; a direction that never slips has margin = cap.
+      steps: static length of the test per direction (all six run in parallel).
+      slip: displacement (m) of rel_fn from its start that counts as slipping (a state that
+        thresholds.state_ok rejects ends a direction too).
+      model_axes: None: `m` is shared by the six copies. Else `m` already holds six copies
+        along axis 0 of the fields marked 0 in this in_axes tree (MJX-Warp:
+        warp_backend.tile_fields).
+      overflow_fn: Data after a step -> () bool, a buffer overflow (MJX-Warp); with it a third
+        output (6,) bool says whether each copy overflowed before it stopped.
+      freeze_fn: (new, old, frozen) -> Data, how a stopped copy keeps its state; default
+        new.where(frozen, old) (MJX-Warp: warp_backend.freeze_state).
+    Returns:
+      margin (6,) N: the largest force applied before the object slipped (or the simulation
+      diverged) in each direction; passed (6,) bool: no slip through the hold at `required`;
+      (with overflow_fn) overflow (6,) bool.
+    """
+    dt = d.qpos.dtype
+    rise, hold, _ = phase_steps(steps)
+    ref = rel_fn(d.qpos)
+    dirs = jnp.asarray(DIRECTION_VECTORS, dt)
+
+    def one(m, u):
+        def step(c, k):
+            dk, margin, slipped = c[:3]
+            f = force_profile(k, steps, required, cap).astype(dt)
+            d_new = mjx.step(m, dk.replace(xfrc_applied=dk.xfrc_applied.at[body, :3].set(f * u)))
+            ok = state_ok(d_new.qpos, d_new.qvel)
+            moved = jnp.linalg.norm(rel_fn(d_new.qpos) - ref)
+            slip_now = slipped | ~ok | ~(moved <= slip)
+            margin = jnp.where(slip_now, margin, f)
+            # a slipped or diverged copy stops changing: its answer is in, and nothing
+            # non-finite can leak out of it (Data.where: MJX-Warp's shared contact buffer
+            # keeps no per-copy dimension)
+            extra = () if overflow_fn is None else (c[3] | (~slipped & overflow_fn(d_new)),)
+            d_new = (d_new.where(slip_now, dk) if freeze_fn is None
+                     else freeze_fn(d_new, dk, slip_now))
+            return (d_new, margin, slip_now, *extra), slip_now
+
+        c0 = (d, jnp.zeros((), dt), jnp.array(False))
+        c0 += () if overflow_fn is None else (jnp.array(False),)
+        c, slipped = jax.lax.scan(step, c0, jnp.arange(steps))
+        return (c[1], ~slipped[rise + hold - 1], *c[3:])
+
+    return jax.vmap(one, in_axes=(model_axes, 0))(m, dirs)
 
 
 def force_test_stage(scene: Scene, cfg: GraspConfig, m: mjx.Model, state: dict,

@@ -7,7 +7,9 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   settle    the squeeze is held; at its end the grasp is judged (Algorithm 1, metrics)
   lift      ("lift" protocol) the wrist rises lift_height, then holds
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
-Everything runs in one loop; the phase is a function of the step index. The six-axis force
+Everything runs in one loop; the phase is a function of the step index (phases.py). A step is
+step_inputs, mjx.step, then after_step: the divergence check and one piece per phase (close,
+judge, lift and perturbation, hold), each reading the carry before the step. The six-axis force
 test (wrench.py) then starts from the final state: under force_layout="sequential" as steps of
 the same loop (force_sequential.py), else compiled apart (force_test.py's `force_test_stage`).
 Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
@@ -17,6 +19,8 @@ Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-War
 from __future__ import annotations
 
 import dataclasses
+import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -35,60 +39,18 @@ from mjxgrasp.metrics.thresholds import (  # noqa: F401 (MAX_SPEED, lift_passed:
     perturbation_passed,
     state_ok,
 )
-from mjxgrasp.model.hand import HandTable
 from mjxgrasp.model.scene import Scene, resting_object_qpos
-from mjxgrasp.sim.contacts import finger_touching, hand_contacts
+from mjxgrasp.sim.contacts import HandContacts, finger_touching, hand_contacts
 from mjxgrasp.sim import force_sequential as fst
+from mjxgrasp.sim.phases import (  # noqa: F401 (CLOSE_FRACTION: read here by its users)
+    CLOSE_FRACTION,
+    Timeline,
+    controls,
+    perturbation,
+)
 from mjxgrasp.sim.stepper import JaxStepper, WarpStepper
 from mjxgrasp.sim.state import START_FIELDS
 from mjxgrasp.sim.warp_backend import WarpSim
-
-CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
-
-
-@dataclasses.dataclass(frozen=True)
-class Timeline:
-    """Step indices of the phases (static)."""
-
-    close0: int
-    judge: int  # the grasp is judged after this many steps
-    lift0: int
-    lift1: int
-    pert0: int
-    total: int
-    overshoot0: int = 0  # the straight paths end here; a finger not touching then overshoots
-
-    @property
-    def n_close(self) -> int:
-        """Steps of the close spent on the straight paths (CLOSE_FRACTION of close_steps)."""
-        return self.overshoot0 - self.close0
-
-    @staticmethod
-    def of(cfg: GraspConfig) -> "Timeline":
-        close0 = cfg.approach_steps
-        judge = close0 + cfg.close_steps + cfg.settle_steps
-        if cfg.protocol == "lift":
-            lift1 = judge + cfg.lift_steps
-            pert0 = lift1 + cfg.hold_steps
-        else:
-            lift1 = pert0 = judge
-        return Timeline(close0, judge, judge, lift1, pert0, pert0 + cfg.perturb_steps,
-                        overshoot0=close0 + max(1, int(round(CLOSE_FRACTION * cfg.close_steps))))
-
-
-def _smooth(x):
-    """Smoothstep on [0, 1] (zero velocity at both ends)."""
-    x = jnp.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x)
-
-
-def _path_point(path, s):
-    """Joint angles at fraction s in [0, 1] of a piecewise-linear path (K+1, J)."""
-    k = path.shape[0] - 1
-    x = jnp.clip(s, 0.0, 1.0) * k
-    i = jnp.minimum(jnp.floor(x).astype(jnp.int32), k - 1)
-    f = x - i
-    return path[i] * (1 - f) + path[i + 1] * f
 
 
 @jax.tree_util.register_dataclass
@@ -126,33 +88,149 @@ class SimState:
     replace = dataclasses.replace
 
 
-def controls(cfg: GraspConfig, hand: HandTable, plan: dict, path: jax.Array, ik: dict,
-             t: jax.Array, alpha: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """The position targets at step t: finger joints (J,) rad and wrist (3,) m.
+@dataclasses.dataclass(frozen=True)
+class Loop:
+    """What one world's steps read besides the carry: its scene, config and plan (traced arrays
+    of this world), the backend's stepper and the static facts of the model."""
 
-    A pure function of the plan (planner and IK: plan, path (K+2, J), ik), the step index
-    and each finger's overshoot progress alpha (F,), the one closed-loop input."""
-    tl = Timeline.of(cfg)
-    q_open, q_pre, q_sq = plan["q_open"], path[0], path[-1]
-    wrist_start, wrist = plan["wrist_start"], plan["wrist"]
-    a = t / cfg.approach_steps
-    q_app = q_open + (q_pre - q_open) * _smooth(a / 0.3)
-    q_close = _path_point(path, (t - tl.close0 + 1) / tl.n_close)
-    q_hold = q_sq + hand.per_joint(alpha) * (ik["q_overshoot"] - q_sq)
-    q = jnp.where(t < tl.close0, q_app,
-                  jnp.where(t < tl.overshoot0, q_close, q_hold))
-    z = wrist_start[2] + (wrist[2] - wrist_start[2]) * _smooth((a - 0.3) / 0.4)
-    z = jnp.where(t < tl.close0, z, wrist[2])
-    z = z + cfg.lift_height * _smooth((t - tl.lift0 + 1) / max(cfg.lift_steps, 1)) * (
-        cfg.protocol == "lift")
-    return q, jnp.stack([wrist[0], wrist[1], z])
+    scene: Scene
+    cfg: GraspConfig
+    backend: object  # JaxStepper or WarpStepper
+    plan: dict
+    path: jax.Array  # (K+2, J) rad
+    ik: dict
+    key: jax.Array  # the world's PRNG key (perturbation forces)
+    dtype: object
+    pyramidal: bool  # the model's friction cone (static: the physics profile)
+
+    @property
+    def tl(self) -> Timeline:
+        return Timeline.of(self.cfg)
 
 
-def perturbation(cfg: GraspConfig, key: jax.Array, t: jax.Array, dtype) -> jax.Array:
-    """(3,) N: the force on the object at step t, U(-F, F)^3 from the perturbation on, else 0."""
-    force = jax.random.uniform(jax.random.fold_in(key, t), (3,), dtype,
-                               -cfg.perturb_force, cfg.perturb_force)
-    return jnp.where(t >= Timeline.of(cfg).pert0, force, 0.0)
+def initial_state(lp: Loop, m: mjx.Model, size: jax.Array) -> tuple[SimState, jax.Array]:
+    """(the carry before the first step, its qpos (nq,)): hand open at the plan's start, the
+    object resting on the table."""
+    scene, plan, dt = lp.scene, lp.plan, lp.dtype
+    wrist_start, obj_q = plan["wrist_start"], scene.object_qpos
+    qpos0 = jnp.asarray(scene.home_qpos, dt)
+    qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
+    qpos0 = qpos0.at[scene.finger_qpos].set(plan["q_open"])
+    qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
+    d0 = lp.backend.empty(scene, m)
+    d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
+                    .at[scene.finger_act].set(plan["q_open"]))
+    d0 = lp.backend.start(m, d0)  # the fingertip sites of the initial state
+    tips0 = d0.site_xpos[scene.tip_site]
+    zeros_f = jnp.zeros(scene.hand.n_fingers, dt)
+    n_con = lp.backend.slots(d0)
+    return SimState(
+        **lp.backend.initial(),
+        d=d0, alpha=zeros_f, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
+        tip_prev=tips0, tip_start=tips0, path_len=zeros_f, tip_judge=tips0,
+        judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
+        judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
+        judge_center=jnp.zeros(3, dt),
+        z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
+        max_disp=jnp.zeros((), dt), hold_contacts=jnp.array(n_con, jnp.int32),
+        lost_run=jnp.zeros((), jnp.int32), lost_steps=jnp.zeros((), jnp.int32),
+    ), qpos0
+
+
+def step_inputs(lp: Loop, s: SimState, t):
+    """(Data to step, ctrl, force on the object) at rollout step t."""
+    scene = lp.scene
+    q_cmd, w_cmd = controls(lp.cfg, scene.hand, lp.plan, lp.path, lp.ik, t, s.alpha)
+    ctrl = s.d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
+    force = perturbation(lp.cfg, lp.key, t, lp.dtype)
+    return s.d.replace(ctrl=ctrl, xfrc_applied=s.d.xfrc_applied.at[scene.object_body, :3].set(
+        force)), ctrl, force
+
+
+class Stepped(NamedTuple):
+    """A step's outcome that every phase reads: the Data after it, its hand-object contacts and
+    fingertip sites (F, 3) m."""
+
+    d: mjx.Data
+    con: HandContacts
+    tips: jax.Array
+
+
+def _trust(lp: Loop, s: SimState, d_new: mjx.Data) -> tuple[dict, Stepped]:
+    """The divergence check: (carry fields diverged and the backend's, the step with a diverged
+    world frozen at its last finite state, so that nothing non-finite spreads)."""
+    ok = state_ok(d_new.qpos, d_new.qvel)
+    extra, trusted, slots = lp.backend.after_step(lp.scene, s, d_new)
+    if trusted is not None:
+        ok = ok & trusted
+    diverged = s.diverged | ~ok
+    d_new = lp.backend.freeze(d_new, s.d, diverged)
+    con = hand_contacts(lp.scene, d_new, slots, lp.pyramidal)
+    return dict(extra, diverged=diverged), Stepped(d_new, con, d_new.site_xpos[lp.scene.tip_site])
+
+
+def _close(lp: Loop, s: SimState, x: Stepped, t) -> dict:
+    """The close: each finger's overshoot progress, the first step Algorithm 1 holds and the
+    fingertips' start and path length."""
+    tl, cfg = lp.tl, lp.cfg
+    touching = finger_touching(x.con, lp.scene.hand.n_fingers)
+    n_overshoot = max(1, cfg.close_steps - tl.n_close)
+    alpha = jnp.where((t >= tl.overshoot0) & ~touching & (t < tl.judge),
+                      jnp.minimum(s.alpha + 1.0 / n_overshoot, 1.0), s.alpha)
+    valid = validate_grasp(x.con.pos, x.con.normal, x.con.mask, cfg).valid
+    first_valid = jnp.where((s.first_valid < 0) & valid & (t >= tl.close0), t + 1, s.first_valid)
+    closing = (t >= tl.close0) & (t < tl.judge)
+    step_len = jnp.linalg.norm(x.tips - s.tip_prev, axis=-1)
+    return dict(alpha=alpha, first_valid=first_valid, tip_prev=x.tips,
+                tip_start=jnp.where(t == tl.close0 - 1, x.tips, s.tip_start),
+                path_len=s.path_len + jnp.where(closing, step_len, 0.0))
+
+
+def _judge(lp: Loop, s: SimState, x: Stepped, t) -> dict:
+    """The judgement (the settle's last step): the contacts, fingertips and object it reads."""
+    at = t == lp.tl.judge - 1
+    obj_b = lp.scene.object_body
+    return dict(tip_judge=jnp.where(at, x.tips, s.tip_judge),
+                judge_pos=jnp.where(at, x.con.pos, s.judge_pos),
+                judge_normal=jnp.where(at, x.con.normal, s.judge_normal),
+                judge_mask=jnp.where(at, x.con.mask, s.judge_mask),
+                judge_force=jnp.where(at, x.con.force, s.judge_force),
+                judge_center=jnp.where(at, x.d.xipos[obj_b], s.judge_center),
+                z_lift0=jnp.where(at, x.d.xpos[obj_b][2], s.z_lift0))
+
+
+def _lift_and_perturb(lp: Loop, s: SimState, x: Stepped, t) -> dict:
+    """The lift's rise (judgement to perturbation) and Algorithm 2's largest displacement of
+    the object (relative to the hand under "lift") from where the perturbation began."""
+    tl = lp.tl
+    obj_pos = x.d.xpos[lp.scene.object_body]
+    hand_pos = x.d.qpos[lp.scene.wrist_qpos]
+    rel = obj_pos - hand_pos if lp.cfg.protocol == "lift" else obj_pos
+    at_pert = t == tl.pert0 - 1
+    ref = jnp.where(at_pert, rel, s.ref)
+    disp = jnp.where(t >= tl.pert0, jnp.linalg.norm(rel - ref), 0.0)
+    return dict(rise=jnp.where(at_pert, obj_pos[2] - s.z_lift0, s.rise), ref=ref,
+                max_disp=jnp.maximum(s.max_disp, disp))
+
+
+def _hold(lp: Loop, s: SimState, x: Stepped, t) -> dict:
+    """After the judgement: the fewest hand-object contacts (0: the object was let go and caught
+    again, a grip the engines may not share) and the longest contact-free run (one step is
+    contact chatter, more is not)."""
+    n_hand = jnp.sum(x.con.mask, dtype=jnp.int32)
+    after = t >= lp.tl.lift0
+    lost_run = jnp.where(after & (n_hand == 0), s.lost_run + 1, 0)
+    return dict(hold_contacts=jnp.where(after, jnp.minimum(s.hold_contacts, n_hand),
+                                        s.hold_contacts),
+                lost_run=lost_run, lost_steps=jnp.maximum(s.lost_steps, lost_run))
+
+
+def after_step(lp: Loop, s: SimState, t, d_new: mjx.Data) -> SimState:
+    """The carry after rollout step t stepped s.d to d_new: every phase's piece reads the
+    carry before the step (s), so their order does not matter."""
+    trust, x = _trust(lp, s, d_new)
+    return SimState(d=x.d, **trust, **_close(lp, s, x, t), **_judge(lp, s, x, t),
+                    **_lift_and_perturb(lp, s, x, t), **_hold(lp, s, x, t))
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
@@ -182,113 +260,24 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
     if sim is not None and force_on is not None:
         raise ValueError("rollout: force_on (the force test as steps of the rollout) is "
                          "impl='jax' only")
-    backend = JaxStepper() if sim is None else WarpStepper(sim)
     scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     tl = Timeline.of(cfg)
-    dt = size.dtype
     plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned
-    wrist_start = plan["wrist_start"]
-    key = jax.random.PRNGKey(seed)
+    lp = Loop(scene=scene, cfg=cfg, backend=JaxStepper() if sim is None else WarpStepper(sim),
+              plan=plan, path=path, ik=ik, key=jax.random.PRNGKey(seed), dtype=size.dtype,
+              pyramidal=int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
+    state0, qpos0 = initial_state(lp, m, size)
     obj_q = scene.object_qpos
-    obj_b = scene.object_body
-    n_overshoot = max(1, cfg.close_steps - tl.n_close)
-    pyramidal = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)  # static (physics profile)
-
-    qpos0 = jnp.asarray(scene.home_qpos, dt)
-    qpos0 = qpos0.at[scene.wrist_qpos].set(wrist_start)
-    qpos0 = qpos0.at[scene.finger_qpos].set(plan["q_open"])
-    qpos0 = qpos0.at[obj_q:obj_q + 7].set(resting_object_qpos(size))
-    d0 = backend.empty(scene, m)
-    d0 = d0.replace(qpos=qpos0, ctrl=d0.ctrl.at[scene.wrist_act].set(wrist_start)
-                    .at[scene.finger_act].set(plan["q_open"]))
-    d0 = backend.start(m, d0)  # the fingertip sites of the initial state
-    tips0 = d0.site_xpos[scene.tip_site]
-
-    zeros_f = jnp.zeros(scene.hand.n_fingers, dt)
-    n_con = backend.slots(d0)
-    state0 = SimState(
-        **backend.initial(),
-        d=d0, alpha=zeros_f, diverged=jnp.array(False), first_valid=jnp.array(-1, jnp.int32),
-        tip_prev=tips0, tip_start=tips0, path_len=zeros_f, tip_judge=tips0,
-        judge_pos=jnp.zeros((n_con, 3), dt), judge_normal=jnp.zeros((n_con, 3), dt),
-        judge_mask=jnp.zeros(n_con, bool), judge_force=jnp.zeros(n_con, dt),
-        judge_center=jnp.zeros(3, dt),
-        z_lift0=jnp.zeros((), dt), rise=jnp.zeros((), dt), ref=jnp.zeros(3, dt),
-        max_disp=jnp.zeros((), dt), hold_contacts=jnp.array(n_con, jnp.int32),
-        lost_run=jnp.zeros((), jnp.int32), lost_steps=jnp.zeros((), jnp.int32),
-    )
-
-    def inputs(s: SimState, t):
-        """(Data to step, ctrl, force on the object) at rollout step t."""
-        q_cmd, w_cmd = controls(cfg, scene.hand, plan, path, ik, t, s.alpha)
-        ctrl = s.d.ctrl.at[scene.finger_act].set(q_cmd).at[scene.wrist_act].set(w_cmd)
-        force = perturbation(cfg, key, t, dt)
-        return s.d.replace(ctrl=ctrl, xfrc_applied=s.d.xfrc_applied.at[obj_b, :3].set(force)), \
-            ctrl, force
-
-    def step(s: SimState, t):
-        d_in, ctrl, force = inputs(s, t)
-        return after(s, t, mjx.step(m, d_in), ctrl, force)
 
     def after(s: SimState, t, d_new, ctrl, force):
         """(carry, per-step outputs) after rollout step t stepped s.d to d_new."""
-        d = s.d
-        ok = state_ok(d_new.qpos, d_new.qvel)
-        extra, trusted, slots = backend.after_step(scene, s, d_new)
-        if trusted is not None:
-            ok = ok & trusted
-        diverged = s.diverged | ~ok
-        # a diverged world is frozen at its last finite state so nothing non-finite spreads
-        d_new = backend.freeze(d_new, d, diverged)
+        new = after_step(lp, s, t, d_new)
+        obj_now = new.d.qpos[obj_q:obj_q + 3]
+        return new, (new.tip_prev, ctrl, force, obj_now) if record_controls else new.tip_prev
 
-        con = hand_contacts(scene, d_new, slots, pyramidal)
-        touching = finger_touching(con, scene.hand.n_fingers)
-        tips = d_new.site_xpos[scene.tip_site]
-        overshooting = t >= tl.overshoot0
-        alpha = jnp.where(overshooting & ~touching & (t < tl.judge),
-                          jnp.minimum(s.alpha + 1.0 / n_overshoot, 1.0), s.alpha)
-
-        valid = validate_grasp(con.pos, con.normal, con.mask, cfg).valid
-        first_valid = jnp.where((s.first_valid < 0) & valid & (t >= tl.close0),
-                                t + 1, s.first_valid)
-        closing = (t >= tl.close0) & (t < tl.judge)
-        step_len = jnp.linalg.norm(tips - s.tip_prev, axis=-1)
-        at_judge = t == tl.judge - 1
-        obj_pos = d_new.xpos[obj_b]
-        hand_pos = d_new.qpos[scene.wrist_qpos]
-        rel = obj_pos - hand_pos if cfg.protocol == "lift" else obj_pos
-        at_pert = t == tl.pert0 - 1
-        ref = jnp.where(at_pert, rel, s.ref)
-        in_pert = t >= tl.pert0
-        disp = jnp.where(in_pert, jnp.linalg.norm(rel - ref), 0.0)
-
-        n_hand = jnp.sum(con.mask, dtype=jnp.int32)
-        after = t >= tl.lift0
-        lost_run = jnp.where(after & (n_hand == 0), s.lost_run + 1, 0)
-        new = SimState(
-            **extra, d=d_new, alpha=alpha, diverged=diverged, first_valid=first_valid,
-            tip_prev=tips,
-            tip_start=jnp.where(t == tl.close0 - 1, tips, s.tip_start),
-            path_len=s.path_len + jnp.where(closing, step_len, 0.0),
-            tip_judge=jnp.where(at_judge, tips, s.tip_judge),
-            judge_pos=jnp.where(at_judge, con.pos, s.judge_pos),
-            judge_normal=jnp.where(at_judge, con.normal, s.judge_normal),
-            judge_mask=jnp.where(at_judge, con.mask, s.judge_mask),
-            judge_force=jnp.where(at_judge, con.force, s.judge_force),
-            judge_center=jnp.where(at_judge, d_new.xipos[obj_b], s.judge_center),
-            z_lift0=jnp.where(at_judge, obj_pos[2], s.z_lift0),
-            rise=jnp.where(at_pert, obj_pos[2] - s.z_lift0, s.rise),
-            ref=ref,
-            max_disp=jnp.maximum(s.max_disp, disp),
-            # fewest hand-object contacts after the judged grasp (lift, hold, perturbation):
-            # 0 means the object was let go and caught again, a grip the engines may not share
-            hold_contacts=jnp.where(after, jnp.minimum(s.hold_contacts, n_hand),
-                                    s.hold_contacts),
-            # how long it stayed let go: one contact-free step is contact chatter, more is not
-            lost_run=lost_run, lost_steps=jnp.maximum(s.lost_steps, lost_run),
-        )
-        obj_now = d_new.qpos[obj_q:obj_q + 3]
-        return new, (tips, ctrl, force, obj_now) if record_controls else tips
+    def step(s: SimState, t):
+        d_in, ctrl, force = step_inputs(lp, s, t)
+        return after(s, t, mjx.step(m, d_in), ctrl, force)
 
     def held(s: SimState):  # the force test applies (force_sequential.holds_object)
         return fst.holds_object(cfg, lift_passed(cfg, s.rise, s.diverged), s.diverged)
@@ -298,7 +287,8 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         # what the force test (compiled apart) starts from; ctrl stays as last applied
         final = {f: getattr(s.d, f) for f in START_FIELDS}
     else:
-        s, fs, ys = fst.with_force_test(scene, cfg, m, tl.total, state0, inputs, after, held,
+        s, fs, ys = fst.with_force_test(scene, cfg, m, tl.total, state0,
+                                         functools.partial(step_inputs, lp), after, held,
                                          force_on)
         final = fs.start
     tips = ys[0] if record_controls else ys

@@ -15,6 +15,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -109,23 +110,26 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     KeyboardInterrupt (Ctrl-C, or SIGTERM under main()) leaves every saved chunk in place, prints
     how many rollouts are saved, and propagates; run again with resume=True to finish.
     """
-    from mjxgrasp.batch.multihost import (
-        DONE_TIMEOUT_S,
-        START_TIMEOUT_S,
-        barrier,
-        process_info,
-        process_slice,
-    )
-    from mjxgrasp.report.results import (
-        ResultsWriter,
-        check_meta,
-        has_chunks,
-        pair_keys,
-        part_dir,
-        saved_meta,
-        saved_pairs,
-    )
+    sizes, seeds, cfg, batch_size = _validated(sizes, seeds, cfg, batch_size)
+    import jax  # noqa: PLC0415
 
+    out = Path(out)
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
+    if cfg.impl == "jax" and jax.default_backend() == "cpu":
+        say(CPU_HINT)
+    scene = default_scene() if scene is None else scene
+    meta = _fingerprint(scene, cfg, sizes, seeds, extra_meta)
+    st = _resume(out, meta, resume, scene, *study_pairs(sizes, seeds), say)
+    session, pictures = _execute(st, scene, cfg, batch_size, progress, render, max_chunks, say)
+    check = render if engine_check is None else engine_check
+    recorded = pictures.recorded() if pictures else None
+    return _finish_study(st, cfg, sizes, meta, extra_meta, session, render, scene, say, check,
+                         recorded)
+
+
+def _validated(sizes, seeds, cfg, batch_size):
+    """run_study's inputs checked: (sizes (S, 3) m without duplicates, seeds (N,), cfg with its
+    backend resolved, batch_size int); InputError / ConfigError naming the bad one."""
     if not isinstance(cfg, GraspConfig):
         raise ConfigError(f"cfg must be a GraspConfig, got {type(cfg).__name__}")
     if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
@@ -141,37 +145,58 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
         raise InputError("seeds must be integers in [0, 2**31)")
     from mjxgrasp.sim.warp_backend import require_warp, resolve_impl  # noqa: PLC0415 (imports jax)
-    import jax  # noqa: PLC0415
 
     cfg = resolve_impl(cfg)  # summary.json and the resume fingerprint name the backend that ran
     if cfg.impl == "warp":  # fail before anything is written
         require_warp("cfg.impl")
-    batch_size = int(batch_size)
-    out = Path(out)
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    if cfg.impl == "jax" and jax.default_backend() == "cpu":
-        say(CPU_HINT)
+    return sizes, seeds, cfg, int(batch_size)
 
-    all_sizes, all_seeds = study_pairs(sizes, seeds)
-    contiguous = np.array_equal(seeds, np.arange(seeds[0], seeds[0] + len(seeds)))
-    if scene is None:
-        scene = default_scene()
+
+def _fingerprint(scene, cfg: GraspConfig, sizes, seeds, extra_meta) -> dict:
+    """The study's settings as saved in its folder (a resume must match them)."""
     shape = study_shape(scene)
     if shape is not None:
         shape.check_extents(sizes, "sizes")
+    contiguous = np.array_equal(seeds, np.arange(seeds[0], seeds[0] + len(seeds)))
     meta = {"config": dataclasses.asdict(cfg), "sizes": np.round(sizes, 9).tolist(),
             "seeds": {"first": int(seeds[0]), "n": int(len(seeds))} if contiguous
             else seeds.tolist()}
-    boxed = getattr(scene, "object_shape", "box") == "box"
-    if not boxed:  # a box study's fingerprint is as it always was
+    if getattr(scene, "object_shape", "box") != "box":  # a box study's is as it always was
         meta["object"] = _object_key(scene)
     hand = getattr(scene, "hand", None)  # None: a stand-in scene (tests' fakes)
     if hand is not None and hand.name != "dexhand":  # so is a DexHand study's
         meta["hand"] = hand.name
     if extra_meta:
         meta.update(extra_meta)
-    # Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
-    # check the folder before any writes (the start barrier), process 0 merges after the last.
+    return meta
+
+
+class _Run(NamedTuple):
+    """Where this process's part of a study stands before its first batch."""
+
+    out: Path  # the study's folder
+    part: Path  # this process's (out itself for one process)
+    index: int  # this process, of count
+    count: int
+    writer: object  # ResultsWriter of part
+    had_meta: bool  # part held a settings fingerprint before this call
+    all_sizes: np.ndarray  # (P, 3) m: every (size, seed) pair of the study
+    all_seeds: np.ndarray  # (P,)
+    todo: np.ndarray  # indices into the pairs that this process still runs
+    n_total: int  # this process's pairs
+    n_skip: int  # of them already saved
+    who: str  # "process K of N: " or ""
+
+
+def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, say) -> _Run:
+    """Check the folder against the settings and find this process's pairs still to run.
+
+    Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
+    check the folder before any writes (the start barrier), process 0 merges after the last."""
+    from mjxgrasp.batch.multihost import START_TIMEOUT_S, barrier, process_info, process_slice
+    from mjxgrasp.report.results import (ResultsWriter, check_meta, has_chunks, pair_keys,
+                                         part_dir, saved_meta, saved_pairs)
+
     index, count = process_info()
     part = out if count == 1 else part_dir(out, index)
     if not resume and has_chunks(out):
@@ -183,6 +208,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     barrier(_barrier_name("start", out), START_TIMEOUT_S)
     had_meta = (part / "chunks" / "meta.json").exists()
     # the per-finger columns are named by the hand that ran (a stand-in scene: the default's)
+    hand = getattr(scene, "hand", None)
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
                            fingers=(DEXHAND if hand is None else hand).fingers)
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
@@ -193,27 +219,42 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     if resume and n_skip:
         say(f"mjxgrasp.sweep: {who}resuming {out}: {n_skip} of {n_total} rollouts already saved, "
             f"{len(todo)} to run")
+    return _Run(out, part, index, count, writer, had_meta, all_sizes, all_seeds, todo, n_total,
+                n_skip, who)
 
-    session = Session(part, batch_size)
+
+def _progress_bar(st: _Run, started: bool):
+    """tqdm bar on stderr whose rate and ETA count the simulation time only (tqdm's own would
+    count the compile)."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    bar = tqdm(total=st.n_total, initial=st.n_skip, unit="rollout", file=sys.stderr,
+               dynamic_ncols=True, desc=f"{st.who}rollouts",
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                          "[{elapsed}{postfix}]")
+    bar.set_postfix_str("first batch: jit compile, minutes on a CPU" if started else "done")
+    return bar
+
+
+def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool, render: bool,
+             max_chunks, say):
+    """Run this process's pairs in batches of batch_size, saving each batch as it finishes:
+    (Session, the recorded rollouts for the pictures or None). KeyboardInterrupt leaves the
+    saved chunks in place and says how to resume."""
+    shape = study_shape(scene)
+    boxed = getattr(scene, "object_shape", "box") == "box"
+    session = Session(st.part, batch_size)
+    todo = st.todo
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        # Rate and ETA from the simulation time only (tqdm's own would count the compile).
-        bar = tqdm(total=n_total, initial=n_skip, unit="rollout", file=sys.stderr,
-                   dynamic_ncols=True, desc=f"{who}rollouts",
-                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                              "[{elapsed}{postfix}]")
-        bar.set_postfix_str("first batch: jit compile, minutes on a CPU" if batches else "done")
+    bar = _progress_bar(st, bool(batches)) if progress else None
     chunks = 0
     # the process that draws the pictures records its rollouts for them as it runs them
-    pictures = _PictureRollouts() if render and index == 0 else None
+    pictures = _PictureRollouts() if render and st.index == 0 else None
     try:
         for bi, idx in enumerate(batches):
             take = idx[pad_index(len(idx), batch_size)]  # every call one shape: one compile
             mask = np.arange(batch_size) < len(idx)
-            b_sizes, b_seeds = all_sizes[take], all_seeds[take]
+            b_sizes, b_seeds = st.all_sizes[take], st.all_seeds[take]
             t = time.perf_counter()
             with CompileClock() as clock:
                 if pictures is None:
@@ -224,7 +265,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
             dt, dc = time.perf_counter() - t, clock.seconds()
             if not boxed:  # the shape's parameters as columns
                 result = {**result_to_dict(result), **shape.values(b_sizes)}
-            writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
+            st.writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
             rec = session.rec
             if rec["first_call_s"] is None:
                 rec["first_call_s"] = dt
@@ -235,8 +276,8 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
             chunks += 1
             if bar is not None:
                 rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
-                left = n_total - n_skip - rec["sim_rollouts"]
-                eta = tqdm.format_interval(left / rate) if rate > 0 else "?"
+                left = st.n_total - st.n_skip - rec["sim_rollouts"]
+                eta = bar.format_interval(left / rate) if rate > 0 else "?"
                 bar.set_postfix_str(f"{rate:.2f} rollouts/s, ETA {eta}", refresh=False)
                 bar.update(len(idx))
             if max_chunks is not None and chunks >= max_chunks and bi + 1 < len(batches):
@@ -245,29 +286,37 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         if bar is not None:
             bar.close()
         session.save()
-        say(f"\nmjxgrasp.sweep: {who}interrupted; {n_skip + session.rec['sim_rollouts']} of "
-            f"{n_total} rollouts are saved under {out}. Run the same study again with resume "
-            f"(--resume --out {out}) to run only the missing ones.")
+        say(f"\nmjxgrasp.sweep: {st.who}interrupted; {st.n_skip + session.rec['sim_rollouts']} "
+            f"of {st.n_total} rollouts are saved under {st.out}. Run the same study again with "
+            f"resume (--resume --out {st.out}) to run only the missing ones.")
         raise
     except BaseException:
         if bar is not None:
             bar.close()
-        if not had_meta and writer.n_done == 0:  # nothing saved: leave no settings fingerprint
-            (part / "chunks" / "meta.json").unlink(missing_ok=True)
+        if not st.had_meta and st.writer.n_done == 0:  # nothing saved: leave no fingerprint
+            (st.part / "chunks" / "meta.json").unlink(missing_ok=True)
         raise
     if bar is not None:
         bar.close()
-    check = render if engine_check is None else engine_check
-    if count == 1:
+    return session, pictures
+
+
+def _finish_study(st: _Run, cfg, sizes, meta, extra_meta, session, render, scene, say,
+                  engine_check, recorded) -> dict:
+    """Write the results folder (one process), or wait for every process and let process 0
+    merge their parts; summary.json's dict."""
+    from mjxgrasp.batch.multihost import DONE_TIMEOUT_S, barrier  # noqa: PLC0415
+
+    out = st.out
+    if st.count == 1:
         return finish(out, cfg, sizes, meta, extra_meta, session, render=render, scene=scene,
-                       say=say, engine_check=check,
-                       recorded=pictures.recorded() if pictures else None)
+                      say=say, engine_check=engine_check, recorded=recorded)
     session.rec["completed"] = True
     session.save()
     barrier(_barrier_name("done", out), DONE_TIMEOUT_S)
     summary = (finish(out, cfg, sizes, meta, extra_meta, render=render, scene=scene, say=say,
-                       engine_check=check, recorded=pictures.recorded() if pictures else None)
-               if index == 0 else None)
+                      engine_check=engine_check, recorded=recorded)
+               if st.index == 0 else None)
     barrier(_barrier_name("merged", out), DONE_TIMEOUT_S)  # the others end once the folder is whole
     if summary is None:
         summary = json.loads((out / "summary.json").read_text())
