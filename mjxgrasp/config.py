@@ -64,9 +64,8 @@ class GraspConfig:
     # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
-    # Defaults sized from what grasps use (issue 14: a mixed batch of boxes 30-120 mm, frictions
-    # 0.3-1, masses 0.2-5 kg peaked at 11 active contacts, table ones included, and 68 rows in a
-    # world, CPU, 2026-12-15; GraspResult.peak_contacts / peak_rows report them per rollout).
+    # The defaults hold the peak use of a mixed batch of boxes, frictions and masses with room to
+    # spare (docs/performance.md); GraspResult.peak_contacts / peak_rows report it per rollout.
     warp_contacts: int = 16  # contact slots per world (the buffer: warp_contacts x B); 0: the
     # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
     warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
@@ -128,7 +127,8 @@ class GraspConfig:
     # (more parallel worlds on a GPU). "auto": sequential where JAX's default backend is the
     # CPU and impl is jax, else parallel (batch.stages.resolve_force_layout). Same verdicts.
     force_layout: str = "auto"
-    force_steps: int = 120  # per direction: rise 10%, hold at the required force 30%, ramp 60%
+    force_steps: int = 120  # per direction: a rise, a hold at the required force, a ramp
+    # to the cap (wrench.phase_steps: a tenth, three tenths and the rest)
     force_required: float = 1.0  # x object weight (m g): the force every direction must hold
     force_cap: float = 10.0  # x object weight: the ramp's end; a direction never slipping gets it
     force_slip: float = 0.01  # m, object displacement (relative to the hand under "lift") = slip
@@ -138,10 +138,9 @@ class GraspConfig:
     # Static: part of the compile key
     checks: tuple[str, ...] | None = None
     # the optional let_go check: this many consecutive steps after the judgement with no
-    # hand-object contact fail a held grasp (GraspResult.contact_lost_steps). 1, the default, is
-    # what made MJX and MuJoCo C agree on the mixed sets (docs/engine_agreement.md); it also
-    # fails a grip both engines hold through a single contact-free step. Longer gaps separated
-    # no disagreement there (issue 16's box: 1 step in float32 MJX, 18 in C)
+    # hand-object contact fail a held grasp (GraspResult.contact_lost_steps). 1: any let-go,
+    # which also fails a grip both engines hold through a single contact-free step; its
+    # agreement between the engines is in docs/engine_agreement.md
     let_go_steps: int = 1
 
     # --- output

@@ -33,9 +33,9 @@ PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations"
                "grasp_strategy")
 
 
-# XLA:CPU's fusion emitters off for the stages: on a 2-core CPU the stages compile 8-20% faster
-# and the default call runs 15% faster; agreement with MuJoCo C on the mixed sets 96.4% against
-# 94.8% (docs/performance.md). A per-program compile option, not XLA_FLAGS: nothing else in the
+# XLA:CPU's fusion emitters off for the stages: they compile and run faster on the CPU without
+# them, at the same agreement with MuJoCo C (docs/performance.md has the numbers). A per-program
+# compile option, not XLA_FLAGS: nothing else in the
 # user's process changes. Other backends compile with their defaults.
 CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
@@ -140,7 +140,7 @@ def compiled_force_test(scene: Scene, cfg: GraspConfig, mesh=None):
             # stepping (force_test_stage); when no world of the batch holds one, skip the
             # stepping (on the CPU the test costs about twice the whole rollout).
             # (its outputs' shapes written out: jax.eval_shape(test) would trace the six-axis
-            # stepping a second time, 10 s of a first call)
+            # stepping a second time)
             none = lambda: dict(  # noqa: E731
                 force_margin=jnp.zeros((n, len(DIRECTION_VECTORS)), state["qpos"].dtype),
                 wrench_test_passed=jnp.zeros((n,), bool))

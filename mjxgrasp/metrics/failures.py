@@ -113,8 +113,8 @@ def register_check(check: Check) -> Check:
 
 # Optional, not in DEFAULT_CHECKS: name it in GraspConfig.checks to fail a held grasp that lost
 # every hand-object contact for GraspConfig.let_go_steps consecutive steps after it was judged
-# (let go and caught again). With physics="cold" and one step it made float32 MJX's verdicts and
-# MuJoCo C's agree on 126 of 128 mixed worlds, issue 16's box included (docs/engine_agreement.md).
+# (let go and caught again): a grip float32 MJX may keep where MuJoCo C drops it
+# (docs/engine_agreement.md has the agreement it gives).
 LET_GO = register_check(Check(
     "let_go", "the hand let go of the object after the grasp and caught it again", ("lift",),
     lambda q, cfg: thresholds.let_go(cfg, q["contact_lost_steps"])))

@@ -1,4 +1,4 @@
-"""How far a verdict is from flipping: per-rollout verdict margins and the fragility flag (issue 16).
+"""How far a verdict is from flipping: per-rollout verdict margins and the fragility flag.
 
 A float32 MJX verdict and a MuJoCo C replay of the same controls can part where a grip is
 marginal: float32 MJX holds the 0.065 x 0.17 x 0.20 m box at friction 0.8, 0.9 kg that C and
@@ -18,19 +18,17 @@ float64 MJX drop (experiments/engine_agreement.py). Such verdicts are flagged, n
                   or a success whose object lost its grip on the way: no hand-object contact
                   at some step after the grasp was judged (GraspResult.hold_contacts <
                   HOLD_CONTACTS), i.e. it was let go and caught again (a single-world float32
-                  replay of issue 16's box: contacts 5 -> 0 -> 5 during the lift, held).
+                  replay of a marginal box: contacts 5 -> 0 -> 5 during the lift, held).
 
-What the flag cannot see: a float32 verdict that flips on rounding alone. Issue 16's box, in
-its 8-world batch, looks like every robust hold in float32 MJX (rise 96 mm, 5 contacts, never
-fewer than 1 in the lift, the same sag) while MuJoCo C and float64 MJX drop it; no MJX-side
-quantity measured on the mixed set of benchmarks/crosscheck_table.py tells it apart. Only a
-second engine or precision does: the sweep's engine check (summary.json "engine_check") and
-float64 MJX (docs/engine_agreement.md).
+What the flag cannot see: a float32 verdict that flips on rounding alone. Such a box can look
+like every robust hold in float32 MJX (full rise, several contacts throughout the lift, the same
+sag) while MuJoCo C and float64 MJX drop it; no MJX-side quantity tells it apart. Only a second
+engine or precision does: the sweep's engine check (summary.json "engine_check") and float64
+MJX (docs/engine_agreement.md).
 
 The margins are computed in numpy from GraspResult fields, outside the compiled rollout: changing
-the constants recompiles nothing, and no eager JAX operation runs after the rollout (on the CPU
-with jaxlib 0.10.2 one such small dispatch hung after a rollout's compile, see
-batching.cpu_chunk).
+the constants recompiles nothing, and no eager JAX operation runs after the rollout (jaxlib's
+CPU runtime could hang on one, see batching.cpu_chunk).
 """
 
 from __future__ import annotations

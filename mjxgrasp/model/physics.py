@@ -5,39 +5,26 @@ sees it, so MJX (JAX or Warp) and the MuJoCo C replays integrate the same model.
          tolerance 1e-8): the seed paper's contact model, and the reference
   fast   the same contact model with the solver's stopping rule loosened (tolerance 1e-5,
          MuJoCo's own default; line-search tolerance 0.1): the solver may stop once every world
-         has converged to that tolerance. It passed the verdict gate on the CPU (MuJoCo C replays
-         of 48 mixed worlds: success agreement 100% with the paper profile, object paths within
-         7.4 mm; benchmarks/physics_screen.py); its GPU speed is measured by
-         benchmarks/warp_profile.py. On a marginal grip it can err toward holding: C at 1e-5
-         holds the 0.065 x 0.17 x 0.20 m box (friction 0.8, 0.9 kg) that C converged to 1e-14
-         and float64 MJX drop (experiments/engine_agreement.py), so "paper" is the default.
-         Against MuJoCo C on 64 mixed worlds (docs/engine_agreement.md) "fast" agrees on
-         96.9% of verdicts, "paper" on 98.4%.
-         Cones, condim and iteration caps are not in it: each broke the gate (condim 4 dropped
-         every held box, 10 iterations diverged).
+         has converged to that tolerance. It passed the verdict gate against "paper" in MuJoCo
+         C replays (benchmarks/physics_screen.py). On a marginal grip it can err toward
+         holding, so "paper" is the default. Cones, condim and iteration caps are not in it:
+         each broke the gate.
   cold   the paper's model with the solver's warm start off: each step's solve starts from the
          unconstrained acceleration, not the last step's. MuJoCo C's verdicts do not depend on
-         it (converged in float64: paths 0.01 mm apart); float32 MJX's do: replaying issue 16's
-         recorded controls, warm-started float32 MJX holds the box (rise 85 mm) and cold-started
-         drops it as C does (2.5 mm; experiments/engine_agreement.py --no-warmstart). In its own
-         closed loop cold MJX still regrips that box after losing every contact (fragile);
-         docs/engine_agreement.md has its agreement table. C's solver iterations: 2.85 -> 3.36
-         a step on average.
+         it (converged in float64); float32 MJX's can: a warm-started float32 solve can hold a
+         marginal box that MuJoCo C and the cold-started solve drop
+         (experiments/engine_agreement.py --no-warmstart).
   point  point contacts for force-closure grasps: condim 3 (sliding friction only, no
          torsional or rolling) on every hand geom and the object, pyramidal friction cones,
          and the palm colliding with nothing; Newton 30/20 and tolerance as "paper". For
          grasp_strategy="opposition", which holds by Coulomb friction alone (Q1 > 0);
          GraspConfig refuses it with "thumb_over", whose grasp needs the torsional and
          rolling friction. Screened in MuJoCo C (benchmarks/physics_screen.py --strategy
-         opposition --torsional 0.005 --rolling 0.0001, 64 mixed worlds): verdicts as the
-         paper model's C replay on 64/64, the fastest variant there at that agreement (condim
-         4 and elliptic cones no faster; 5/5 iteration caps 64-73%, 10/10 with elliptic cones
-         70-83%). Gated in MJX-JAX on the CPU (benchmarks/agreement.py, 64 mixed worlds,
-         opposition with torsional 0.005 / rolling 0.0001, force test off, against "paper"):
-         success agreement 98.4%, failure-cause agreement 98.4% (gate 98% / 95%).
-         docs/performance.md has the table. The object-table contact keeps the table's
-         condim 6 (pyramidal: 10 rows), so a box on the table has more rows, a grasped one
-         fewer.
+         opposition) and gated in MJX-JAX against "paper" (benchmarks/agreement.py). The
+         object-table contact keeps the table's condim 6 (pyramidal: 10 rows), so a box on the
+         table has more rows, a grasped one fewer.
+
+Measured agreement and speed of each profile: docs/engine_agreement.md, docs/performance.md.
 """
 
 from __future__ import annotations
