@@ -25,6 +25,9 @@ from mjxgrasp.sim import warp_backend as wb  # noqa: E402
 from mjxgrasp.sim.contacts import hand_contacts  # noqa: E402
 
 from batches import NOMINAL, THICK  # noqa: E402
+from scripts import load_script  # noqa: E402
+
+SORTED = load_script("benchmarks", "sorted_contacts")  # the sort-based gather it replaced
 
 
 @pytest.fixture(scope="module")
@@ -105,14 +108,14 @@ def _worlds(scene, heights, naconmax, hand_slots=None):
     (0.105 rests on it) it has no hand contacts, raised into the open hand it has some."""
     m = wb.warp_model(scene)
     d0 = wb.empty_data(scene, naconmax, 252)
-    cap = wb.Capacity(nworld=len(heights), naconmax=naconmax, njmax=252,
+    cap = wb.Capacity(nworld=len(heights), contact_slots=naconmax, njmax=252,
                       hand_slots=hand_slots or wb.capacity(scene, 1).hand_slots)
     q = jnp.asarray(scene.home_qpos, jnp.float32)
     oz = scene.object_qpos + 2
 
     def one(z, w):
         d = mjx.step(m, d0.replace(qpos=q.at[oz].set(z), ctrl=jnp.asarray(scene.home_ctrl)))
-        wc = wb.world_contacts(scene, d, w, cap)
+        wc = SORTED.world_contacts(scene, d, w, cap)
         con = hand_contacts(scene, d, wc.slots)
         rows = wb.world_contacts_rows(scene, d, cap)  # what the rollout uses
         return (wc.slots, wc.truncated, wb.buffer_overflow(d), con.mask, d,

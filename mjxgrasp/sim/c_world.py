@@ -1,5 +1,5 @@
 """One world's grasp rollout in MuJoCo C (impl="c"): the phases of sim/rollout.py, its closed
-loop and per-step bookkeeping, then the six-axis force test (force_steps.py's rules).
+loop and per-step bookkeeping, then the six-axis force test (force_sequential.py's rules).
 
 The open-loop stretches (approach and straight close; lift, hold and perturbation; each force
 direction) run in `mujoco.rollout`, which steps in C without the GIL and returns every step's
@@ -20,10 +20,11 @@ from mujoco import rollout as mj_rollout
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.checks import validate_grasp
+from mjxgrasp.metrics.thresholds import lift_passed, state_ok, states_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.force_steps import holds_object, slip_point
+from mjxgrasp.sim.force_sequential import holds_object, slip_point
 
 _FIELDS = mujoco.mjtConDataField
 # per contact slot: found (1), force in the contact frame (3), dist (1), pos (3), normal (3)
@@ -149,9 +150,9 @@ class SlotsFull(Exception):
 def _diverged(qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray, t_start: float,
               reset: bool) -> int:
     """The first diverged step of a stretch (len(qpos) if none): a non-finite state, a speed
-    of rollout.MAX_SPEED or more, or MuJoCo's BADQACC reset (`reset`: its warning count rose;
+    of thresholds.MAX_SPEED or more, or MuJoCo's BADQACC reset (`reset`: its warning count rose;
     the step is where the time went back)."""
-    bad = ~(np.isfinite(qpos).all(axis=1) & (np.abs(qvel).max(axis=1) < ro.MAX_SPEED))
+    bad = ~states_ok(qpos, qvel)
     if reset:
         back = np.diff(time, prepend=t_start) <= 0
         bad |= back if back.any() else np.arange(len(time)) == 0
@@ -218,7 +219,7 @@ class World:
             raise SlotsFull
         state, traj = self._carry(r, qpos[:t_stop], tips0)
         state["diverged"] = diverged
-        state["lift_passed"] = bool(ro.lift_passed(cfg, np.float64(state["rise"]),
+        state["lift_passed"] = bool(lift_passed(cfg, np.float64(state["rise"]),
                                                    np.bool_(diverged)))
         rec = None
         if self.record:
@@ -267,8 +268,7 @@ class World:
             body[:] = xfrc[t]
             mujoco.mj_step(m, d)
             qpos[i], sd[i], qvel[i] = d.qpos, d.sensordata, d.qvel
-            if not (np.isfinite(d.qpos).all() and np.abs(d.qvel).max() < ro.MAX_SPEED
-                    and warn.number == 0):  # a NaN velocity fails the comparison too
+            if not (state_ok(d.qpos, d.qvel) and warn.number == 0):
                 return (qpos[:i + 1], sd[:i + 1], qvel[:i + 1], i), alpha
             touching = self.layout.touching(sd[i])
             alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
@@ -323,7 +323,7 @@ class World:
         return state, traj
 
     def _force_test(self, d: mujoco.MjData, s: dict) -> tuple[np.ndarray, np.ndarray]:
-        """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_steps.py's rules)
+        """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_sequential.py's rules)
         from the rollout's final state in d; zeros where it does not apply. The six directions
         run from the same start in one mujoco.rollout."""
         scene, cfg, m = self.scene, self.cfg, self.m

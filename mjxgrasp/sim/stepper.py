@@ -8,6 +8,7 @@ import dataclasses
 import jax.numpy as jnp
 from mujoco import mjx
 
+from mjxgrasp import mjx_compat
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.warp_backend import (
     WarpSim,
@@ -19,14 +20,14 @@ from mjxgrasp.sim.warp_backend import (
 )
 
 
-class JaxSteps:
+class JaxStepper:
     """impl="jax": each world steps its own MJX Data (every contact slot of the model)."""
 
     def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
         return mjx.make_data(m)
 
     def slots(self, d0: mjx.Data) -> int:
-        return d0._impl.contact.dist.shape[0]
+        return mjx_compat.jax_contact(d0).dist.shape[0]
 
     def start(self, m: mjx.Model, d0: mjx.Data) -> mjx.Data:
         # kinematics only: mjx.step recomputes everything else from the state, and a full
@@ -46,13 +47,13 @@ class JaxSteps:
 
 
 @dataclasses.dataclass(frozen=True)
-class WarpSteps:
+class WarpStepper:
     """impl="warp": the world is one of the worlds of a shared MJX-Warp call (warp_backend)."""
 
     sim: WarpSim
 
     def empty(self, scene: Scene, m: mjx.Model) -> mjx.Data:
-        return empty_data(scene, self.sim.cap.naconmax, self.sim.cap.njmax)
+        return empty_data(scene, self.sim.cap.contact_slots, self.sim.cap.njmax)
 
     def slots(self, d0: mjx.Data) -> int:
         return self.sim.cap.hand_slots

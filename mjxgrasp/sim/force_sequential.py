@@ -2,9 +2,9 @@
 
 Under GraspConfig.force_layout="sequential" each world runs the six directions one after
 another from its rollout's final state, through the rollout's own `mjx.step`: the physics is
-traced and compiled once per stage instead of twice (on a 2-core CPU the force test's own
-copy cost 38-41 s of a first call's compile), and a direction ends as soon as the object slips.
-metrics.wrench.force_test runs the same test as six parallel copies of the world (the layout
+traced and compiled once per stage instead of twice (docs/performance.md has what that saves),
+and a direction ends as soon as the object slips.
+sim.force_test.force_test runs the same test as six parallel copies of the world (the layout
 for GPUs and MJX-Warp: sim/force_test.py). Both start each direction from the same state with
 the same force profile, slip rule and pass rule, so their margins agree (tests/test_force_steps.py).
 """
@@ -19,11 +19,11 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.state import START_FIELDS
 
-# the fields a step is computed from (with ctrl and xfrc_applied): a direction starts from them
-START_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl")
 N_DIRECTIONS = len(DIRECTION_VECTORS)
 
 
@@ -84,13 +84,12 @@ def force_input(scene: Scene, cfg: GraspConfig, m: mjx.Model, fs: ForceState, d:
 
 
 def force_update(scene: Scene, cfg: GraspConfig, fs: ForceState, d_in: mjx.Data,
-                 d_new: mjx.Data, j: jax.Array, k: jax.Array, f: jax.Array, max_speed: float):
+                 d_new: mjx.Data, j: jax.Array, k: jax.Array, f: jax.Array):
     """After step k of direction j (d_in stepped to d_new under push f): (ForceState, Data to
     carry, slipped () bool). A slip (or a non-finite or too fast state) ends the direction: its
-    margin is the last force held, and it passed if it held through the hold (wrench.py's
+    margin is the last force held, and it passed if it held through the hold (force_test's
     rules); the carried Data is then d_in, so nothing non-finite is kept."""
-    ok = (jnp.all(jnp.isfinite(d_new.qpos)) & jnp.all(jnp.isfinite(d_new.qvel))
-          & (jnp.max(jnp.abs(d_new.qvel)) < max_speed))
+    ok = state_ok(d_new.qpos, d_new.qvel)
     moved = jnp.linalg.norm(slip_point(scene, cfg, d_new.qpos) - fs.ref)
     slipped = ~ok | ~(moved <= cfg.force_slip)
     rise, hold, _ = phase_steps(cfg.force_steps)
@@ -104,8 +103,8 @@ def force_next(t: jax.Array, t0: int, steps: int, j: jax.Array, slipped: jax.Arr
     return jnp.where(slipped, t0 + (j + 1) * steps, t + 1)
 
 
-def with_force_steps(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, state0, inputs,
-                     after, held, force_on: jax.Array, max_speed: float):
+def with_force_test(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, state0, inputs,
+                     after, held, force_on: jax.Array):
     """One world's loop: the rollout's t0 steps, then, where force_on and held(carry), the six
     directions of the force test through the same `mjx.step` (a slipped direction ends at
     once). The rollout's own pieces: inputs(carry, t) -> (Data to step, ctrl, force) and
@@ -130,7 +129,7 @@ def with_force_steps(scene: Scene, cfg: GraspConfig, m: mjx.Model, t0: int, stat
         d_in = d_roll.where(testing, d_push)
         d_new = mjx.step(m, d_in)
         s_roll, y = after(s, t, d_new, ctrl, force)
-        fs_push, d_kept, slipped = force_update(scene, cfg, fs, d_in, d_new, j, k, f, max_speed)
+        fs_push, d_kept, slipped = force_update(scene, cfg, fs, d_in, d_new, j, k, f)
         s_next = jax.tree.map(lambda a, b: jnp.where(testing, a, b), s.replace(d=d_kept), s_roll)
         fs_next = jax.tree.map(lambda a, b: jnp.where(testing, a, b), fs_push, fs)
         fs_next = jax.tree.map(lambda a, b: jnp.where(t == t0 - 1, a, b),
