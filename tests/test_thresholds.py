@@ -19,7 +19,8 @@ from mjxgrasp.metrics import margin, thresholds
 from mjxgrasp.replay import crosscheck
 from mjxgrasp.sim import c_rollout
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.c_world import World
+from mjxgrasp.model.c_model import c_model
+from mjxgrasp.sim.c_world import World, add_sensors
 
 CFG = mg.GraspConfig(impl="c", force_test=False, approach_steps=10, close_steps=10,
                      settle_steps=5, lift_steps=10, hold_steps=5, perturb_steps=10)
@@ -39,11 +40,20 @@ def _still_inputs(scene, cfg):
                 q_overshoot=fingers)
 
 
+def _world(scene, cfg):
+    """impl c's World of the still world (its model: the scene's box with World's sensors)."""
+    def model(slots):
+        return c_model(scene, np.asarray(mg.CRACKER_BOX_SIZE), cfg.object_mass, cfg.friction,
+                       edit=add_sensors(scene, slots))
+
+    return World(scene, cfg, model, _still_inputs(scene, cfg), record=False)
+
+
 def _verdicts(scene, cfg):
     """(impl c's run, MJX's verdict function on its carry, the C replay) of one still world:
     {engine: {lift_passed, perturbation_passed, success}} and the margin terms."""
     m = scene.mj_model
-    run = World(scene, cfg, m, _still_inputs(scene, cfg), record=False).run()
+    run = _world(scene, cfg).run()
     F = scene.hand.n_fingers
     plan = dict(contact=np.zeros((F, 3)))
     ik = dict(converged=np.array(True), residual=np.array(0.0), usable=np.array(True))
@@ -98,7 +108,7 @@ def test_one_divergence_test_moves_every_engine(scene, monkeypatch):
     # a speed limit no state meets: impl c stops at the first step and MJX's verdicts (on its
     # carry) say diverged
     monkeypatch.setattr(thresholds, "MAX_SPEED", -1.0)
-    run = World(scene, CFG, scene.mj_model, _still_inputs(scene, CFG), record=False).run()
+    run = _world(scene, CFG).run()
     assert run["state"]["diverged"] is True
     assert not thresholds.state_ok(np.zeros(3), np.zeros(3))
     assert not bool(thresholds.state_ok(jax.numpy.zeros(3), jax.numpy.zeros(3)))

@@ -93,11 +93,12 @@ class Readings:
         c = layout.contacts(sd)
         found = c[:, :, :1, 0]  # min(matched, slots), in every filled slot
         mask = (np.arange(layout.slots) < found) & (c[..., 4] < 0)
+        S = len(layout.finger)
         return Readings(
             tips=sd[:, layout.tips].reshape(T, F, 3), frame=sd[:, layout.frame],
-            com=sd[:, layout.com], pos=c[..., 5:8].reshape(T, -1, 3),
-            normal=c[..., 8:11].reshape(T, -1, 3), force=c[..., 1].reshape(T, -1),
-            mask=mask.reshape(T, -1), finger=layout.finger,
+            com=sd[:, layout.com], pos=c[..., 5:8].reshape(T, S, 3),
+            normal=c[..., 8:11].reshape(T, S, 3), force=c[..., 1].reshape(T, S),
+            mask=mask.reshape(T, S), finger=layout.finger,
             full=(found[..., 0] >= layout.slots).any(axis=1))
 
 
