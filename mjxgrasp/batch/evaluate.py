@@ -23,6 +23,7 @@ from mjxgrasp.batch.stages import (
 )
 from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
 from mjxgrasp.errors import BackendError, ConfigError, InputError
+from mjxgrasp.grasp.params import validate_params
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.failures import checks_of
 from mjxgrasp.metrics.margin import fragile, verdict_margin
@@ -32,22 +33,28 @@ from mjxgrasp.sim.warp_backend import resolve_impl
 from mjxgrasp.sim.world import contact_friction
 
 
-def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False):
+def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False,
+          params: np.ndarray | None = None):
     """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
     of at most _plan_chunk() worlds per device so that one compiled shape serves every larger
     batch. Each call takes the next rows of every device's block, so the result keeps the
     block layout that the simulation stage is split by. as_numpy: numpy arrays on the host
-    (impl c), put together there."""
-    fn = compiled_plan(scene, plan_config(cfg), mesh)
+    (impl c), put together there. params (n, P): each row's grasp parameters, split with it."""
+    fn = compiled_plan(scene, plan_config(cfg), mesh, params is not None)
+
+    def call(ix):
+        rows = (size,) if params is None else (size, params.astype(size.dtype))
+        return fn(*(place(r if ix is None else r[ix], mesh, True) for r in rows))
+
     n_dev = mesh_size(mesh)
     per = size.shape[0] // n_dev
     c = _plan_rows(size.shape[0], mesh)
     if c == per:
-        out = fn(place(size, mesh, True))
+        out = call(None)
         return jax.tree_util.tree_map(np.asarray, out) if as_numpy else out
     blocks = np.arange(size.shape[0]).reshape(n_dev, per)
     idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
-    outs = [fn(place(size[ix], mesh, True)) for ix in idx]
+    outs = [call(ix) for ix in idx]
     order = np.argsort(np.concatenate(idx))
     if as_numpy:
         return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order], *outs)
@@ -66,24 +73,26 @@ def _plan_chunk() -> int:
 
 
 def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
-         record_controls: bool = False):
+         record_controls: bool = False, params: np.ndarray | None = None):
     """The compiled rollout on n >= B worlds (the B real ones, then repeats), spread over the
-    local devices; returns the outputs of the B real worlds."""
+    local devices; returns the outputs of the B real worlds. params (B, P) or None."""
     mesh = local_mesh()
     n_dev = mesh_size(mesh)
     chunk = _cpu_chunk() * n_dev
     if chunk and jax.default_backend() == "cpu" and n > chunk:
-        outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls)
+        outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls,
+                     None if params is None else params[i:i + chunk])
                 for i in range(0, size.shape[0], chunk)]
         return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
     b = size.shape[0]
     pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
-    out = _stages(scene, size[pad], seed[pad], cfg, mesh, record_controls)
+    out = _stages(scene, size[pad], seed[pad], cfg, mesh, record_controls,
+                  None if params is None else params[pad])
     return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
 
 
 def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh,
-            record_controls: bool):
+            record_controls: bool, params: np.ndarray | None = None):
     """The plan, simulation and force test stages on every row of size (n, 3), n a bucket size;
     a first call's stages compile while the next is traced (stages.compile_ahead)."""
     dtype = np.dtype(jnp.zeros(()).dtype)
@@ -93,13 +102,19 @@ def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, 
     # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
     # nothing next to a step there, and a second compile of the rollout costs minutes.
     record = record_controls or jax.default_backend() == "cpu"
-    ahead = (compile_ahead(scene, cfg, static, record,
-                           jax.ShapeDtypeStruct((_plan_rows(n, mesh), 3), dtype), args)
+    rows = _plan_rows(n, mesh)
+    ahead = (compile_ahead(scene, cfg, static, record, jax.ShapeDtypeStruct((rows, 3), dtype),
+                           args, _params_struct(rows, params, dtype))
              if mesh is None and static.impl == "jax" else Ahead())
     ahead.wait("plan")
-    res, replay = _simulate(scene, static, record, args, _plan(scene, size, cfg, mesh), mesh,
-                            ahead)
+    res, replay = _simulate(scene, static, record, args,
+                            _plan(scene, size, cfg, mesh, params=params), mesh, ahead)
     return (res, replay) if record_controls else res
+
+
+def _params_struct(rows: int, params: np.ndarray | None, dtype):
+    """ShapeDtypeStruct of one plan call's params rows, or None without params."""
+    return None if params is None else jax.ShapeDtypeStruct((rows, params.shape[1]), dtype)
 
 
 def stage_inputs(size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh=None):
@@ -140,7 +155,7 @@ def _simulate(scene: Scene, static: GraspConfig, record: bool, args: tuple, plan
 
 
 def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
-           record_controls: bool):
+           record_controls: bool, params: np.ndarray | None = None):
     """impl="c": the compiled plan stage on the batch (padded to a bucket size, as MJX's), then
     the MuJoCo C rollout of every real world (sim/c_rollout.py): (GraspResult, replay or None)."""
     from mjxgrasp.sim import c_rollout  # noqa: PLC0415 (mujoco's C rollout: only when asked for)
@@ -149,11 +164,14 @@ def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
     b = size.shape[0]
     dtype = np.dtype(jnp.zeros(()).dtype)
     pad = pad_index(b, bucket_size(b, mesh_size(mesh)))
-    shapes = jax.eval_shape(compiled_plan(scene, plan_config(cfg), mesh),
-                            jax.ShapeDtypeStruct((_plan_rows(pad.size, mesh), 3), dtype))
+    rows = _plan_rows(pad.size, mesh)
+    extra = () if params is None else (_params_struct(rows, params, dtype),)
+    shapes = jax.eval_shape(compiled_plan(scene, plan_config(cfg), mesh, params is not None),
+                            jax.ShapeDtypeStruct((rows, 3), dtype), *extra)
     warm = c_rollout.warm_up(scene, cfg, shapes, b)  # compiles while the plan does
-    planned = jax.tree_util.tree_map(lambda x: x[:b], _plan(scene, size[pad].astype(dtype), cfg,
-                                                            mesh, as_numpy=True))
+    planned = jax.tree_util.tree_map(
+        lambda x: x[:b], _plan(scene, size[pad].astype(dtype), cfg, mesh, as_numpy=True,
+                               params=None if params is None else params[pad]))
     fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls, warm)
     if not cfg.force_test:
         fields.update(force_margin=None, wrench_test_passed=None)
@@ -195,7 +213,8 @@ def validate_seeds(seeds, batch: int) -> np.ndarray:
     return a
 
 
-def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None) -> GraspResult:
+def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
+                   params=None) -> GraspResult:
     """Simulate one grasp attempt per (object size, seed) pair, all worlds in one MJX call.
 
     Args:
@@ -208,15 +227,19 @@ def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = N
         impl="warp" runs the physics on MuJoCo Warp (needs warp-lang); a rollout whose
         contacts overflowed its buffers is flagged in GraspResult.overflow, counted as
         diverged, and a RuntimeWarning says how many.
+      params: the grasp's free numbers per world (mjxgrasp.grasp.params): a GraspParams, an
+        array (P,) for every world or (B, P), one row per world, each column within
+        params.BOUNDS (InputError otherwise). They are traced inputs of the plan stage, so one
+        compiled call scores many grasps. None (default): today's grasp, today's program.
     Returns:
       GraspResult with leading dimension B.
     """
-    res, _ = _evaluate(scene, object_size, seeds, cfg)
+    res, _ = _evaluate(scene, object_size, seeds, cfg, params=params)
     return res
 
 
 def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
-              record_controls: bool = False):
+              record_controls: bool = False, params=None):
     """evaluate_grasp's checks and run, with (record_controls) the recording for a C replay:
     (GraspResult with margins, replay dict of arrays or None)."""
     cfg = GraspConfig() if cfg is None else cfg
@@ -231,12 +254,13 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
             "impl='warp' (MuJoCo Warp, the `warp` extra; CPU or GPU), or grasp a capsule")
     size = validate_sizes(object_size, shape=scene.shape)
     seed = validate_seeds(seeds, size.shape[0])
+    params = validate_params(params, size.shape[0])
     scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted for the strategy
     if cfg.impl == "c":
-        res, replay = _run_c(scene, size, seed, cfg, record_controls)
+        res, replay = _run_c(scene, size, seed, cfg, record_controls, params)
     else:
         out = _run(scene, size, seed, cfg, bucket_size(size.shape[0], mesh_size(local_mesh())),
-                   record_controls)
+                   record_controls, params)
         res, replay = out if record_controls else (out, None)
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
@@ -279,7 +303,7 @@ def bucket_size(b: int, n_devices: int = 1) -> int:
 
 
 def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None, *,
-                    force_test: bool = False):
+                    force_test: bool = False, params=None):
     """evaluate_grasp plus what a MuJoCo C replay needs (benchmarks, cross-checks, pictures).
 
     Returns (GraspResult, dict(qpos0 (B, nq), ctrl (B, T, nu), force (B, T, 3), object_pos
@@ -288,10 +312,10 @@ def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = 
     each step, as numpy arrays. The force test is not part of the recording; it runs (its own
     compiled stage, after the recorded rollout) only with force_test=True and cfg.force_test,
     so that the result is evaluate_grasp's whole result (the sweep records this way when it
-    draws pictures: one compile serves both).
+    draws pictures: one compile serves both). params: as evaluate_grasp's.
     """
     cfg = GraspConfig() if cfg is None else cfg
     if isinstance(cfg, GraspConfig) and not force_test:
         cfg = cfg.replace(force_test=False)
-    res, replay = _evaluate(scene, object_size, seeds, cfg, record_controls=True)
+    res, replay = _evaluate(scene, object_size, seeds, cfg, record_controls=True, params=params)
     return res, {k: np.asarray(v) for k, v in replay.items()}

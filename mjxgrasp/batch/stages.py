@@ -65,8 +65,10 @@ def plan_config(cfg: GraspConfig) -> GraspConfig:
 
 
 @functools.lru_cache(maxsize=32)
-def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
-    """jit of size (n, 3) -> rollout.plan_and_solve of every world (plan, path, IK summary).
+def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None, with_params: bool = False):
+    """jit of size (n, 3) -> rollout.plan_and_solve of every world (plan, path, IK summary);
+    with_params: of (size (n, 3), params (n, P)), each world's row of mjxgrasp.grasp.params
+    (its own program: without params the plan reads the constants, as it always has).
 
     The plan and the IK are the larger part of the rollout's compile time and do not depend on
     the physics settings, so they are compiled apart from the simulation. The hand's kinematics
@@ -75,7 +77,12 @@ def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None):
     def run(size):
         return jax.vmap(lambda s: plan_and_solve(scene, scene.mjx_model, s, pcfg))(size)
 
-    return _jit(run if mesh is None else shard_rows(run, mesh, n_batched=1, n_replicated=0))
+    def run_params(size, params):
+        return jax.vmap(lambda s, p: plan_and_solve(scene, scene.mjx_model, s, pcfg, p))(
+            size, params)
+
+    fn, n = (run_params, 2) if with_params else (run, 1)
+    return _jit(fn if mesh is None else shard_rows(fn, mesh, n_batched=n, n_replicated=0))
 
 
 @functools.lru_cache(maxsize=32)
@@ -171,7 +178,7 @@ _AHEAD_DONE: set = set()
 
 
 def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: bool,
-                  plan_size, sim_args: tuple) -> Ahead:
+                  plan_size, sim_args: tuple, plan_params=None) -> Ahead:
     """Trace each stage of a first call on this thread while a worker thread compiles the one
     before it, so that tracing (Python) and XLA's compile (which releases the GIL) overlap: on a
     2-core CPU the plan's compile hides the simulation's tracing, the simulation's compile the
@@ -182,10 +189,13 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
     keys the force test and, with force_test off and `record`, the simulation; plan_size:
     ShapeDtypeStruct of the planning stage's argument (one call's rows); sim_args: the
     simulation's (size, seed, friction, mass, force_on), whose planned input is traced from the
-    plan's outputs. Single device only (no mesh); a stage sent off before is not sent again."""
+    plan's outputs; plan_params: ShapeDtypeStruct of the plan's params rows (n, P), or None
+    without params. Single device only (no mesh); a stage sent off before is not sent again."""
     avals = tuple(jax.ShapeDtypeStruct(a.shape, a.dtype) for a in sim_args)
     sim_cfg = static.replace(force_test=False)
-    keys = {"plan": (scene, plan_config(cfg), plan_size),
+    with_params = plan_params is not None
+    plan_key = (scene, plan_config(cfg), plan_size) + ((plan_params,) if with_params else ())
+    keys = {"plan": plan_key,
             "simulation": (scene, sim_cfg, record, avals)}
     parallel = static.force_test and static.force_layout == "parallel"
     if parallel:
@@ -204,7 +214,8 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
 
     try:
         size, seed, friction, mass, force_on = sim_args
-        plan = compiled_plan(scene, plan_config(cfg), None).trace(plan_size)
+        plan = compiled_plan(scene, plan_config(cfg), None, with_params).trace(
+            plan_size, *((plan_params,) if with_params else ()))
         send("plan", plan)
         n = size.shape[0]  # the plan runs in calls of plan_size's rows, concatenated
         planned = jax.tree_util.tree_map(

@@ -12,6 +12,7 @@ from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp import planner
+from mjxgrasp.grasp.params import as_dict
 from mjxgrasp.grasp.ik import solve_fingertips
 from mjxgrasp.model.finger_kinematics import tip_kinematics
 from mjxgrasp.model.scene import Scene, resting_object_qpos
@@ -19,7 +20,7 @@ from mjxgrasp.model.scene import Scene, resting_object_qpos
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
 
 
-def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
+def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig, params=None):
     """The grasp plan and its joint-space path: (plan dict, path (K+2, J), IK summary).
 
     The path runs through IK solutions along each fingertip's straight line from its pre-grasp
@@ -29,10 +30,14 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     the pad along the surface. The overshoot pose extends that offset by max_overshoot.
     Tip positions and Jacobians come from the fingers' own chains (finger_kinematics.py): `m`
     is not read, the hand's kinematics being the same in every world's model.
+    `params` (P,) is this world's row of mjxgrasp.grasp.params (traced); None: today's grasp.
     """
     del m
     scene = planner.strategy_scene(scene, cfg.grasp_strategy)
     dt = size.dtype
+    p = None if params is None else as_dict(jnp.asarray(params, dt))
+    squeeze = cfg.squeeze if p is None else p["squeeze"]
+    overshoot = cfg.max_overshoot if p is None else p["overshoot"]
 
     def qbase_of(wrist):
         qbase = jnp.asarray(scene.home_qpos, dt)
@@ -40,11 +45,11 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
         return qbase.at[scene.object_qpos:scene.object_qpos + 7].set(resting_object_qpos(size))
 
     # thumb_over: one wrist for every thumb depth; opposition: the wrist follows the depth
-    fixed = (qbase_of(planner.plan_grasp(scene, size, cfg)["wrist"])
+    fixed = (qbase_of(planner.plan_grasp(scene, size, cfg, params=p)["wrist"])
              if cfg.grasp_strategy == "thumb_over" else None)
 
     def attempt(depth):
-        plan = planner.plan_grasp(scene, size, cfg, depth)
+        plan = planner.plan_grasp(scene, size, cfg, depth, p)
         qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
 
         def ik(targets, q0):
@@ -73,10 +78,11 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig):
     for k, sl in enumerate(scene.hand.slices):
         Jk, n = J[k][:, sl], plan["inward"][k]
         u = (Jk.T @ n) / kp[sl]  # joint offset per newton along n
-        dq.append(u * cfg.squeeze / jnp.maximum(n @ Jk @ u, 1e-9))
+        dq.append(u * squeeze / jnp.maximum(n @ Jk @ u, 1e-9))
     dq = jnp.concatenate(dq)
     q_squeeze = jnp.clip(q_contact + dq, lo, hi)
-    extend = (cfg.squeeze + cfg.max_overshoot) / max(cfg.squeeze, 1e-6)
+    extend = ((squeeze + overshoot) / max(squeeze, 1e-6) if p is None
+              else (squeeze + overshoot) / jnp.maximum(squeeze, 1e-6))
     path = jnp.concatenate([pre.q[None], sols.q, q_squeeze[None]])  # (K+2, J)
     summary = dict(
         converged=pre.converged & sols.converged[-1],

@@ -151,12 +151,14 @@ def surface_x(scene: Scene, size: jax.Array, y, z, pad, side: float):
 
 
 def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
-               thumb_depth: float | jax.Array | None = None) -> dict:
+               thumb_depth: float | jax.Array | None = None, params: dict | None = None) -> dict:
     """Plan one grasp of a box of full extents `size` (3,) m resting centred on the table.
 
     `thumb_depth` (m) is how far below the top edge the thumb's target lies (for "opposition":
     every target; plan_depths lists the depths tried; None: the first of them). `scene` must
-    be mounted for cfg.grasp_strategy (strategy_scene).
+    be mounted for cfg.grasp_strategy (strategy_scene). `params` ({name: () value}, the columns
+    of mjxgrasp.grasp.params, traced) replaces the planner's lengths and cfg's squeeze,
+    max_overshoot and pregrasp_clearance; None: those constants, today's grasp.
 
     Returns a dict of arrays:
       wrist (3,): pre-grasp wrist position (slide joints), m
@@ -170,20 +172,23 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
     """
     if thumb_depth is None:
         thumb_depth = plan_depths(scene, cfg)[0]
+    if params is not None:
+        thumb_depth = thumb_depth + params["depth_offset"]
     if cfg.grasp_strategy == "opposition":
-        return _plan_opposition(scene, size, cfg, thumb_depth)
+        return _plan_opposition(scene, size, cfg, thumb_depth, params)
+    v = _lengths(cfg, params)
     geo = hand_geometry(scene)
     k0, o = scene.hand.opposing_index, scene.hand.others  # the thumb; the fingers
     dt = size.dtype
     w, depth, h = size[0], size[1], size[2]
     tip = jnp.asarray(geo.tip_open, dt)
     pad = jnp.asarray(geo.pad, dt)
-    c = cfg.pregrasp_clearance
+    c = v["clearance"]
 
     # the open tips are c from the face on average (+-3 mm: the finger bases are staggered)
     wx = -w / 2 - pad[o].mean() - c - tip[o, 0].mean()
-    wy = -tip[o, 1].mean()
-    wz = h + TOP_GAP
+    wy = _shifted(-tip[o, 1].mean(), params)
+    wz = h + v["top_gap"]
     wrist = jnp.stack([wx, wy, wz])
 
     # A finger's targets lie on the arc its open tip sweeps about the pitch joint, so that
@@ -210,14 +215,34 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
 
     return dict(
         wrist=wrist,
-        wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),
+        wrist_start=_start(wrist, v["approach"], dt),
         contact=targets(0.0),
         inward=inward,
         pregrasp=pregrasp,
-        squeeze=targets(cfg.squeeze),
-        overshoot=targets(cfg.squeeze + cfg.max_overshoot),
+        squeeze=targets(v["squeeze"]),
+        overshoot=targets(v["squeeze"] + v["overshoot"]),
         q_open=jnp.asarray(geo.q_open, dt),
     )
+
+
+def _lengths(cfg: GraspConfig, params: dict | None) -> dict:
+    """The plan's free lengths, m: params' (traced) where given, else cfg's and the constants."""
+    if params is not None:
+        return params
+    return dict(clearance=cfg.pregrasp_clearance, squeeze=cfg.squeeze,
+                overshoot=cfg.max_overshoot, approach=APPROACH_HEIGHT, top_gap=TOP_GAP)
+
+
+def _shifted(wy, params: dict | None):
+    """The wrist's y moved by params' lateral offset (None: unchanged, not even by + 0)."""
+    return wy if params is None else wy + params["lateral"]
+
+
+def _start(wrist: jax.Array, approach, dtype) -> jax.Array:
+    """(3,) the rollout's first wrist position: `approach` m above `wrist`."""
+    if isinstance(approach, float):
+        return wrist + jnp.asarray([0, 0, approach], dtype)
+    return wrist + jnp.zeros(3, dtype).at[2].set(jnp.asarray(approach, dtype))
 
 
 def _inward(scene: Scene, dtype) -> jax.Array:
@@ -256,7 +281,8 @@ def _opposition_y(scene: Scene) -> np.ndarray:
     return d.site_xpos[scene.tip_site, 1].copy()
 
 
-def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> dict:
+def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth,
+                     params: dict | None = None) -> dict:
     """plan_grasp for "opposition" (see the module docstring); the same dict."""
     if scene.mount != "opposition":
         raise SceneError("scene: plan 'opposition' on strategy_scene(scene, 'opposition')")
@@ -276,7 +302,7 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
 
     y = jnp.asarray(_opposition_y(scene), dt)
     zc = jnp.maximum(h - depth, pad.max() + TABLE_MARGIN)  # the contacts' height
-    wy = -y[o].mean()  # the fingers centred on the face
+    wy = _shifted(-y[o].mean(), params)  # the fingers centred on the face
     wrist = jnp.stack([-interp(arr(t.x)), wy, zc - interp(arr(t.z))])
     ty = jnp.clip(wy + y, -width / 2 + pad, width / 2 - pad)
     x = _by_finger(scene, surface_x(scene, size, ty[k0:k0 + 1], zc, pad[k0:k0 + 1], 1.0)[0],
@@ -284,13 +310,14 @@ def _plan_opposition(scene: Scene, size: jax.Array, cfg: GraspConfig, depth) -> 
     contact = jnp.stack([x, ty, jnp.broadcast_to(zc, (scene.hand.n_fingers,))], axis=1)
     inward = _inward(scene, dt)
     q_open = jnp.concatenate([jax.vmap(interp, in_axes=1)(arr(rows)) for rows in t.pose])
+    v = _lengths(cfg, params)
     return dict(
         wrist=wrist,
-        wrist_start=wrist + jnp.asarray([0, 0, APPROACH_HEIGHT], dt),
+        wrist_start=_start(wrist, v["approach"], dt),
         contact=contact,
         inward=inward,
-        pregrasp=contact - cfg.pregrasp_clearance * inward,
-        squeeze=contact + cfg.squeeze * inward,
-        overshoot=contact + (cfg.squeeze + cfg.max_overshoot) * inward,
+        pregrasp=contact - v["clearance"] * inward,
+        squeeze=contact + v["squeeze"] * inward,
+        overshoot=contact + (v["squeeze"] + v["overshoot"]) * inward,
         q_open=q_open,
     )
