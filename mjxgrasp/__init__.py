@@ -27,11 +27,13 @@ from mjxgrasp.constants import (
     TIP_SITES,
 )
 from mjxgrasp.grasp.ik import IKResult, solve_ik
+from mjxgrasp.grasp.params import GraspParams
 from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
+from mjxgrasp.study.search import SearchResult, search_grasp
 
 __version__ = "0.1.0"
 
@@ -46,12 +48,14 @@ __all__ = [
     "FINGERS",
     "FORCE_DIRECTIONS",
     "GraspConfig",
+    "GraspParams",
     "GraspResult",
     "GraspValidity",
     "IKResult",
     "SIZE_MAX",
     "SIZE_MIN",
     "Scene",
+    "SearchResult",
     "TIP_SITES",
     "__version__",
     "batch_models",
@@ -59,6 +63,7 @@ __all__ = [
     "evaluate_grasp",
     "ferrari_canny",
     "load_scene",
+    "search_grasp",
     "solve_ik",
     "validate_grasp",
 ]

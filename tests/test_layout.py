@@ -19,7 +19,7 @@ LEVELS = {
     "study": 7,
     "top": 8,  # the package itself, the CLI (sweep) and the old names (crosscheck, render)
 }
-TOP = {"__init__", "sweep", "crosscheck", "render"}
+TOP = {"__init__", "sweep", "search", "crosscheck", "render"}
 MAX_LINES = 400
 
 
