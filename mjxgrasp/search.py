@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.study.cli import _arg, _int_at_least, _positive_float, _size_arg, build_parser, resolve
+from mjxgrasp.study.cli import (_arg, _int_at_least, _positive_float, _size_arg, build_parser,
+                                resolve)
 
 STATE, JSON = "state.pkl", "search.json"
 STRIPS, CONVERGENCE = "phases_default_vs_best.png", "convergence.png"
@@ -174,7 +175,8 @@ def _search(args, cfg, scene, size, out: Path, gens: int, evaluate):
 def _write(args, study: dict, scene, size, out: Path, result, real: bool) -> None:
     """search.json, convergence.png and (real rollouts, unless --no-render) the phase strips."""
     from mjxgrasp.atomic import write_json  # noqa: PLC0415
-    from mjxgrasp.study.search_report import strip_seed, write_convergence, write_strips
+    from mjxgrasp.study.search_report import (  # noqa: PLC0415 (matplotlib)
+        strip_seed, write_convergence, write_strips)
     from mjxgrasp.study.session import device_info, versions  # noqa: PLC0415
 
     write_convergence(out / CONVERGENCE, result.history, result.holdout)

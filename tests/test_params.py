@@ -80,3 +80,19 @@ def test_changed_rows_move_the_plan_the_way_they_say(scene, strategy):
     push = np.sum((np.asarray(hard["squeeze"]) - np.asarray(base["squeeze"])) * inward, axis=1)
     assert push[k0] == pytest.approx(0.008, abs=1e-6)  # the thumb's target 8 mm further in
     assert np.all(push > 0.004)  # every finger pressed further (the fingers along their arcs)
+
+
+@pytest.mark.slow
+def test_params_reach_the_mujoco_c_rollout(scene):
+    """impl c: the default row holds as params=None does, and a row pressing 2 cm deeper moves
+    the fingertips (the targets travel through the plan stage's outputs into the C rollout)."""
+    cfg = mg.GraspConfig(impl="c", force_test=False, grasp_strategy="opposition")
+    sizes = np.tile(mg.CRACKER_BOX_SIZE, (4, 1))
+    seeds = np.array([0, 1, 0, 1])
+    none = mg.evaluate_grasp(scene, sizes[:2], seeds[:2], cfg)
+    rows = np.stack([GraspParams.default(cfg).row()] * 2
+                    + [GraspParams.default(cfg).replace(depth_offset=0.02).row()] * 2)
+    res = mg.evaluate_grasp(scene, sizes, seeds, cfg, params=rows)
+    np.testing.assert_array_equal(np.asarray(res.success[:2]), np.asarray(none.success))
+    assert np.all(np.abs(np.asarray(res.total_movement[2:]) - np.asarray(res.total_movement[:2]))
+                  .max(axis=-1) > 1e-3)

@@ -232,7 +232,9 @@ def search_grasp(scene, object_size, cfg: GraspConfig | None = None, *, budget: 
                                 scale)
         opt.tell([(u, -float(v)) for u, v in zip(us, score)])  # cmaes minimises
         i = int(np.argmax(score))
-        if score[i] > state["best_score"]:
+        # ties go to the later candidate: drawn from a distribution that has learnt more (with
+        # few seeds per candidate, an early perfect score is often luck)
+        if score[i] >= state["best_score"]:
             state["best_score"], state["best_u"] = float(score[i]), us[i].copy()
         rec = dict(generation=g, best_score=float(score[i]), best_held=float(held[i]),
                    mean_score=float(score.mean()), mean_held=float(held.mean()),

@@ -28,15 +28,16 @@ def write_convergence(path, history: list, holdout: dict | None = None) -> Path:
     if holdout:
         for key, color in (("default", "#d62728"), ("best", "#2ca02c")):
             r = holdout[key]
-            ax.errorbar([x[-1] * 1.04], [r["success_rate"]],
-                        yerr=[[r["success_rate"] - r["ci_low"]], [r["ci_high"] - r["success_rate"]]],
+            rate = r["success_rate"]
+            ax.errorbar([x[-1] * 1.04], [rate],
+                        yerr=[[rate - r["ci_low"]], [r["ci_high"] - rate]],
                         fmt="D", color=color, capsize=3,
                         label=f"held-out {key}: {r['successes']}/{r['n']}")
     ax.set_xlabel("rollouts spent by the search")
     ax.set_ylabel("held rate")
     ax.set_ylim(-0.03, 1.08)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
