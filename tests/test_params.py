@@ -84,9 +84,11 @@ def test_changed_rows_move_the_plan_the_way_they_say(scene, strategy):
 
 @pytest.mark.slow
 def test_params_reach_the_mujoco_c_rollout(scene):
-    """impl c: the default row holds as params=None does, and a row pressing 2 cm deeper moves
-    the fingertips (the targets travel through the plan stage's outputs into the C rollout)."""
-    cfg = mg.GraspConfig(impl="c", force_test=False, grasp_strategy="opposition")
+    """impl c: the default row holds as params=None does, and a row with the contacts 2 cm
+    deeper puts the fingertips 2 cm lower (the targets travel through the plan stage's outputs
+    into the C rollout)."""
+    cfg = mg.GraspConfig(impl="c", force_test=False, grasp_strategy="opposition",
+                         record_trajectory=True)
     sizes = np.tile(mg.CRACKER_BOX_SIZE, (4, 1))
     seeds = np.array([0, 1, 0, 1])
     none = mg.evaluate_grasp(scene, sizes[:2], seeds[:2], cfg)
@@ -94,5 +96,5 @@ def test_params_reach_the_mujoco_c_rollout(scene):
                     + [GraspParams.default(cfg).replace(depth_offset=0.02).row()] * 2)
     res = mg.evaluate_grasp(scene, sizes, seeds, cfg, params=rows)
     np.testing.assert_array_equal(np.asarray(res.success[:2]), np.asarray(none.success))
-    assert np.all(np.abs(np.asarray(res.total_movement[2:]) - np.asarray(res.total_movement[:2]))
-                  .max(axis=-1) > 1e-3)
+    tips = np.asarray(res.trajectory)[:, -1, :, 2]  # (B, F) fingertip heights, end of the close
+    np.testing.assert_allclose(tips[:2] - tips[2:], 0.02, atol=0.006)
