@@ -8,8 +8,7 @@ BUDGET=${2:-1024}
 run() {
   name=$1; shift
   python -m mjxgrasp.search --impl c --no-force-test --budget "$BUDGET" --population 8 \
-    --seeds 8 --holdout 64 --out "$OUT/$name" --no-progress "$@" || true
-  [ -f "$OUT/$name/state.pkl" ] && ls "$OUT/$name" > /dev/null
+    --seeds 8 --holdout 64 --out "$OUT/$name" --no-progress "$@" || true  # go on to the next
 }
 run dexhand_5kg --strategy opposition --mujoco-friction --mass 5
 run fourfinger_mu02 --hand fourfinger --mujoco-friction --friction 0.2
