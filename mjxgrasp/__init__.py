@@ -19,6 +19,7 @@ from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_MASS, CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
 from mjxgrasp.grasp.ik import IKResult, solve_ik
+from mjxgrasp.grasp.params import GraspParams
 from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
@@ -26,6 +27,7 @@ from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
 from mjxgrasp.model.dexhand import FINGERS  # the default hand's finger order
 from mjxgrasp.model.hand_mjcf import hand_from_mjcf
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
+from mjxgrasp.study.search import SearchResult, search_grasp
 
 __version__ = "0.1.0"
 
@@ -39,12 +41,14 @@ __all__ = [
     "FINGERS",
     "FORCE_DIRECTIONS",
     "GraspConfig",
+    "GraspParams",
     "GraspResult",
     "GraspValidity",
     "IKResult",
     "SIZE_MAX",
     "SIZE_MIN",
     "Scene",
+    "SearchResult",
     "__version__",
     "batch_models",
     "errors",
@@ -52,6 +56,7 @@ __all__ = [
     "ferrari_canny",
     "hand_from_mjcf",
     "load_scene",
+    "search_grasp",
     "solve_ik",
     "validate_grasp",
 ]
