@@ -229,12 +229,16 @@ def test_bad_config_raises(kw, match):
         mg.GraspConfig(**kw)
 
 
-def test_q1_is_reported_and_finite(nominal):
-    """Q1 of the judged contacts: finite and >= 0. (For this grasp it is 0: with the thumb
+def test_q1_of_the_thumb_over_grasp_is_zero(nominal):
+    """Q1 of the judged contacts is exactly 0 for this grasp although it holds: with the thumb
     above and the fingertips below the box's centre, point contacts with Coulomb cones cannot
-    resist a torque about y in one direction; the grasp holds by the paper's 0.1 m spinning and
-    rolling friction. tests/test_quality.py checks the metric itself against scipy.)"""
-    assert np.all(np.isfinite(nominal["q1"])) and np.all(nominal["q1"] >= 0)
+    resist a torque about y in one direction (it holds by the paper's 0.1 m spinning and rolling
+    friction). A Q1 that left out the torques, or took the normals out of the object, would
+    call it force closure. tests/test_hand.py sees Q1 > 0.05 for the opposition grasp, and
+    tests/test_quality.py checks the metric itself against scipy."""
+    held = nominal["success"]
+    assert held.sum() >= 8 and nominal["contact_count"][held].min() >= 4
+    np.testing.assert_array_equal(nominal["q1"], 0.0)
 
 
 def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
@@ -248,7 +252,7 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
 
     calls = []
 
-    def fake_stages(scene, size, seed, cfg, mesh, record_controls):
+    def fake_stages(scene, size, seed, cfg, mesh, record_controls, params=None):
         calls.append(size.shape[0])
         return dict(value=jnp.asarray(size.sum(axis=1) * 1000 + seed), seed=jnp.asarray(seed))
 
@@ -322,8 +326,9 @@ def test_cpu_stages_compile_with_their_own_xla_options():
     f = stages._jit(lambda v: jnp.sin(v) * 2.0)
     np.testing.assert_allclose(np.asarray(f(x)), np.sin(np.asarray(x)) * 2.0, rtol=1e-6)
     lowered = f.lower(x)._lowering
-    if hasattr(lowered, "_compiler_options_kvs"):  # private: where jax 0.10 keeps them
-        assert dict(lowered._compiler_options_kvs) == stages.CPU_COMPILER_OPTIONS
-        assert not dict(jax.jit(lambda v: v).lower(x)._lowering._compiler_options_kvs)
+    # private: where jax 0.10-0.11 keep them; a jax that moved them fails here, visibly
+    assert hasattr(lowered, "_compiler_options_kvs"), f"jax {jax.__version__}: options moved"
+    assert dict(lowered._compiler_options_kvs) == stages.CPU_COMPILER_OPTIONS
+    assert not dict(jax.jit(lambda v: v).lower(x)._lowering._compiler_options_kvs)
     with pytest.raises(Exception, match="compile option"):
         jax.jit(lambda v: v, compiler_options={"xla_cpu_no_such_option": False})(x)

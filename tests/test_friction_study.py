@@ -5,6 +5,7 @@ import json
 import numpy as np
 
 import mjxgrasp as mg
+from plots_check import check_png
 from scripts import load_script
 
 def _module():
@@ -38,4 +39,4 @@ def test_table_and_figure_from_saved_results(tmp_path):
     md = (tmp_path / "friction_study.md").read_text()
     assert md.count("| opposition |") == len(fs.SLIDING) * len(fs.SPIN) + len(fs.THICKNESS)
     assert "4/8" in md and "20-80%" in md
-    assert (tmp_path / "friction_study.png").stat().st_size > 10_000
+    check_png(tmp_path / "friction_study.png")

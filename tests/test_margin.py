@@ -68,7 +68,6 @@ def test_engine_check_sample_takes_picks_then_the_most_fragile():
     fragile and smallest-margin others, up to one recording batch (8)."""
     from mjxgrasp.viz.render import MAX_WORLDS, study_sample
 
-    n = 12  # two sizes x six seeds
     size = np.repeat([[0.05, 0.158, 0.21], [0.06, 0.158, 0.21]], 6, axis=0)
     rows = dict(size_x=size[:, 0], size_y=size[:, 1], size_z=size[:, 2],
                 seed=np.tile(np.arange(6), 2), success=np.array([True] * 5 + [False] + [True] * 6),
@@ -83,4 +82,7 @@ def test_engine_check_sample_takes_picks_then_the_most_fragile():
     # then the fragile ones (size 1 seed 2, size 2 seed 5), then the smallest |margin|
     assert [(round(s, 3), k) for s, k in zip(sizes[3:6, 0], seeds[3:6])] == [
         (0.05, 2), (0.06, 5), (0.06, 3)]
-    assert n == len(rows["seed"])
+    # every pick is a distinct world of the rows
+    picked = {(round(float(s), 3), int(k)) for s, k in zip(sizes[:, 0], seeds)}
+    assert len(picked) == len(seeds)
+    assert picked <= {(round(float(s), 3), int(k)) for s, k in zip(rows["size_x"], rows["seed"])}

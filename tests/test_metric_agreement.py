@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+from plots_check import check_png
 from scripts import load_script
 
 def _module():
@@ -26,7 +27,7 @@ def test_agreement_table_and_figure(tmp_path):
     assert m["grasp_valid"]["auc"] == 0.5  # a constant score is chance
     assert json.loads((tmp_path / "metric_agreement.json").read_text())["n"] == n
     assert "| q1 |" in (tmp_path / "metric_agreement.md").read_text()
-    assert (tmp_path / "figures" / "metric_roc.png").stat().st_size > 1000
+    check_png(tmp_path / "figures" / "metric_roc.png")
 
 
 def test_physical_study_cells_on_a_fake_evaluator(tmp_path, monkeypatch):

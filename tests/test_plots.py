@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
-from matplotlib.image import imread
 
 from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.report.plots import make_all, plot_success_vs_size
 from mjxgrasp.report.results import ResultsWriter, read_results
+from plots_check import check_png
 
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def synthetic(sizes, seeds, t=20, trajectory=True):
@@ -39,14 +38,6 @@ def folder(path, grid, n_seeds=15, trajectory=True):
     w.write_chunk(synthetic(sizes, seeds, trajectory=trajectory), sizes, seeds)
     w.finalize()
     return path
-
-
-def check_png(path):
-    raw = path.read_bytes()
-    assert raw[:8] == PNG_MAGIC and len(raw) > 1000, path
-    img = imread(path)
-    assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
-    assert float(np.var(img[..., :3])) > 1e-3, f"{path} looks blank"
 
 
 def test_make_all_1d_sweep(tmp_path, capsys):

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import pytest
+from plots_check import check_png
 
 from mjxgrasp.report.columns import finger_array
 from mjxgrasp.constants import CRACKER_BOX_SIZE
@@ -282,7 +283,7 @@ def test_figures_are_pngs(full_run):
     assert names >= {"per_finger_metrics.png", "trajectories.png", "errors.png",
                      "success_vs_size.png"}
     for name in names:
-        assert (full_run / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+        check_png(full_run / "figures" / name)
 
 
 def test_phase_pictures(full_run):

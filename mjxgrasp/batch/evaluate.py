@@ -35,11 +35,25 @@ from mjxgrasp.sim.world import contact_friction
 
 def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False,
           params: np.ndarray | None = None):
-    """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), in calls
-    of at most batching.plan_chunk worlds per device so that one compiled shape serves every larger
-    batch. Each call takes the next rows of every device's block, so the result keeps the
-    block layout that the simulation stage is split by. as_numpy: numpy arrays on the host
-    (impl c), put together there. params (n, P): each row's grasp parameters, split with it."""
+    """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), from
+    the calls of plan_calls, put together in row order. as_numpy: numpy arrays on the host
+    (put together there). params (n, P): each row's grasp parameters, split with it."""
+    parts = list(plan_calls(scene, size, cfg, mesh, params))
+    if len(parts) == 1:
+        out = parts[0][1]
+        return jax.tree_util.tree_map(np.asarray, out) if as_numpy else out
+    order = np.argsort(np.concatenate([ix for ix, _ in parts]))
+    cat = np.concatenate if as_numpy else jnp.concatenate
+    return jax.tree_util.tree_map(lambda *xs: cat(xs)[order], *[out for _, out in parts])
+
+
+def plan_calls(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh,
+               params: np.ndarray | None = None):
+    """Yield (rows (k,) int, plan_and_solve of those rows) for each call of the planning
+    stage: at most batching.plan_chunk worlds per device a call, so that one compiled shape
+    serves every larger batch. Each call takes the next rows of every device's block, so the
+    result keeps the block layout that the simulation stage is split by. A call is made when
+    its item is asked for (impl c simulates the worlds of one while the next is planned)."""
     fn = compiled_plan(scene, plan_config(cfg), mesh, params is not None)
 
     def call(ix):
@@ -50,15 +64,12 @@ def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool
     per = size.shape[0] // n_dev
     c = _plan_rows(size.shape[0], mesh)
     if c == per:
-        out = call(None)
-        return jax.tree_util.tree_map(np.asarray, out) if as_numpy else out
+        yield np.arange(size.shape[0]), call(None)
+        return
     blocks = np.arange(size.shape[0]).reshape(n_dev, per)
-    idx = [blocks[:, i:i + c].ravel() for i in range(0, per, c)]
-    outs = [call(ix) for ix in idx]
-    order = np.argsort(np.concatenate(idx))
-    if as_numpy:
-        return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order], *outs)
-    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[order], *outs)
+    for i in range(0, per, c):
+        ix = blocks[:, i:i + c].ravel()
+        yield ix, call(ix)
 
 
 def _plan_rows(n: int, mesh) -> int:
@@ -163,11 +174,11 @@ def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
     extra = () if params is None else (_params_struct(rows, params, dtype),)
     shapes = jax.eval_shape(compiled_plan(scene, plan_config(cfg), mesh, params is not None),
                             jax.ShapeDtypeStruct((rows, 3), dtype), *extra)
-    warm = c_rollout.warm_up(scene, cfg, shapes, b)  # compiles while the plan does
-    planned = jax.tree_util.tree_map(
-        lambda x: x[:b], _plan(scene, size[pad].astype(dtype), cfg, mesh, as_numpy=True,
-                               params=None if params is None else params[pad]))
-    fields, replay = c_rollout.simulate(scene, cfg, size, seed, planned, record_controls, warm)
+    warm = c_rollout.warm_up(scene, cfg, shapes, b, rows)  # compiles while the plan does
+    calls = ((ix, jax.tree_util.tree_map(np.asarray, out)) for ix, out in plan_calls(
+        scene, size[pad].astype(dtype), cfg, mesh, None if params is None else params[pad]))
+    fields, replay = c_rollout.simulate(scene, cfg, size[pad], seed[pad], b, calls,
+                                        record_controls, warm)
     if not cfg.force_test:
         fields.update(force_margin=None, wrench_test_passed=None)
     return GraspResult(**fields), replay

@@ -107,25 +107,30 @@ def world_model_keys(scene: Scene, cfg: GraspConfig, size: np.ndarray) -> list[t
     return [(tuple(float(v) for v in s), float(mm)) for s, mm in zip(size, mass)]
 
 
-def warm_up(scene: Scene, cfg: GraspConfig, plan_shapes, n: int) -> tuple:
-    """Compile (by calling them on zeros) the open-loop inputs and the verdicts of n worlds,
-    each on a thread of its own, while the caller compiles and runs the plan stage: XLA's
-    compiles release the GIL. plan_shapes: jax.eval_shape of the plan stage, or its output
-    (any leading size).
+def warm_up(scene: Scene, cfg: GraspConfig, plan_shapes, n: int, rows: int | None = None
+            ) -> tuple:
+    """Compile (by calling them on zeros) the open-loop inputs of `rows` worlds (a call of
+    the plan stage; None: n) and the verdicts of n worlds, each on a thread of its own, while
+    the caller compiles and runs the plan stage: XLA's compiles release the GIL. plan_shapes:
+    jax.eval_shape of the plan stage, or its output (any leading size).
     Returns (inputs, verdicts) futures for simulate's `warm`."""
-    planned = jax.tree_util.tree_map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype),
-                                     plan_shapes)
-    size = np.full((n, 3), 0.05)
+    rows = n if rows is None else rows
+
+    def zeros(k):
+        return jax.tree_util.tree_map(lambda a: np.zeros((k,) + a.shape[1:], a.dtype),
+                                      plan_shapes)
+
     F, tl = scene.hand.n_fingers, ro.Timeline.of(cfg)
     scfg = static_config(cfg)
 
     def inputs():
-        world_inputs(scene, scfg, size, np.zeros(n, np.int64), planned)
+        world_inputs(scene, scfg, np.full((rows, 3), 0.05), np.zeros(rows, np.int64),
+                     zeros(rows))
 
     def verdicts():
-        empty = _verdict_args(scene, planned, [_empty_state(F)] * n,
-                              [np.zeros((tl.judge - tl.close0, F, 3))] * n, np.ones(n), size,
-                              N_SLOTS)
+        empty = _verdict_args(scene, zeros(n), [_empty_state(F)] * n,
+                              [np.zeros((tl.judge - tl.close0, F, 3))] * n, np.ones(n),
+                              np.full((n, 3), 0.05), N_SLOTS)
         jax.block_until_ready(_verdicts_fn(scene, scfg)(*empty))
 
     pool = concurrent.futures.ThreadPoolExecutor(2)
@@ -134,21 +139,20 @@ def warm_up(scene: Scene, cfg: GraspConfig, plan_shapes, n: int) -> tuple:
     return futures
 
 
-def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray, planned,
-             record: bool = False, warm: tuple | None = None) -> tuple[dict, dict | None]:
-    """Every world of size (n, 3), seed (n,) with its plan (batch.evaluate._plan's output for
-    these rows), stepped by MuJoCo C on resolve_threads(cfg) threads. warm: warm_up's futures
-    (started before the plan), each waited for where its compile is needed; None: started
-    here, so the verdicts compile while MuJoCo C steps the worlds.
+def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray, n: int,
+             plans, record: bool = False, warm: tuple | None = None
+             ) -> tuple[dict, dict | None]:
+    """The first n worlds of size (m, 3), seed (m,) (m >= n: the rows after n repeat real
+    ones, so every call of the plan stage has its compiled shape), stepped by MuJoCo C on
+    resolve_threads(cfg) threads. plans: (rows (k,), plan_and_solve of those rows as numpy)
+    for every row, batch.evaluate.plan_calls' items; each is asked for while the worlds of
+    the ones before it run, so the plan stage and MuJoCo C work at the same time. warm:
+    warm_up's futures (started before the plan), each waited for where its compile is needed;
+    None: started here.
 
     Returns (GraspResult's fields {name: (n, ...) numpy}, replay dict as record_rollouts
     gives it (qpos0, ctrl, force, object_pos) or None)."""
-    n = size.shape[0]
-    if warm is None:  # the verdicts' compile (Q1 dominates it) then overlaps the physics
-        warm = warm_up(scene, cfg, planned, n)
-    warm[0].result()
-    inputs = world_inputs(scene, cfg, size, seed, planned)
-    keys = world_model_keys(scene, cfg, size)
+    keys = world_model_keys(scene, cfg, size[:n])
     models, lock = {}, threading.Lock()
 
     def model(key, slots=FIRST_SLOTS):
@@ -160,17 +164,25 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
                     cfg.torsional_friction, cfg.rolling_friction, edit=add_sensors(scene, slots))
             return models[key, slots]
 
-    worlds = [World(scene, cfg, functools.partial(model, k), x, record)
-              for k, x in zip(keys, inputs)]
+    inputs, runs, parts = [None] * n, [None] * n, []
+    with concurrent.futures.ThreadPoolExecutor(min(resolve_threads(cfg), n)) as pool:
+        for ix, planned in plans:
+            if warm is None:  # the verdicts' compile (Q1 dominates it) overlaps the physics
+                warm = warm_up(scene, cfg, planned, n, len(ix))
+            warm[0].result()
+            parts.append((ix, planned))
+            for row, x in zip(ix, world_inputs(scene, cfg, size[ix], seed[ix], planned)):
+                if row < n:
+                    inputs[row] = x
+                    world = World(scene, cfg, functools.partial(model, keys[row]), x, record)
+                    runs[row] = pool.submit(world.run)
+        runs = [r.result() for r in runs]
+    order = np.argsort(np.concatenate([ix for ix, _ in parts]))[:n]
+    planned = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order],
+                                     *[p for _, p in parts])
     friction = np.asarray([model(k).geom_friction[scene.object_geom, 0] for k in keys])
-    threads = min(resolve_threads(cfg), n)
-    if threads == 1:
-        runs = [w.run() for w in worlds]
-    else:
-        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
-            runs = list(pool.map(World.run, worlds))
     warm[1].result()
-    fields = _results(scene, cfg, planned, runs, friction, size)
+    fields = _results(scene, cfg, planned, runs, friction, size[:n])
     replay = None
     if record:
         replay = dict(qpos0=np.stack([x["qpos0"] for x in inputs]),
