@@ -90,7 +90,7 @@ def test_a_filled_contact_sensor_reruns_the_world_with_more_slots(scene, batches
 
     b = batches("mixed")
     sizes, seeds = b["sizes"][:4], b["seeds"][:4]
-    cfg = b["cfg"].replace(impl="c", force_test=False, c_threads=1)
+    cfg = b["cfg"].replace(impl="c", force_test=True, c_threads=1)  # the thread test's compiles
     reruns = []
     run = c_world.World._run
 

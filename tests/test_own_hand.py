@@ -146,6 +146,7 @@ def held(table):
     return res, crosscheck_recorded(scene, SIZES, CFG, res, rec)
 
 
+@pytest.mark.slow  # a new scene: its plan stage compiles (about 45 s without the disk cache)
 def test_it_holds_the_boxes_it_spans_and_fails_the_one_it_cannot(held):
     res, check = held
     assert res["success"][:3].all(), res["failure"]
