@@ -35,7 +35,6 @@ _SLOT = 11
 FIRST_SLOTS = 8  # contacts a contact sensor reports at first; a world that fills one reruns
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # mujoco.rollout's state: time, qpos, qvel, ...
-_START = _STATE | mujoco.mjtState.mjSTATE_WARMSTART | mujoco.mjtState.mjSTATE_CTRL
 assert (int(mujoco.mjtState.mjSTATE_TIME), int(mujoco.mjtState.mjSTATE_QPOS),
         int(mujoco.mjtState.mjSTATE_QVEL)) == (1, 2, 4)  # the state's first fields, in order
 
@@ -161,6 +160,13 @@ def _diverged(qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray, t_start: flo
     return int(hit[0]) if hit.size else len(qpos)
 
 
+def _stretch(m: mujoco.MjModel, state: np.ndarray, t_start: float, reset: bool) -> tuple:
+    """(qpos (T, nq), the steps before the first diverged one) of mujoco.rollout's states
+    (T, nstate) of a stretch that started at time t_start (reset: as _diverged)."""
+    qpos, qvel = state[:, 1:1 + m.nq], state[:, 1 + m.nq:1 + m.nq + m.nv]
+    return qpos, _diverged(qpos, qvel, state[:, 0], t_start, reset)
+
+
 class World:
     """One world's MuJoCo C rollout: what rollout.rollout computes for it, as numpy arrays.
     model(slots): its MjModel with add_sensors(scene, slots)."""
@@ -203,17 +209,17 @@ class World:
 
         parts = [self._roll(d, ctrl[:tl.overshoot0], xfrc[:tl.overshoot0])]
         alpha = np.zeros(scene.hand.n_fingers)
-        if parts[0][3] == tl.overshoot0:
+        if parts[0][2] == tl.overshoot0:
             step_alpha = 1.0 / max(1, cfg.close_steps - tl.n_close)
             closed = self._closed_loop(d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha)
             parts.append(closed[0])
             alpha = closed[1]
-            if closed[0][3] == tl.judge - tl.overshoot0:
+            if closed[0][2] == tl.judge - tl.overshoot0:
                 ctrl[tl.judge:, scene.finger_act] = q_sq + alpha[joint_finger] * dq
                 parts.append(self._roll(d, ctrl[tl.judge:], xfrc[tl.judge:]))
         qpos = np.concatenate([p[0] for p in parts])
         sd = np.concatenate([p[1] for p in parts])
-        t_stop = sum(p[3] for p in parts)
+        t_stop = sum(p[2] for p in parts)
         diverged = t_stop < tl.total
         r = Readings.of(self.layout, sd[:t_stop])
         if r.full.any():
@@ -236,8 +242,8 @@ class World:
 
     def _roll(self, d: mujoco.MjData, ctrl: np.ndarray, xfrc: np.ndarray) -> tuple:
         """Step d open loop through the controls ctrl (T, nu) and object forces xfrc
-        (T, nbody * 6) in mujoco.rollout. Returns (qpos (T, nq), sensordata (T, n), qvel
-        (T, nv), the steps before the first diverged one); d holds the last step's state."""
+        (T, nbody * 6) in mujoco.rollout. Returns (qpos (T, nq), sensordata (T, n), the steps
+        before the first diverged one); d holds the last step's state."""
         m = self.m
         start = np.empty(mujoco.mj_stateSize(m, _STATE))
         mujoco.mj_getState(m, d, start, _STATE)
@@ -246,20 +252,17 @@ class World:
         state, sd = mj_rollout.rollout(
             m, d, start[None], np.concatenate([ctrl, xfrc], axis=1)[None], control_spec=_CONTROL,
             initial_warmstart=d.qacc_warmstart[None].copy())
-        state, sd = state[0], sd[0]
-        qpos, qvel = state[:, 1:1 + m.nq], state[:, 1 + m.nq:1 + m.nq + m.nv]
-        good = _diverged(qpos, qvel, state[:, 0], start[0], warn.number > warn0)
+        qpos, good = _stretch(m, state[0], start[0], warn.number > warn0)
         d.ctrl[:] = ctrl[-1]
-        return qpos, sd, qvel, good
+        return qpos, sd[0], good
 
     def _closed_loop(self, d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha) -> tuple:
         """The overshoot, one mj_step at a time: each finger not touching the object after a
         step moves step_alpha further toward its overshoot target. Returns (the _roll tuple
         of its steps, alpha (F,) at the judge)."""
         scene, m, tl = self.scene, self.m, self.tl
-        F = scene.hand.n_fingers
         n = tl.judge - tl.overshoot0
-        qpos, sd, qvel = np.zeros((n, m.nq)), np.zeros((n, m.nsensordata)), np.zeros((n, m.nv))
+        qpos, sd = np.zeros((n, m.nq)), np.zeros((n, m.nsensordata))
         warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         body = d.xfrc_applied.reshape(-1)
         fa = scene.finger_act
@@ -268,12 +271,12 @@ class World:
             d.ctrl[:] = ctrl[t]
             body[:] = xfrc[t]
             mujoco.mj_step(m, d)
-            qpos[i], sd[i], qvel[i] = d.qpos, d.sensordata, d.qvel
+            qpos[i], sd[i] = d.qpos, d.sensordata
             if not (state_ok(d.qpos, d.qvel) and warn.number == 0):
-                return (qpos[:i + 1], sd[:i + 1], qvel[:i + 1], i), alpha
+                return (qpos[:i + 1], sd[:i + 1], i), alpha
             touching = self.layout.touching(sd[i])
             alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
-        return (qpos, sd, qvel, n), alpha
+        return (qpos, sd, n), alpha
 
     def _carry(self, r: Readings, qpos: np.ndarray, tips0: np.ndarray) -> tuple[dict, np.ndarray]:
         """The carry's fields of rollout.rollout from the readings of the steps before any
@@ -352,8 +355,7 @@ class World:
             warn0 = warn.number
             state, _ = mj_rollout.rollout(m, d, start[None], control[j:j + 1],
                                           control_spec=_CONTROL, initial_warmstart=warmstart[j:j + 1])
-            qpos, qvel = state[0, :, 1:1 + m.nq], state[0, :, 1 + m.nq:1 + m.nq + m.nv]
-            good = _diverged(qpos, qvel, state[0, :, 0], start[0], warn.number > warn0)
+            qpos, good = _stretch(m, state[0], start[0], warn.number > warn0)
             dx = slip_point(scene, cfg, qpos[:good].T).T - ref
             ok = np.flatnonzero(~(np.einsum("ki,ki->k", dx, dx) <= slip2))
             f = int(ok[0]) if ok.size else good
