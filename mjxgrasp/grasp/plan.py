@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
@@ -48,25 +49,8 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig, params=No
     fixed = (qbase_of(planner.plan_grasp(scene, size, cfg, params=p)["wrist"])
              if cfg.grasp_strategy == "thumb_over" else None)
 
-    def attempt(depth):
-        plan = planner.plan_grasp(scene, size, cfg, depth, p)
-        qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
-
-        def ik(targets, q0):
-            return solve_fingertips(scene, qbase, targets, q0, cfg.ik_iterations,
-                                    cfg.ik_tolerance)
-
-        pre = ik(plan["pregrasp"], plan["q_open"])
-        s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]  # pre-grasp -> contact
-        line = plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
-        return plan, pre, jax.vmap(ik, in_axes=(0, None))(line, pre.q)
-
-    # every candidate depth at once; keep the first that the IK solves, else the closest
-    plans, pres, solss = jax.vmap(attempt)(jnp.asarray(planner.plan_depths(scene, cfg), dt))
-    ok = pres.converged & solss.converged[:, -1]
-    err = jnp.maximum(pres.residual, solss.residual[:, -1])
-    pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmin(err))
-    plan, pre, sols = jax.tree_util.tree_map(lambda x: x[pick], (plans, pres, solss))
+    depths = jnp.asarray(planner.plan_depths(scene, cfg), dt)
+    plan, pre, sols = _solve_path(scene, cfg, size, p, depths, qbase_of, fixed)
     qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
     q_contact = sols.q[-1]
 
@@ -93,3 +77,82 @@ def plan_and_solve(scene: Scene, m: mjx.Model, size, cfg: GraspConfig, params=No
         q_overshoot=jnp.clip(q_contact + dq * extend, lo, hi),
     )
     return plan, path, summary
+
+
+def _solve_path(scene: Scene, cfg: GraspConfig, size, p, depths, qbase_of, fixed):
+    """The plan at the first of `depths` that the IK solves (at the pre-grasp and at the
+    contact), else at the one of the smallest error: (plan, pre-grasp IKResult, IKResult of
+    the line's points (N_WAYPOINTS, ...))."""
+    dt = size.dtype
+    if depths.shape[0] > 1:
+        plans = jax.vmap(lambda d: planner.plan_grasp(scene, size, cfg, d, p))(depths)
+        qbases = (jax.vmap(qbase_of)(plans["wrist"]) if fixed is None
+                  else jnp.broadcast_to(fixed, (depths.shape[0],) + fixed.shape))
+        return _choose_depth(scene, cfg, plans, qbases, jax.vmap(lambda pl: _line(pl, dt))(plans))
+
+    def attempt(depth):  # one depth: its whole line at once
+        plan = planner.plan_grasp(scene, size, cfg, depth, p)
+        qbase = qbase_of(plan["wrist"]) if fixed is None else fixed
+        pre = _ik(scene, cfg, qbase, plan["pregrasp"], plan["q_open"])
+        return plan, pre, jax.vmap(lambda t: _ik(scene, cfg, qbase, t, pre.q))(_line(plan, dt))
+
+    # the one depth as a batch of one and "picked" like several: XLA's fusions, and with them
+    # the rounding of the squeeze's small products, follow the whole program
+    plans, pres, sols = jax.vmap(attempt)(depths)
+    pick = _pick(pres, jax.tree_util.tree_map(lambda x: x[:, -1], sols), 1)
+    return jax.tree_util.tree_map(lambda x: x[pick], (plans, pres, sols))
+
+
+def _choose_depth(scene: Scene, cfg: GraspConfig, plans, qbases, lines):
+    """_solve_path's choice among several depths, in three rounds of one batch of IK problems:
+    every depth's pre-grasp, then every depth's contact (from its pre-grasp's answer), then the
+    line's other points at the chosen depth alone (from its pre-grasp's answer).
+
+    Each IK problem is its own (batched, it stops at its own tolerance), so the answers are
+    those of solving every depth's whole line at once, for about half the problems; the rounds
+    share one compiled loop (its trip count read from the data, so that it is not unrolled)."""
+    D, W = lines.shape[0], N_WAYPOINTS - 1
+    K = max(D, W)  # problems a round
+    rows, points = np.arange(K) % D, np.arange(K) % W
+
+
+    def body(c):
+        r, problem, outs = c
+        out = jax.vmap(lambda qb, t, q0: _ik(scene, cfg, qb, t, q0))(*problem)
+        outs = jax.tree_util.tree_map(lambda a, o: a.at[r].set(o), outs, out)
+        k = _pick(jax.tree_util.tree_map(lambda a: a[0], outs), out, D)
+        contact = (qbases[rows], lines[rows, -1], out.q)  # after round 0
+        rest = (jnp.broadcast_to(qbases[k], (K,) + qbases.shape[1:]), lines[k][points],
+                jnp.broadcast_to(outs.q[0, k], (K,) + outs.q.shape[2:]))  # after round 1
+        return r + 1, jax.tree_util.tree_map(lambda a, b: jnp.where(r == 0, a, b), contact,
+                                             rest), outs
+
+    first = (qbases[rows], plans["pregrasp"][rows], plans["q_open"][rows])
+    shapes = jax.eval_shape(jax.vmap(lambda qb, t, q0: _ik(scene, cfg, qb, t, q0)), *first)
+    outs = jax.tree_util.tree_map(lambda s: jnp.zeros((3,) + s.shape, s.dtype), shapes)
+    rounds = jnp.where(jnp.isfinite(lines[0, 0, 0, 0]), 3, 0)  # 3, not a constant to unroll
+    outs = jax.lax.while_loop(lambda c: c[0] < rounds, body, (jnp.int32(0), first, outs))[2]
+    pres, ends, inner = (jax.tree_util.tree_map(lambda a: a[i], outs) for i in range(3))
+    k = _pick(pres, ends, D)
+    sols = jax.tree_util.tree_map(lambda i, e: jnp.concatenate([i[:W], e[k][None]]), inner, ends)
+    return jax.tree_util.tree_map(lambda x: x[k], (plans, pres)) + (sols,)
+
+
+def _pick(pres, ends, D: int):
+    """The first of the D depths whose pre-grasp and contact IK (IKResults, leading dim >= D)
+    both converged, else the one of the smallest larger residual."""
+    ok = pres.converged[:D] & ends.converged[:D]
+    err = jnp.maximum(pres.residual[:D], ends.residual[:D])
+    return jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmin(err))
+
+
+def _ik(scene: Scene, cfg: GraspConfig, qbase, targets, q0):
+    """solve_fingertips of targets (F, 3) from q0 (J,), every other joint at qbase (nq,)."""
+    return solve_fingertips(scene, qbase, targets, q0, cfg.ik_iterations, cfg.ik_tolerance)
+
+
+def _line(plan: dict, dt) -> jax.Array:
+    """(N_WAYPOINTS, F, 3) the IK points along each fingertip's straight line from its
+    pre-grasp to its contact target (the last one on the target), m."""
+    s = jnp.linspace(0.0, 1.0, N_WAYPOINTS + 1, dtype=dt)[1:]
+    return plan["pregrasp"][None] + s[:, None, None] * (plan["contact"] - plan["pregrasp"])[None]
