@@ -338,20 +338,20 @@ def test_the_box_verdicts_and_metrics_are_those_before_shapes_and_checks(mixed):
 
 
 def test_cpu_stages_compile_with_their_own_xla_options():
-    """On the CPU the stages compile with stages.CPU_COMPILER_OPTIONS (XLA would refuse an option
+    """On the CPU the stages compile with xla.CPU_COMPILER_OPTIONS (XLA would refuse an option
     it does not know), as options of those programs: a plain jax.jit keeps XLA's defaults."""
     import jax
     import jax.numpy as jnp
 
-    from mjxgrasp.batch import stages
+    from mjxgrasp import xla
 
     x = jnp.linspace(0.0, 1.0, 16)
-    f = stages._jit(lambda v: jnp.sin(v) * 2.0)
+    f = xla.jit(lambda v: jnp.sin(v) * 2.0)
     np.testing.assert_allclose(np.asarray(f(x)), np.sin(np.asarray(x)) * 2.0, rtol=1e-6)
     lowered = f.lower(x)._lowering
     # private: where jax 0.10-0.11 keep them; a jax that moved them fails here, visibly
     assert hasattr(lowered, "_compiler_options_kvs"), f"jax {jax.__version__}: options moved"
-    assert dict(lowered._compiler_options_kvs) == stages.CPU_COMPILER_OPTIONS
+    assert dict(lowered._compiler_options_kvs) == xla.CPU_COMPILER_OPTIONS
     assert not dict(jax.jit(lambda v: v).lower(x)._lowering._compiler_options_kvs)
     with pytest.raises(Exception, match="compile option"):
         jax.jit(lambda v: v, compiler_options={"xla_cpu_no_such_option": False})(x)

@@ -23,7 +23,7 @@ from mjxgrasp.sim.force_test import force_test_stage, holds_object
 from mjxgrasp.sim.rollout import rollout
 from mjxgrasp.sim.warp_backend import require_warp
 from mjxgrasp.sim.world import world_models, world_sims
-
+from mjxgrasp.xla import jit as _jit
 
 
 # The only fields the grasp plan and its IK read (planner.plan_grasp, plan.plan_and_solve):
@@ -31,19 +31,6 @@ from mjxgrasp.sim.world import world_models, world_sims
 # force test or thresholds share it.
 PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance",
                "grasp_strategy")
-
-
-# XLA:CPU's fusion emitters off for the stages: they compile and run faster on the CPU without
-# them, at the same agreement with MuJoCo C (docs/performance.md has the numbers). A per-program
-# compile option, not XLA_FLAGS: nothing else in the
-# user's process changes. Other backends compile with their defaults.
-CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
-def _jit(fun):
-    """jax.jit of a stage, with CPU_COMPILER_OPTIONS where the default backend is the CPU."""
-    cpu = jax.default_backend() == "cpu"
-    return jax.jit(fun, compiler_options=dict(CPU_COMPILER_OPTIONS) if cpu else None)
 
 
 def resolve_force_layout(cfg: GraspConfig) -> GraspConfig:

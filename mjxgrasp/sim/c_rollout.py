@@ -34,6 +34,7 @@ from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
 from mjxgrasp.sim import rollout as ro
 from mjxgrasp.sim.c_world import FIRST_SLOTS, World, add_sensors
+from mjxgrasp.xla import jit
 
 N_SLOTS = 16  # hand-object contact slots of the judged grasp (more are kept: rounded up by 16)
 
@@ -69,6 +70,8 @@ def _open_loop(scene: Scene, cfg: GraspConfig):
         force = jax.vmap(lambda t: ro.perturbation(cfg, key, t, path.dtype))(t)
         return q, w, force
 
+    # XLA's defaults, not xla.jit's options: the controls (float32) stay those that every
+    # impl c result so far was stepped with
     return jax.jit(jax.vmap(one))
 
 
@@ -261,4 +264,4 @@ def _verdicts_fn(scene: Scene, cfg: GraspConfig):
         c = ro.SimState(**{k: carry.get(k) for k in names})
         return ro.verdicts(scene, cfg, plan, ik, c, traj, friction, size)
 
-    return jax.jit(jax.vmap(one))
+    return jit(jax.vmap(one))

@@ -20,7 +20,7 @@ from mujoco import rollout as mj_rollout
 
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.metrics.checks import validate_grasp
-from mjxgrasp.metrics.thresholds import lift_passed, state_ok, states_ok
+from mjxgrasp.metrics.thresholds import lift_passed, states_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim import rollout as ro
@@ -112,6 +112,9 @@ class Layout:
     frame: np.ndarray  # (3,)
     com: np.ndarray  # (3,)
     finger: np.ndarray  # (S,) each contact slot's finger (hand.palm_index the palm's)
+    found: np.ndarray  # (F, 1) each finger sensor's found count (in its first slot)
+    dist: np.ndarray  # (F, slots) each finger contact's distance
+    slot: np.ndarray  # (slots,) 0, 1, ...
 
     @staticmethod
     def of(scene: Scene, m: mujoco.MjModel) -> "Layout":
@@ -124,13 +127,15 @@ class Layout:
         first = sensor("mjxgrasp_contact_0")
         slots = int(m.sensor_dim[first]) // _SLOT
         c0 = int(m.sensor_adr[first])
+        found = c0 + _SLOT * slots * np.arange(F)[:, None]
         t0 = int(m.sensor_adr[sensor("mjxgrasp_tip_0")])
         return Layout(
             n_fingers=F, slots=slots, block=slice(c0, c0 + (F + 1) * slots * _SLOT),
             tips=t0 + np.arange(3 * F),
             frame=int(m.sensor_adr[sensor("mjxgrasp_object_frame")]) + np.arange(3),
             com=int(m.sensor_adr[sensor("mjxgrasp_object_com")]) + np.arange(3),
-            finger=np.repeat(np.append(np.arange(F), hand.palm_index), slots))
+            finger=np.repeat(np.append(np.arange(F), hand.palm_index), slots),
+            found=found, dist=found + _SLOT * np.arange(slots) + 4, slot=np.arange(slots))
 
     def contacts(self, sd: np.ndarray) -> np.ndarray:
         """(T, F + 1, slots, _SLOT): the contact sensors' values of sensordata rows sd."""
@@ -138,9 +143,8 @@ class Layout:
 
     def touching(self, row: np.ndarray) -> np.ndarray:
         """(F,) bool: each finger has a penetrating contact with the object in one step's
-        sensordata row."""
-        c = row[self.block].reshape(self.n_fingers + 1, self.slots, _SLOT)[:-1]
-        return ((np.arange(self.slots) < c[:, :1, 0]) & (c[..., 4] < 0)).any(axis=1)
+        sensordata row (Readings.of's mask, for one row and the fingers alone)."""
+        return ((self.slot < row[self.found]) & (row[self.dist] < 0)).any(axis=1)
 
 
 class SlotsFull(Exception):
@@ -165,6 +169,21 @@ def _stretch(m: mujoco.MjModel, state: np.ndarray, t_start: float, reset: bool) 
     (T, nstate) of a stretch that started at time t_start (reset: as _diverged)."""
     qpos, qvel = state[:, 1:1 + m.nq], state[:, 1 + m.nq:1 + m.nq + m.nv]
     return qpos, _diverged(qpos, qvel, state[:, 0], t_start, reset)
+
+
+def _first_valid(r: Readings, candidate: np.ndarray, cfg: GraspConfig) -> int:
+    """1 + the first step among `candidate` (T,) bool whose contacts validate_grasp accepts,
+    -1 if none: validated in order, 64 steps first and twice as many each time after, up to
+    the first valid one (each step's verdict is its own)."""
+    rows = np.flatnonzero(candidate)
+    start, chunk = 0, 64
+    while start < len(rows):
+        ix = rows[start:start + chunk]
+        hit = np.flatnonzero(validate_grasp(r.pos[ix], r.normal[ix], r.mask[ix], cfg).valid)
+        if hit.size:
+            return int(ix[hit[0]]) + 1
+        start, chunk = start + chunk, 2 * chunk
+    return -1
 
 
 class World:
@@ -259,24 +278,29 @@ class World:
     def _closed_loop(self, d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha) -> tuple:
         """The overshoot, one mj_step at a time: each finger not touching the object after a
         step moves step_alpha further toward its overshoot target. Returns (the _roll tuple
-        of its steps, alpha (F,) at the judge)."""
-        scene, m, tl = self.scene, self.m, self.tl
+        of its steps, alpha (F,) at the judge). The states are checked (thresholds.states_ok)
+        once at the end, all steps at once: what follows a diverged step is dropped."""
+        scene, m, tl, layout = self.scene, self.m, self.tl, self.layout
         n = tl.judge - tl.overshoot0
-        qpos, sd = np.zeros((n, m.nq)), np.zeros((n, m.nsensordata))
+        qpos, qvel = np.zeros((n, m.nq)), np.zeros((n, m.nv))
+        sd = np.zeros((n, m.nsensordata))
         warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        body = d.xfrc_applied.reshape(-1)
-        fa = scene.finger_act
+        warn0, body, fa = warn.number, d.xfrc_applied.reshape(-1), scene.finger_act
+        done = n
         for i, t in enumerate(range(tl.overshoot0, tl.judge)):
             ctrl[t, fa] = q_sq + alpha[joint_finger] * dq
             d.ctrl[:] = ctrl[t]
             body[:] = xfrc[t]
             mujoco.mj_step(m, d)
-            qpos[i], sd[i] = d.qpos, d.sensordata
-            if not (state_ok(d.qpos, d.qvel) and warn.number == 0):
-                return (qpos[:i + 1], sd[:i + 1], i), alpha
-            touching = self.layout.touching(sd[i])
+            qpos[i], qvel[i], sd[i] = d.qpos, d.qvel, d.sensordata
+            if warn.number > warn0:  # MuJoCo reset the state: this step is the diverged one
+                done = i
+                break
+            touching = layout.touching(sd[i])
             alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
-        return (qpos, sd, n), alpha
+        bad = np.flatnonzero(~states_ok(qpos[:done], qvel[:done]))
+        good = int(bad[0]) if bad.size else done
+        return (qpos[:good + 1], sd[:good + 1], good), alpha
 
     def _carry(self, r: Readings, qpos: np.ndarray, tips0: np.ndarray) -> tuple[dict, np.ndarray]:
         """The carry's fields of rollout.rollout from the readings of the steps before any
@@ -313,13 +337,7 @@ class World:
         hold = int(n_hand[after].min()) if after.any() else None
         lost = after & (n_hand == 0)
         runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost, [0]]))))[::2]
-        closing_from = t >= tl.close0
-        first_valid = -1
-        if closing_from.any() and n_hand[closing_from].max() >= cfg.min_contacts:
-            valid = validate_grasp(r.pos[closing_from], r.normal[closing_from],
-                                   r.mask[closing_from], cfg).valid
-            hit = np.flatnonzero(valid)
-            first_valid = int(tl.close0 + hit[0] + 1) if hit.size else -1
+        first_valid = _first_valid(r, (t >= tl.close0) & (n_hand >= cfg.min_contacts), cfg)
         state = dict(first_valid=first_valid, tip_start=at(tl.close0 - 1, r.tips, tips0),
                      path_len=path_len, tip_judge=at(j, r.tips, tips0), judge=judge,
                      judge_center=at(j, r.com, np.zeros(3)), rise=rise, max_disp=max_disp,
