@@ -115,7 +115,6 @@ def _choose_depth(scene: Scene, cfg: GraspConfig, plans, qbases, lines):
     K = max(D, W)  # problems a round
     rows, points = np.arange(K) % D, np.arange(K) % W
 
-
     def body(c):
         r, problem, outs = c
         out = jax.vmap(lambda qb, t, q0: _ik(scene, cfg, qb, t, q0))(*problem)
@@ -130,7 +129,9 @@ def _choose_depth(scene: Scene, cfg: GraspConfig, plans, qbases, lines):
     first = (qbases[rows], plans["pregrasp"][rows], plans["q_open"][rows])
     shapes = jax.eval_shape(jax.vmap(lambda qb, t, q0: _ik(scene, cfg, qb, t, q0)), *first)
     outs = jax.tree_util.tree_map(lambda s: jnp.zeros((3,) + s.shape, s.dtype), shapes)
-    rounds = jnp.where(jnp.isfinite(lines[0, 0, 0, 0]), 3, 0)  # 3, not a constant to unroll
+    # 3 rounds (a non-finite plan runs a 4th, whose answers are dropped): a trip count that XLA
+    # cannot read off the program, which it would otherwise rewrite (compiling longer)
+    rounds = jnp.where(jnp.isfinite(lines[0, 0, 0, 0]), 3, 4)
     outs = jax.lax.while_loop(lambda c: c[0] < rounds, body, (jnp.int32(0), first, outs))[2]
     pres, ends, inner = (jax.tree_util.tree_map(lambda a: a[i], outs) for i in range(3))
     k = _pick(pres, ends, D)
