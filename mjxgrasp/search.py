@@ -214,7 +214,4 @@ def _write(args, study: dict, scene, size, out: Path, result, real: bool) -> Non
 
 
 if __name__ == "__main__":
-    from mjxgrasp.sweep import _single_threaded_eigen  # noqa: PLC0415
-
-    _single_threaded_eigen()
     sys.exit(main())

@@ -255,20 +255,5 @@ def _crosscheck(study: dict, summary: dict, out: Path, n: int) -> dict:
     return summary
 
 
-def _single_threaded_eigen() -> None:
-    """Single-threaded Eigen on XLA:CPU for this process and the ones it starts: another project
-    traced a hang of the same kind as mjxgrasp/_cpu_linalg.py's (a kernel fanning out into the
-    pool it runs on) and measured --xla_cpu_multi_thread_eigen=false removing it
-    (PyAutoLabs/PyAutoFit#1528); it costs nothing measurable here. Only the command line sets it:
-    XLA reads XLA_FLAGS once, when JAX starts its backends, so a library cannot set it for its
-    own programs without writing the environment or freezing XLA_FLAGS early
-    (docs/import_effects.md). An explicit setting, or MJXGRASP_CPU_LAPACK=1, is kept."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_multi_thread_eigen" in flags or os.environ.get("MJXGRASP_CPU_LAPACK") == "1":
-        return
-    os.environ["XLA_FLAGS"] = (flags + " --xla_cpu_multi_thread_eigen=false").strip()
-
-
 if __name__ == "__main__":
-    _single_threaded_eigen()  # before JAX starts its backends (importing mjxgrasp does not)
     sys.exit(main())

@@ -1,19 +1,31 @@
-"""How the package's programs are compiled: one XLA option set for every compiled stage.
+"""How the package's programs are compiled: the XLA options of every program mjxgrasp compiles.
 
-XLA:CPU's fusion emitters are off for the stages: they compile and run faster on the CPU
-without them, at the same agreement with MuJoCo C (docs/performance.md has the numbers). It is a
-per-program compile option, not XLA_FLAGS: nothing else in the user's process changes. Other
-backends compile with their defaults.
+On the CPU every program compiles with CPU_OPTIONS, as options of that program (not XLA_FLAGS:
+nothing else in the user's process changes, and the process's own XLA_FLAGS cannot change these):
+
+- single-threaded Eigen (`xla_cpu_multi_thread_eigen=False`): XLA:CPU's float32 reductions in
+  Eigen's kernels otherwise take another order, so a marginal grasp held in one process was
+  dropped in another depending on the environment that started it; it also keeps a kernel from
+  fanning out into the thread pool it runs on (a hang of the kind mjxgrasp/_cpu_linalg.py works
+  around). It costs nothing measurable here (docs/performance.md).
+
+The rollout's stages (STAGE_OPTIONS) also compile without XLA:CPU's fusion emitters: they compile
+and run faster on the CPU without them, at the same agreement with MuJoCo C. Other backends
+compile with their defaults.
 """
 
 from __future__ import annotations
 
 import jax
 
-CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+CPU_OPTIONS = {"xla_cpu_multi_thread_eigen": False}  # every program on the CPU
+STAGE_OPTIONS = {**CPU_OPTIONS, "xla_cpu_use_fusion_emitters": False}  # the rollout's stages
+CPU_COMPILER_OPTIONS = STAGE_OPTIONS  # the stages' options (the name tests and docs know)
 
 
-def jit(fun):
-    """jax.jit of a stage, with CPU_COMPILER_OPTIONS where the default backend is the CPU."""
-    cpu = jax.default_backend() == "cpu"
-    return jax.jit(fun, compiler_options=dict(CPU_COMPILER_OPTIONS) if cpu else None)
+def jit(fun, *, stage: bool = True):
+    """jax.jit of one of mjxgrasp's programs: with STAGE_OPTIONS (stage) or CPU_OPTIONS where
+    the default backend is the CPU, XLA's defaults elsewhere."""
+    if jax.default_backend() != "cpu":
+        return jax.jit(fun)
+    return jax.jit(fun, compiler_options=dict(STAGE_OPTIONS if stage else CPU_OPTIONS))

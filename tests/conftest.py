@@ -15,13 +15,8 @@ _CACHE = pathlib.Path(__file__).resolve().parents[1] / ".jax_cache"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_CACHE))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "2")
 
-# Single-threaded Eigen on XLA:CPU, as python -m mjxgrasp.sweep sets it for itself
-# (mjxgrasp/sweep.py, _single_threaded_eigen; importing mjxgrasp does not): set before JAX
-# starts, so that the suite and every subprocess a test starts inherit it.
-if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + " --xla_cpu_multi_thread_eigen=false").strip()
-
+# No XLA_FLAGS: the suite runs mjxgrasp's programs as a user's script does (their XLA options
+# are options of each program, mjxgrasp/xla.py).
 import jax  # noqa: E402  (after the environment is set)
 from jax import monitoring  # noqa: E402
 

@@ -133,6 +133,31 @@ def test_the_verdict_is_physical_not_the_ik_tolerance(scene, mixed):
     assert res["success"][held].all(), res["failure"]
     assert not res["plan_usable"][thick].any() and not res["success"][thick].any()
     assert np.all(res["failure"][thick] == mg.FAILURE_CAUSES.index("ik"))
+    # and its margin says held: the registry's ik check reads plan_usable, as the verdict does
+    assert np.all(res["verdict_margin"][held] >= 0)
+
+
+def test_the_margin_is_the_verdict_on_every_world_and_registered_check(mixed):
+    """(verdict_margin >= 0) == success on every world, for the batch's own config and for every
+    registered check added to it, under both protocols (the margin is the registry's)."""
+    import custom_check  # noqa: F401  (a user's check, registered)
+
+    from mjxgrasp.config import PROTOCOLS
+    from mjxgrasp.metrics import failures, margin
+
+    sizes, res = mixed
+    np.testing.assert_array_equal(res["verdict_margin"] >= 0, res["success"])
+    np.testing.assert_array_equal(
+        res["fragile"], margin.fragile(res, mg.GraspConfig(), res["verdict_margin"]))
+    assert res["success"].any() and not res["success"].all()
+    for name in sorted(failures._REGISTRY):
+        for protocol in PROTOCOLS:
+            checks = None if name in mg.DEFAULT_CHECKS else (*mg.DEFAULT_CHECKS, name)
+            cfg = mg.GraspConfig(protocol=protocol, checks=checks)
+            success, _ = failures.judge(res, cfg)
+            m = margin.verdict_margin(res, cfg)
+            np.testing.assert_array_equal(m >= 0, success, err_msg=f"{name}, {protocol}")
+            assert np.all((m >= -1) & (m <= 1))
 
 
 def test_same_seed_and_size_give_the_same_result(nominal, mixed):
@@ -303,9 +328,9 @@ def _cpu_family() -> str:
 
 def test_the_box_verdicts_and_metrics_are_those_before_shapes_and_checks(mixed):
     """The shared mixed batch against what this code gave on the same CPU family
-    (tests/data/mixed_<machine>_<flags digest>.npz: the 2-core AMD EPYC without AVX-512 of
-    this project's CI, written when the rollout was split into phases): every field
-    bit-identical. On another CPU, against the batch from main
+    (tests/data/mixed_<machine>_<flags digest>.npz: the 2-core AMD EPYCs of this project's CI,
+    without AVX-512 (written when the rollout was split into phases) and with it (written
+    before the XLA options became per-program)): every field bit-identical. On another CPU, against the batch from main
     922dbcb (before the object shapes and the registry of checks): the same verdicts and
     failure causes, the plan and Q1 to float32 rounding, the rollout's metrics to a few mm (XLA's
     vector code rounds the float32 physics otherwise there: paths part by up to 2 mm, so the
@@ -351,7 +376,72 @@ def test_cpu_stages_compile_with_their_own_xla_options():
     lowered = f.lower(x)._lowering
     # private: where jax 0.10-0.11 keep them; a jax that moved them fails here, visibly
     assert hasattr(lowered, "_compiler_options_kvs"), f"jax {jax.__version__}: options moved"
-    assert dict(lowered._compiler_options_kvs) == xla.CPU_COMPILER_OPTIONS
+    assert dict(lowered._compiler_options_kvs) == xla.STAGE_OPTIONS
+    # every other program of the package: single-threaded Eigen too, fusion emitters kept
+    other = xla.jit(lambda v: v, stage=False).lower(x)._lowering
+    assert dict(other._compiler_options_kvs) == xla.CPU_OPTIONS
+    assert xla.CPU_OPTIONS.items() <= xla.STAGE_OPTIONS.items()
     assert not dict(jax.jit(lambda v: v).lower(x)._lowering._compiler_options_kvs)
     with pytest.raises(Exception, match="compile option"):
         jax.jit(lambda v: v, compiler_options={"xla_cpu_no_such_option": False})(x)
+
+
+def test_every_program_of_the_package_compiles_through_xla_jit():
+    """No jax.jit of mjxgrasp's own bypasses xla.jit (whose options make a result independent of
+    the process's XLA_FLAGS): a jit call or decorator anywhere else fails here."""
+    import ast
+    import pathlib
+
+    pkg = pathlib.Path(mg.__file__).parent
+    found = []
+    for path in sorted(pkg.rglob("*.py")):
+        if path.name == "xla.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr in ("jit", "pmap") and \
+                    isinstance(node.value, ast.Name) and node.value.id == "jax":
+                found.append(f"{path.relative_to(pkg)}:{node.lineno}")
+    assert not found, found
+
+
+def _mixed_in_a_fresh_process(tmp_path, xla_flags):
+    """The shared mixed batch computed by a fresh `python -c` (no conftest) with XLA_FLAGS set
+    to xla_flags (None: unset); {field: array}."""
+    import os
+    import pathlib
+    import subprocess
+    import sys
+
+    tests = pathlib.Path(__file__).parent
+    out = tmp_path / "mixed.npz"
+    code = ("import sys, numpy as np, batches; b = batches.compute('mixed'); "
+            "np.savez(sys.argv[1], **b['res'])")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["PYTHONPATH"] = os.pathsep.join([str(tests), str(tests.parent)])
+    if xla_flags is not None:
+        env["XLA_FLAGS"] = xla_flags
+    r = subprocess.run([sys.executable, "-c", code, str(out)], env=env, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return dict(np.load(out))
+
+
+def _assert_same(got: dict, want: dict) -> None:
+    assert set(got) == set(want)
+    for k in want:
+        np.testing.assert_array_equal(got[k], np.asarray(want[k]), err_msg=k)
+
+
+def test_a_plain_python_process_gives_the_suites_mixed_batch(mixed, tmp_path):
+    """One input, one verdict: `python -c` with no XLA_FLAGS (a user's script) computes the
+    mixed batch bit for bit as the suite (and so the sweep, the same path) did."""
+    _assert_same(_mixed_in_a_fresh_process(tmp_path, None), mixed[1])
+
+
+@pytest.mark.slow
+def test_a_users_xla_flags_do_not_change_the_mixed_batch(mixed, tmp_path):
+    """XLA_FLAGS asking for multi-threaded Eigen (the setting that used to flip marginal grasps
+    between a script and the sweep) leave the mixed batch bit-identical: the programs' own
+    options win (a full compile: the flags are part of the compile cache's key)."""
+    _assert_same(_mixed_in_a_fresh_process(tmp_path, "--xla_cpu_multi_thread_eigen=true"),
+                 mixed[1])

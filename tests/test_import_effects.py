@@ -138,18 +138,14 @@ def test_needed_reads_version_and_opt_out(monkeypatch):
     assert _cpu_linalg.needed((0, 10)) is False
 
 
-def test_sweep_entry_point_sets_eigen_flag_for_itself_only(monkeypatch):
-    from mjxgrasp import sweep
+def test_no_entry_point_writes_xla_flags(monkeypatch):
+    """The sweep's and the other commands' modules set no XLA_FLAGS (their programs carry their
+    XLA options themselves, mjxgrasp/xla.py): the library path and the CLI are one."""
+    import ast
 
-    monkeypatch.delenv(_cpu_linalg.OPT_OUT, raising=False)
-    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=4")
-    sweep._single_threaded_eigen()
-    assert os.environ["XLA_FLAGS"] == ("--xla_force_host_platform_device_count=4 "
-                                       "--xla_cpu_multi_thread_eigen=false")
-    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=true")  # explicit: kept
-    sweep._single_threaded_eigen()
-    assert os.environ["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=true"
-    monkeypatch.delenv("XLA_FLAGS")
-    monkeypatch.setenv(_cpu_linalg.OPT_OUT, "1")
-    sweep._single_threaded_eigen()
-    assert "XLA_FLAGS" not in os.environ
+    for path in sorted((ROOT / "mjxgrasp").rglob("*.py")):
+        text = path.read_text()
+        assert "XLA_FLAGS\"] =" not in text and "putenv" not in text, path
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Subscript) and isinstance(node.ctx, ast.Store):
+                assert "environ" not in ast.unparse(node), (path, ast.unparse(node))

@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.metrics.margin import FRAGILE_MARGIN, HOLD_CONTACTS, fragile, verdict_margin, verdict_terms
+from mjxgrasp.metrics import thresholds
+from mjxgrasp.metrics.failures import DEFAULT_CHECKS, Check, judge, register_check
+from mjxgrasp.metrics.margin import (FRAGILE_MARGIN, HOLD_CONTACTS, fragile, verdict_margin,
+                                     verdict_terms)
 
 CFG = mg.GraspConfig()  # lift: rise >= 0.08 m, displacement <= 0.02 m, >= 4 contacts
 
@@ -14,12 +17,18 @@ def result(**kw):
     failure; fields overridden by kw."""
     r = dict(success=np.array([True, True, False, False]),
              ik_converged=np.array([True, True, True, False]),
+             plan_usable=np.array([True, True, True, False]),
              diverged=np.zeros(4, bool),
              contact_count=np.array([5, 5, 5, 5]),
              object_rise=np.array([0.0995, 0.0805, 0.003, 0.099]),
              max_displacement=np.array([0.001, 0.001, 0.0, 0.001]),
-             hold_contacts=np.array([4, 4, 0, 4]))
+             hold_contacts=np.array([4, 4, 0, 4]),
+             contact_lost_steps=np.array([0, 0, 50, 0]))
     r.update(kw)
+    # the verdict's booleans as the rollout computes them (metrics/thresholds.py)
+    r.setdefault("lift_passed", thresholds.lift_passed(CFG, r["object_rise"], r["diverged"]))
+    r.setdefault("perturbation_passed", thresholds.perturbation_passed(
+        CFG, r["max_displacement"], r["diverged"]))
     return r
 
 
@@ -34,7 +43,45 @@ def test_margin_sign_is_the_verdict_and_size_is_the_distance():
     assert m[2] == -1.0  # rise 3 mm: the lift term clips at -1
     assert m[3] == -1.0  # IK failure: a boolean check
     terms = verdict_terms(r, CFG)
-    assert set(terms) == {"diverged", "contacts", "perturbation", "ik", "lift"}
+    assert set(terms) == {"diverged", "ik", "no_contact", "too_few_contacts", "lift_slip",
+                          "perturbation"}
+
+
+def test_margin_is_the_registry_verdict():
+    """Each check's term has the sign of its own verdict, so (margin >= 0) == judge's success,
+    also where a quantity and its boolean part (the booleans decide)."""
+    r = result(ik_converged=np.array([False, True, True, False]))  # held, IK missed 1e-5 m
+    success, _ = judge(r, CFG)
+    m = verdict_margin(r, CFG)
+    np.testing.assert_array_equal(m >= 0, success)
+    assert success[0] and m[0] == pytest.approx(1.5 / 4)  # the ik check reads plan_usable
+    # the rise says held, the lift's boolean says dropped: a failure, just below 0
+    odd = result(lift_passed=np.array([False, True, False, True]),
+                 success=np.array([False, True, False, False]))
+    m = verdict_margin(odd, CFG)
+    np.testing.assert_array_equal(m >= 0, judge(odd, CFG)[0])
+    assert -FRAGILE_MARGIN < m[0] < 0
+
+
+def test_optional_and_users_checks_enter_the_margin():
+    let_go = CFG.replace(checks=(*DEFAULT_CHECKS, "let_go"))
+    r = result(contact_lost_steps=np.array([0, 3, 50, 0]))  # the second held, then let go
+    success, _ = judge(r, let_go)
+    assert not success[1] and judge(r, CFG)[0][1]
+    np.testing.assert_array_equal(verdict_margin(r, let_go) >= 0, success)
+    assert "let_go" in verdict_terms(r, let_go) and "let_go" not in verdict_terms(r, CFG)
+    register_check(TILT)
+    tilt = CFG.replace(checks=(*DEFAULT_CHECKS, "margin_test_tilt"))
+    r = result(max_displacement=np.array([0.001, 0.015, 0.0, 0.001]))
+    success, _ = judge(r, tilt)
+    assert not success[1]
+    m = verdict_margin(r, tilt)
+    np.testing.assert_array_equal(m >= 0, success)
+    assert m[1] == -1.0  # a check without a margin of its own counts +-1
+
+
+TILT = Check("margin_test_tilt", "the object moved over 1 cm", ("lift",),
+             lambda q, cfg: q["max_displacement"] > 0.01)
 
 
 def test_fragile_near_a_threshold_or_after_a_lost_grip():
@@ -46,6 +93,7 @@ def test_fragile_near_a_threshold_or_after_a_lost_grip():
     # a displacement just past the perturbation threshold: a fragile failure
     near = result(success=np.array([False, True, False, False]),
                   max_displacement=np.array([0.0201, 0.001, 0.0, 0.001]))
+    assert not near["perturbation_passed"][0]
     m = np.asarray(verdict_margin(near, CFG))
     assert -FRAGILE_MARGIN < m[0] < 0
     assert bool(np.asarray(fragile(near, CFG))[0])
@@ -56,7 +104,8 @@ def test_paper_protocol_terms():
     r = result(success=np.array([False, False, False, False]), contact_spread=np.full(4, 0.114),
                normal_sum_norm=np.full(4, 3.08), normal_sum_norm_force=np.full(4, 0.18))
     terms = verdict_terms(r, cfg)
-    assert set(terms) == {"diverged", "contacts", "perturbation", "spread", "normal_sum"}
+    assert set(terms) == {"diverged", "no_contact", "too_few_contacts", "perturbation", "spread",
+                          "normal_sum"}
     np.testing.assert_allclose(terms["spread"], -0.14, rtol=1e-5)
     np.testing.assert_allclose(terms["normal_sum"], -1.0)
     w = verdict_terms(r, cfg.replace(normal_weighting="force"))

@@ -93,6 +93,36 @@ def test_a_changed_hand_file_needs_its_table_again(table, tmp_path):
         load_table(out)
 
 
+def test_a_table_copied_with_a_renamed_hand_is_refused(table, hand_file, tmp_path):
+    """cp hand.xml hand_kp17.xml; cp hand.hand.json hand_kp17.hand.json: the copied table still
+    names hand.xml, so --hand hand_kp17.xml would simulate the original; it is refused, naming
+    the file the table belongs to and the command that builds the variant's own."""
+    import shutil
+
+    src = tmp_path / "hand.xml"
+    shutil.copy(hand_file, src)
+    hand, _ = table
+    save_table(dataclasses.replace(hand, mjcf=str(src)))
+    assert load_table(table_path(src)).opposition == hand.opposition  # its own table: used
+    variant = tmp_path / "hand_kp17.xml"
+    variant.write_text(src.read_text().replace('kp="', 'kp="1'))  # other gains, same joints
+    shutil.copy(table_path(src), table_path(variant))
+    with pytest.raises(SceneError) as e:
+        mg.load_scene(hand=str(variant))
+    msg = str(e.value)
+    assert f"belongs to {str(src.resolve())!r}" in msg and "hand_kp17.xml" in msg
+    assert f"python -m mjxgrasp.hand table {variant}" in msg and "--palm palm" in msg
+    # an unedited copy is refused too: the table is of another path
+    same = tmp_path / "copy.xml"
+    shutil.copy(src, same)
+    shutil.copy(table_path(src), table_path(same))
+    with pytest.raises(SceneError, match="belongs to"):
+        mg.load_scene(hand=str(same))
+    # and the variant runs once its own table is built from it
+    save_table(dataclasses.replace(hand, mjcf=str(variant.resolve())))
+    assert mg.load_scene(hand=str(variant)).hand.mjcf == str(variant.resolve())
+
+
 def test_the_command_writes_the_table(tmp_path, capsys):
     path = hand_xml(tmp_path / "cli.xml")
     out = tmp_path / "tables" / "cli.json"

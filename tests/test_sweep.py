@@ -250,6 +250,7 @@ def test_results_csv(full_run):
         if field.name not in ("trajectory", "overflow", "peak_contacts", "peak_rows"):
             assert any(c == field.name or c.startswith(field.name + "_") for c in rows), field.name
     assert rows["success"].dtype == bool and rows["contact_count"].dtype == np.int64
+    np.testing.assert_array_equal(rows["verdict_margin"] >= 0, rows["success"])
     assert np.all(np.isfinite(rows["ik_residual"]))
     traj = read_trajectories(full_run)
     assert traj["trajectory"].shape[0] == n and traj["trajectory"].shape[2:] == (5, 3)

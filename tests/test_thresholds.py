@@ -86,12 +86,12 @@ def test_one_lift_threshold_moves_every_engine(scene, monkeypatch):
     # the box stays on the table: no engine sees a lift
     assert before["c"]["lift_passed"] is False
     assert not before["mjx"]["lift_passed"] and not before["replay"]["lift_passed"]
-    assert terms["lift"][0] < 0
+    assert terms["lift_slip"][0] < 0
     monkeypatch.setattr(thresholds, "lift_floor", lambda cfg: -1.0)  # any rise holds now
     after, terms = _verdicts(scene, CFG)
     assert after["c"]["lift_passed"] is True
     assert after["mjx"]["lift_passed"] and after["replay"]["lift_passed"]
-    assert terms["lift"][0] > 0
+    assert terms["lift_slip"][0] > 0
 
 
 def test_one_perturbation_threshold_moves_every_engine(scene, monkeypatch):

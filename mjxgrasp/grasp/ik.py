@@ -29,6 +29,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp.config import GraspConfig
+from mjxgrasp import xla
 from mjxgrasp.errors import InputError
 from mjxgrasp.model.finger_kinematics import (base_pose, chain_tips, matvec3, scene_chains,
                                               step_values)
@@ -307,7 +308,7 @@ def _compiled_solve_ik(scene: Scene, iterations: int, tolerance: float):
         return solve_fingertips(scene, qbase.astype(targets.dtype), targets, q0, iterations,
                                 tolerance)
 
-    return jax.jit(jax.vmap(one))
+    return xla.jit(jax.vmap(one), stage=False)
 
 
 def solve_ik(scene: Scene, targets, q0=None, cfg: GraspConfig | None = None) -> IKResult:

@@ -44,6 +44,10 @@ class Check:
     suspect: optional (quantities, cfg) -> bool array: where this check is named the cause of a
         grasp that failed anyway, without failing a grasp that held (the IK's tolerance under
         "lift": a held grasp whose IK missed 1e-5 m is a success).
+    margin: optional (quantities, cfg) -> float array (numpy): the check's quantity as a signed,
+        normalised distance from its threshold, positive where it passes (1 is far); None: a
+        boolean check, +-1. Its sign is `failed`'s wherever the two disagree (check_margin), so
+        the verdict margin cannot contradict the verdict.
     """
 
     name: str
@@ -51,6 +55,7 @@ class Check:
     protocols: tuple[str, ...]
     failed: Callable[[Mapping, GraspConfig], object]
     suspect: Callable[[Mapping, GraspConfig], object] | None = None
+    margin: Callable[[Mapping, GraspConfig], object] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier() or self.name == "success":
@@ -60,13 +65,18 @@ class Check:
         if not self.protocols or bad:
             raise ConfigError(f"Check.protocols must be a non-empty subset of {PROTOCOLS}, got "
                               f"{self.protocols!r}")
-        if not callable(self.failed) or not (self.suspect is None or callable(self.suspect)):
-            raise ConfigError(f"Check {self.name!r}: failed (and suspect) must be callables "
-                              "(quantities, cfg) -> bool array")
+        if not callable(self.failed) or not all(f is None or callable(f)
+                                                 for f in (self.suspect, self.margin)):
+            raise ConfigError(f"Check {self.name!r}: failed (and suspect, margin) must be "
+                              "callables (quantities, cfg) -> array")
 
 
 def _normal_sum(q, cfg):
     return q["normal_sum_norm_force" if cfg.normal_weighting == "force" else "normal_sum_norm"]
+
+
+def _f(q, key):
+    return np.asarray(q[key], np.float64)
 
 
 BOTH = ("lift", "paper")
@@ -80,17 +90,27 @@ _DEFAULT = (
     Check("ik", "the grasp plan is out of the hand's reach", ("lift",),
           lambda q, cfg: ~q["plan_usable"], suspect=lambda q, cfg: ~q["ik_converged"]),
     Check("no_contact", "no hand-object contact when judged", BOTH,
-          lambda q, cfg: q["contact_count"] == 0),
+          lambda q, cfg: q["contact_count"] == 0,
+          margin=lambda q, cfg: (_f(q, "contact_count") - 0.5) / cfg.min_contacts),
     Check("too_few_contacts", "too few contacts when judged", BOTH,
-          lambda q, cfg: q["contact_count"] < cfg.min_contacts),
+          lambda q, cfg: q["contact_count"] < cfg.min_contacts,
+          margin=lambda q, cfg: ((_f(q, "contact_count") - cfg.min_contacts + 0.5)
+                                 / cfg.min_contacts)),
     Check("spread", "contacts spread too wide (Algorithm 1)", ("paper",),
-          lambda q, cfg: q["contact_spread"] > cfg.max_spread),
+          lambda q, cfg: q["contact_spread"] > cfg.max_spread,
+          margin=lambda q, cfg: (cfg.max_spread - _f(q, "contact_spread")) / cfg.max_spread),
     Check("normal_sum", "contact normals do not cancel (Algorithm 1)", ("paper",),
-          lambda q, cfg: _normal_sum(q, cfg) > cfg.max_normal_sum),
+          lambda q, cfg: _normal_sum(q, cfg) > cfg.max_normal_sum,
+          margin=lambda q, cfg: ((cfg.max_normal_sum - np.asarray(_normal_sum(q, cfg), float))
+                                 / cfg.max_normal_sum)),
     Check("lift_slip", "the object slipped out during the lift", ("lift",),
-          lambda q, cfg: ~q["lift_passed"]),
+          lambda q, cfg: ~q["lift_passed"],
+          margin=lambda q, cfg: ((_f(q, "object_rise") - thresholds.lift_floor(cfg))
+                                 / cfg.max_lift_slip)),
     Check("perturbation", "the perturbation displaced the object (Algorithm 2)", BOTH,
-          lambda q, cfg: ~q["perturbation_passed"]),
+          lambda q, cfg: ~q["perturbation_passed"],
+          margin=lambda q, cfg: ((thresholds.displacement_limit(cfg) - _f(q, "max_displacement"))
+                                 / thresholds.displacement_limit(cfg))),
 )
 _REGISTRY: dict[str, Check] = {c.name: c for c in _DEFAULT}
 DEFAULT_CHECKS = tuple(c.name for c in _DEFAULT)  # GraspConfig.checks=None means these
@@ -117,7 +137,9 @@ def register_check(check: Check) -> Check:
 # (docs/engine_agreement.md has the agreement it gives).
 LET_GO = register_check(Check(
     "let_go", "the hand let go of the object after the grasp and caught it again", ("lift",),
-    lambda q, cfg: thresholds.let_go(cfg, q["contact_lost_steps"])))
+    lambda q, cfg: thresholds.let_go(cfg, q["contact_lost_steps"]),
+    margin=lambda q, cfg: ((cfg.let_go_steps - 0.5 - _f(q, "contact_lost_steps"))
+                           / cfg.let_go_steps)))
 
 
 def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:
@@ -128,6 +150,25 @@ def checks_of(cfg: GraspConfig) -> tuple[Check, ...]:
         raise ConfigError(f"GraspConfig.checks names unregistered checks {unknown}; registered: "
                           f"{sorted(_REGISTRY)} (mjxgrasp.metrics.failures.register_check)")
     return tuple(_REGISTRY[n] for n in names)
+
+
+def active_checks(cfg: GraspConfig) -> tuple[Check, ...]:
+    """The checks of cfg that apply under its protocol, in order."""
+    return tuple(c for c in checks_of(cfg) if cfg.protocol in c.protocols)
+
+
+# a failed check's margin is at most this far below 0, a passed one's at least 0
+_FAILED_AT_MOST = -1e-6
+
+
+def check_margin(check: Check, quantities: Mapping, cfg: GraspConfig) -> np.ndarray:
+    """float32 array: `check`'s signed margin in [-1, 1] (Check.margin clipped, or +-1), < 0
+    exactly where check.failed fails (numpy, outside the compiled rollout)."""
+    failed = np.asarray(check.failed(quantities, cfg), bool)
+    if check.margin is None:
+        return np.where(failed, -1.0, 1.0).astype(np.float32)
+    m = np.clip(np.asarray(check.margin(quantities, cfg), np.float32), -1.0, 1.0)
+    return np.where(failed, np.minimum(m, _FAILED_AT_MOST), np.maximum(m, 0.0)).astype(np.float32)
 
 
 def cause_names(cfg: GraspConfig) -> tuple[str, ...]:

@@ -77,8 +77,19 @@ def save_table(hand: HandTable, out: str | pathlib.Path | None = None,
     return out
 
 
-def load_table(path: str | pathlib.Path) -> HandTable:
-    """The HandTable of a table file (save_table), checked against its MJCF as it is now."""
+def rebuild_command(mjcf: str | os.PathLike, hand: dict) -> str:
+    """The command that builds a table for `mjcf` with the settings of a table record's hand."""
+    tips = " ".join(f"{f}={t}" for f, t in zip(hand["fingers"], hand["tips"]))
+    return (f"python -m mjxgrasp.hand table {mjcf} --tips {tips} --palm {hand['palm']} "
+            f"--opposing {hand['opposing']} --wrist {' '.join(hand['wrist'])}")
+
+
+def load_table(path: str | pathlib.Path, mjcf: str | os.PathLike | None = None) -> HandTable:
+    """The HandTable of a table file (save_table), checked against its MJCF as it is now.
+
+    mjcf: the hand MJCF the caller asked for (the table was found beside it); the table is used
+    only if it was built from that very file (same resolved path, same SHA-256), so that a table
+    copied along with a renamed or edited copy of a hand never runs the original."""
     path = pathlib.Path(path).resolve()
     try:
         rec = json.loads(path.read_text())
@@ -86,13 +97,23 @@ def load_table(path: str | pathlib.Path) -> HandTable:
         raise SceneError(f"hand: cannot read the hand table {str(path)!r}: {e}") from e
     if not isinstance(rec, dict) or rec.get("format") != FORMAT:
         raise SceneError(f"hand: {str(path)!r} is not an mjxgrasp hand table (format {FORMAT!r})")
-    mjcf = (path.parent / rec["mjcf"]).resolve()
+    missing = [k for k in ("mjcf", "mjcf_sha256", "hand") if k not in rec]
+    if missing:
+        raise SceneError(f"hand: the table {str(path)!r} lacks {missing}; build it again")
+    h, t = rec["hand"], rec.get("opposition")
+    own = (path.parent / rec["mjcf"]).resolve()
+    if mjcf is not None and pathlib.Path(mjcf).resolve() != own:
+        asked = pathlib.Path(mjcf)
+        raise SceneError(f"hand: the table {str(path)!r} belongs to {str(own)!r}, not to "
+                         f"{str(asked.resolve())!r} (a table copied with its hand still names "
+                         f"the original); build the table of {asked.name}: "
+                         f"{rebuild_command(asked, h)}")
+    mjcf = own
     if not mjcf.is_file():
         raise SceneError(f"hand: the table {str(path)!r} is of {str(mjcf)!r}, which is missing")
     if file_sha256(mjcf) != rec["mjcf_sha256"]:
         raise SceneError(f"hand: {str(mjcf)!r} changed since its table {str(path)!r} was built; "
-                         f"build it again: python -m mjxgrasp.hand table {mjcf} ...")
-    h, t = rec["hand"], rec.get("opposition")
+                         f"build it again: {rebuild_command(mjcf, h)}")
     opp = None if t is None else OppositionTable(
         w=tuple(t["w"]), x=tuple(t["x"]), z=tuple(t["z"]),
         pose=tuple(tuple(tuple(r) for r in rows) for rows in t["pose"]))
@@ -124,7 +145,7 @@ def load_hand(hand: str | os.PathLike, shipped: tuple[str, ...] = ()) -> HandTab
         raise SceneError(f"hand: {str(p)!r} has no table beside it ({t.name}); build it: "
                          f"python -m mjxgrasp.hand table {p} --tips SITE ... --palm BODY "
                          "--opposing FINGER (docs/hands.md)")
-    return load_table(t)
+    return load_table(t, mjcf=p)
 
 
 def _element(tag: str, **attrs) -> ET.Element:

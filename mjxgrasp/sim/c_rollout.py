@@ -70,9 +70,9 @@ def _open_loop(scene: Scene, cfg: GraspConfig):
         force = jax.vmap(lambda t: ro.perturbation(cfg, key, t, path.dtype))(t)
         return q, w, force
 
-    # XLA's defaults, not xla.jit's options: the controls (float32) stay those that every
-    # impl c result so far was stepped with
-    return jax.jit(jax.vmap(one))
+    # not the stages' options (fusion emitters kept): the controls (float32) stay those that
+    # every impl c result so far was stepped with
+    return jit(jax.vmap(one), stage=False)
 
 
 def world_inputs(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
