@@ -122,10 +122,19 @@ def table(z) -> dict:
     from mjxgrasp.report.stats import paired_verdicts
 
     ms, cs = z["mjx_success"].astype(bool), z["c_success"].astype(bool)
+    from mjxgrasp.metrics import thresholds
+
+    cfg = mg.GraspConfig()  # the current constants
     fields = dict(success=ms, diverged=z["mjx_failure"] == mg.FAILURE_CAUSES.index("diverged"),
                   **{k: z[f"mjx_{k}"] for k in ("ik_converged", "contact_count", "object_rise",
                                                "max_displacement", "hold_contacts")})
-    fragile = np.asarray(fragile_flag(fields, mg.GraspConfig()))  # the current constants
+    # the booleans the checks read, as the rollout computes them (a saved run lacks them)
+    fields.update(plan_usable=z["mjx_failure"] != mg.FAILURE_CAUSES.index("ik"),
+                  lift_passed=thresholds.lift_passed(cfg, fields["object_rise"],
+                                                     fields["diverged"]),
+                  perturbation_passed=thresholds.perturbation_passed(
+                      cfg, fields["max_displacement"], fields["diverged"]))
+    fragile = np.asarray(fragile_flag(fields, cfg))
     same = ms == cs
     k = len(mg.FAILURE_CAUSES)
     conf = np.zeros((k, k), int)
