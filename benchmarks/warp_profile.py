@@ -36,6 +36,7 @@ from mujoco import mjx
 
 import mjxgrasp as mg
 from mjxgrasp.batch import evaluate as ev
+from mjxgrasp.batch import plans
 from mjxgrasp.sim import warp_backend as wb
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.sim.contacts import finger_touching, hand_contacts
@@ -164,12 +165,12 @@ def time_stages(scene, batch, cfg, repeats=1):
                warp_contacts=cfg.warp_contacts, warp_njmax=cfg.warp_njmax,
                physics=getattr(cfg, "physics", "paper"))
     t0 = time.perf_counter()
-    planned = jax.block_until_ready(ev._plan(scene, size, cfg, mesh))
+    planned = jax.block_until_ready(plans._plan(scene, size, cfg, mesh))
     row["plan_first_s"] = time.perf_counter() - t0
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        planned = jax.block_until_ready(ev._plan(scene, size, cfg, mesh))
+        planned = jax.block_until_ready(plans._plan(scene, size, cfg, mesh))
         ts.append(time.perf_counter() - t0)
     row["plan_s"] = float(np.median(ts))
     if hasattr(ev, "stage_inputs"):

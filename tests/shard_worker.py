@@ -28,16 +28,17 @@ def batch(b: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plan_rows(b: int) -> dict:
-    """evaluate._plan of batch(b)'s sizes, padded and placed as evaluate_grasp does, flattened
+    """plans._plan of batch(b)'s sizes, padded and placed as evaluate_grasp does, flattened
     to named arrays of the b real rows."""
-    from mjxgrasp.batch import evaluate as ev
+    from mjxgrasp.batch import plans
     from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index
+    from mjxgrasp.batching import bucket_size
 
     sizes, _ = batch(b)
     mesh = local_mesh()
-    n = ev.bucket_size(b, mesh_size(mesh))
+    n = bucket_size(b, mesh_size(mesh))
     size_n = sizes[pad_index(b, n)].astype(np.float32)
-    plan, path, summary = ev._plan(mg.load_scene(), size_n, mg.GraspConfig(), mesh)
+    plan, path, summary = plans._plan(mg.load_scene(), size_n, mg.GraspConfig(), mesh)
     out = {f"plan_{k}": v for k, v in plan.items()} | {f"ik_{k}": v for k, v in summary.items()}
     return {k: np.asarray(v)[:b] for k, v in (out | {"path": path}).items()}
 

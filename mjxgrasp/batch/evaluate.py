@@ -9,9 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.batch.plans import WorldPlans, plan_rows
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.sharding import local_mesh, mesh_size, place
-from mjxgrasp.batching import bucket_size, cpu_chunk, pad_index, plan_chunk
+from mjxgrasp.batching import bucket_size, cpu_chunk, pad_index
 from mjxgrasp.batch.stages import (
     Ahead,
     compile_ahead,
@@ -33,88 +34,52 @@ from mjxgrasp.sim.warp_backend import resolve_impl
 from mjxgrasp.sim.world import contact_friction
 
 
-def _plan(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh, as_numpy: bool = False,
-          params: np.ndarray | None = None):
-    """plan_and_solve of every row of size (n, 3) (n a multiple of the device count), from
-    the calls of plan_calls, put together in row order. as_numpy: numpy arrays on the host
-    (put together there). params (n, P): each row's grasp parameters, split with it."""
-    parts = list(plan_calls(scene, size, cfg, mesh, params))
-    if len(parts) == 1:
-        out = parts[0][1]
-        return jax.tree_util.tree_map(np.asarray, out) if as_numpy else out
-    order = np.argsort(np.concatenate([ix for ix, _ in parts]))
-    cat = np.concatenate if as_numpy else jnp.concatenate
-    return jax.tree_util.tree_map(lambda *xs: cat(xs)[order], *[out for _, out in parts])
-
-
-def plan_calls(scene: Scene, size: np.ndarray, cfg: GraspConfig, mesh,
-               params: np.ndarray | None = None):
-    """Yield (rows (k,) int, plan_and_solve of those rows) for each call of the planning
-    stage: at most batching.plan_chunk worlds per device a call, so that one compiled shape
-    serves every larger batch. Each call takes the next rows of every device's block, so the
-    result keeps the block layout that the simulation stage is split by. A call is made when
-    its item is asked for (impl c simulates the worlds of one while the next is planned)."""
-    fn = compiled_plan(scene, plan_config(cfg), mesh, params is not None)
-
-    def call(ix):
-        rows = (size,) if params is None else (size, params.astype(size.dtype))
-        return fn(*(place(r if ix is None else r[ix], mesh, True) for r in rows))
-
-    n_dev = mesh_size(mesh)
-    per = size.shape[0] // n_dev
-    c = _plan_rows(size.shape[0], mesh)
-    if c == per:
-        yield np.arange(size.shape[0]), call(None)
-        return
-    blocks = np.arange(size.shape[0]).reshape(n_dev, per)
-    for i in range(0, per, c):
-        ix = blocks[:, i:i + c].ravel()
-        yield ix, call(ix)
-
-
-def _plan_rows(n: int, mesh) -> int:
-    """Rows of one call of the planning stage for n worlds (_plan's split)."""
-    per, c = n // mesh_size(mesh), plan_chunk(jax.default_backend())
-    return per if per <= c or per % c else c
-
-
 def _run(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, n: int,
          record_controls: bool = False, params: np.ndarray | None = None):
     """The compiled rollout on n >= B worlds (the B real ones, then repeats), spread over the
-    local devices; returns the outputs of the B real worlds. params (B, P) or None."""
+    local devices, in calls of batching.cpu_chunk worlds on the CPU; each distinct grasp of the
+    batch is planned once (plans.WorldPlans). Returns the outputs of the B real worlds. params
+    (B, P) or None."""
     mesh = local_mesh()
-    n_dev = mesh_size(mesh)
-    chunk = cpu_chunk() * n_dev
-    if chunk and jax.default_backend() == "cpu" and n > chunk:
-        outs = [_run(scene, size[i:i + chunk], seed[i:i + chunk], cfg, chunk, record_controls,
-                     None if params is None else params[i:i + chunk])
-                for i in range(0, size.shape[0], chunk)]
-        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
+    dtype = np.dtype(jnp.zeros(()).dtype)
     b = size.shape[0]
-    pad = pad_index(b, n)  # padding repeats real rows; it is dropped below
-    out = _stages(scene, size[pad], seed[pad], cfg, mesh, record_controls,
-                  None if params is None else params[pad])
-    return jax.tree_util.tree_map(lambda x: x[:b], out) if n != b else out
+    plans = WorldPlans(scene, size.astype(dtype), cfg, mesh, params)
+    chunk = cpu_chunk() * mesh_size(mesh)
+    if chunk and jax.default_backend() == "cpu" and n > chunk:
+        calls = [(np.arange(i, min(i + chunk, b)), chunk) for i in range(0, b, chunk)]
+    else:
+        calls = [(np.arange(b), n)]
+    outs = []
+    for rows, k in calls:
+        pad = rows[pad_index(rows.size, k)]  # padding repeats real rows; it is dropped below
+        out = _stages(scene, size[pad], seed[pad], cfg, mesh, record_controls,
+                      plans, pad, None if params is None else params[pad])
+        outs.append(jax.tree_util.tree_map(lambda x: x[:rows.size], out) if k != rows.size
+                    else out)
+    if len(outs) == 1:
+        return outs[0]
+    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *outs)
 
 
 def _stages(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig, mesh,
-            record_controls: bool, params: np.ndarray | None = None):
-    """The plan, simulation and force test stages on every row of size (n, 3), n a bucket size;
-    a first call's stages compile while the next is traced (stages.compile_ahead)."""
+            record_controls: bool, plans: WorldPlans, rows: np.ndarray,
+            params: np.ndarray | None = None):
+    """The simulation and force test stages on every row of size (n, 3), n a bucket size, with
+    the plans of the batch's worlds `rows` (n,); a first call's stages compile while the next
+    is traced (stages.compile_ahead)."""
     dtype = np.dtype(jnp.zeros(()).dtype)
-    n = size.shape[0]
     size = size.astype(dtype)
     static, args = stage_inputs(size, seed, cfg, mesh)
     # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
     # nothing next to a step there, and a second compile of the rollout costs minutes.
     record = record_controls or jax.default_backend() == "cpu"
-    rows = _plan_rows(n, mesh)
-    ahead = (compile_ahead(scene, cfg, static, record, jax.ShapeDtypeStruct((rows, 3), dtype),
-                           args, _params_struct(rows, params, dtype))
+    k = plans.call_rows
+    ahead = (compile_ahead(scene, cfg, static, record, jax.ShapeDtypeStruct((k, 3), dtype),
+                           args, _params_struct(k, params, dtype))
              if mesh is None and static.impl == "jax" else Ahead())
     ahead.wait("plan")
-    res, replay = _simulate(scene, static, record, args,
-                            _plan(scene, size, cfg, mesh, params=params), mesh, ahead)
+    planned = jax.tree_util.tree_map(lambda a: place(a, mesh, True), plans.of(rows))
+    res, replay = _simulate(scene, static, record, args, planned, mesh, ahead)
     return (res, replay) if record_controls else res
 
 
@@ -170,13 +135,14 @@ def _run_c(scene: Scene, size: np.ndarray, seed: np.ndarray, cfg: GraspConfig,
     b = size.shape[0]
     dtype = np.dtype(jnp.zeros(()).dtype)
     pad = pad_index(b, bucket_size(b, mesh_size(mesh)))
-    rows = _plan_rows(pad.size, mesh)
-    extra = () if params is None else (_params_struct(rows, params, dtype),)
+    plans = WorldPlans(scene, size[pad].astype(dtype), cfg, mesh,
+                       None if params is None else params[pad])
+    rows = plan_rows(pad.size, mesh)  # worlds a chunk: the open-loop inputs' compiled shape
+    extra = () if params is None else (_params_struct(plans.call_rows, params, dtype),)
     shapes = jax.eval_shape(compiled_plan(scene, plan_config(cfg), mesh, params is not None),
-                            jax.ShapeDtypeStruct((rows, 3), dtype), *extra)
+                            jax.ShapeDtypeStruct((plans.call_rows, 3), dtype), *extra)
     warm = c_rollout.warm_up(scene, cfg, shapes, b, rows)  # compiles while the plan does
-    calls = ((ix, jax.tree_util.tree_map(np.asarray, out)) for ix, out in plan_calls(
-        scene, size[pad].astype(dtype), cfg, mesh, None if params is None else params[pad]))
+    calls = ((ix, plans.of(ix)) for ix in np.arange(pad.size).reshape(-1, rows))
     fields, replay = c_rollout.simulate(scene, cfg, size[pad], seed[pad], b, calls,
                                         record_controls, warm)
     if not cfg.force_test:
