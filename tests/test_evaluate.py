@@ -277,8 +277,10 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
 
     calls = []
 
-    def fake_stages(scene, size, seed, cfg, mesh, record_controls, params=None):
+    def fake_stages(scene, size, seed, cfg, mesh, record_controls, plans, rows, params=None):
         calls.append(size.shape[0])
+        np.testing.assert_array_equal(sizes[rows], size)  # the plans' rows are the call's worlds
+        assert plans.distinct == 2
         return dict(value=jnp.asarray(size.sum(axis=1) * 1000 + seed), seed=jnp.asarray(seed))
 
     monkeypatch.setattr(evaluate, "_stages", fake_stages)
