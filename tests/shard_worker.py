@@ -3,7 +3,7 @@
     python tests/shard_worker.py OUT.npz B [evaluate|plan]
 
 evaluate: evaluate_grasp (default config, trajectories on); plan: the planning stage alone
-(evaluate._plan: planner and IK, sharded like the simulation, a small compile). Run with
+(plans._plan: planner and IK, sharded like the simulation, a small compile). Run with
 XLA_FLAGS=--xla_force_host_platform_device_count=N to spread the batch over N CPU devices; the
 saved arrays must not depend on N.
 """
