@@ -157,6 +157,9 @@ def mixed_sizes(n, seed=0):
 
 def time_stages(scene, batch, cfg, repeats=1):
     """Plan stage and simulation stage of evaluate_grasp at `batch` mixed worlds, apart."""
+    from mjxgrasp.grasp.planner import strategy_scene  # noqa: PLC0415
+
+    scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted as evaluate_grasp does
     mesh = ev.local_mesh()
     dtype = np.dtype(jnp.zeros(()).dtype)
     size = mixed_sizes(batch).astype(dtype)
