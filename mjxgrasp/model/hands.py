@@ -53,7 +53,7 @@ def _hand_type(text: str) -> str:
 
 def add_hand_arguments(parser) -> None:
     """--hand and --strategy on an argparse parser (the render and crosscheck commands);
-    hand_strategy(args) then gives the strategy to run."""
+    hand_config(args, ...) then gives the config to run."""
     parser.add_argument("--hand", default="dexhand", type=_hand_type,
                         metavar="{" + ",".join(HANDS) + ",PATH}",
                         help="the hand (mjxgrasp.model.hands; default dexhand), or a hand "
@@ -62,6 +62,12 @@ def add_hand_arguments(parser) -> None:
                         help="grasp strategy (default: thumb_over, or the hand's only one)")
 
 
-def hand_strategy(args) -> str:
-    """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
-    return args.strategy or hand_of(args.hand).default_strategy
+def hand_config(args, **fields):
+    """The GraspConfig of parsed --hand / --strategy (add_hand_arguments) and `fields`, judged as
+    the sweep judges that hand (judged_config): the strategy asked for, else the hand's default.
+    ConfigError (a ValueError) names a field out of its range."""
+    from mjxgrasp.config import GraspConfig  # noqa: PLC0415
+
+    hand = hand_of(args.hand)
+    cfg = GraspConfig(grasp_strategy=args.strategy or hand.default_strategy, **fields)
+    return judged_config(cfg, hand)

@@ -28,7 +28,7 @@ import numpy as np
 from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
 from mjxgrasp.config import IMPLS, GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
-from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
+from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed
@@ -287,8 +287,11 @@ def main(argv=None) -> int:
     sizes = parse_sizes(a.sizes)
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
-    cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                      grasp_strategy=hand_strategy(a), impl=a.impl)
+    try:
+        cfg = hand_config(a, protocol=a.protocol, friction=a.friction, object_mass=a.mass,
+                          impl=a.impl)
+    except ValueError as e:
+        p.error(str(e))
     r = crosscheck(load_scene(hand=a.hand), size, seeds, cfg)
     s = r.summary()
     print(f"MJX vs MuJoCo C on {r.n} rollouts: verdict agreement {r.agreement:.3f}; "

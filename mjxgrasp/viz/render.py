@@ -28,7 +28,7 @@ import numpy as np
 
 from mjxgrasp.config import IMPLS, GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
-from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
+from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.failures import cause_names, cause_text
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.replay.crosscheck import c_contacts, c_model, c_verdicts, replay
@@ -36,7 +36,6 @@ from mjxgrasp.sim.rollout import Timeline
 from mjxgrasp.viz.offscreen import Offscreen
 from mjxgrasp.viz.strip import caption, phase_strip, write_gif
 
-CAUSE_TEXT = cause_text(GraspConfig())  # what each default failure cause means, for titles
 MAX_WORLDS = 8  # worlds per MJX recording: every batch <= 8 shares one compiled function
 GIF_STRIDE = 8  # simulation steps (1/240 s) per GIF frame
 GIF_FPS = 20.0  # 8 steps per frame at 20 fps plays at 2/3 real time
@@ -337,8 +336,8 @@ def main(argv=None) -> int:
     try:
         sizes = parse_sizes(a.size)
         seeds = [int(s) for s in a.seed.split(",")]
-        cfg = GraspConfig(protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                          grasp_strategy=hand_strategy(a), impl=a.impl)
+        cfg = hand_config(a, protocol=a.protocol, friction=a.friction, object_mass=a.mass,
+                          impl=a.impl)
     except ValueError as e:
         p.error(str(e))
     enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile

@@ -1,0 +1,57 @@
+"""The render and crosscheck commands judge a hand as the sweep does (model/hands.hand_config:
+judged_config for a hand of fewer fingers than the contact check asks for) and refuse
+out-of-range physics as argparse errors naming the option. The commands' work is replaced by
+recorders: what is tested is the config they build."""
+
+import pathlib
+
+import pytest
+
+import mjxgrasp as mg
+from mjxgrasp.model.hands import hand_of, judged_config
+from mjxgrasp.replay import crosscheck
+from mjxgrasp.viz import render
+
+THREE = pathlib.Path(__file__).resolve().parents[1] / "examples" / "threefinger_hand.xml"
+
+
+@pytest.fixture
+def seen(monkeypatch):
+    """The cfg each command hands to its work, recorded instead of running it."""
+    got = []
+
+    class Summary:
+        n, agreement, field_agreement, max_object_deviation = 0, 1.0, {}, 0.0
+
+        def summary(self):
+            return {}
+
+    monkeypatch.setattr(crosscheck, "crosscheck",
+                        lambda scene, size, seeds, cfg: got.append(cfg) or Summary())
+    monkeypatch.setattr(render, "render_rollouts", lambda scene, size, seed, cfg, out, **kw:
+                        got.append(cfg) or [])
+    monkeypatch.setattr("mjxgrasp.model.scene.load_scene", lambda hand="dexhand": hand)
+    return got
+
+
+@pytest.mark.parametrize("main", [render.main, crosscheck.main], ids=["render", "crosscheck"])
+def test_a_three_finger_hand_is_judged_as_the_sweep_judges_it(main, seen):
+    assert main(["--hand", str(THREE), "--friction", "0.7", "--mass", "0.2"]) == 0
+    cfg = seen[-1]
+    hand = hand_of(str(THREE))
+    want = judged_config(mg.GraspConfig(grasp_strategy=hand.default_strategy, friction=0.7,
+                                        object_mass=0.2), hand)
+    assert cfg.min_contacts == hand.n_fingers == 3 and cfg.normal_weighting == "force"
+    assert cfg.replace(impl=want.impl) == want
+    assert main([]) == 0  # the five-finger default keeps the paper's check
+    assert seen[-1].min_contacts == mg.GraspConfig().min_contacts
+
+
+@pytest.mark.parametrize("main", [render.main, crosscheck.main], ids=["render", "crosscheck"])
+@pytest.mark.parametrize("argv, word", [(["--friction", "-1"], "friction"),
+                                        (["--mass", "0"], "object_mass")])
+def test_out_of_range_physics_is_an_argparse_error(main, argv, word, seen, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and word in capsys.readouterr().err
+    assert not seen
