@@ -97,6 +97,10 @@ def main(argv=None) -> int:
     p.add_argument("--force-test", nargs="+", choices=("off", "on"), default=["off", "on"])
     p.add_argument("--repeats", type=int, default=3, help="timed calls (median)")
     p.add_argument("--mjx-batch", type=int, default=8, help="MJX-JAX worlds (0: skip)")
+    p.add_argument("--study-seeds", type=int, default=16, help="seeds per size of `study`")
+    p.add_argument("--mixed-worlds", type=int, default=64, help="worlds of `mixed`")
+    p.add_argument("--pools", nargs="+", choices=("threads", "processes"), default=["threads"],
+                   help="impl c's workers (GraspConfig.c_processes), a row each")
     p.add_argument("--out", type=pathlib.Path, required=True)
     a = p.parse_args(argv)
     import jax  # noqa: PLC0415
@@ -114,24 +118,27 @@ def main(argv=None) -> int:
         print(json.dumps({k: v for k, v in row.items() if not k.endswith("each")
                           and k != "verdicts"}), flush=True)
 
-    sets = world_sets()
+    sets = world_sets(n_seeds=a.study_seeds, n_mixed=a.mixed_worlds)
     for name in a.sets:
         sizes, seeds = sets[name]
         for force in a.force_test:
-            cfg = mg.GraspConfig(impl="c", force_test=force == "on")
-            c, res = closed_loop(mg, scene, sizes, seeds, cfg, a.repeats)
-            limit = open_loop(mg, scene, sizes, seeds, cfg, a.repeats)
-            row = dict(set=name, worlds=len(seeds), distinct_sizes=len(np.unique(sizes, axis=0)),
-                       force_test=cfg.force_test, impl_c=c, limit=limit,
-                       share_of_limit=c["rollouts_per_s"] / limit["rollouts_per_s"])
-            if a.mjx_batch:
-                k = a.mjx_batch
-                jcfg = cfg.replace(impl="jax")
-                j, jres = closed_loop(mg, scene, sizes[:k], seeds[:k], jcfg, 1)
-                row["mjx_jax"] = dict(j, worlds=k, agreement_with_c=float(np.mean(
-                    np.asarray(jres.success) == np.asarray(res.success)[:k])))
-                row["c_over_mjx"] = c["rollouts_per_s"] / j["rollouts_per_s"]
-            write(row)
+            for pool in a.pools:
+                cfg = mg.GraspConfig(impl="c", force_test=force == "on",
+                                     c_processes=pool == "processes")
+                c, res = closed_loop(mg, scene, sizes, seeds, cfg, a.repeats)
+                limit = open_loop(mg, scene, sizes, seeds, cfg, a.repeats)
+                row = dict(set=name, worlds=len(seeds),
+                           distinct_sizes=len(np.unique(sizes, axis=0)),
+                           force_test=cfg.force_test, pool=pool, impl_c=c, limit=limit,
+                           share_of_limit=c["rollouts_per_s"] / limit["rollouts_per_s"])
+                if a.mjx_batch:
+                    k = a.mjx_batch
+                    jcfg = cfg.replace(impl="jax")
+                    j, jres = closed_loop(mg, scene, sizes[:k], seeds[:k], jcfg, 1)
+                    row["mjx_jax"] = dict(j, worlds=k, agreement_with_c=float(np.mean(
+                        np.asarray(jres.success) == np.asarray(res.success)[:k])))
+                    row["c_over_mjx"] = c["rollouts_per_s"] / j["rollouts_per_s"]
+                write(row)
     return 0
 
 

@@ -20,10 +20,11 @@ PHYSICS_STRATEGY_REFUSED = {("point", "thumb_over")}
 NORMAL_WEIGHTINGS = ("unit", "force")
 MASS_POLICIES = ("fixed", "density")
 GRASP_STRATEGIES = ("thumb_over", "opposition")  # how each places the hand: grasp.planner
-# Fields that enter the compiled functions as traced values (or not at all: c_threads), not as
-# part of their static key, so that studies over friction and mass reuse one compilation.
+# Fields that enter the compiled functions as traced values (or not at all: c_threads,
+# c_processes), not as part of their static key, so that studies over friction and mass reuse
+# one compilation.
 DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_mass",
-                  "record_trajectory", "c_threads")
+                  "record_trajectory", "c_threads", "c_processes")
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
@@ -70,9 +71,13 @@ class GraspConfig:
     # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
     warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
     # 0: as many as impl="jax" allocates (252)
-    # impl="c" only: worker threads stepping worlds in MuJoCo C; 0: every CPU of the process.
+    # impl="c" only: workers stepping worlds in MuJoCo C; 0: every CPU of the process.
     # Results do not depend on it
     c_threads: int = 0
+    # impl="c" only: the workers are processes (spawned once, kept for later calls; each has its
+    # own GIL: faster with many cores) instead of threads. Results do not depend on it; a script
+    # using it keeps its work under `if __name__ == "__main__":` (sim/c_pool.py)
+    c_processes: bool = False
 
     # --- physics of the hand-object contact
     friction: float = 1.0  # sliding friction of hand and object (paper: lateral 1.0)
@@ -207,8 +212,9 @@ class GraspConfig:
                     self.checks):
                 raise ConfigError("GraspConfig.checks must be unique names starting with "
                                   f"'diverged', got {self.checks!r}")
-        if not isinstance(self.record_trajectory, bool):
-            raise ConfigError("GraspConfig.record_trajectory must be a bool")
+        for name in ("record_trajectory", "c_processes"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"GraspConfig.{name} must be a bool")
 
     def replace(self, **changes) -> "GraspConfig":
         """A copy with some fields changed (validated again)."""

@@ -1,5 +1,6 @@
 """impl="c": the closed-loop rollout in MuJoCo C (sim/c_rollout.py) against MJX-JAX on the shared
-mixed batch, its independence of the thread count, its open-loop replay and its errors."""
+mixed batch, its independence of the thread count and of the pool (threads or processes), its
+open-loop replay and its errors."""
 
 import numpy as np
 import pytest
@@ -80,6 +81,25 @@ def test_thread_count_does_not_change_results(scene, batches):
     held = one["success"]
     assert held.any() and np.all(one["force_margin"][held] > 0)
     assert np.all(one["force_margin"][~one["lift_passed"]] == 0)
+    # worker processes (their own models, their own GIL) step the same worlds bit for bit,
+    # recorded too, and the pool kept for the next call serves it
+    from mjxgrasp.batch.evaluate import record_rollouts
+    from mjxgrasp.sim import c_pool
+
+    procs = cfg.replace(c_threads=2, c_processes=True)
+    try:
+        res, rec = record_rollouts(scene, sizes, seeds, procs, force_test=True)
+        pool = c_pool._POOL["executor"]
+        again = mg.evaluate_grasp(scene, sizes, seeds, procs).to_numpy()
+        assert c_pool._POOL["executor"] is pool
+    finally:
+        c_pool.shutdown_pool()
+    _, rec_threads = record_rollouts(scene, sizes, seeds, cfg.replace(c_threads=2), force_test=True)
+    for k in one:
+        np.testing.assert_array_equal(res.to_numpy()[k], one[k], err_msg=k)
+        np.testing.assert_array_equal(again[k], one[k], err_msg=k)
+    for k in rec:
+        np.testing.assert_array_equal(rec[k], rec_threads[k], err_msg=k)
 
 
 def test_a_filled_contact_sensor_reruns_the_world_with_more_slots(scene, batches, monkeypatch):

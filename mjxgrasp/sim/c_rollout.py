@@ -10,9 +10,10 @@ the six-axis force test as steps of the same world. The carry it accumulates is 
 SimState, and the verdicts come from rollout.verdicts, so the engines can only disagree
 through their physics.
 
-MuJoCo releases the GIL in mj_step, so a pool of threads steps worlds in parallel; each world
-is one task and its result depends on nothing but its own inputs, so results do not depend on
-the thread count. A world whose state turns non-finite, too fast (rollout.MAX_SPEED) or whose
+MuJoCo releases the GIL in mj_step, so a pool of threads steps worlds in parallel (or, with
+GraspConfig.c_processes, of processes: sim/c_pool.py); each world is one task and its result
+depends on nothing but its own inputs, so results depend neither on the worker count nor on the
+pool. A world whose state turns non-finite, too fast (rollout.MAX_SPEED) or whose
 accelerations MuJoCo rejected (its mjWARN_BADQACC reset) is diverged and stops there.
 """
 
@@ -22,7 +23,6 @@ import concurrent.futures
 import dataclasses
 import functools
 import os
-import threading
 
 import jax
 import jax.numpy as jnp
@@ -30,10 +30,9 @@ import numpy as np
 
 from mjxgrasp.batching import bucket_size
 from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
-from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
 from mjxgrasp.sim import rollout as ro
-from mjxgrasp.sim.c_world import FIRST_SLOTS, World, add_sensors
+from mjxgrasp.sim.c_pool import stepper
 from mjxgrasp.xla import jit
 
 N_SLOTS = 16  # hand-object contact slots of the judged grasp (more are kept: rounded up by 16)
@@ -147,7 +146,7 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
              ) -> tuple[dict, dict | None]:
     """The first n worlds of size (m, 3), seed (m,) (m >= n: the rows after n repeat real
     ones, so every call of the plan stage has its compiled shape), stepped by MuJoCo C on
-    resolve_threads(cfg) threads. plans: (rows (k,), plan_and_solve of those rows as numpy)
+    resolve_threads(cfg) threads (or processes: sim/c_pool.py). plans: (rows (k,), plan_and_solve of those rows as numpy)
     for every row, in chunks of the open-loop inputs' compiled shape (batch.plans.WorldPlans:
     each distinct grasp planned once); each is asked for while the worlds of the ones before it
     run, so the plan stage and MuJoCo C work at the same time. warm:
@@ -157,19 +156,9 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     Returns (GraspResult's fields {name: (n, ...) numpy}, replay dict as record_rollouts
     gives it (qpos0, ctrl, force, object_pos) or None)."""
     keys = world_model_keys(scene, cfg, size[:n])
-    models, lock = {}, threading.Lock()
-
-    def model(key, slots=FIRST_SLOTS):
-        """The MjModel of a world key with `slots` contacts a contact sensor (built once)."""
-        with lock:
-            if (key, slots) not in models:
-                models[key, slots] = c_model(
-                    scene, np.array(key[0]), key[1], cfg.friction, cfg.physics,
-                    cfg.torsional_friction, cfg.rolling_friction, edit=add_sensors(scene, slots))
-            return models[key, slots]
-
     inputs, runs, parts = [None] * n, [None] * n, []
-    with concurrent.futures.ThreadPoolExecutor(min(resolve_threads(cfg), n)) as pool:
+    pool = stepper(scene, cfg, min(resolve_threads(cfg), n))
+    try:
         for ix, planned in plans:
             if warm is None:  # the verdicts' compile (Q1 dominates it) overlaps the physics
                 warm = warm_up(scene, cfg, planned, n, len(ix))
@@ -178,13 +167,14 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
             for row, x in zip(ix, world_inputs(scene, cfg, size[ix], seed[ix], planned)):
                 if row < n:
                     inputs[row] = x
-                    world = World(scene, cfg, functools.partial(model, keys[row]), x, record)
-                    runs[row] = pool.submit(world.run)
+                    runs[row] = pool.submit(keys[row], x, record)
         runs = [r.result() for r in runs]
+    finally:
+        pool.close()
     order = np.argsort(np.concatenate([ix for ix, _ in parts]))[:n]
     planned = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order],
                                      *[p for _, p in parts])
-    friction = np.asarray([model(k).geom_friction[scene.object_geom, 0] for k in keys])
+    friction = np.asarray([r["friction"] for r in runs])
     warm[1].result()
     fields = _results(scene, cfg, planned, runs, friction, size[:n])
     replay = None
