@@ -136,6 +136,9 @@ def test_presets_resolve():
     assert opp["cfg"].grasp_strategy == "opposition" and opp["cfg"].torsional_friction == 0.005
     with pytest.raises(SystemExit):
         p.parse_args(["--strategy", "pinch"])
+    assert not quick["cfg"].c_processes
+    procs = resolve(p.parse_args(["--impl", "c", "--c-processes", "--c-threads", "3"]))
+    assert procs["cfg"].c_processes and procs["cfg"].c_threads == 3
 
 
 def test_resume_command():

@@ -200,8 +200,9 @@ def _comparable(old: dict, new: dict) -> tuple[dict, dict]:
         for c in (oc, nc):
             for k in [k for k in c if k.startswith("warp_")]:
                 del c[k]
-    for c in (oc, nc):
+    for c in (oc, nc):  # how impl c's worlds are stepped changes no result
         c.pop("c_threads", None)
+        c.pop("c_processes", None)
     return dict(old, config=oc), dict(new, config=nc)
 
 

@@ -185,6 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--c-threads", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
                    help="--impl c: threads stepping worlds in MuJoCo C (default 0: every CPU); "
                         "results do not depend on it")
+    p.add_argument("--c-processes", action="store_true",
+                   help="--impl c: step worlds in worker processes instead of threads (each its "
+                        "own GIL: faster on many cores; a few seconds to start them, once); "
+                        "results do not depend on it")
     p.add_argument("--physics", choices=PHYSICS, default="paper",
                    help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
                         "'fast' (looser solver tolerance, same contact model), 'cold' (the "
@@ -330,7 +334,8 @@ def resolve(args: argparse.Namespace) -> dict:
     cfg = GraspConfig(
         protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
         record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory,
-        force_test=args.force_test, grasp_strategy=strategy, c_threads=args.c_threads)
+        force_test=args.force_test, grasp_strategy=strategy, c_threads=args.c_threads,
+        c_processes=args.c_processes)
     if args.mujoco_friction:
         cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
     if args.friction is not None:
