@@ -207,10 +207,13 @@ def test_mesh_contact_targets_sit_a_pad_radius_off_the_hull(meshed):
 @pytest.mark.parametrize("kind", ["drill_handle", "mug"])
 def test_shipped_meshes_are_held_in_both_engines(kind):
     """A shipped hull, four seeds at its one size: lifted and held in MJX and in MuJoCo C
-    replaying the rollouts, the object within a few millimetres in both. (The bottle, grasped
-    at its neck, is not here: MJX drops it and C holds it, docs/results.md's object shapes.)"""
+    replaying the rollouts, the object's paths within 2 cm of each other (float32 MJX rounds
+    otherwise on other CPUs: the drill handle's paths part by 15.4 mm on an AVX-512 EPYC, the
+    same with the code before 2026-12-24, and by less than 10 mm on one without AVX-512; the
+    verdicts agree on both). (The bottle, grasped at its neck, is not here: MJX drops it and C
+    holds it, docs/results.md's object shapes.)"""
     scene = mg.load_scene(object=kind)
     r = _crosschecked(kind, np.tile(scene.nominal_size, (4, 1)), "jax")
     assert r.mjx["success"].all(), r.mjx["failure"]
     assert r.agreement == 1.0, r.summary()
-    assert r.deviation.max() < 0.01, r.deviation
+    assert r.deviation.max() < 0.02, r.deviation
