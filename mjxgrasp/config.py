@@ -1,7 +1,8 @@
 """GraspConfig: every static setting of a grasp evaluation, in one frozen dataclass.
 
 It is hashable, so it is passed to jit as a static argument; changing a field recompiles.
-Defaults follow the seed paper (shared/ANCHORS.md) except where a field says otherwise.
+Defaults follow the seed paper (Contact-based Grasp Control and Inverse Kinematics for a
+Five-fingered Robotic Hand: its thresholds and protocol) except where a field says otherwise.
 """
 
 from __future__ import annotations

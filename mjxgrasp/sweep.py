@@ -9,7 +9,7 @@ Every (object size, seed) pair is one rollout of evaluate_grasp. The pairs are r
 --batch-size worlds (the last batch is padded; padded rows are not saved) and each finished batch
 is saved at once as its own chunk (mjxgrasp.report.results.ResultsWriter), so an interrupted study loses at
 most the batch in flight; --resume runs only the missing pairs. At the end the folder holds
-results.csv, summary.json, table1.md and figures/*.png (shared/CONTRACT.md, "Command line").
+results.csv, summary.json, table1.md and figures/*.png (docs/usage.md).
 
 Each batch is split over the process's local devices (mjxgrasp.batch.sharding). Several processes
 (hosts) run one study when jax.distributed is started (--coordinator/--num-processes/--process-id,

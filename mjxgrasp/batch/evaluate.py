@@ -1,4 +1,5 @@
-"""evaluate_grasp: thousands of grasp attempts in one jit-compiled, vmapped MJX call."""
+"""evaluate_grasp: thousands of grasp attempts through compiled, vmapped stages (the plan of each
+distinct grasp once, the simulation, the force test), or MuJoCo C under impl="c"."""
 
 from __future__ import annotations
 
@@ -177,7 +178,7 @@ def validate_seeds(seeds, batch: int) -> np.ndarray:
 
 def evaluate_grasp(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None,
                    params=None) -> GraspResult:
-    """Simulate one grasp attempt per (object size, seed) pair, all worlds in one MJX call.
+    """Simulate one grasp attempt per (object size, seed) pair, the worlds batched.
 
     Args:
       scene: from load_scene().

@@ -1,8 +1,8 @@
 """Ferrari-Canny epsilon (Q1) grasp quality on padded contact sets, exact and batched in JAX.
 
 Q1 is the distance from the origin to the boundary of the convex hull P of the primitive contact
-wrenches w_k (shared/CONTRACT.md fixes their construction), 0 unless the origin is strictly
-inside. Equivalently Q1 = min over facets of P of the facet's offset, i.e. 1 / max |y| over the
+wrenches w_k (their construction is fixed below, so every implementation gives one number), 0
+unless the origin is strictly inside. Equivalently Q1 = min over facets of P of the facet's offset, i.e. 1 / max |y| over the
 vertices y of the polar polytope P* = {y : w_k . y <= 1 for all k} (a facet a . w = d of P is
 the vertex y = a / d of P*).
 

@@ -1,6 +1,6 @@
 """Flattening a batched grasp result into flat CSV columns, and getting per-finger arrays back.
 
-Column names (shared/CONTRACT.md, "Command line"):
+Column names (results.csv, docs/usage.md):
   size_x, size_y, size_z (m), seed, then every scalar field (B,) as `<field>`, per-finger fields
   (B, 5) as `<field>_<finger>`, per-finger vectors (B, 5, 3) as `<field>_<finger>_<axis>`
   (axis x/y/z), the force margins (B, 6) as `force_margin_<px|nx|py|ny|pz|nz>` (N, pushing along

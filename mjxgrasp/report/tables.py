@@ -17,7 +17,7 @@ from mjxgrasp.report.columns import (KEY_COLUMNS, SIZE_COLUMNS, finger_array, fi
                                      n_rows, parameter_columns)
 from mjxgrasp.report.stats import finite_mean, finite_std, rate_summary, size_groups
 
-# The paper's Table I (shared/ANCHORS.md): "Contact-based Grasp Control and Inverse Kinematics
+# The paper's Table I: "Contact-based Grasp Control and Inverse Kinematics
 # for a Five-fingered Robotic Hand", PyBullet, DexHand v2, YCB cracker box. Reference numbers of
 # THE PAPER, not of this package: distance to target (mm), total movement (mm), movement
 # efficiency, success (fingertip within 0.1 of its target, fraction).
@@ -103,7 +103,7 @@ def _group_entry(rows: Mapping, config: Mapping, failure_names) -> dict:
 
 def summarize(rows: Mapping, config, versions: Mapping, device: str, wall_time_s: float,
               rollouts_per_s: float, failure_names: Sequence[str] | None = None) -> dict:
-    """The summary.json dict (shared/CONTRACT.md).
+    """The summary.json dict (its keys: docs/usage.md).
 
     rows: column dict. config: GraspConfig or dict (its min_contacts / protocol feed the failure
     counts). versions: {"mjxgrasp", "mujoco", "mujoco-mjx", "jax", ...}. device: text.
