@@ -3,8 +3,8 @@
 Q1 is the distance from the origin to the boundary of the convex hull P of the primitive contact
 wrenches w_k (their construction is fixed below, so every implementation gives one number), 0
 unless the origin is strictly inside. Equivalently Q1 = min over facets of P of the facet's
-offset, i.e. 1 / max |y| over the vertices y of the polar polytope P* = {y : w_k . y <= 1 for all k} (a facet a . w = d of P is
-the vertex y = a / d of P*).
+offset, i.e. 1 / max |y| over the vertices y of the polar polytope
+P* = {y : w_k . y <= 1 for all k} (a facet a . w = d of P is the vertex y = a / d of P*).
 
 Method (no sampling of the support function): from fixed start directions u (the 12 signed axes,
 quasi-random ones, minus the mean wrench), shoot the ray y = t u to the boundary of P*, move
