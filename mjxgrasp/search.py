@@ -32,7 +32,7 @@ STATE, JSON = "state.pkl", "search.json"
 STRIPS, CONVERGENCE = "phases_default_vs_best.png", "convergence.png"
 # the sweep's options a search takes, as the sweep defines them
 SWEEP_OPTIONS = ("--hand", "--object", "--scale", "--strategy", "--impl", "--c-threads",
-                 "--physics", "--protocol", "--friction", "--torsional-friction",
+                 "--c-processes", "--physics", "--protocol", "--friction", "--torsional-friction",
                  "--rolling-friction", "--mujoco-friction", "--mass", "--force-test")
 
 

@@ -62,12 +62,16 @@ def add_hand_arguments(parser) -> None:
                         help="grasp strategy (default: thumb_over, or the hand's only one)")
 
 
+def hand_strategy(args) -> str:
+    """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
+    return args.strategy or hand_of(args.hand).default_strategy
+
+
 def hand_config(args, **fields):
     """The GraspConfig of parsed --hand / --strategy (add_hand_arguments) and `fields`, judged as
     the sweep judges that hand (judged_config): the strategy asked for, else the hand's default.
     ConfigError (a ValueError) names a field out of its range."""
     from mjxgrasp.config import GraspConfig  # noqa: PLC0415
 
-    hand = hand_of(args.hand)
-    cfg = GraspConfig(grasp_strategy=args.strategy or hand.default_strategy, **fields)
-    return judged_config(cfg, hand)
+    cfg = GraspConfig(grasp_strategy=hand_strategy(args), **fields)
+    return judged_config(cfg, hand_of(args.hand))
