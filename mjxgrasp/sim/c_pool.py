@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import atexit
 import concurrent.futures
+import dataclasses
 import multiprocessing
 import pickle
 import threading
@@ -76,6 +77,11 @@ _WORKER: dict = {}  # in a worker process: its scene and models
 
 
 def _init_worker(scene_bytes: bytes) -> None:
+    # MuJoCo C alone runs here: JAX stays on the CPU (a GPU is the parent's), and the scene
+    # comes without its MJX model
+    import jax  # noqa: PLC0415
+
+    jax.config.update("jax_platforms", "cpu")
     _WORKER.update(scene=pickle.loads(scene_bytes), models={})
 
 
@@ -103,7 +109,8 @@ def _process_pool(scene: Scene, workers: int) -> concurrent.futures.ProcessPoolE
     if not _POOL:
         executor = concurrent.futures.ProcessPoolExecutor(
             workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(pickle.dumps(scene),))
+            initializer=_init_worker,
+            initargs=(pickle.dumps(dataclasses.replace(scene, mjx_model=None)),))
         _POOL.update(scene=scene, workers=workers, executor=executor)
         atexit.register(shutdown_pool)
     return _POOL["executor"]
