@@ -92,6 +92,9 @@ def test_thread_count_does_not_change_results(scene, batches):
         pool = c_pool._POOL["executor"]
         again = mg.evaluate_grasp(scene, sizes, seeds, procs).to_numpy()
         assert c_pool._POOL["executor"] is pool
+        # a call that failed (a worker died, Ctrl-C) stops the kept pool: the next starts anew
+        c_pool.ProcessStepper(c_pool._POOL["scene"], procs, 2).close(failed=True)
+        assert not c_pool._POOL
     finally:
         c_pool.shutdown_pool()
     _, rec_threads = record_rollouts(scene, sizes, seeds, cfg.replace(c_threads=2), force_test=True)

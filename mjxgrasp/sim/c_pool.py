@@ -68,8 +68,8 @@ class ThreadStepper:
         model = lambda slots=FIRST_SLOTS: self._model(key, slots)  # noqa: E731
         return self._pool.submit(run_world, self.scene, self.cfg, model, x, record)
 
-    def close(self) -> None:
-        self._pool.shutdown(wait=True)
+    def close(self, failed: bool = False) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=failed)
 
 
 # ----------------------------------------------------------------------------- processes
@@ -134,8 +134,11 @@ class ProcessStepper:
     def submit(self, key: tuple, x: dict, record: bool) -> concurrent.futures.Future:
         return self._pool.submit(_world_task, self.cfg, key, x, record)
 
-    def close(self) -> None:
-        """Nothing: the pool is kept for the next call."""
+    def close(self, failed: bool = False) -> None:
+        """Keep the pool for the next call, unless the call failed (a worker died, Ctrl-C):
+        then stop it, and the next call starts a new one."""
+        if failed:
+            shutdown_pool()
 
 
 def stepper(scene: Scene, cfg: GraspConfig, workers: int):

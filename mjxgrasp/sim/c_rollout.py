@@ -158,6 +158,7 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
     keys = world_model_keys(scene, cfg, size[:n])
     inputs, runs, parts = [None] * n, [None] * n, []
     pool = stepper(scene, cfg, min(resolve_threads(cfg), n))
+    failed = True
     try:
         for ix, planned in plans:
             if warm is None:  # the verdicts' compile (Q1 dominates it) overlaps the physics
@@ -169,8 +170,9 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
                     inputs[row] = x
                     runs[row] = pool.submit(keys[row], x, record)
         runs = [r.result() for r in runs]
+        failed = False
     finally:
-        pool.close()
+        pool.close(failed)
     order = np.argsort(np.concatenate([ix for ix, _ in parts]))[:n]
     planned = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[order],
                                      *[p for _, p in parts])
