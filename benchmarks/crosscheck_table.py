@@ -10,7 +10,7 @@ box sizes each (x 30-100 mm, y on the robustness grid 98-218 mm, z 170-210 mm; i
 0.065 x 0.17 x 0.20 m box in the friction 0.8, 0.9 kg group), one seed per world, protocol
 lift, impl jax, no force test. `run` records every world in MJX (float32, or float64 with
 --x64) under one physics profile, replays the recorded controls and object forces in MuJoCo C
-under the same profile (crosscheck.replay) and saves both sides' verdicts, failure causes, the
+under the same profile (crosscheck.replay_states) and saves both sides' verdicts, failure causes, the
 MJX fragility flag and the object-path difference per world. `report` prints, per saved run,
 the success agreement (also with the let_go check at several thresholds), the success and
 failure-cause confusion, the largest object-path difference of agreeing worlds, and what the
@@ -61,7 +61,7 @@ def run(a) -> None:
         import jax
         jax.config.update("jax_enable_x64", True)
     import mjxgrasp as mg
-    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay
+    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay_states
     from mjxgrasp.batch.evaluate import record_rollouts
 
     scene = mg.load_scene()
@@ -84,8 +84,8 @@ def run(a) -> None:
         res, rec = record_rollouts(scene, sizes[idx], seeds[idx], cfg)
         r = res.to_numpy()
         models = [c_model(scene, s, m, f, a.physics) for s in sizes[idx]]
-        qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-        c = c_verdicts(scene, cfg, models, qpos, r)  # with its failure causes, hold_contacts
+        qpos, diverged = replay_states(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
+        c = c_verdicts(scene, cfg, models, qpos, r, diverged)  # with failure causes, hold_contacts
         oq = scene.object_qpos
         dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
         dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)

@@ -198,3 +198,25 @@ def test_float64_mjx_gives_c_verdict_on_the_marginal_box(tmp_path):
     assert s["c_success"] == [False, False, True, True], s
     assert s["mjx_success"] == s["c_success"] and s["agreement"] == 1.0
     assert max(s["deviation_m"][2:]) < 0.003, s["deviation_m"]
+
+
+def test_the_replay_judges_divergence_by_the_engines_rule(scene, batches, monkeypatch):
+    """The replay's diverged flag is metrics/thresholds' rule (states_ok: finite and no speed
+    of MAX_SPEED or more) over every replayed step, not finiteness alone: moving MAX_SPEED below
+    any speed the hand reaches makes every replayed world diverged, and its verdict follows."""
+    from mjxgrasp.metrics import thresholds
+    from mjxgrasp.replay.crosscheck import c_verdicts, replay_states
+
+    b = batches("mixed")
+    cfg, rec, res = b["cfg"], b["rec"], b["res"]
+    models = [c_model(scene, s, cfg.object_mass, cfg.friction) for s in b["sizes"][:2]]
+    args = (scene, models, rec["qpos0"][:2], rec["ctrl"][:2], rec["force"][:2])
+    qpos, diverged = replay_states(*args)
+    assert not diverged.any() and np.isfinite(qpos).all()
+    monkeypatch.setattr(thresholds, "MAX_SPEED", 1e-6)
+    qpos_fast, diverged = replay_states(*args)
+    assert diverged.all()
+    np.testing.assert_array_equal(qpos_fast, qpos)  # the same steps, judged otherwise
+    c = c_verdicts(scene, cfg, models, qpos, {k: v[:2] for k, v in res.items()}, diverged)
+    assert c["diverged"].all() and not c["success"].any()
+    assert np.all(c["failure"] == mg.FAILURE_CAUSES.index("diverged"))

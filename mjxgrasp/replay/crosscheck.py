@@ -31,7 +31,7 @@ from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
-from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed
+from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed, states_ok
 from mjxgrasp.model.c_model import c_model  # noqa: F401 (its home before model/)
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
@@ -60,12 +60,15 @@ def replay_inputs(scene: Scene, models, qpos0, ctrl, force):
     return np.array(init), np.concatenate([ctrl, xfrc], axis=2).astype(np.float64)
 
 
-def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
-    """Open-loop replay in MuJoCo C.
+def replay_states(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Open-loop replay in MuJoCo C, and which worlds diverged.
 
     models: one MjModel per world (c_model); qpos0 (B, nq); ctrl (B, T, nu); force (B, T, 3) on
-    the object's centre of mass. Returns qpos (B, T + 1, nq): the start and the state after each
-    step.
+    the object's centre of mass. Returns (qpos (B, T + 1, nq): the start and the state after
+    each step; diverged (B,) bool by the rule every engine uses (metrics/thresholds.states_ok:
+    a non-finite state or a speed of MAX_SPEED or more) or MuJoCo's BADQACC reset (the time
+    did not advance) at some step).
     """
     m0 = models[0]
     init, control = replay_inputs(scene, models, qpos0, ctrl, force)
@@ -74,8 +77,17 @@ def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None)
     datas = [mujoco.MjData(m0) for _ in range(nthread)]
     state, _ = mujoco.rollout.rollout(list(models), datas, init, control,
                                       control_spec=CONTROL)
+    t = state.shape[1]
     qpos = state[:, :, 1:1 + m0.nq]  # the state vector starts with time
-    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1)
+    qvel = state[:, :, 1 + m0.nq:1 + m0.nq + m0.nv]
+    bad = ~states_ok(qpos.reshape(b * t, -1), qvel.reshape(b * t, -1)).reshape(b, t)
+    bad |= np.diff(state[:, :, 0], axis=1, prepend=init[:, :1]) <= 0
+    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1), bad.any(axis=1)
+
+
+def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
+    """qpos (B, T + 1, nq) of replay_states."""
+    return replay_states(scene, models, qpos0, ctrl, force, threads)[0]
 
 
 def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray, d: mujoco.MjData | None = None):
@@ -108,9 +120,10 @@ def _contact_hold(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> tuple[in
     return int(n.min()), longest
 
 
-def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx, diverged=None) -> dict:
     """The protocol's checks (failures.py, those of cfg) recomputed from C trajectories qpos
-    (B, T + 1, nq).
+    (B, T + 1, nq); diverged (B,) bool: replay_states' (None: from positions alone, a
+    non-finite one).
 
     mjx: MJX's GraspResult fields {field: (B, ...)} (at least plan_usable), or plan_usable (B,)
     bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
@@ -143,7 +156,8 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx) -> dict:
         algo1.append((int(v.count), float(v.spread), float(v.normal_sum_norm)))
     count, spread, normal_sum = (np.array(a) for a in zip(*algo1)) if algo1 else (
         np.zeros(0, int), np.zeros(0), np.zeros(0))
-    finite = np.all(np.isfinite(qpos), axis=(1, 2))
+    finite = (~np.asarray(diverged, bool) if diverged is not None
+              else np.all(np.isfinite(qpos), axis=(1, 2)))  # the world is to be trusted
     disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
     rise = obj[:, pert0, 2] - obj[:, judged, 2]
     lift = lift_passed(cfg, rise, ~finite)
@@ -247,8 +261,9 @@ def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: di
               cfg.object_mass * float(vol(s) / vol(np.asarray(scene.nominal_size))) for s in size]
     models = [c_model(scene, s, mass, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for s, mass in zip(size, masses)]
-    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads)
-    c = c_verdicts(scene, cfg, models, qpos, res)
+    qpos, diverged = replay_states(scene, models, rec["qpos0"], rec["ctrl"], rec["force"],
+                                   threads)
+    c = c_verdicts(scene, cfg, models, qpos, res, diverged)
     oq = scene.object_qpos
     dev = np.linalg.norm(qpos[:, 1:, oq:oq + 3] - rec["object_pos"], axis=-1)
     dev = np.where(np.isfinite(dev), dev, np.inf).max(axis=1)

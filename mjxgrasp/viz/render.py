@@ -31,7 +31,8 @@ from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.failures import cause_names, cause_text
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
-from mjxgrasp.replay.crosscheck import c_contacts, c_model, c_verdicts, replay
+from mjxgrasp.model.c_model import c_model
+from mjxgrasp.replay.crosscheck import c_contacts, c_verdicts, replay_states
 from mjxgrasp.sim.rollout import Timeline
 from mjxgrasp.viz.offscreen import Offscreen
 from mjxgrasp.viz.strip import caption, phase_strip, write_gif
@@ -107,8 +108,8 @@ def replay_recorded(scene: Scene, cfg: GraspConfig, size, seed, mjx: dict, rec: 
                               scene.shape)) for x in size.astype(np.float32)]  # MJX's precision
     models = [c_model(scene, x, w, cfg.friction, cfg.physics, cfg.torsional_friction,
                       cfg.rolling_friction) for x, w in zip(size, mass)]
-    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
-    c = c_verdicts(scene, cfg, models, qpos, mjx)
+    qpos, diverged = replay_states(scene, models, rec["qpos0"], rec["ctrl"], rec["force"])
+    c = c_verdicts(scene, cfg, models, qpos, mjx, diverged)
     return Replay(cfg, size, np.asarray(seed), models, qpos, mjx, c, rec.get("object_pos"))
 
 
