@@ -20,7 +20,6 @@ import jax
 
 CPU_OPTIONS = {"xla_cpu_multi_thread_eigen": False}  # every program on the CPU
 STAGE_OPTIONS = {**CPU_OPTIONS, "xla_cpu_use_fusion_emitters": False}  # the rollout's stages
-CPU_COMPILER_OPTIONS = STAGE_OPTIONS  # the stages' options (the name tests and docs know)
 
 
 def jit(fun, *, stage: bool = True):

@@ -332,8 +332,8 @@ def test_the_box_verdicts_and_metrics_are_those_before_shapes_and_checks(mixed):
     """The shared mixed batch against what this code gave on the same CPU family
     (tests/data/mixed_<machine>_<flags digest>.npz: the 2-core AMD EPYCs of this project's CI,
     without AVX-512 (written when the rollout was split into phases) and with it (written
-    before the XLA options became per-program)): every field bit-identical. On another CPU, against the batch from main
-    922dbcb (before the object shapes and the registry of checks): the same verdicts and
+    before the XLA options became per-program)): every field bit-identical. On another CPU,
+    against the batch from main 922dbcb (before the object shapes and the registry of checks): the same verdicts and
     failure causes, the plan and Q1 to float32 rounding, the rollout's metrics to a few mm (XLA's
     vector code rounds the float32 physics otherwise there: paths part by up to 2 mm, so the
     fewest contacts in the hold is compared only as none / some, the let_go check's reading)."""
@@ -365,7 +365,7 @@ def test_the_box_verdicts_and_metrics_are_those_before_shapes_and_checks(mixed):
 
 
 def test_cpu_stages_compile_with_their_own_xla_options():
-    """On the CPU the stages compile with xla.CPU_COMPILER_OPTIONS (XLA would refuse an option
+    """On the CPU the stages compile with xla.STAGE_OPTIONS (XLA would refuse an option
     it does not know), as options of those programs: a plain jax.jit keeps XLA's defaults."""
     import jax
     import jax.numpy as jnp

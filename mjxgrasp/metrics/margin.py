@@ -49,29 +49,10 @@ FRAGILE_MARGIN = 0.1  # |verdict_margin| below this flags the verdict
 HOLD_CONTACTS = 1
 
 
-class _Fields(Mapping):
-    """A GraspResult's fields as the mapping the checks read."""
-
-    def __init__(self, r):
-        self._r = r
-
-    def __getitem__(self, key):
-        v = getattr(self._r, key, None)
-        if v is None:
-            raise KeyError(key)
-        return np.asarray(v)
-
-    def __iter__(self):
-        return iter(k for k in vars(self._r) if getattr(self._r, k) is not None)
-
-    def __len__(self):
-        return sum(1 for _ in self)
-
-
 def verdict_terms(r, cfg: GraspConfig) -> dict:
     """{check name: (B,) float32 signed margin in [-1, 1]} of the checks of cfg's protocol
-    (failures.check_margin); r holds the GraspResult fields (attributes or a mapping)."""
-    q = {k: np.asarray(v) for k, v in r.items()} if isinstance(r, Mapping) else _Fields(r)
+    (failures.check_margin); r: a GraspResult or a mapping of its fields."""
+    q = {k: np.asarray(v) for k, v in r.items()} if isinstance(r, Mapping) else r.to_numpy()
     return {c.name: check_margin(c, q, cfg) for c in active_checks(cfg)}
 
 

@@ -28,17 +28,20 @@ from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.c_world import FIRST_SLOTS, World, add_sensors
 
-_MODELS_KEPT = 1024  # models a worker (or a call's thread pool) keeps before it starts anew
+_MODELS_KEPT = 1024  # models a cache keeps before it starts anew
 
 
-def build_model(scene: Scene, cfg: GraspConfig, key: tuple, slots: int):
-    """The MjModel of world key (size tuple, mass kg) under cfg with `slots` contacts a sensor."""
-    return c_model(scene, np.array(key[0]), key[1], cfg.friction, cfg.physics,
-                   cfg.torsional_friction, cfg.rolling_friction, edit=add_sensors(scene, slots))
-
-
-def _model_key(cfg: GraspConfig, key: tuple, slots: int) -> tuple:
-    return (cfg.friction, cfg.physics, cfg.torsional_friction, cfg.rolling_friction, key, slots)
+def cached_model(models: dict, scene: Scene, cfg: GraspConfig, key: tuple, slots: int):
+    """The MjModel of world key (size tuple, mass kg) under cfg with `slots` contacts a sensor,
+    built once into `models`."""
+    k = (cfg.friction, cfg.physics, cfg.torsional_friction, cfg.rolling_friction, key, slots)
+    if k not in models:
+        if len(models) >= _MODELS_KEPT:
+            models.clear()
+        models[k] = c_model(scene, np.array(key[0]), key[1], cfg.friction, cfg.physics,
+                            cfg.torsional_friction, cfg.rolling_friction,
+                            edit=add_sensors(scene, slots))
+    return models[k]
 
 
 def run_world(scene: Scene, cfg: GraspConfig, model, x: dict, record: bool) -> dict:
@@ -59,10 +62,7 @@ class ThreadStepper:
 
     def _model(self, key, slots=FIRST_SLOTS):
         with self._lock:
-            k = _model_key(self.cfg, key, slots)
-            if k not in self._models:
-                self._models[k] = build_model(self.scene, self.cfg, key, slots)
-            return self._models[k]
+            return cached_model(self._models, self.scene, self.cfg, key, slots)
 
     def submit(self, key: tuple, x: dict, record: bool) -> concurrent.futures.Future:
         model = lambda slots=FIRST_SLOTS: self._model(key, slots)  # noqa: E731
@@ -87,15 +87,7 @@ def _init_worker(scene_bytes: bytes) -> None:
 
 def _world_task(cfg: GraspConfig, key: tuple, x: dict, record: bool) -> dict:
     scene, models = _WORKER["scene"], _WORKER["models"]
-    if len(models) > _MODELS_KEPT:
-        models.clear()
-
-    def model(slots=FIRST_SLOTS):
-        k = _model_key(cfg, key, slots)
-        if k not in models:
-            models[k] = build_model(scene, cfg, key, slots)
-        return models[k]
-
+    model = lambda slots=FIRST_SLOTS: cached_model(models, scene, cfg, key, slots)  # noqa: E731
     return run_world(scene, cfg, model, x, record)
 
 

@@ -146,12 +146,12 @@ def simulate(scene: Scene, cfg: GraspConfig, size: np.ndarray, seed: np.ndarray,
              ) -> tuple[dict, dict | None]:
     """The first n worlds of size (m, 3), seed (m,) (m >= n: the rows after n repeat real
     ones, so every call of the plan stage has its compiled shape), stepped by MuJoCo C on
-    resolve_threads(cfg) threads (or processes: sim/c_pool.py). plans: (rows (k,), plan_and_solve of those rows as numpy)
-    for every row, in chunks of the open-loop inputs' compiled shape (batch.plans.WorldPlans:
-    each distinct grasp planned once); each is asked for while the worlds of the ones before it
-    run, so the plan stage and MuJoCo C work at the same time. warm:
-    warm_up's futures (started before the plan), each waited for where its compile is needed;
-    None: started here.
+    resolve_threads(cfg) threads (or processes: sim/c_pool.py). plans: (rows (k,),
+    plan_and_solve of those rows as numpy) for every row, in chunks of the open-loop inputs'
+    compiled shape (batch.plans.WorldPlans: each distinct grasp planned once); each is asked for
+    while the worlds of the ones before it run, so the plan stage and MuJoCo C work at the same
+    time. warm: warm_up's futures (started before the plan), each waited for where its compile
+    is needed; None: started here.
 
     Returns (GraspResult's fields {name: (n, ...) numpy}, replay dict as record_rollouts
     gives it (qpos0, ctrl, force, object_pos) or None)."""
