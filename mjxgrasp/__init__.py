@@ -15,11 +15,14 @@ _cpu_linalg.apply()
 
 from mjxgrasp import errors
 from mjxgrasp.batch.evaluate import evaluate_grasp
+from mjxgrasp.batch.poses import PoseResult, evaluate_poses
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.constants import CRACKER_BOX_MASS, CRACKER_BOX_SIZE, SIZE_MAX, SIZE_MIN
 from mjxgrasp.grasp.ik import IKResult, solve_ik
+from mjxgrasp.grasp.files import read_grasps
 from mjxgrasp.grasp.params import GraspParams
+from mjxgrasp.grasp.poses import GraspSet
 from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
@@ -27,6 +30,7 @@ from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
 from mjxgrasp.model.dexhand import FINGERS  # the default hand's finger order
 from mjxgrasp.model.hand_mjcf import hand_from_mjcf
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
+from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.study.search import SearchResult, search_grasp
 
 __version__ = "0.1.0"
@@ -43,8 +47,11 @@ __all__ = [
     "GraspConfig",
     "GraspParams",
     "GraspResult",
+    "GraspSet",
     "GraspValidity",
     "IKResult",
+    "PoseConfig",
+    "PoseResult",
     "SIZE_MAX",
     "SIZE_MIN",
     "Scene",
@@ -53,9 +60,11 @@ __all__ = [
     "batch_models",
     "errors",
     "evaluate_grasp",
+    "evaluate_poses",
     "ferrari_canny",
     "hand_from_mjcf",
     "load_scene",
+    "read_grasps",
     "search_grasp",
     "solve_ik",
     "validate_grasp",

@@ -1,0 +1,29 @@
+"""Engines that step open-loop pose schedules (grasp/schedule.py): one door for MuJoCo C, MJX-JAX
+and MJX-Warp. `engine(name)` is the registry; base.Trace is what every engine returns."""
+
+from __future__ import annotations
+
+from mjxgrasp.errors import ConfigError
+from mjxgrasp.sim.engines.base import Engine, Trace
+
+ENGINES = ("c", "jax", "warp")
+
+
+def engine(name: str, **options) -> Engine:
+    """The engine `name` ("c": MuJoCo C on threads; "jax": MJX; "warp": MJX-Warp)."""
+    if name == "c":
+        from mjxgrasp.sim.engines.c import CEngine  # noqa: PLC0415
+
+        return CEngine(**options)
+    if name == "jax":
+        from mjxgrasp.sim.engines.mjx import MjxEngine  # noqa: PLC0415
+
+        return MjxEngine(impl="jax", **options)
+    if name == "warp":
+        from mjxgrasp.sim.engines.mjx import MjxEngine  # noqa: PLC0415
+
+        return MjxEngine(impl="warp", **options)
+    raise ConfigError(f"impl must be one of {ENGINES}, got {name!r}")
+
+
+__all__ = ["ENGINES", "Engine", "Trace", "engine"]

@@ -1,0 +1,46 @@
+"""What an engine is: it steps a Schedule on a PoseScene and returns a Trace.
+
+Every engine runs the same worlds: reset to Schedule.qpos, the approach (U updates of `inner`
+steps), then each of D directions from the state at the end of the approach (the same state a
+restart from the pregrasp reaches: the approach is deterministic) with its wrench on the object,
+checked every `check_every` steps. The verdict rule (metrics/fc.py) is not the engine's: an
+engine may stop a direction at its first failed check (MuJoCo C) or record every check (MJX).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """What W worlds of D directions did (numpy).
+
+    start (W, 7): the object's pose at the reset. checks (W, D, C, 7): its pose at each check
+    (after a stop: the pose it stopped at). diverged (W, D): a state MuJoCo reset or that
+    failed metrics/thresholds.state_ok. approach_qpos (W, nq), approach_qvel (W, nv): the state
+    at the end of the approach (the squeeze). steps: physics steps taken in all.
+    """
+
+    start: np.ndarray
+    checks: np.ndarray
+    diverged: np.ndarray
+    approach_qpos: np.ndarray
+    approach_qvel: np.ndarray
+    steps: int
+
+
+class Engine(Protocol):
+    """name: the impl's name. run(scene, schedule, stop) -> Trace, where stop(ref (7,), pose
+    (7,)) -> bool tells an engine that stops early that a check failed."""
+
+    name: str
+
+    def check(self, scene) -> None:
+        """Raise BackendError or SceneError if this engine cannot run `scene` here."""
+
+    def run(self, scene, schedule, holds) -> Trace:
+        ...

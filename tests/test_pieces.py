@@ -1,0 +1,313 @@
+"""mjxgrasp.model.pieces: convex-piece objects (MeshProcess, DexGraspNet), CoACD and its cache,
+the density rule and the compiled mass. Every mesh is written by the test into tmp_path."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import struct
+import time
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.model import pieces as P
+
+_QUADS = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def box(lo, hi):
+    """A box's 8 vertices (8, 3) and its 6 outward quads (0-based)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[x, y, z] for z in (0, 1) for x, y in ((0, 0), (1, 0), (1, 1), (0, 1))], float)
+    return lo + v * (hi - lo), _QUADS
+
+
+def obj_text(v, faces, offset=0, header=""):
+    """An .obj fragment; faces as quads in the `f a/b/c` form to exercise the parser."""
+    lines = [header] if header else []
+    lines += ["v %r %r %r" % tuple(p) for p in np.asarray(v, float).tolist()]
+    lines += ["f " + " ".join(f"{i + 1 + offset}/{i + 1 + offset}/1" for i in q) for q in faces]
+    return "\n".join(lines) + "\n"
+
+
+def write_box(path, lo, hi):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("# a box\nvn 0 0 1\n" + obj_text(*box(lo, hi)))
+    return path
+
+
+def l_prism(k=2, cell=0.04):
+    """A closed L-shaped prism of voxels: 3 cells of `cell` m in the xy plane, 1 high, each cell
+    k^3 voxels; vertices (V, 3), outward triangles (F, 3) (112 for k=2). Volume 3 cell^3."""
+    occ = {(cx * k + i, cy * k + j, m) for cx, cy in ((0, 0), (1, 0), (0, 1))
+           for i, j, m in itertools.product(range(k), repeat=3)}
+    verts, index, faces = [], {}, []
+    for c in sorted(occ):
+        for ax, s in itertools.product(range(3), (-1, 1)):
+            n = list(c)
+            n[ax] += s
+            if tuple(n) in occ:
+                continue
+            u, w = [a for a in range(3) if a != ax]
+            q = []
+            for du, dw in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                p = list(c)
+                p[ax] += s > 0
+                p[u] += du
+                p[w] += dw
+                q.append(index.setdefault(tuple(p), len(index)))
+            if ((ax + 1) % 3 == u) != (s > 0):
+                q = q[::-1]
+            faces += [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]
+    verts = sorted(index, key=index.get)
+    return np.array(verts, float) * cell / k, np.array(faces)
+
+
+def write_stl(path, v, f):
+    with open(path, "wb") as fh:
+        fh.write(b"\0" * 80 + struct.pack("<I", len(f)))
+        for t in f:
+            fh.write(struct.pack("<3f", 0, 0, 0))
+            for i in t:
+                fh.write(struct.pack("<3f", *v[i]))
+            fh.write(b"\0\0")
+
+
+def signed_volume(v, f):
+    v = np.asarray(v, float)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
+
+
+@pytest.fixture
+def cache(tmp_path):
+    return tmp_path / "cache"
+
+
+def meshprocess(tmp_path, info=None):
+    """A MeshProcess folder: two boxes as convex_piece_010 (written first) and _002."""
+    obj = tmp_path / "core_mug_1"
+    write_box(obj / "urdf/meshes/convex_piece_010.obj", [0, 0, 0], [1, 1, 1])
+    write_box(obj / "urdf/meshes/convex_piece_002.obj", [2, 0, 0], [3, 2, 1])
+    if info is not None:
+        (obj / "info").mkdir()
+        (obj / "info/simplified.json").write_text(json.dumps(info))
+    return obj
+
+
+def test_meshprocess_sorted_and_info(tmp_path, cache):
+    info = {"gravity_center": [0, 0, 0], "obb": [1, 1, 1], "scale": 1.0, "density": 1.0,
+            "mass": 3.0}
+    obj = meshprocess(tmp_path, info)
+    got = P.load_object(obj, cache_dir=cache)
+    names = [os.path.basename(f) for f in got.files]
+    assert names == ["convex_piece_002.obj", "convex_piece_010.obj"]
+    assert all(os.path.isabs(f) for f in got.files)
+    assert got.name == "core_mug_1" and got.source == str(obj) and not got.decomposed
+    assert got.info == info
+    v = P.piece_vertices(got)
+    assert [a.shape for a in v] == [(8, 3), (8, 3)]
+    assert v[0][:, 0].min() == 2.0 and v[1][:, 0].max() == 1.0
+    assert not cache.exists()  # nothing written for a MeshProcess folder
+    (obj / "info/simplified.json").unlink()
+    assert P.load_object(obj, cache_dir=cache).info is None
+
+
+def test_dexgraspnet_split(tmp_path, cache):
+    obj = tmp_path / "sem-Car-abc"
+    (obj / "coacd").mkdir(parents=True)
+    a, b = box([0, 0, 0], [1, 1, 1]), box([0, 0, 2], [1, 1, 4])
+    text = obj_text(*a, header="o convex_0") + obj_text(*b, offset=8, header="o convex_1\ng grp")
+    (obj / "coacd/decomposed.obj").write_text(text)
+    got = P.load_object(obj, cache_dir=cache)
+    assert len(got.files) == 2 and not got.decomposed and got.info is None
+    assert all(f.startswith(str(cache)) for f in got.files)
+    v = P.piece_vertices(got)
+    np.testing.assert_allclose(v[0], a[0])  # first group first, its own 8 vertices
+    np.testing.assert_allclose(v[1], b[0])
+    vol = [ConvexHull(x).volume for x in v]
+    np.testing.assert_allclose(vol, [1.0, 2.0])
+    assert P.load_object(obj, cache_dir=cache).files == got.files  # the split is reused
+
+
+def test_density_rule_and_hull_volume(tmp_path):
+    info = {"scale": 0.8, "density": 500.0, "mass": 1.109}
+    coef = 1.109 / (500.0 * 0.8**3)  # m^3 at scale 1
+    want = 0.1 / (coef * 0.07**3)
+    assert P.object_density(info, 0.07, 0.1) == pytest.approx(want, rel=1e-12)
+    obj = P.load_object(meshprocess(tmp_path))  # volumes 1 + 2 m^3 at scale 1
+    assert P.object_density(None, 0.5, 0.3, pieces=obj) == pytest.approx(0.3 / (3 * 0.125))
+    with pytest.raises(InputError, match="pieces"):
+        P.object_density(None, 0.5, 0.3)
+    with pytest.raises(InputError, match="density"):
+        P.object_density({"scale": 1, "mass": 1}, 0.5, 0.3)
+    with pytest.raises(InputError, match="obj_scale"):
+        P.object_density(info, 0.0, 0.1)
+
+
+def test_compiled_mass(tmp_path):
+    rho1 = 700.0
+    info = {"scale": 1.0, "density": rho1, "mass": rho1 * 3.0}  # volume 3 at scale 1
+    obj = P.load_object(meshprocess(tmp_path, info))
+    rho = P.object_density(obj.info, 0.07, 0.1)
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="object", pos=[0.1, 0.2, 0.3])
+    body.add_freejoint()
+    names = P.add_pieces(body, spec, obj, 0.07, rho)
+    assert names == ["object_collision_000", "object_collision_001"]
+    model = spec.compile()
+    b = model.body("object").id
+    assert model.body_mass[b] == pytest.approx(0.1, rel=1e-6)
+    assert [model.mesh(i).name for i in range(model.nmesh)] == ["object_piece_000",
+                                                               "object_piece_001"]
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    # recentred meshes, but the geoms sit where the files put the pieces (scaled, in body frame)
+    centres = np.array([[2.5, 1.0, 0.5], [0.5, 0.5, 0.5]]) * 0.07 + [0.1, 0.2, 0.3]
+    np.testing.assert_allclose(data.geom_xpos[[model.geom(n).id for n in names]], centres,
+                               atol=1e-9)
+    with pytest.raises(SceneError, match="prefix"):
+        P.add_pieces(body, spec, obj, 0.07, rho)
+
+
+def test_stl_reading_undoes_recentring(tmp_path):
+    v = np.array([[0, 0, 0], [3, 0.2, 0.1], [0.5, 1.5, 0.3], [0.2, 0.4, 2.2]]) + [1, 2, 3]
+    f = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    write_stl(tmp_path / "t.stl", v, f)
+    got_v, got_f = P._read_stl(tmp_path / "t.stl")
+    order = [int(np.argmin(np.linalg.norm(v - p, axis=1))) for p in got_v]
+    np.testing.assert_allclose(got_v, v[order], atol=1e-6)
+    assert sorted(order) == [0, 1, 2, 3]
+    assert signed_volume(got_v, got_f) == pytest.approx(signed_volume(v, f), rel=1e-6)
+    # the .obj parser and MuJoCo's reading of the same .obj agree (after undoing the pose)
+    lv, lf = l_prism()
+    (tmp_path / "l.obj").write_text(obj_text(lv, lf))
+    ov, of = P._read_mesh(tmp_path / "l.obj")
+    spec = mujoco.MjSpec()
+    spec.add_mesh(name="m", file=str(tmp_path / "l.obj"))
+    m = spec.compile()
+    assert np.abs(m.mesh_pos[0]).max() > 0.01  # MuJoCo did move it
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, m.mesh_quat[0])
+    mv = m.mesh_vert @ rot.reshape(3, 3).T + m.mesh_pos[0]
+    assert sorted(map(tuple, np.round(mv, 5))) == sorted(map(tuple, np.round(ov, 5)))
+    assert signed_volume(ov, of) == pytest.approx(3 * 0.04**3, rel=1e-9)
+
+
+def test_coacd_decomposition_and_cache(tmp_path, cache, monkeypatch):
+    coacd = pytest.importorskip("coacd")
+    v, f = l_prism()
+    mesh = tmp_path / "ell.obj"
+    mesh.write_text(obj_text(v, f))
+    settings = P.CoacdSettings(mcts_iterations=60, seed=0)
+    t0 = time.perf_counter()
+    got = P.load_object(mesh, coacd=settings, cache_dir=cache)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 20
+    assert got.decomposed and got.name == "ell" and got.source == str(mesh)
+    assert len(got.files) >= 2
+    vol = sum(ConvexHull(x).volume for x in P.piece_vertices(got))
+    assert vol == pytest.approx(3 * 0.04**3, rel=0.15)
+    entry = os.path.dirname(got.files[0])
+    assert not [n for n in os.listdir(cache) if n.endswith(".tmp")]  # no temporary left
+    assert json.loads(open(os.path.join(entry, "meta.json")).read())["settings"]["seed"] == 0
+
+    def boom(*a, **k):
+        raise AssertionError("coacd.run_coacd called on a cache hit")
+
+    monkeypatch.setattr(coacd, "run_coacd", boom)
+    again = P.load_object(mesh, coacd=settings, cache_dir=cache)
+    assert again == got
+    # other settings or other bytes: another key, so CoACD would run
+    with pytest.raises(InputError, match="CoACD failed"):
+        P.load_object(mesh, coacd=P.CoacdSettings(mcts_iterations=61), cache_dir=cache)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert P.default_cache_dir() == tmp_path / "xdg" / "mjxgrasp" / "coacd"
+    stl = tmp_path / "ell.stl"
+    write_stl(stl, v, f)
+    with pytest.raises(InputError, match="CoACD failed"):
+        P.load_object(stl)
+    assert not list((tmp_path / "xdg").rglob("*.obj"))  # a failed run caches nothing
+
+
+def test_interrupted_write_leaves_no_entry(tmp_path, cache, monkeypatch):
+    pytest.importorskip("coacd")
+    v, f = l_prism()
+    mesh = tmp_path / "ell.obj"
+    mesh.write_text(obj_text(v, f))
+    calls = []
+
+    def fail_replace(src, dst):
+        calls.append(dst)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(P.os, "replace", fail_replace)
+    with pytest.raises(KeyboardInterrupt):
+        P.load_object(mesh, coacd=P.CoacdSettings(mcts_iterations=20), cache_dir=cache)
+    assert calls and os.listdir(cache) == []
+
+
+def test_no_coacd(tmp_path, cache, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_coacd(name, *a, **k):
+        if name == "coacd":
+            raise ImportError("no coacd")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_coacd)
+    mesh = write_box(tmp_path / "cube.obj", [0, 0, 0], [1, 1, 1])
+    with pytest.raises(InputError, match="pip install coacd"):
+        P.load_object(mesh, cache_dir=cache)
+
+
+def test_errors(tmp_path, cache):
+    with pytest.raises(InputError, match="does not exist"):
+        P.load_object(tmp_path / "nope", cache_dir=cache)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InputError, match="no convex pieces"):
+        P.load_object(tmp_path / "empty", cache_dir=cache)
+    obj = meshprocess(tmp_path)
+    bad = obj / "urdf/meshes/convex_piece_005.obj"
+    bad.write_text("# nothing here\n")
+    with pytest.raises(InputError, match="convex_piece_005.obj"):
+        P.load_object(obj, cache_dir=cache)
+    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
+    with pytest.raises(InputError, match="convex_piece_005.obj line 4"):
+        P.load_object(obj, cache_dir=cache)
+    bad.write_text("v 0 0 zero\n")
+    with pytest.raises(InputError, match="line 1"):
+        P.load_object(obj, cache_dir=cache)
+    (tmp_path / "mesh.ply").write_text("ply\n")
+    with pytest.raises(InputError, match=r"\.obj or \.stl"):
+        P.load_object(tmp_path / "mesh.ply", cache_dir=cache)
+    (tmp_path / "bad.stl").write_bytes(b"\0" * 10)
+    with pytest.raises(InputError, match="bad.stl"):
+        P._read_mesh(tmp_path / "bad.stl")
+    (obj / "urdf/meshes/convex_piece_005.obj").unlink()
+    (obj / "info").mkdir()
+    (obj / "info/simplified.json").write_text("{not json")
+    with pytest.raises(InputError, match="simplified.json"):
+        P.load_object(obj, cache_dir=cache)
+    with pytest.raises(InputError, match="apx_mode"):
+        P.CoacdSettings(apx_mode="sphere")
+
+
+def test_obj_parser_forms(tmp_path):
+    path = tmp_path / "poly.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 1\n"
+                    "f 1//1 4//1 3//1 2//1\nf 1/1 2/1 5/1\nf -4 -3 -1\nf 3 4 5\nf 4 1 5\n")
+    v, groups = P._read_obj(path)
+    assert v.shape == (5, 3) and len(groups) == 1
+    faces = groups[0]
+    assert faces.shape == (6, 3)  # the quad fan-wise into 2, 4 triangles
+    np.testing.assert_array_equal(faces[:2], [[0, 3, 2], [0, 2, 1]])
+    np.testing.assert_array_equal(faces[3], [1, 2, 4])  # negative indices are relative
+    assert signed_volume(v, faces) == pytest.approx(1 / 3)
