@@ -21,7 +21,7 @@ LEVELS = {
     "study": 7,
     "top": 8,  # the package itself, the CLI (sweep) and the old names (crosscheck, render)
 }
-TOP = {"__init__", "sweep", "search", "crosscheck", "render", "hand"}
+TOP = {"__init__", "sweep", "search", "crosscheck", "render", "hand", "evaluate"}
 MAX_LINES = 400
 
 

@@ -177,3 +177,45 @@ def test_config_errors():
                 dict(friction=(0.6,)), dict(root_offset=(0,) * 7), dict(threads=0)):
         with pytest.raises(ConfigError):
             mg.PoseConfig(**bad)
+
+
+def test_shadow_hand_floats():
+    # the Shadow Hand MJCF that mujoco-mjx's wheel ships (meshes, 24 joints with the wrist)
+    import os
+
+    path = os.path.join(os.path.dirname(mujoco.__file__), "mjx/test_data/shadow_hand",
+                        "right_hand.xml")
+    if not os.path.exists(path):
+        pytest.skip("mujoco-mjx's Shadow Hand test data is absent")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cube = write_cube(__import__("pathlib").Path(tmp) / "cube")
+        s = floating.compile_scene(path, pieces.load_object(cube), 0.06,
+                                   drop_joints=("rh_WRJ2", "rh_WRJ1"))
+    m, d = s.mj_model, mujoco.MjData(s.mj_model)
+    assert s.n_joints == 22 and "rh_WRJ1" not in s.joint_names
+    q = np.random.default_rng(1).uniform(np.maximum(s.low, -1), np.minimum(s.high, 1))
+    d.qpos[s.hand_qpos] = q
+    mujoco.mj_fwdPosition(m, d)
+    mujoco.mj_transmission(m, d)
+    assert np.allclose(s.ctrl_map @ q, d.actuator_length, atol=1e-12)
+
+
+def test_a_mesh_file_object_is_decomposed(world, tmp_path):
+    pytest.importorskip("coacd")
+    # an L-shaped prism as one .obj: CoACD's pieces, cached; the gripper closes on its long arm
+    v = np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]], float) / 100 - [0.005, 0.015]
+    top, bot = np.c_[v, np.full(6, 0.02)], np.c_[v, np.full(6, -0.02)]
+    lines = [f"v {a:g} {b:g} {c:g}" for a, b, c in np.r_[bot, top]]
+    faces = [(0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5)]
+    tri = [f for f in faces] + [(a + 6, c + 6, b + 6) for a, b, c in faces]
+    for i in range(6):
+        j = (i + 1) % 6
+        tri += [(i, j + 6, j), (i, i + 6, j + 6)]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in tri]
+    (tmp_path / "l.obj").write_text("\n".join(lines) + "\n")
+    obj = pieces.load_object(tmp_path / "l.obj", cache_dir=tmp_path / "cache")
+    assert obj.decomposed and len(obj.files) >= 2
+    s = floating.compile_scene(world["hand"], obj, 1.0)
+    assert len(s.object_geoms) == len(obj.files) and s.mass == pytest.approx(0.1, rel=1e-6)

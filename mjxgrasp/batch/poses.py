@@ -83,7 +83,9 @@ def prepare(grasps: GraspSet, scene: floating.PoseScene) -> GraspSet:
                                squeeze=np.where(keep, g.squeeze, sq))
 
 
-def _scene(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.PoseScene:
+def scene_of(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.PoseScene:
+    """The PoseScene (kept per object, scale and settings) that evaluates grasps of `path` at
+    `scale` with hand MJCF `hand` under cfg."""
     phys = floating.FcPhysics(friction=tuple(cfg.friction),
                               noslip_iterations=cfg.noslip_iterations)
     return floating.cached_scene(str(hand), str(path), float(scale), float(cfg.object_mass),
@@ -115,7 +117,7 @@ def _cause(verdict: fc.Verdict, pen: np.ndarray, squeeze_links: np.ndarray) -> n
 
 def _run_group(hand, g: GraspSet, cfg: PoseConfig, eng) -> dict:
     """Every world of one (object, scale) group: per-world arrays (W = len(g) x seeds)."""
-    scene = _scene(hand, g.obj_path[0], g.obj_scale[0], cfg)
+    scene = scene_of(hand, g.obj_path[0], g.obj_scale[0], cfg)
     g = prepare(g, scene)
     seeds = np.arange(cfg.seeds)
     s = schedule.build(scene, g, seeds, root_offset=np.asarray(cfg.root_offset),
