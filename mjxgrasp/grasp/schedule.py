@@ -79,13 +79,25 @@ class Schedule:
 def compose(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """Poses (..., 7) [p, q wxyz] composed with a fixed offset (7,) in their own frame: the
     pose of the hand MJCF's root when `pose` is the file's root and `offset` the MJCF root in
-    it (p + R(q) p_o, q * q_o)."""
-    r = Rotation.from_quat(pose[..., 3:7], scalar_first=True)
-    ro = Rotation.from_quat(offset[3:7], scalar_first=True)
-    out = np.empty_like(pose, dtype=np.float64)
-    out[..., :3] = pose[..., :3] + r.apply(offset[:3])
-    out[..., 3:7] = (r * ro).as_quat(scalar_first=True)
+    it (p + R(q) p_o, q * q_o). The quaternions are multiplied as they are (not normalised),
+    so the identity offset returns the file's poses bit for bit, as the field's evaluator
+    uses them."""
+    pose = np.asarray(pose, np.float64)
+    offset = np.asarray(offset, np.float64)
+    out = np.empty_like(pose)
+    out[..., :3] = pose[..., :3] + Rotation.from_quat(pose[..., 3:7], scalar_first=True).apply(
+        offset[:3])
+    out[..., 3:7] = quat_mul(pose[..., 3:7], offset[3:7])
     return out
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a b of quaternions (..., 4) wxyz, unnormalised (MuJoCo's mju_mulQuat)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.broadcast_to(b, np.shape(a)).astype(np.float64), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
+                    axis=-1)
 
 
 def interpolate(a: np.ndarray, b: np.ndarray, n: int = UPDATES) -> np.ndarray:
