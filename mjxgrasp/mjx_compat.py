@@ -19,6 +19,9 @@ MJX-Warp (impl="warp")
   * `mjx.Data._impl.naconmax` / `naccdmax`: the contact buffer's size, static.
   * `mjx.make_data(..., impl="warp", naconmax=, njmax=)`.
   * `mjx.Model.opt._impl.warn_overflow`: the kernels' printf on overflow.
+mjx.Model._impl (either impl)
+  * read and replaced by name (`model_impl_field`, `replace_model_impl`): MJX-JAX's
+    `geom_rbound_hfield`, MJX-Warp's `dof_length` (static numpy fields that scale with an object).
 mujoco.mjx._src
   * `collision_driver._geom_groups`, `_COLLISION_FUNC[types].ncon`, `_MAX_NCON`: the contact
     slots MJX-JAX allocates per geom pair.
@@ -118,6 +121,17 @@ def grow_contacts(t: mjx.Data, slots: int) -> mjx.Data:
 
     d = jax.tree_util.tree_map_with_path(grow, t)
     return d.replace(_impl=d._impl.replace(naconmax=int(slots), naccdmax=int(slots)))
+
+
+def model_impl_field(m: mjx.Model, name: str):
+    """Field `name` of mjx.Model `m`'s backend part (MJX-JAX's ModelJAX, MJX-Warp's ModelWarp)."""
+    return getattr(m._impl, name)
+
+
+def replace_model_impl(m: mjx.Model, **fields) -> mjx.Model:
+    """mjx.Model `m` with `fields` of its backend part replaced (sim/engines/mjx.py: static
+    fields that change with an object's scale, zeroed where a step does not read them)."""
+    return m.replace(_impl=m._impl.replace(**fields)) if fields else m
 
 
 def silence_overflow_warnings(m: mjx.Model) -> mjx.Model:
