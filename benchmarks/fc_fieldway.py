@@ -170,7 +170,8 @@ def main(argv=None):
     base, t_base = fieldway(list(grasps.source), os.path.abspath(a.hand),
                             os.path.abspath(a.object_root), a.workers)
     t0 = time.perf_counter()
-    res = mg.evaluate_poses(grasps, a.hand, mg.PoseConfig(impl="c", threads=a.workers))
+    res = mg.evaluate_poses(grasps, a.hand, mg.PoseConfig(impl="c", threads=a.workers,
+                                                          all_directions=False))
     t_c = time.perf_counter() - t0
     ref = np.array([b["succ"] for b in base])
     out = dict(n=len(grasps), workers=a.workers, cpu=os.cpu_count(),

@@ -34,8 +34,10 @@ class PoseConfig:
     max_translation m, max_rotation degrees: the hold's limits. root_offset (7,): the pose of
     the hand MJCF's root in the grasp files' root frame [x y z qw qx qy qz] (a URDF's root
     may differ). drop_joints: hand joints removed (e.g. the shipped hands' wrist slides).
-    noslip_iterations: MuJoCo C's noslip (MJX and Warp have none). threads: MuJoCo C threads
-    (None: every CPU). batch_size: worlds per MJX call."""
+    noslip_iterations: MuJoCo C's noslip (MJX-JAX has none). threads: MuJoCo C threads
+    (None: every CPU). all_directions: False lets MuJoCo C stop a grasp at its first failed
+    direction as the field's evaluator does (same verdict; the rest of its directions not run,
+    their results NaN / False). batch_size: worlds per MJX call."""
 
     protocol: str = "fc"
     impl: str = "c"
@@ -51,6 +53,7 @@ class PoseConfig:
     drop_joints: tuple[str, ...] = ()
     noslip_iterations: int = 2
     threads: int | None = None
+    all_directions: bool = True
     batch_size: int = 256
 
     def __post_init__(self):

@@ -219,3 +219,16 @@ def test_a_mesh_file_object_is_decomposed(world, tmp_path):
     assert obj.decomposed and len(obj.files) >= 2
     s = floating.compile_scene(world["hand"], obj, 1.0)
     assert len(s.object_geoms) == len(obj.files) and s.mass == pytest.approx(0.1, rel=1e-6)
+
+
+def test_stop_at_the_first_failed_direction(world):
+    g = grasp_set(world["cube"], ["held", "away"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full = mg.evaluate_poses(g, world["hand"])
+        first = mg.evaluate_poses(g, world["hand"], mg.PoseConfig(all_directions=False))
+    assert first.success.tolist() == full.success.tolist() and first.cause.tolist() == \
+        full.cause.tolist()
+    assert first.displacement[0].tolist() == full.displacement[0].tolist()  # held: all run
+    assert np.isnan(first.displacement[1, 1:]).all() and not first.passed[1].any()
+    assert first.info["steps"] < full.info["steps"]

@@ -128,6 +128,7 @@ def _run_group(hand, g: GraspSet, cfg: PoseConfig, eng) -> dict:
     checks = np.repeat(s.qpos[:, None, None, scene.obj_qpos:scene.obj_qpos + 7], D, 1)
     checks = np.repeat(checks, C, 2)
     diverged = np.zeros((W, D), bool)
+    ran = np.ones((W, D), bool)
     aq = s.qpos.copy()
     run = np.flatnonzero(~pen)
     steps = 0
@@ -139,8 +140,10 @@ def _run_group(hand, g: GraspSet, cfg: PoseConfig, eng) -> dict:
                                                               cfg.max_rotation)))
         checks[run], diverged[run], aq[run], steps = tr.checks, tr.diverged, \
             tr.approach_qpos, tr.steps
+        if tr.ran is not None:
+            ran[run] = tr.ran
     ref = s.qpos[:, scene.obj_qpos:scene.obj_qpos + 7] + np.r_[s.ref_offset, 0, 0, 0, 0]
-    v = fc.judge(ref, checks, diverged, cfg.max_translation, cfg.max_rotation)
+    v = fc.judge(ref, checks, diverged, cfg.max_translation, cfg.max_rotation, ran)
     v = dataclasses.replace(v, passed=v.passed & ~pen[:, None])
     squeeze_links = touch.read(scene, aq).links
     return dict(scene=scene, g=g, s=s, start=start, pen=pen, verdict=v, steps=steps,
@@ -164,8 +167,8 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
                    progress=None) -> PoseResult:
     """Judge every grasp of `grasps` with the hand MJCF at path `hand` under `cfg`; progress
     (optional) is called with the number of grasps finished after each (object, scale)."""
-    eng = engine(cfg.impl, **({"threads": cfg.threads} if cfg.impl == "c" else
-                              {"batch_size": cfg.batch_size}))
+    eng = engine(cfg.impl, **({"threads": cfg.threads, "all_directions": cfg.all_directions}
+                              if cfg.impl == "c" else {"batch_size": cfg.batch_size}))
     t0 = time.perf_counter()
     rows, steps = [], 0
     for idx in groups(grasps):

@@ -52,16 +52,19 @@ class Verdict:
 
 
 def judge(ref: np.ndarray, checks: np.ndarray, diverged: np.ndarray, trans: float = TRANS,
-          angle: float = ANGLE) -> Verdict:
+          angle: float = ANGLE, ran: np.ndarray | None = None) -> Verdict:
     """The verdict of object poses checks (W, D, C, 7) against ref (W, 7), with diverged
-    (W, D) from the engine (a diverged direction fails)."""
+    (W, D) from the engine (a diverged direction fails). ran (W, D): directions simulated
+    (None: all); one not run neither passes nor diverges, its displacement and rotation NaN."""
     d, a = delta_pose(ref[:, None, None, :], checks)
     ok = (d < trans) & (a < angle)
     fail = ~ok
     first = np.where(fail.any(axis=-1), fail.argmax(axis=-1), ok.shape[-1] - 1)
     take = first[..., None]
-    diverged = np.asarray(diverged, bool) | ~np.isfinite(checks).all(axis=(-1, -2))
-    return Verdict(passed=ok.all(axis=-1) & ~diverged, diverged=diverged, stop=first,
-                   displacement=np.take_along_axis(d, take, -1)[..., 0],
-                   rotation=np.take_along_axis(a, take, -1)[..., 0])
+    ran = np.ones(diverged.shape, bool) if ran is None else np.asarray(ran, bool)
+    diverged = (np.asarray(diverged, bool) | ~np.isfinite(checks).all(axis=(-1, -2))) & ran
+    nan = np.where(ran, 0.0, np.nan)
+    return Verdict(passed=ok.all(axis=-1) & ~diverged & ran, diverged=diverged, stop=first,
+                   displacement=np.take_along_axis(d, take, -1)[..., 0] + nan,
+                   rotation=np.take_along_axis(a, take, -1)[..., 0] + nan)
 

@@ -84,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="--impl c: MuJoCo C threads (default: every CPU); results do not "
                         "depend on it")
+    p.add_argument("--first-failure", action="store_true",
+                   help="--impl c: stop a grasp at its first failed direction, as the field's "
+                        "evaluator does (same verdicts, faster on failing grasps; the other "
+                        "directions' columns empty)")
     p.add_argument("--batch-size", type=int, default=PoseConfig.batch_size, metavar="N",
                    help="--impl jax/warp: worlds per MJX call (default 256)")
     p.add_argument("--chunk-size", type=_positive_int, default=CHUNK, metavar="N",
@@ -109,7 +113,7 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
                           object_mass=args.mass, friction=tuple(args.friction),
                           root_offset=tuple(args.root_offset),
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
-                          batch_size=args.batch_size)
+                          all_directions=not args.first_failure, batch_size=args.batch_size)
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))
         option = OPTIONS.get(field.group(1) if field else "", "")

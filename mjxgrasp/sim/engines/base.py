@@ -22,7 +22,8 @@ class Trace:
     start (W, 7): the object's pose at the reset. checks (W, D, C, 7): its pose at each check
     (after a stop: the pose it stopped at). diverged (W, D): a state MuJoCo reset or that
     failed metrics/thresholds.state_ok. approach_qpos (W, nq), approach_qvel (W, nv): the state
-    at the end of the approach (the squeeze). steps: physics steps taken in all.
+    at the end of the approach (the squeeze). steps: physics steps taken in all. ran (W, D):
+    the directions simulated (None: all; MuJoCo C may stop a grasp at its first failed one).
     """
 
     start: np.ndarray
@@ -31,6 +32,7 @@ class Trace:
     approach_qpos: np.ndarray
     approach_qvel: np.ndarray
     steps: int
+    ran: np.ndarray | None = None
 
 
 class Engine(Protocol):

@@ -55,9 +55,11 @@ def hold(m, d, s, w: int, k: int, body: int, sl: slice, ref, holds, out: np.ndar
 
 @dataclasses.dataclass
 class CEngine:
-    """threads: MuJoCo C threads (None: every CPU)."""
+    """threads: MuJoCo C threads (None: every CPU). all_directions: False stops a grasp at its
+    first failed direction, as the field's evaluator does (the rest are not run)."""
 
     threads: int | None = None
+    all_directions: bool = True
     name: str = "c"
 
     def check(self, scene) -> None:
@@ -71,6 +73,7 @@ class CEngine:
         ref = start + np.r_[s.ref_offset, 0, 0, 0, 0]
         checks = np.zeros((W, D, C, 7))
         diverged = np.zeros((W, D), bool)
+        ran = np.ones((W, D), bool)
         aq, av = np.zeros((W, m.nq)), np.zeros((W, m.nv))
         local = threading.local()
 
@@ -85,13 +88,18 @@ class CEngine:
                 mujoco.mj_copyData(e, m, d)
                 diverged[w, k] = hold(m, e, s, w, k, scene.obj_body, sl, ref[w], holds,
                                       checks[w, k])
+                if not self.all_directions and (diverged[w, k] or not holds(ref[w],
+                                                                           checks[w, k, -1])):
+                    ran[w, k + 1:] = False
+                    checks[w, k + 1:] = checks[w, k]
+                    break
 
         n = self.threads or os.cpu_count() or 1
         with concurrent.futures.ThreadPoolExecutor(n) as pool:
             list(pool.map(world, range(W)))
-        steps = W * s.approach_steps + int(np.sum(_steps_taken(checks, s)))
+        steps = W * s.approach_steps + int(np.sum(_steps_taken(checks, s) * ran))
         return Trace(start=start, checks=checks, diverged=diverged, approach_qpos=aq,
-                     approach_qvel=av, steps=steps)
+                     approach_qvel=av, steps=steps, ran=ran)
 
 
 def _steps_taken(checks: np.ndarray, s) -> np.ndarray:
