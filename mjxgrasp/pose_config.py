@@ -29,7 +29,8 @@ class PoseConfig:
     (gravity on, a floor; the hand lifts the object 0.1 m). impl: "c" (MuJoCo C on threads),
     "jax" (MJX), "warp" (MJX-Warp). seeds: worlds per grasp: seed 0 is the file's grasp, seeds
     1 .. seeds-1 move it by up to noise_pos m and noise_deg degrees and turn the force
-    directions (robustness rate). object_mass kg (the field's fixed 0.1). friction: (sliding,
+    directions (robustness rate). object_mass kg (the field's fixed 0.1), or object_density
+    kg/m^3 (then the mass follows the object's volume and scale). friction: (sliding,
     torsional) on every geom. max_penetration m: a start deeper fails unsimulated.
     max_translation m, max_rotation degrees: the hold's limits. root_offset (7,): the pose of
     the hand MJCF's root in the grasp files' root frame [x y z qw qx qy qz] (a URDF's root
@@ -45,6 +46,7 @@ class PoseConfig:
     noise_pos: float = 0.005
     noise_deg: float = 5.0
     object_mass: float = 0.1
+    object_density: float | None = None
     friction: tuple[float, float] = (0.6, 0.02)
     max_penetration: float = 0.01
     max_translation: float = 0.05
@@ -74,6 +76,8 @@ class PoseConfig:
         _finite("noise_pos", self.noise_pos, 0, 0.1)
         _finite("noise_deg", self.noise_deg, 0, 90)
         _finite("object_mass", self.object_mass, 0, 100, open_lo=True)
+        if self.object_density is not None:
+            _finite("object_density", self.object_density, 0, 1e5, open_lo=True)
         _finite("max_penetration", self.max_penetration, 0, 1)
         _finite("max_translation", self.max_translation, 0, 10, open_lo=True)
         _finite("max_rotation", self.max_rotation, 0, 360, open_lo=True)

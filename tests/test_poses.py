@@ -232,3 +232,11 @@ def test_stop_at_the_first_failed_direction(world):
     assert first.displacement[0].tolist() == full.displacement[0].tolist()  # held: all run
     assert np.isnan(first.displacement[1, 1:]).all() and not first.passed[1].any()
     assert first.info["steps"] < full.info["steps"]
+
+
+def test_object_mass_from_a_density(world):
+    s = floating.compile_scene(world["hand"], pieces.load_object(world["cube"]), 0.04,
+                               density=500.0)
+    assert s.mass == pytest.approx(500.0 * 0.04 ** 3, rel=1e-9)
+    with pytest.raises(ConfigError, match="object_density"):
+        mg.PoseConfig(object_density=0.0)

@@ -89,7 +89,8 @@ def scene_of(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.Po
     phys = floating.FcPhysics(friction=tuple(cfg.friction),
                               noslip_iterations=cfg.noslip_iterations)
     return floating.cached_scene(str(hand), str(path), float(scale), float(cfg.object_mass),
-                                 cfg.protocol, phys, tuple(cfg.drop_joints))
+                                 cfg.protocol, phys, tuple(cfg.drop_joints),
+                                 cfg.object_density)
 
 
 def groups(grasps: GraspSet) -> list[np.ndarray]:

@@ -131,9 +131,10 @@ def _attach_hand(spec: mujoco.MjSpec, child: mujoco.MjSpec, gravcomp: bool) -> N
 
 def build_spec(hand: str, obj: pieces_mod.ObjectPieces, scale: float, *, mass: float = 0.1,
                protocol: str = "fc", physics: FcPhysics = FcPhysics(),
-               drop_joints: tuple[str, ...] = ()) -> mujoco.MjSpec:
+               drop_joints: tuple[str, ...] = (), density: float | None = None) -> mujoco.MjSpec:
     """The MjSpec of the scene: hand MJCF `hand`, object `obj` at uniform `scale` with `mass`
-    kg (its density from pieces.object_density), the protocol's gravity and floor."""
+    kg (its density from pieces.object_density) or, given, `density` kg/m^3 (mass unused),
+    the protocol's gravity and floor."""
     if protocol not in ("fc", "lift"):
         raise SceneError(f"protocol must be 'fc' or 'lift', got {protocol!r}")
     spec = mujoco.MjSpec()
@@ -149,7 +150,8 @@ def build_spec(hand: str, obj: pieces_mod.ObjectPieces, scale: float, *, mass: f
     _attach_hand(spec, _hand_spec(hand, tuple(drop_joints)), gravcomp=protocol == "lift")
     body = spec.worldbody.add_body(name="object")
     body.add_freejoint(name="object")
-    density = pieces_mod.object_density(obj.info, scale, mass, pieces=obj)
+    if density is None:
+        density = pieces_mod.object_density(obj.info, scale, mass, pieces=obj)
     pieces_mod.add_pieces(body, spec, obj, scale, density)
     if protocol == "lift":
         floor = spec.worldbody.add_body(name="floor", mocap=True)
@@ -187,10 +189,10 @@ def _check_actuators(m: mujoco.MjModel, path: str) -> None:
 
 def compile_scene(hand: str, obj: pieces_mod.ObjectPieces, scale: float, *, mass: float = 0.1,
                   protocol: str = "fc", physics: FcPhysics = FcPhysics(),
-                  drop_joints: tuple[str, ...] = ()) -> PoseScene:
+                  drop_joints: tuple[str, ...] = (), density: float | None = None) -> PoseScene:
     """The PoseScene of hand MJCF `hand` holding object `obj` at `scale` (see build_spec)."""
     spec = build_spec(hand, obj, scale, mass=mass, protocol=protocol, physics=physics,
-                      drop_joints=drop_joints)
+                      drop_joints=drop_joints, density=density)
     try:
         m = spec.compile()
     except Exception as e:  # noqa: BLE001
@@ -235,7 +237,10 @@ def _under(m: mujoco.MjModel, b: int, root: int) -> bool:
 
 @functools.lru_cache(maxsize=64)
 def cached_scene(hand: str, obj_path: str, scale: float, mass: float, protocol: str,
-                 physics: FcPhysics, drop_joints: tuple[str, ...]) -> PoseScene:
-    """compile_scene, kept per (hand, object, scale, mass, protocol, physics, drop_joints)."""
+                 physics: FcPhysics, drop_joints: tuple[str, ...],
+                 density: float | None = None) -> PoseScene:
+    """compile_scene, kept per (hand, object, scale, mass or density, protocol, physics,
+    drop_joints)."""
     return compile_scene(hand, pieces_mod.load_object(obj_path), scale, mass=mass,
-                         protocol=protocol, physics=physics, drop_joints=drop_joints)
+                         protocol=protocol, physics=physics, drop_joints=drop_joints,
+                         density=density)

@@ -21,7 +21,8 @@ CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
 # PoseConfig field -> the option that sets it (error messages)
 OPTIONS = {"protocol": "--protocol", "impl": "--impl", "seeds": "--seeds",
            "object_mass": "--mass", "friction": "--friction", "root_offset": "--root-offset",
-           "drop_joints": "--drop-joints", "threads": "--threads", "batch_size": "--batch-size"}
+           "drop_joints": "--drop-joints", "threads": "--threads", "batch_size": "--batch-size",
+           "object_density": "--density"}
 
 
 def _positive_int(text: str) -> int:
@@ -78,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hand joints to remove (e.g. the shipped hands' wrist slides)")
     p.add_argument("--mass", type=float, default=PoseConfig.object_mass, metavar="KG",
                    help="object mass, kg (default 0.1)")
+    p.add_argument("--density", type=float, default=None, metavar="KG_M3",
+                   help="object density, kg/m^3, instead of a fixed --mass")
     p.add_argument("--friction", type=float, nargs=2, default=PoseConfig.friction,
                    metavar=("MU", "TORSIONAL"),
                    help="sliding and torsional friction (default 0.6 0.02)")
@@ -110,7 +113,8 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
     a value PoseConfig refuses."""
     try:
         return PoseConfig(protocol=args.protocol, impl=args.impl, seeds=args.seeds,
-                          object_mass=args.mass, friction=tuple(args.friction),
+                          object_mass=args.mass, object_density=args.density,
+                          friction=tuple(args.friction),
                           root_offset=tuple(args.root_offset),
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
                           all_directions=not args.first_failure, batch_size=args.batch_size)
