@@ -22,7 +22,7 @@ CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
 OPTIONS = {"protocol": "--protocol", "impl": "--impl", "seeds": "--seeds",
            "object_mass": "--mass", "friction": "--friction", "root_offset": "--root-offset",
            "drop_joints": "--drop-joints", "threads": "--threads", "batch_size": "--batch-size",
-           "object_density": "--density"}
+           "object_density": "--density", "noslip_iterations": "--noslip-iterations"}
 
 
 def _positive_int(text: str) -> int:
@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="--impl c: MuJoCo C threads (default: every CPU); results do not "
                         "depend on it")
+    p.add_argument("--noslip-iterations", type=int, default=PoseConfig.noslip_iterations,
+                   metavar="N", help="MuJoCo C's noslip iterations (default 2, the field's; 0 "
+                   "halves impl c's time: docs/poses.md says what it changes)")
     p.add_argument("--first-failure", action="store_true",
                    help="--impl c: stop a grasp at its first failed direction, as the field's "
                         "evaluator does (same verdicts, faster on failing grasps; the other "
@@ -117,7 +120,8 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
                           friction=tuple(args.friction),
                           root_offset=tuple(args.root_offset),
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
-                          all_directions=not args.first_failure, batch_size=args.batch_size)
+                          all_directions=not args.first_failure, batch_size=args.batch_size,
+                          noslip_iterations=args.noslip_iterations)
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))
         option = OPTIONS.get(field.group(1) if field else "", "")
