@@ -184,7 +184,8 @@ def format_pose_summary(summary: Mapping, max_objects: int = 10) -> str:
     """A short plain-text table of summary.json: per object (at most max_objects) and overall
     its grasps, success rate, 95% Wilson interval; then the most frequent failure causes."""
     def line(label, e):
-        return (f"{label[-40:]:<40} {e['n']:>6} {_pct(e['success_rate']):>8} "
+        name = label if len(label) <= 40 else label[:39] + "~"
+        return (f"{name:<40} {e['n']:>6} {_pct(e['success_rate']):>8} "
                 f"[{_pct(e['ci_low'])}, {_pct(e['ci_high'])}]")
 
     out = [f"{'object':<40} {'n':>6} {'success':>8} 95% interval"]
