@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pose_fixtures import GRIPPER, write_cube
 
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.evaluate import main
@@ -27,31 +28,6 @@ from mjxgrasp.study import poses as study_poses
 from mjxgrasp.viz import offscreen
 
 
-GRIPPER = """<mujoco model="gripper">
-  <compiler angle="radian" autolimits="true"/>
-  <worldbody>
-    <body name="palm">
-      <inertial pos="0 0 0" mass="0.5" diaginertia="1e-3 1e-3 1e-3"/>
-      <geom name="palm" type="box" size="0.06 0.02 0.01" pos="0 0 0.05"/>
-      <body name="left" pos="-0.05 0 0">
-        <joint name="left" type="slide" axis="1 0 0" range="0 0.05" damping="5"/>
-        <geom name="left" type="box" size="0.005 0.015 0.03" mass="0.05"/>
-      </body>
-      <body name="right" pos="0.05 0 0">
-        <joint name="right" type="slide" axis="-1 0 0" range="0 0.05" damping="5"/>
-        <geom name="right" type="box" size="0.005 0.015 0.03" mass="0.05"/>
-      </body>
-    </body>
-  </worldbody>
-  <actuator>
-    <position name="left" joint="left" kp="300" forcerange="-20 20"/>
-    <position name="right" joint="right" kp="300" forcerange="-20 20"/>
-  </actuator>
-</mujoco>
-"""
-CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
-FACES = ((1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2), (3, 4, 8), (3, 8, 7),
-         (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4))
 # file (under graspdata/) -> (object, scale, grasp kind, expected success, expected cause);
 # the files are read in sorted path order: block/, then cube/s04, cube/s05, two grasps each
 GRASPS = {
@@ -68,17 +44,6 @@ COLUMNS = ["source", "index", "obj_path", "obj_scale", "success", "cause",
            "robust_rate", "robust_low", "robust_high", "start_penetration",
            "start_self_penetration", "grasp_penetration", "grasp_distance", "links", "q1",
            "squeeze_links", "diverged", "derived"]
-
-
-def write_cube(path: Path) -> Path:
-    """A MeshProcess object folder: one convex piece, a unit cube (scaled by obj_scale)."""
-    (path / "urdf" / "meshes").mkdir(parents=True)
-    (path / "info").mkdir()
-    text = "".join(f"v {x} {y} {z}\n" for x, y, z in CORNERS)
-    text += "".join(f"f {a} {b} {c}\n" for a, b, c in FACES)
-    (path / "urdf" / "meshes" / "convex_piece_000.obj").write_text(text)
-    (path / "info" / "simplified.json").write_text('{"mass": 1.0, "density": 1.0, "scale": 1.0}')
-    return path
 
 
 def _poses(kind: str, scale: float):

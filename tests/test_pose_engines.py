@@ -25,6 +25,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pose_fixtures import GRIPPER, write_cube
 
 from mjxgrasp.errors import BackendError, ConfigError, SceneError
 from mjxgrasp.grasp import schedule
@@ -38,31 +39,6 @@ from mjxgrasp.sim.engines.c import CEngine
 
 pytestmark = pytest.mark.xdist_group("pose_mjx")
 
-GRIPPER = """<mujoco model="gripper">
-  <compiler angle="radian" autolimits="true"/>
-  <worldbody>
-    <body name="palm">
-      <inertial pos="0 0 0" mass="0.5" diaginertia="1e-3 1e-3 1e-3"/>
-      <geom name="palm" type="box" size="0.06 0.02 0.01" pos="0 0 0.05"/>
-      <body name="left" pos="-0.05 0 0">
-        <joint name="left" type="slide" axis="1 0 0" range="0 0.05" damping="5"/>
-        <geom name="left" type="box" size="0.005 0.015 0.03" mass="0.05"/>
-      </body>
-      <body name="right" pos="0.05 0 0">
-        <joint name="right" type="slide" axis="-1 0 0" range="0 0.05" damping="5"/>
-        <geom name="right" type="box" size="0.005 0.015 0.03" mass="0.05"/>
-      </body>
-    </body>
-  </worldbody>
-  <actuator>
-    <position name="left" joint="left" kp="300" forcerange="-20 20"/>
-    <position name="right" joint="right" kp="300" forcerange="-20 20"/>
-  </actuator>
-</mujoco>
-"""
-CUBE = "".join(f"v {x} {y} {z}\n" for x in (-.5, .5) for y in (-.5, .5) for z in (-.5, .5)) + (
-    "f 1 2 4\nf 1 4 3\nf 5 7 8\nf 5 8 6\nf 1 5 6\nf 1 6 2\n"
-    "f 3 4 8\nf 3 8 7\nf 1 3 7\nf 1 7 5\nf 2 6 8\nf 2 8 4\n")
 ROWS = ("held", "away", "penetrating")
 SCALES = (0.04, 0.05)  # the cube's edge, m
 PAD = 0.045  # a finger's joint value at which its pad reaches x = 0 (its inner face: q - PAD)
@@ -79,12 +55,7 @@ def holds(ref, pose) -> bool:
 def files(tmp_path_factory):
     root = tmp_path_factory.mktemp("pose_engines")
     (root / "gripper.xml").write_text(GRIPPER)
-    cube = root / "cube"
-    (cube / "info").mkdir(parents=True)
-    (cube / "info" / "simplified.json").write_text('{"mass": 1.0, "density": 1.0, "scale": 1.0}')
-    (cube / "urdf" / "meshes").mkdir(parents=True)
-    (cube / "urdf" / "meshes" / "convex_piece_000.obj").write_text(CUBE)
-    return str(root / "gripper.xml"), str(cube)
+    return str(root / "gripper.xml"), str(write_cube(root / "cube"))
 
 
 def make_scene(files, scale: float, **kw) -> floating.PoseScene:
