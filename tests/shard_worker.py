@@ -31,7 +31,8 @@ def plan_rows(b: int) -> dict:
     """plans._plan of batch(b)'s sizes, padded and placed as evaluate_grasp does, flattened
     to named arrays of the b real rows."""
     from mjxgrasp.batch import plans
-    from mjxgrasp.batch.sharding import local_mesh, mesh_size, pad_index
+    from mjxgrasp.batch.sharding import local_mesh, mesh_size
+    from mjxgrasp.batching import pad_index
     from mjxgrasp.batching import bucket_size
 
     sizes, _ = batch(b)

@@ -133,7 +133,8 @@ def test_torsional_and_rolling_friction_reach_both_engines(scene):
     with the sliding friction."""
     import jax.numpy as jnp
 
-    from mjxgrasp.sim.world import contact_friction, friction_geoms, with_friction
+    from mjxgrasp.model.c_model import friction_geoms
+    from mjxgrasp.sim.world import contact_friction, with_friction
 
     hand = friction_geoms(scene)
     for cfg in (mg.GraspConfig(friction=0.6), mg.GraspConfig(friction=0.6, torsional_friction=0.005,

@@ -12,9 +12,9 @@ import pytest
 from mjxgrasp.report.columns import finger_array, finger_axis_array, flatten_result
 from mjxgrasp.model.dexhand import FINGERS
 from mjxgrasp.report.tables import PAPER_TABLE1
-from mjxgrasp.report.results import (
-    ResultsWriter, format_summary, read_results, read_trajectories, summarize, write_json, write_table1,
-)
+from mjxgrasp.atomic import write_json
+from mjxgrasp.report.results import ResultsWriter, read_results, read_trajectories
+from mjxgrasp.report.tables import format_summary, summarize, write_table1
 
 T = 12  # trajectory steps
 

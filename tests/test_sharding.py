@@ -33,7 +33,7 @@ from mjxgrasp.constants import CRACKER_BOX_SIZE
 from mjxgrasp.batch.evaluate import bucket_size
 from mjxgrasp.report.results import part_dir, read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.batch.sharding import pad_index
+from mjxgrasp.batching import pad_index
 from mjxgrasp.study import run as study
 
 from mjxgrasp import sweep

@@ -19,7 +19,6 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from mjxgrasp.batching import pad_index, round_up  # noqa: F401 (this module's names for them)
 
 DATA_AXIS = "data"
 

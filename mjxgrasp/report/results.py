@@ -15,7 +15,7 @@ interrupted and resumed gives the same results.csv as one uninterrupted run, and
 over several processes (each writing its part) gives the same results.csv once merged
 (merge_results).
 
-summarize / write_table1 / format_summary live in mjxgrasp.report.tables and are re-exported here.
+(summarize / write_table1 / format_summary live in mjxgrasp.report.tables.)
 """
 
 from __future__ import annotations
@@ -30,12 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.atomic import atomic_write, to_jsonable, write_json  # noqa: F401
+from mjxgrasp.atomic import atomic_write, to_jsonable, write_json
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.report.columns import (KEY_COLUMNS, fingers_of, flatten_result, format_column,
                                      parse_column)
 from mjxgrasp.report.stats import round_sizes
-from mjxgrasp.report.tables import format_summary, summarize, write_table1  # noqa: F401 (re-export)
 
 _CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.csv$")
 _PART_RE = re.compile(r"^process_(\d+)$")

@@ -33,21 +33,11 @@ from mjxgrasp.grasp.plan import plan_and_solve
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.quality import ferrari_canny
-from mjxgrasp.metrics.thresholds import (  # noqa: F401 (MAX_SPEED, lift_passed: their old names)
-    MAX_SPEED,
-    lift_passed,
-    perturbation_passed,
-    state_ok,
-)
+from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed, state_ok
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 from mjxgrasp.sim.contacts import HandContacts, finger_touching, hand_contacts
 from mjxgrasp.sim import force_sequential as fst
-from mjxgrasp.sim.phases import (  # noqa: F401 (CLOSE_FRACTION: read here by its users)
-    CLOSE_FRACTION,
-    Timeline,
-    controls,
-    perturbation,
-)
+from mjxgrasp.sim.phases import Timeline, controls, perturbation
 from mjxgrasp.sim.stepper import JaxStepper, WarpStepper
 from mjxgrasp.sim.state import START_FIELDS
 from mjxgrasp.sim.warp_backend import WarpSim

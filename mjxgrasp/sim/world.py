@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.c_model import friction_geoms  # noqa: F401 (this module's name for it too)
+from mjxgrasp.model.c_model import friction_geoms
 from mjxgrasp.model.physics import physics_mj_model
 from mjxgrasp.model.scene import Scene, batch_models, mjx_model_of
 from mjxgrasp.sim.warp_backend import WarpSim, capacity, warp_model

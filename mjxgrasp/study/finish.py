@@ -36,7 +36,8 @@ def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     table1.md, figures/ (with the phase pictures if render; the engine check if engine_check)
     and, last, summary.json; return the summary."""
     from mjxgrasp.report.plots import make_all
-    from mjxgrasp.report.results import merge_results, read_results, write_json
+    from mjxgrasp.atomic import write_json
+    from mjxgrasp.report.results import merge_results, read_results
     from mjxgrasp.report.tables import summarize, write_table1
 
     merge_results(out)
