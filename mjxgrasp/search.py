@@ -25,15 +25,20 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.study.cli import (_arg, _int_at_least, _positive_float, _size_arg, build_parser,
-                                resolve)
+from mjxgrasp.model.options import (
+    add_engine_options,
+    add_output_options,
+    add_physics_options,
+    add_scene_options,
+    arg,
+    int_at_least,
+    positive_float,
+    size_arg,
+)
+from mjxgrasp.study.cli import resolve
 
 STATE, JSON = "state.pkl", "search.json"
 STRIPS, CONVERGENCE = "phases_default_vs_best.png", "convergence.png"
-# the sweep's options a search takes, as the sweep defines them
-SWEEP_OPTIONS = ("--hand", "--object", "--scale", "--strategy", "--impl", "--c-threads",
-                 "--c-processes", "--physics", "--protocol", "--friction", "--torsional-friction",
-                 "--rolling-friction", "--mujoco-friction", "--mass", "--force-test")
 
 
 class _Stop(Exception):
@@ -46,14 +51,14 @@ def build_search_parser() -> argparse.ArgumentParser:
         description="CMA-ES over the grasp's free numbers (mjxgrasp.grasp.params), each "
                     "generation population x seeds rollouts in one batched call, then the best "
                     "and the default grasp judged on held-out seeds.")
-    sweep = build_parser()
-    for action in sweep._actions:  # the sweep's definitions (types, checks, help), not copies
-        if set(action.option_strings) & set(SWEEP_OPTIONS):
-            p._add_action(action)
-    p.add_argument("--size", type=_arg(_size_arg, "size spec"), metavar="SIZE",
+    # the sweep's own options (mjxgrasp.model.options), less its sizes, seeds and batches
+    add_scene_options(p)
+    add_physics_options(p)
+    add_engine_options(p)
+    p.add_argument("--size", type=arg(size_arg, "size spec"), metavar="SIZE",
                    help="the one object size searched: X,Y,Z m, 'cracker', or a round shape's "
                         "r=R,h=H (default: the cracker box, a shape's shipped size)")
-    pos = _arg(_int_at_least(1), "count")
+    pos = arg(int_at_least(1), "count")
     p.add_argument("--budget", type=pos, default=2048, metavar="N",
                    help="rollouts the search spends, held-out ones not counted (default 2048)")
     p.add_argument("--population", type=pos, default=8, metavar="N",
@@ -63,16 +68,14 @@ def build_search_parser() -> argparse.ArgumentParser:
                         "generation (default 8)")
     p.add_argument("--holdout", type=pos, default=64, metavar="N",
                    help="held-out seeds judging the best and the default grasp (default 64)")
-    p.add_argument("--sigma", type=_arg(_positive_float, "sigma"), default=0.25,
+    p.add_argument("--sigma", type=arg(positive_float, "sigma"), default=0.25,
                    help="CMA-ES's first step, in units of each parameter's range (default 0.25)")
-    p.add_argument("--search-seed", type=_arg(_int_at_least(0), "seed"), default=0,
+    p.add_argument("--search-seed", type=arg(int_at_least(0), "seed"), default=0,
                    help="the optimizer's random seed (default 0)")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="results folder (default results/search-<timestamp>)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the search in --out DIR from its last finished generation")
-    p.add_argument("--no-render", action="store_true", help="no phase strips")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_output_options(
+        p, out_help="results folder (default results/search-<timestamp>)",
+        resume_help="continue the search in --out DIR from its last finished generation",
+        render_help="no phase strips")
     p.add_argument("--max-generations", type=pos, help=argparse.SUPPRESS)
     return p
 

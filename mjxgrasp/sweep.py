@@ -241,7 +241,7 @@ def crosscheck_pairs(sizes, seeds, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _crosscheck(study: dict, summary: dict, out: Path, n: int) -> dict:
     """Replay n rollouts of the study in MuJoCo C; add the agreement to summary.json."""
     from mjxgrasp.replay.crosscheck import crosscheck
-    from mjxgrasp.report.results import write_json
+    from mjxgrasp.atomic import write_json
 
     sizes, seeds = crosscheck_pairs(study["sizes"], study["seeds"], n)
     cc = crosscheck(study_scene(study), sizes, seeds, study["cfg"]).summary()

@@ -144,3 +144,62 @@ def test_the_internals_check_sees_a_private_field(tmp_path):
     src.write_text("x = d._impl.contact__geom  # _impl in a comment is fine\n"
                    "s = '_src'\nfrom jax._src import distributed\n")
     assert _private_uses(src) == [(1, "_impl"), (1, "contact__geom"), (3, "_src")]
+
+
+# The command lines share options through mjxgrasp.model.options (one function per group), never
+# by copying another parser's actions through argparse's private API
+ARGPARSE_PRIVATE = {"_actions", "_add_action", "_remove_action", "_option_string_actions",
+                    "_action_groups", "_mutually_exclusive_groups", "_get_optional_actions",
+                    "_get_positional_actions", "_registries", "_defaults"}
+SHARED_OPTIONS = {"--hand", "--strategy", "--object", "--scale", "--protocol", "--physics",
+                  "--friction", "--torsional-friction", "--rolling-friction", "--mujoco-friction",
+                  "--mass", "--force-test", "--impl", "--c-threads", "--c-processes",
+                  "--batch-size", "--x64", "--out", "--resume", "--no-render", "--no-progress"}
+OPTIONS_HOME = {"mjxgrasp.model.options", "mjxgrasp.model.hands"}  # hands: --hand, --strategy
+# the evaluate CLI's --hand (an MJCF), --impl, --protocol, --mass, --friction and --batch-size
+# are PoseConfig's, other options under the same names; the hand table's --out is its file
+OWN_MEANING = {"mjxgrasp.study.poses_cli": {"--hand", "--impl", "--protocol", "--mass",
+                                            "--friction", "--batch-size"},
+               "mjxgrasp.hand": {"--out"}}
+
+
+def _argparse_private(path: pathlib.Path) -> list[tuple[int, str]]:
+    toks = tokenize.generate_tokens(io.StringIO(path.read_text()).readline)
+    return [(t.start[0], t.string) for t in toks
+            if t.type == tokenize.NAME and t.string in ARGPARSE_PRIVATE]
+
+
+def _options_defined(path: pathlib.Path) -> set[str]:
+    """The option strings given as literals to add_argument calls."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "add_argument"):
+            out |= {a.value for a in node.args if isinstance(a, ast.Constant)
+                    and isinstance(a.value, str) and a.value.startswith("--")}
+    return out
+
+
+def test_no_argparse_internals():
+    bad = [f"{n}:{line}: {word}" for n, p in MODULES.items() for line, word in _argparse_private(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_shared_options_are_defined_once():
+    bad = {n: sorted(d) for n, p in MODULES.items() if n not in OPTIONS_HOME
+           if (d := (_options_defined(p) & SHARED_OPTIONS) - OWN_MEANING.get(n, set()))}
+    assert not bad, bad
+    homes = {}
+    for n in OPTIONS_HOME:
+        for opt in _options_defined(MODULES[n]):
+            homes.setdefault(opt, []).append(n)
+    assert {o: h for o, h in homes.items() if len(h) > 1} == {}
+    assert SHARED_OPTIONS <= set(homes)
+
+
+def test_the_options_check_sees_a_copy(tmp_path):
+    src = tmp_path / "m.py"
+    src.write_text("for a in sweep._actions:\n    p._add_action(a)  # _actions\n"
+                   "p.add_argument('--impl', choices=IMPLS)\ng.add_argument('x', '--seeds')\n")
+    assert _argparse_private(src) == [(1, "_actions"), (2, "_add_action")]
+    assert _options_defined(src) == {"--impl", "--seeds"}

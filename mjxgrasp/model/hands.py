@@ -52,14 +52,22 @@ def _hand_type(text: str) -> str:
 
 
 def add_hand_arguments(parser) -> None:
-    """--hand and --strategy on an argparse parser (the render and crosscheck commands);
-    hand_config(args, ...) then gives the config to run."""
+    """--hand and --strategy on an argparse parser, their one definition (every command's
+    scene options: mjxgrasp.model.options.add_scene_options); hand_config(args, ...) or
+    options.config_from_args(args, ...) then gives the config to run."""
     parser.add_argument("--hand", default="dexhand", type=_hand_type,
                         metavar="{" + ",".join(HANDS) + ",PATH}",
-                        help="the hand (mjxgrasp.model.hands; default dexhand), or a hand "
-                             "MJCF / table file (docs/hands.md)")
+                        help="the hand (mjxgrasp.model.hands: dexhand, the default, the paper's "
+                             "five-finger DexHand v2 layout; fourfinger, a thumb and three "
+                             "fingers in the Allegro / LEAP layout, opposition grasp only; or "
+                             "your own hand's MJCF or table JSON, from python -m mjxgrasp.hand "
+                             "table: docs/hands.md)")
     parser.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
-                        help="grasp strategy (default: thumb_over, or the hand's only one)")
+                        help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
+                             "over the top) or opposition (the hand tilted over the box, thumb "
+                             "against the fingers at one height: force closure). Default: "
+                             "thumb_over (the sweep: its preset's, opposition for --preset "
+                             "shapes) where the hand has it, else the hand's only one")
 
 
 def hand_strategy(args) -> str:

@@ -26,13 +26,19 @@ import mujoco.rollout
 import numpy as np
 
 from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
-from mjxgrasp.config import IMPLS, GraspConfig
+from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
-from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed, states_ok
 from mjxgrasp.model.c_model import c_model  # noqa: F401 (its home before model/)
+from mjxgrasp.model.options import (
+    add_engine_options,
+    add_output_options,
+    add_physics_options,
+    add_scene_options,
+    config_from_args,
+)
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
 from mjxgrasp.sim.rollout import Timeline
@@ -283,17 +289,13 @@ def main(argv=None) -> int:
     p.add_argument("--sizes", nargs="+", default=["0.06,0.158,0.21"],
                    help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
     p.add_argument("--seeds", type=int, default=8, help="seeds per size (0..N-1)")
-    p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
-    add_hand_arguments(p)
-    p.add_argument("--friction", type=float, default=GraspConfig.friction)
-    p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
-    p.add_argument("--x64", action="store_true",
-                   help="MJX in float64 (jax_enable_x64, process-wide), the precision in which "
-                        "its verdicts are MuJoCo C's (docs/engine_agreement.md)")
-    p.add_argument("--out", help="write the summary as JSON here")
-    p.add_argument("--impl", choices=IMPLS, default="auto",
-                   help="the recorded engine: MJX ('jax', 'warp', 'auto') or MuJoCo C's "
-                        "closed loop ('c'); the replay is MuJoCo C's open loop either way")
+    add_output_options(p, out_help="write the summary as JSON here", out_type=str,
+                       out_metavar="FILE", progress=False)
+    add_scene_options(p, objects=False)
+    add_physics_options(p, protocol_default="lift")
+    add_engine_options(p, impl_note="the recorded engine: MJX ('jax', 'warp', 'auto') or "
+                       "MuJoCo C's closed loop ('c'); the replay is MuJoCo C's open loop either "
+                       "way", x64=True)
     a = p.parse_args(argv)
     if a.x64:
         import jax  # noqa: PLC0415
@@ -303,8 +305,7 @@ def main(argv=None) -> int:
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
     try:
-        cfg = hand_config(a, protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                          impl=a.impl)
+        cfg = config_from_args(a)
     except ValueError as e:
         p.error(str(e))
     r = crosscheck(load_scene(hand=a.hand), size, seeds, cfg)

@@ -9,14 +9,23 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
-from mjxgrasp.model.hands import HANDS, hand_arg, hand_of, judged_config
-from mjxgrasp.model.objects import MESHES, NOMINAL, SHAPES, mesh_source
+from mjxgrasp.model.hands import hand_of
+from mjxgrasp.model.objects import NOMINAL, SHAPES
+from mjxgrasp.model.options import (
+    add_engine_options,
+    add_output_options,
+    add_physics_options,
+    add_scene_options,
+    arg,
+    config_from_args,
+    nonneg_int,
+    positive_int,
+    seed_start,
+    size_arg,
+)
 from mjxgrasp.model.sizespec import (
-    parse_float,
     parse_shape_sizes,
-    parse_size_token,
     parse_sizes,
     unique_rows,
 )
@@ -52,59 +61,6 @@ PRESETS = {
               "one study per object in DIR/<object> and DIR/shapes.json, shapes.md; the "
               "cylinder needs MuJoCo Warp (warp-lang). For a GPU (one compile per object)"),
 }
-
-
-def _arg(parse, name: str):
-    """argparse type= wrapper: turns ValueError into an argparse error for that option."""
-    def f(text):
-        try:
-            return parse(text)
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-    f.__name__ = name
-    return f
-
-
-def _int_at_least(lo: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise ValueError(f"{text!r} is not an integer") from None
-        if v < lo:
-            raise ValueError(f"must be >= {lo}, got {v}")
-        return v
-    return parse
-
-
-_positive_int = _int_at_least(1)
-
-
-_nonneg_int = _int_at_least(0)
-
-
-def _seed_start(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise ValueError(f"{text!r} is not an integer") from None
-    if not 0 <= v < 2**31:
-        raise ValueError(f"must be in [0, 2**31), got {v}")
-    return v
-
-
-def _nonneg_float(text: str) -> float:
-    v = parse_float(text, "value")
-    if v < 0:
-        raise ValueError(f"must be >= 0, got {v:g}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    v = parse_float(text, "value")
-    if v <= 0:
-        raise ValueError(f"must be > 0, got {v:g}")
-    return v
 
 
 # ----------------------------------------------------------------------------- command line
@@ -150,85 +106,27 @@ def build_parser() -> argparse.ArgumentParser:
             "again with --out DIR --resume to run only the missing (size, seed) pairs.", 78))
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
-    p.add_argument("--hand", type=_arg(hand_arg, "hand"), default="dexhand",
-                   metavar="{" + ",".join(HANDS) + ",PATH}",
-                   help="the hand (mjxgrasp.model.hands: dexhand, the default, the paper's "
-                        "five-finger DexHand v2 layout; fourfinger, a thumb and three fingers "
-                        "in the Allegro / LEAP layout, opposition grasp only; or your own "
-                        "hand's MJCF or table JSON, from python -m mjxgrasp.hand table: "
-                        "docs/hands.md)")
-    p.add_argument("--object", type=_arg(_object_arg, "object"), default="box",
-                   metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
-                   help="the object (mjxgrasp.model.objects; default box): for a cylinder or capsule "
-                        "give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values as in "
-                        "grid specs: V, V1/V2, START:STOP:N; default: its shipped size); a "
-                        "shipped convex mesh or a .obj/.stl/.msh file has one size, set by "
-                        "--scale")
-    p.add_argument("--scale", type=_arg(_positive_float, "scale"), default=1.0, metavar="S",
-                   help="uniform scale of a mesh --object (default 1)")
-    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=_arg(_size_arg, "size spec"),
+    add_scene_options(p)
+    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=arg(size_arg, "size spec"),
                    help=HELP_SIZES)
-    p.add_argument("--seeds", type=_arg(_positive_int, "count"), metavar="N",
+    p.add_argument("--seeds", type=arg(positive_int, "count"), metavar="N",
                    help="rollouts per object size; seeds FIRST..FIRST+N-1 (default: the preset's)")
-    p.add_argument("--first-seed", type=_arg(_seed_start, "seed"), default=0, metavar="FIRST",
+    p.add_argument("--first-seed", type=arg(seed_start, "seed"), default=0, metavar="FIRST",
                    help="first seed (default 0); a seed fixes every random draw of a rollout")
-    p.add_argument("--protocol", choices=PROTOCOLS,
-                   help="success verdict: 'lift' (object lifted off the table and held through "
-                        "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
-                        "object on the table) (default: the preset's)")
-    p.add_argument("--impl", choices=IMPLS, default="auto",
-                   help="physics backend: 'jax' (MJX-JAX, CPU or GPU), 'warp' (MuJoCo Warp: "
-                        "NVIDIA GPU, or small CPU batches; needs warp-lang), 'c' (MuJoCo C on "
-                        "every CPU thread, the closed-loop rollout: the fast choice without a "
-                        "GPU) or 'auto': warp on a GPU where warp-lang is installed, else jax "
-                        "(default auto; summary.json's config says which ran)")
-    p.add_argument("--c-threads", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
-                   help="--impl c: threads stepping worlds in MuJoCo C (default 0: every CPU); "
-                        "results do not depend on it")
-    p.add_argument("--c-processes", action="store_true",
-                   help="--impl c: step worlds in worker processes instead of threads (each its "
-                        "own GIL: faster on many cores; a few seconds to start them, once); "
-                        "results do not depend on it")
-    p.add_argument("--physics", choices=PHYSICS, default="paper",
-                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
-                        "'fast' (looser solver tolerance, same contact model), 'cold' (the "
-                        "solver's warm start off) or 'point' (point contacts, pyramidal cones, "
-                        "no palm collisions; the opposition grasp only) (default paper)")
-    p.add_argument("--batch-size", type=_arg(_positive_int, "count"), metavar="B",
-                   help="worlds simulated per call; the study is split into batches of B (the last "
-                        "one padded) and each finished batch is saved at once. Bigger is faster "
-                        "on a GPU; memory grows with B (default: the preset's)")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="results folder (default: results/<timestamp>); it must not hold result "
-                        "chunks already unless --resume")
-    p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted study in --out DIR: run only the (size, seed) "
-                        "pairs not saved yet; the study's settings must be the same")
-    p.add_argument("--friction", type=_arg(_nonneg_float, "friction"), metavar="MU",
-                   help="sliding friction of hand and object geoms (default 1.0, the paper's)")
-    p.add_argument("--torsional-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
-                   help="torsional (spinning) friction of hand and object, m (default: the "
-                        "paper's 0.1 scaled with --friction)")
-    p.add_argument("--rolling-friction", type=_arg(_nonneg_float, "friction"), metavar="M",
-                   help="rolling friction of hand and object, m (default: the paper's 0.1 "
-                        "scaled with --friction)")
-    p.add_argument("--mujoco-friction", action="store_true",
-                   help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
-                        "torsional 0.005, rolling 0.0001 (other friction flags override)")
-    p.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
-                   help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
-                        "over the top, the default but for --preset shapes) or opposition (the hand tilted over the "
-                        "box, thumb against the fingers at one height: force closure)")
-    p.add_argument("--mass", type=_arg(_positive_float, "mass"), metavar="KG",
-                   help="object mass in kg, the same for every size (default 0.411, the cracker box)")
+    add_physics_options(p)
+    add_engine_options(p, impl_note="summary.json's config says which ran", batch_size=True,
+                       x64=True)
+    add_output_options(
+        p, out_help="results folder (default: results/<timestamp>); it must not hold result "
+                    "chunks already unless --resume",
+        resume_help="continue an interrupted study in --out DIR: run only the (size, seed) "
+                    "pairs not saved yet; the study's settings must be the same",
+        render_help="no phase pictures (figures/phases_*.png: one successful and one failed "
+                    "rollout per size, replayed in MuJoCo C and rendered headless)")
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
                    help="record fingertip trajectories (trajectories.npz, figures/trajectories.png; "
                         "~14 kB per rollout). Default: on for quick and paper, off for robustness")
-    p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=True,
-                   help="after the protocol, ramp a force along +-x, +-y, +-z until the object "
-                        "slips (force_margin_* columns, wrench_test_passed); --no-force-test "
-                        "skips it (about half the simulation time)")
-    p.add_argument("--crosscheck", type=_arg(_nonneg_int, "count"), default=0, metavar="N",
+    p.add_argument("--crosscheck", type=arg(nonneg_int, "count"), default=0, metavar="N",
                    help="after the study, replay N of its rollouts (spread over the sizes) in "
                         "MuJoCo C and report the verdict agreement (crosscheck.json and "
                         "summary.json 'crosscheck'; default 0)")
@@ -242,17 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
         "say so; --out is then required.", 78))
     g.add_argument("--coordinator", metavar="HOST:PORT",
                    help="address of process 0, which the others connect to (a free port there)")
-    g.add_argument("--num-processes", type=_arg(_positive_int, "count"), metavar="N",
+    g.add_argument("--num-processes", type=arg(positive_int, "count"), metavar="N",
                    help="number of processes in the study")
-    g.add_argument("--process-id", type=_arg(_seed_start, "index"), metavar="K",
+    g.add_argument("--process-id", type=arg(seed_start, "index"), metavar="K",
                    help="this process's index, 0..N-1")
     g.add_argument("--merge", type=Path, metavar="DIR",
                    help="only merge the saved parts of the study in DIR into its results "
                         "(results.csv, summary.json, table1.md, figures/); runs nothing")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--no-render", action="store_true",
-                   help="no phase pictures (figures/phases_*.png: one successful and one failed "
-                        "rollout per size, replayed in MuJoCo C and rendered headless)")
     p.add_argument("--engine-check", action=argparse.BooleanOptionalAction, default=None,
                    help="replay a sample of the study in MuJoCo C (the phase pictures' rollouts, "
                         "one success and one failure per size, and the most fragile others, up "
@@ -260,28 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "('engine_check'). Default: on when the pictures are, whose recording "
                         "and replay it shares (a few seconds); --engine-check with --no-render "
                         "records its own (a compile: minutes on a CPU)")
-    p.add_argument("--x64", action="store_true",
-                   help="MJX in float64 (jax_enable_x64, process-wide): the precision in which MJX "
-                        "and MuJoCo C give the same verdicts on marginal grips "
-                        "(docs/engine_agreement.md); a CPU reference, slower, and its own "
-                        "compile. summary.json's study says 'precision'")
-    p.add_argument("--max-chunks", type=_arg(_positive_int, "count"), help=argparse.SUPPRESS)
+    p.add_argument("--max-chunks", type=arg(positive_int, "count"), help=argparse.SUPPRESS)
     return p
-
-
-def _size_arg(text: str):
-    """A --sizes token: a shape parameter spec (NAME=VALUES,..., parsed once --object is
-    known) is kept as text, anything else parsed now (parse_size_token)."""
-    if "=" in text and not text.strip().startswith("grid:"):
-        return text
-    return parse_size_token(text)
-
-
-def _object_arg(text: str) -> str:
-    """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
-    if text not in SHAPES:
-        mesh_source(text)
-    return text
 
 
 def resolve_all(args: argparse.Namespace) -> list[dict]:
@@ -298,7 +172,7 @@ def resolve_all(args: argparse.Namespace) -> list[dict]:
     for kind, spec in preset["objects"].items():
         one = argparse.Namespace(**{**vars(args), "object": kind, "out": root / kind,
                                     "sizes": None if spec is None else
-                                    [_size_arg(t) for t in spec.split()]})
+                                    [size_arg(t) for t in spec.split()]})
         studies.append(resolve(one) | {"root": root})
     return studies
 
@@ -327,26 +201,10 @@ def resolve(args: argparse.Namespace) -> dict:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
     seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
     hand = hand_of(getattr(args, "hand", "dexhand"))
-    strategy = args.strategy or preset.get("strategy", "thumb_over")
-    if args.strategy is None and strategy not in hand.strategies:
-        strategy = hand.default_strategy  # the hand's own grasp (fourfinger: opposition)
-    # one construction: a physics profile may hold only with some strategies (point)
-    cfg = GraspConfig(
-        protocol=args.protocol or preset["protocol"], impl=args.impl, physics=args.physics,
-        record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory,
-        force_test=args.force_test, grasp_strategy=strategy, c_threads=args.c_threads,
-        c_processes=args.c_processes)
-    if args.mujoco_friction:
-        cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
-    if args.friction is not None:
-        cfg = cfg.replace(friction=args.friction)
-    if args.torsional_friction is not None:
-        cfg = cfg.replace(torsional_friction=args.torsional_friction)
-    if args.rolling_friction is not None:
-        cfg = cfg.replace(rolling_friction=args.rolling_friction)
-    if args.mass is not None:
-        cfg = cfg.replace(object_mass=args.mass)
-    cfg = judged_config(cfg, hand)  # a hand of fewer fingers than the check's contacts
+    cfg = config_from_args(
+        args, strategy=preset.get("strategy", "thumb_over"),
+        protocol=args.protocol or preset["protocol"],
+        record_trajectory=preset["trajectory"] if args.trajectory is None else args.trajectory)
     return dict(sizes=sizes, seeds=seeds, cfg=cfg,
                 batch_size=args.batch_size or preset["batch_size"],
                 out=args.out if args.out is not None else default_out_dir(), object=kind,

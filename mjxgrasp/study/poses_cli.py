@@ -14,6 +14,7 @@ from pathlib import Path
 
 from mjxgrasp.errors import ConfigError
 from mjxgrasp.grasp.files import FORMATS
+from mjxgrasp.model.options import add_output_options
 from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
 
 PROG = "python -m mjxgrasp.evaluate"
@@ -98,13 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--impl jax/warp: worlds per MJX call (default 256)")
     p.add_argument("--chunk-size", type=_positive_int, default=CHUNK, metavar="N",
                    help="grasps per saved chunk, one object and scale each (default 256)")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="results folder (default: results/evaluate-<timestamp>); it must not "
-                        "hold results already unless --resume")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --out DIR: evaluate only the grasps (by source "
-                        "file and index) missing from its results.csv; the settings must match")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_output_options(
+        p, out_help="results folder (default: results/evaluate-<timestamp>); it must not "
+                    "hold results already unless --resume",
+        resume_help="continue the run in --out DIR: evaluate only the grasps (by source "
+                    "file and index) missing from its results.csv; the settings must match")
     p.add_argument("--no-figures", action="store_true",
                    help="no figures/ (plots and the phase strips, which replay two grasps in "
                         "MuJoCo C and render them headless)")

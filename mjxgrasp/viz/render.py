@@ -26,10 +26,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjxgrasp.config import IMPLS, GraspConfig
+from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
-from mjxgrasp.model.hands import add_hand_arguments, hand_config
 from mjxgrasp.metrics.failures import cause_names, cause_text
+from mjxgrasp.model.options import (
+    add_engine_options,
+    add_output_options,
+    add_physics_options,
+    add_scene_options,
+    config_from_args,
+)
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.replay.crosscheck import c_contacts, c_verdicts, replay_states
@@ -320,25 +326,23 @@ def main(argv=None) -> int:
     p.add_argument("--size", nargs="+", default=["0.06,0.158,0.21"], metavar="X,Y,Z",
                    help="object sizes in m (or grid specs, as for the sweep); each gets every seed")
     p.add_argument("--seed", default="0", help="seeds, comma separated (default 0)")
-    p.add_argument("--out", type=Path, default=Path("."), help="output folder (default .)")
-    p.add_argument("--protocol", default="lift", choices=["lift", "paper"])
-    add_hand_arguments(p)
-    p.add_argument("--friction", type=float, default=GraspConfig.friction)
-    p.add_argument("--mass", type=float, default=GraspConfig.object_mass)
+    add_output_options(p, out_help="output folder (default .)", out_default=Path("."),
+                       progress=False)
     p.add_argument("--gif", action="store_true", help="also write an animated GIF per rollout")
     p.add_argument("--contacts", action="store_true",
                    help="draw hand-object contact points and normals (into the object)")
     p.add_argument("--width", type=int, default=320, help="panel width, px (default 320)")
     p.add_argument("--height", type=int, default=240, help="panel height, px (default 240)")
-    p.add_argument("--impl", choices=IMPLS, default="auto",
-                   help="the recorded engine: MJX ('jax', 'warp', 'auto') or MuJoCo C's "
-                        "closed loop ('c'); the replay is MuJoCo C's open loop either way")
+    add_scene_options(p, objects=False)
+    add_physics_options(p, protocol_default="lift")
+    add_engine_options(p, impl_note="the recorded engine: MJX ('jax', 'warp', 'auto') or "
+                       "MuJoCo C's closed loop ('c'); the replay is MuJoCo C's open loop either "
+                       "way")
     a = p.parse_args(argv)
     try:
         sizes = parse_sizes(a.size)
         seeds = [int(s) for s in a.seed.split(",")]
-        cfg = hand_config(a, protocol=a.protocol, friction=a.friction, object_mass=a.mass,
-                          impl=a.impl)
+        cfg = config_from_args(a)
     except ValueError as e:
         p.error(str(e))
     enable_compilation_cache()  # the sweep's: a second run skips the minutes-long compile

@@ -1,0 +1,224 @@
+"""The options the command lines share, each defined once: one function per group adds the
+group to an argparse parser (add_scene_options, add_physics_options, add_engine_options,
+add_output_options), and config_from_args builds the GraspConfig of parsed options under the
+same judging rules for every command (the hand's strategy, hands.judged_config).
+
+Used by the sweep (mjxgrasp.study.cli), the search (mjxgrasp.search), the pictures
+(mjxgrasp.viz.render) and the MuJoCo C cross-check (mjxgrasp.replay.crosscheck); it sits in
+model/, the lowest level that knows the hands and objects, so that all of them may import it.
+Option values are checked as they are parsed: a bad one is an argparse error naming the option
+(exit status 2)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mjxgrasp.config import IMPLS, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.model.hands import add_hand_arguments, hand_of, judged_config
+from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
+from mjxgrasp.model.sizespec import parse_float, parse_size_token
+
+
+# ----------------------------------------------------------------------------- value checks
+def arg(parse, name: str):
+    """argparse type= wrapper: turns ValueError into an argparse error for that option."""
+    def f(text):
+        try:
+            return parse(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    f.__name__ = name
+    return f
+
+
+def int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not an integer") from None
+        if v < lo:
+            raise ValueError(f"must be >= {lo}, got {v}")
+        return v
+    return parse
+
+
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
+
+
+def seed_start(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not an integer") from None
+    if not 0 <= v < 2**31:
+        raise ValueError(f"must be in [0, 2**31), got {v}")
+    return v
+
+
+def nonneg_float(text: str) -> float:
+    v = parse_float(text, "value")
+    if v < 0:
+        raise ValueError(f"must be >= 0, got {v:g}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    v = parse_float(text, "value")
+    if v <= 0:
+        raise ValueError(f"must be > 0, got {v:g}")
+    return v
+
+
+def object_mass(text: str) -> float:
+    """--mass: kg, > 0 (GraspConfig.object_mass)."""
+    try:
+        return positive_float(text)
+    except ValueError as e:
+        raise ValueError(f"object_mass {e}") from None
+
+
+def object_arg(text: str) -> str:
+    """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
+    if text not in SHAPES:
+        mesh_source(text)
+    return text
+
+
+def size_arg(text: str):
+    """A --sizes / --size token: a shape parameter spec (NAME=VALUES,..., parsed once --object
+    is known) is kept as text, anything else parsed now (parse_size_token)."""
+    if "=" in text and not text.strip().startswith("grid:"):
+        return text
+    return parse_size_token(text)
+
+
+# ----------------------------------------------------------------------------- option groups
+def add_scene_options(p, *, objects: bool = True) -> None:
+    """--hand and --strategy (hands.add_hand_arguments); objects: also --object and --scale."""
+    add_hand_arguments(p)
+    if not objects:
+        return
+    p.add_argument("--object", type=arg(object_arg, "object"), default="box",
+                   metavar="{" + ",".join((*SHAPES, *MESHES)) + ",FILE}",
+                   help="the object (mjxgrasp.model.objects; default box): for a cylinder or capsule "
+                        "give --sizes r=RADIUS,h=HEIGHT, for a sphere r=RADIUS (values as in "
+                        "grid specs: V, V1/V2, START:STOP:N; default: its shipped size); a "
+                        "shipped convex mesh or a .obj/.stl/.msh file has one size, set by "
+                        "--scale")
+    p.add_argument("--scale", type=arg(positive_float, "scale"), default=1.0, metavar="S",
+                   help="uniform scale of a mesh --object (default 1)")
+
+
+def add_physics_options(p, *, protocol_default: str | None = None) -> None:
+    """--protocol (default protocol_default; None: the caller's, e.g. the preset's), --physics,
+    the friction options, --mass and --force-test."""
+    p.add_argument("--protocol", choices=PROTOCOLS, default=protocol_default,
+                   help="success verdict: 'lift' (object lifted off the table and held through "
+                        "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
+                        "object on the table) " + ("(default: the preset's)"
+                                                   if protocol_default is None else
+                                                   f"(default {protocol_default})"))
+    p.add_argument("--physics", choices=PHYSICS, default="paper",
+                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
+                        "'fast' (looser solver tolerance, same contact model), 'cold' (the "
+                        "solver's warm start off) or 'point' (point contacts, pyramidal cones, "
+                        "no palm collisions; the opposition grasp only) (default paper)")
+    fr = arg(nonneg_float, "friction")
+    p.add_argument("--friction", type=fr, metavar="MU",
+                   help="sliding friction of hand and object geoms (default 1.0, the paper's)")
+    p.add_argument("--torsional-friction", type=fr, metavar="M",
+                   help="torsional (spinning) friction of hand and object, m (default: the "
+                        "paper's 0.1 scaled with --friction)")
+    p.add_argument("--rolling-friction", type=fr, metavar="M",
+                   help="rolling friction of hand and object, m (default: the paper's 0.1 "
+                        "scaled with --friction)")
+    p.add_argument("--mujoco-friction", action="store_true",
+                   help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
+                        "torsional 0.005, rolling 0.0001 (other friction flags override)")
+    p.add_argument("--mass", type=arg(object_mass, "mass"), metavar="KG",
+                   help="object mass in kg, the same for every size (default 0.411, the cracker box)")
+    p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=True,
+                   help="after the protocol, ramp a force along +-x, +-y, +-z until the object "
+                        "slips (force_margin_* columns, wrench_test_passed); --no-force-test "
+                        "skips it (about half the simulation time)")
+
+
+def add_engine_options(p, *, impl_note: str = "", batch_size: bool = False,
+                       x64: bool = False) -> None:
+    """--impl (its help ending in impl_note), --c-threads, --c-processes; batch_size: also
+    --batch-size (default: the caller's); x64: also --x64."""
+    p.add_argument("--impl", choices=IMPLS, default="auto",
+                   help="physics backend: 'jax' (MJX-JAX, CPU or GPU), 'warp' (MuJoCo Warp: "
+                        "NVIDIA GPU, or small CPU batches; needs warp-lang), 'c' (MuJoCo C on "
+                        "every CPU thread, the closed-loop rollout: the fast choice without a "
+                        "GPU) or 'auto': warp on a GPU where warp-lang is installed, else jax "
+                        "(default auto" + (f"; {impl_note})" if impl_note else ")"))
+    p.add_argument("--c-threads", type=arg(nonneg_int, "count"), default=0, metavar="N",
+                   help="--impl c: threads stepping worlds in MuJoCo C (default 0: every CPU); "
+                        "results do not depend on it")
+    p.add_argument("--c-processes", action="store_true",
+                   help="--impl c: step worlds in worker processes instead of threads (each its "
+                        "own GIL: faster on many cores; a few seconds to start them, once); "
+                        "results do not depend on it")
+    if batch_size:
+        p.add_argument("--batch-size", type=arg(positive_int, "count"), metavar="B",
+                       help="worlds simulated per call; the study is split into batches of B "
+                            "(the last one padded) and each finished batch is saved at once. "
+                            "Bigger is faster on a GPU; memory grows with B (default: the "
+                            "preset's)")
+    if x64:
+        p.add_argument("--x64", action="store_true",
+                       help="MJX in float64 (jax_enable_x64, process-wide): the precision in "
+                            "which MJX and MuJoCo C give the same verdicts on marginal grips "
+                            "(docs/engine_agreement.md); a CPU reference, slower, and its own "
+                            "compile")
+
+
+def add_output_options(p, *, out_help: str, out_type=Path, out_default=None,
+                       out_metavar: str = "DIR", resume_help: str | None = None,
+                       render_help: str | None = None, progress: bool = True) -> None:
+    """--out DIR (out_help, out_type, out_default, out_metavar: what it names differs by
+    command); --resume where resume_help, --no-render where render_help is given, and
+    --no-progress unless progress=False."""
+    p.add_argument("--out", type=out_type, default=out_default, metavar=out_metavar,
+                   help=out_help)
+    if resume_help is not None:
+        p.add_argument("--resume", action="store_true", help=resume_help)
+    if render_help is not None:
+        p.add_argument("--no-render", action="store_true", help=render_help)
+    if progress:
+        p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+# ----------------------------------------------------------------------------- the config
+_FROM_ARGS = ("protocol", "impl", "physics", "c_threads", "c_processes", "force_test")
+
+
+def config_from_args(args: argparse.Namespace, *, strategy: str | None = None,
+                     **fields) -> GraspConfig:
+    """The GraspConfig of parsed options (the groups above; options a parser lacks keep
+    GraspConfig's defaults) and `fields` (which win over the options), judged as every command
+    judges a hand: --strategy if given, else `strategy` (the caller's default, e.g. a preset's)
+    where the hand has it, else the hand's own; then hands.judged_config (a hand of fewer
+    fingers than the contact check asks for). ConfigError (a ValueError) names a field out of
+    its range."""
+    hand = hand_of(getattr(args, "hand", "dexhand"))
+    asked = getattr(args, "strategy", None)
+    chosen = asked or strategy or hand.default_strategy
+    if asked is None and chosen not in hand.strategies:
+        chosen = hand.default_strategy  # the hand's own grasp (fourfinger: opposition)
+    kw = {f: getattr(args, f) for f in _FROM_ARGS if getattr(args, f, None) is not None}
+    kw.update(fields)
+    # one construction: a physics profile may hold only with some strategies (point)
+    cfg = GraspConfig(grasp_strategy=chosen, **kw)
+    if getattr(args, "mujoco_friction", False):
+        cfg = cfg.replace(friction=1.0, torsional_friction=0.005, rolling_friction=0.0001)
+    for f in ("friction", "torsional_friction", "rolling_friction"):
+        if getattr(args, f, None) is not None:
+            cfg = cfg.replace(**{f: getattr(args, f)})
+    if getattr(args, "mass", None) is not None:
+        cfg = cfg.replace(object_mass=args.mass)
+    return judged_config(cfg, hand)
