@@ -171,18 +171,25 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
     eng = engine(cfg.impl, **({"threads": cfg.threads, "all_directions": cfg.all_directions}
                               if cfg.impl == "c" else {"batch_size": cfg.batch_size}))
     t0 = time.perf_counter()
+    parts = groups(grasps)
+    metrics = []  # the grasp and squeeze poses' contacts, read before anything is simulated
+    for idx in parts:
+        g = grasps.take(idx)
+        scene = scene_of(hand, g.obj_path[0], g.obj_scale[0], cfg)
+        metrics.append(_pose_metrics(scene, prepare(g, scene), cfg.root_offset))
+    _warn_misses(np.concatenate([m["grasp"][0].ho_penetration for m in metrics]),
+                 np.concatenate([m["grasp"][0].ho_distance for m in metrics]))
     rows, steps = [], 0
-    for idx in groups(grasps):
+    for idx, pm in zip(parts, metrics):
         r = _run_group(hand, grasps.take(idx), cfg, eng)
         steps += r["steps"]
-        rows.append((idx, r, _pose_metrics(r["scene"], r["g"], cfg.root_offset)))
+        rows.append((idx, r, pm))
         if progress is not None:
             progress(len(idx))
     res = _assemble(grasps, rows, cfg)
     info = dict(impl=cfg.impl, steps=steps, wall_time_s=time.perf_counter() - t0,
                 seeds=cfg.seeds, directions=list(schedule.DIRECTION_NAMES)
                 if cfg.protocol == "fc" else ["lift"])
-    _warn_misses(res)
     return dataclasses.replace(res, info=info)
 
 
@@ -222,8 +229,10 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
                       **f, **one, **ints)
 
 
-def _warn_misses(res: PoseResult) -> None:
-    miss = (res.grasp_penetration > 0.01) | (res.grasp_distance >= 0.01 - 1e-12)
+def _warn_misses(penetration: np.ndarray, distance: np.ndarray) -> None:
+    """Warn, before simulating, when most grasps (B,) penetrate the object deeper than 1 cm or
+    touch nothing within 1 cm (penetration, distance m at the grasp pose)."""
+    miss = (penetration > 0.01) | (distance >= 0.01 - 1e-12)
     share = float(miss.mean()) if len(miss) else 0.0
     if share > MISS_SHARE:
         warnings.warn(
