@@ -116,10 +116,9 @@ def _cause(verdict: fc.Verdict, pen: np.ndarray, squeeze_links: np.ndarray) -> n
     return out
 
 
-def _run_group(hand, g: GraspSet, cfg: PoseConfig, eng) -> dict:
-    """Every world of one (object, scale) group: per-world arrays (W = len(g) x seeds)."""
-    scene = scene_of(hand, g.obj_path[0], g.obj_scale[0], cfg)
-    g = prepare(g, scene)
+def _run_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig, eng) -> dict:
+    """Every world of one (object, scale) group of prepared grasps g on its scene: per-world
+    arrays (W = len(g) x seeds)."""
     seeds = np.arange(cfg.seeds)
     s = schedule.build(scene, g, seeds, root_offset=np.asarray(cfg.root_offset),
                        noise_pos=cfg.noise_pos, noise_deg=cfg.noise_deg)
@@ -172,16 +171,17 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
                               if cfg.impl == "c" else {"batch_size": cfg.batch_size}))
     t0 = time.perf_counter()
     parts = groups(grasps)
-    metrics = []  # the grasp and squeeze poses' contacts, read before anything is simulated
+    prepared, metrics = [], []  # the grasp and squeeze poses' contacts, before simulating
     for idx in parts:
         g = grasps.take(idx)
         scene = scene_of(hand, g.obj_path[0], g.obj_scale[0], cfg)
-        metrics.append(_pose_metrics(scene, prepare(g, scene), cfg.root_offset))
+        prepared.append((scene, prepare(g, scene)))
+        metrics.append(_pose_metrics(*prepared[-1], cfg.root_offset))
     _warn_misses(np.concatenate([m["grasp"][0].ho_penetration for m in metrics]),
                  np.concatenate([m["grasp"][0].ho_distance for m in metrics]))
     rows, steps = [], 0
-    for idx, pm in zip(parts, metrics):
-        r = _run_group(hand, grasps.take(idx), cfg, eng)
+    for idx, (scene, g), pm in zip(parts, prepared, metrics):
+        r = _run_group(scene, g, cfg, eng)
         steps += r["steps"]
         rows.append((idx, r, pm))
         if progress is not None:
