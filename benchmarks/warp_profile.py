@@ -22,6 +22,7 @@ The MuJoCo C pool (benchmarks/throughput.py's replay of recorded rollouts) runs 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import pathlib
@@ -35,7 +36,7 @@ import numpy as np
 from mujoco import mjx
 
 import mjxgrasp as mg
-from mjxgrasp.batch import evaluate as ev
+from mjxgrasp.batch.sharding import local_mesh
 from mjxgrasp.batch import plans
 from mjxgrasp.sim import warp_backend as wb
 from mjxgrasp.metrics.checks import validate_grasp
@@ -159,8 +160,9 @@ def time_stages(scene, batch, cfg, repeats=1):
     """Plan stage and simulation stage of evaluate_grasp at `batch` mixed worlds, apart."""
     from mjxgrasp.grasp.planner import strategy_scene  # noqa: PLC0415
 
+    given = scene
     scene = strategy_scene(scene, cfg.grasp_strategy)  # the hand mounted as evaluate_grasp does
-    mesh = ev.local_mesh()
+    mesh = local_mesh()
     dtype = np.dtype(jnp.zeros(()).dtype)
     size = mixed_sizes(batch).astype(dtype)
     seed = np.arange(batch, dtype=np.uint32)
@@ -176,11 +178,16 @@ def time_stages(scene, batch, cfg, repeats=1):
         planned = jax.block_until_ready(plans._plan(scene, size, cfg, mesh))
         ts.append(time.perf_counter() - t0)
     row["plan_s"] = float(np.median(ts))
-    if hasattr(ev, "stage_inputs"):
-        static, args = ev.stage_inputs(size, seed, cfg, mesh)
+    if importlib.util.find_spec("mjxgrasp.batch.engines") is not None:
+        from mjxgrasp.batch import engines  # noqa: PLC0415
+        from mjxgrasp.batch.worlds import Batch  # noqa: PLC0415
+
+        engine, rcfg = engines.resolve(cfg)
+        worlds = Batch.of(given, size, seed, rcfg)  # mounts the hand itself
+        args = engine.stage_inputs(worlds, np.arange(batch))
 
         def sim():
-            return ev._simulate(scene, static, False, args, planned, mesh)[0]
+            return engine.simulate(worlds, args, planned, False)[0]
         plan_in_sim = 0.0
     else:  # an older mjxgrasp (a baseline run): the whole call, less the plan timed above
         def sim():

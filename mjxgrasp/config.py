@@ -153,6 +153,15 @@ class GraspConfig:
     record_trajectory: bool = False  # fingertip positions over the closing phase
 
     def __post_init__(self) -> None:
+        self._check_choices()
+        self._check_numbers()
+        self._check_checks()
+        for name in ("record_trajectory", "c_processes"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"GraspConfig.{name} must be a bool")
+
+    def _check_choices(self) -> None:
+        """The named options and the combinations that cannot run."""
         _choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
         _choice("force_layout", self.force_layout, FORCE_LAYOUTS)
@@ -160,10 +169,6 @@ class GraspConfig:
             raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
                               "impl='warp' needs force_layout 'parallel' or 'auto'")
         _choice("physics", self.physics, PHYSICS)
-        _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
-        _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
-        _int_in("c_threads", self.c_threads, 0, 4096)
-        _int_in("let_go_steps", self.let_go_steps, 1, 100_000)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)
         _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
@@ -173,50 +178,56 @@ class GraspConfig:
                 f"grasp_strategy={self.grasp_strategy!r}: its point contacts lack the torsional "
                 "and rolling friction that grasp holds by (mjxgrasp.model.physics); use "
                 "grasp_strategy='opposition' or another physics")
+        if not isinstance(self.force_test, bool):
+            raise ConfigError("GraspConfig.force_test must be a bool")
+
+    def _check_numbers(self) -> None:
+        """Every number within its range."""
+        _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
+        _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
+        _int_in("c_threads", self.c_threads, 0, 4096)
+        _int_in("let_go_steps", self.let_go_steps, 1, 100_000)
         _positive("friction", self.friction, allow_zero=True)
         for name in ("torsional_friction", "rolling_friction"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name), allow_zero=True)
         _positive("object_mass", self.object_mass)
         _int_in("min_contacts", self.min_contacts, 1, 64)
-        _positive("max_spread", self.max_spread)
-        _positive("max_normal_sum", self.max_normal_sum)
+        for name in ("max_spread", "max_normal_sum", "max_displacement", "ik_tolerance",
+                     "reach_threshold", "lift_height", "max_lift_slip", "force_slip",
+                     "force_cap"):
+            _positive(name, getattr(self, name))
+        for name in ("perturb_force", "squeeze", "pregrasp_clearance", "max_overshoot",
+                     "force_required"):
+            _positive(name, getattr(self, name), allow_zero=True)
         _int_in("perturb_steps", self.perturb_steps, 1, 100_000)
-        _positive("perturb_force", self.perturb_force, allow_zero=True)
-        _positive("max_displacement", self.max_displacement)
         _int_in("ik_iterations", self.ik_iterations, 1, 10_000)
-        _positive("ik_tolerance", self.ik_tolerance)
-        _positive("reach_threshold", self.reach_threshold)
-        _positive("squeeze", self.squeeze, allow_zero=True)
-        _positive("pregrasp_clearance", self.pregrasp_clearance, allow_zero=True)
-        _positive("max_overshoot", self.max_overshoot, allow_zero=True)
         for name in ("approach_steps", "close_steps", "settle_steps", "lift_steps", "hold_steps"):
             _int_in(name, getattr(self, name), 1, 100_000)
-        _positive("lift_height", self.lift_height)
-        _positive("max_lift_slip", self.max_lift_slip)
-        if not isinstance(self.force_test, bool):
-            raise ConfigError("GraspConfig.force_test must be a bool")
         _int_in("force_steps", self.force_steps, 10, 100_000)
-        _positive("force_required", self.force_required, allow_zero=True)
-        _positive("force_slip", self.force_slip)
-        _positive("force_cap", self.force_cap)
         if self.force_cap < self.force_required:
             raise ConfigError(f"GraspConfig.force_cap must be >= force_required "
                              f"({self.force_required}), got {self.force_cap!r}")
-        if self.checks is not None:
-            if not isinstance(self.checks, (tuple, list)) or not all(
-                    isinstance(c, str) for c in self.checks):
-                raise ConfigError(f"GraspConfig.checks must be a sequence of check names, got "
-                                  f"{self.checks!r}")
-            object.__setattr__(self, "checks", tuple(self.checks))
-            if not self.checks or self.checks[0] != "diverged" or len(set(self.checks)) < len(
-                    self.checks):
-                raise ConfigError("GraspConfig.checks must be unique names starting with "
-                                  f"'diverged', got {self.checks!r}")
-        for name in ("record_trajectory", "c_processes"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"GraspConfig.{name} must be a bool")
+
+    def _check_checks(self) -> None:
+        """checks: None or unique names starting with "diverged" (stored as a tuple)."""
+        if self.checks is None:
+            return
+        if not isinstance(self.checks, (tuple, list)) or not all(
+                isinstance(c, str) for c in self.checks):
+            raise ConfigError(f"GraspConfig.checks must be a sequence of check names, got "
+                              f"{self.checks!r}")
+        object.__setattr__(self, "checks", tuple(self.checks))
+        if not self.checks or self.checks[0] != "diverged" or len(set(self.checks)) < len(
+                self.checks):
+            raise ConfigError("GraspConfig.checks must be unique names starting with "
+                              f"'diverged', got {self.checks!r}")
 
     def replace(self, **changes) -> "GraspConfig":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def static(self) -> "GraspConfig":
+        """This config with DYNAMIC_FIELDS at their defaults: the compiled stages' key (the
+        dynamic fields are traced inputs or host-side settings, so they share a compile)."""
+        return self.replace(**{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})

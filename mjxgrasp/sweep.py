@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.compile_cache import enable_compilation_cache as _enable_compilation_cache
+from mjxgrasp.errors import MjxgraspError
 from mjxgrasp.model.objects import SHAPES
 from mjxgrasp.study.cli import build_parser, resolve_all
 from mjxgrasp.study.finish import default_scene, merge_study  # merge_study: library use
@@ -103,36 +104,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.merge is not None:
         return _merge_main(parser, args.merge)
-    if args.resume and args.out is None:
-        parser.error("--resume needs --out DIR (the folder of the study to continue)")
-    if args.impl == "warp":
-        from mjxgrasp.sim.warp_backend import warp_available  # noqa: PLC0415 (imports jax)
+    studies = _studies(parser, args)
+    index, count = _start(parser, args)
+    from mjxgrasp.batch import multihost  # noqa: PLC0415
 
-        if not warp_available():
-            parser.error("argument --impl: 'warp' needs warp-lang (pip install -e '.[warp]'); "
-                         "use --impl jax")
-    try:
-        studies = resolve_all(args)
-    except ValueError as e:
-        parser.error(str(e))
-    from mjxgrasp.batch import multihost
-    from mjxgrasp.report.results import has_chunks
-
-    for study in studies:
-        if not args.resume and has_chunks(Path(study["out"])):
-            parser.error(f"argument --out: {study['out']} already holds results; add --resume "
-                         "to continue that study, or choose another folder")
-    _enable_compilation_cache()
-    if args.x64:
-        import jax
-
-        jax.config.update("jax_enable_x64", True)  # before any model or array is built
-    try:
-        index, count = multihost.initialize(args.coordinator, args.num_processes, args.process_id)
-    except ValueError as e:
-        parser.error(f"several processes: {e}")
-    if count > 1 and args.out is None:
-        parser.error("--out DIR is required with several processes (they share one folder)")
     summaries, skipped = {}, {}
     for study in studies:
         scene = study_scene(study)  # after initialize: it builds MJX models (jax arrays)
@@ -150,6 +125,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     multihost.shutdown()
     if index != 0:
         return 0  # process 0 prints the summary of the merged study
+    return _report(args, studies, summaries, skipped)
+
+
+def _studies(parser, args) -> list[dict]:
+    """The studies of the command line, checked before anything runs (parser.error otherwise):
+    the engine can run here, every --out is new unless --resume."""
+    if args.resume and args.out is None:
+        parser.error("--resume needs --out DIR (the folder of the study to continue)")
+    from mjxgrasp.batch import engines  # noqa: PLC0415 (imports jax)
+    from mjxgrasp.report.results import has_chunks  # noqa: PLC0415
+
+    try:
+        engines.require(args.impl, "--impl")
+    except MjxgraspError as e:
+        parser.error(f"argument {e}")
+    try:
+        studies = resolve_all(args)
+    except ValueError as e:
+        parser.error(str(e))
+    for study in studies:
+        if not args.resume and has_chunks(Path(study["out"])):
+            parser.error(f"argument --out: {study['out']} already holds results; add --resume "
+                         "to continue that study, or choose another folder")
+    return studies
+
+
+def _start(parser, args) -> tuple[int, int]:
+    """The process's JAX settings (compilation cache, --x64) and its place among the study's
+    processes: (index, count)."""
+    from mjxgrasp.batch import multihost  # noqa: PLC0415
+
+    _enable_compilation_cache()
+    if args.x64:
+        import jax  # noqa: PLC0415
+
+        jax.config.update("jax_enable_x64", True)  # before any model or array is built
+    try:
+        index, count = multihost.initialize(args.coordinator, args.num_processes, args.process_id)
+    except ValueError as e:
+        parser.error(f"several processes: {e}")
+    if count > 1 and args.out is None:
+        parser.error("--out DIR is required with several processes (they share one folder)")
+    return index, count
+
+
+def _report(args, studies: list, summaries: dict, skipped: dict) -> int:
+    """Print the finished studies' summary (several objects: the per-object table), with the
+    --crosscheck replay of a single study; the exit status."""
     if len(studies) > 1:
         from mjxgrasp.study.finish import write_objects_summary  # noqa: PLC0415
 
@@ -164,11 +187,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _backend_for(study: dict, scene) -> str | None:
     """Under a preset of several objects: an object MJX-JAX cannot collide (the cylinder) runs
     on MuJoCo Warp where warp-lang is installed (study's cfg changed); else why it is skipped."""
-    from mjxgrasp.sim.warp_backend import resolve_impl, warp_available  # noqa: PLC0415
+    from mjxgrasp.batch import engines  # noqa: PLC0415
+    from mjxgrasp.sim.warp_backend import warp_available  # noqa: PLC0415
 
-    cfg = resolve_impl(study["cfg"])
-    if cfg.impl in ("warp", "c") or scene.jax_contacts:
+    cfg = engines.resolve_impl(study["cfg"])
+    try:
+        engines.grasp_engine(cfg.impl).check(scene, cfg)
         return None
+    except MjxgraspError:
+        pass
     if not warp_available():
         return (f"MJX-JAX has no collision of a {scene.object_shape} with the hand's box palm; "
                 "install warp-lang (the `warp` extra) to run it on MuJoCo Warp")

@@ -267,27 +267,32 @@ def test_q1_of_the_thumb_over_grasp_is_zero(nominal):
 
 
 def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
-    """On the CPU a batch of more than 8 worlds runs as calls of 8 (evaluate._cpu_chunk), the last
-    padded with repeated rows, and the rows come back in order with the padding dropped. The
-    stages are replaced by a row-wise function (the physics of chunked batches is checked by
-    `nominal`, one call of 16, against 8-world calls in the tests above)."""
+    """On the CPU a batch of more than 8 worlds runs as calls of 8 (batching.cpu_chunk), the
+    last padded with repeated rows, and the rows come back in order with the padding dropped.
+    The MJX engine's stages are replaced by a row-wise function (the physics of chunked batches
+    is checked by `nominal`, one call of 16, against 8-world calls in the tests above)."""
     import jax.numpy as jnp
 
-    from mjxgrasp.batch import evaluate
+    from mjxgrasp.batch import engines
+    from mjxgrasp.batch.engines.mjx import MjxEngine
+    from mjxgrasp.batch.worlds import Batch
 
     calls = []
 
-    def fake_stages(scene, size, seed, cfg, mesh, record_controls, plans, rows, params=None):
-        calls.append(size.shape[0])
-        np.testing.assert_array_equal(sizes[rows], size)  # the plans' rows are the call's worlds
-        assert plans.distinct == 2
+    def fake_stages(self, batch, rows, record):
+        calls.append(rows)
+        assert batch.plans.distinct == 2 and not record
+        size, seed, _ = batch.take(rows)
         return dict(value=jnp.asarray(size.sum(axis=1) * 1000 + seed), seed=jnp.asarray(seed))
 
-    monkeypatch.setattr(evaluate, "_stages", fake_stages)
+    monkeypatch.setattr(MjxEngine, "_stages", fake_stages)
     sizes = np.array([NOMINAL, QUICK, NOMINAL] * 4)
     seeds = np.arange(12) + 100
-    out = evaluate._run(scene, sizes, seeds, mg.GraspConfig(), evaluate.bucket_size(12), False)
-    assert calls == [8, 8]
+    engine, cfg = engines.resolve(mg.GraspConfig())
+    out, replay = engine.run(Batch.of(scene, sizes, seeds, cfg), False)
+    assert [r.size for r in calls] == [8, 8] and replay is None
+    np.testing.assert_array_equal(calls[0], np.arange(8))
+    np.testing.assert_array_equal(calls[1], [8, 9, 10, 11, 8, 9, 10, 11])  # padded by repeats
     np.testing.assert_array_equal(np.asarray(out["seed"]), seeds)
     np.testing.assert_allclose(np.asarray(out["value"]), sizes.sum(axis=1) * 1000 + seeds,
                                rtol=1e-6)

@@ -12,7 +12,7 @@ import pytest
 from mujoco import mjx
 
 import mjxgrasp as mg
-from mjxgrasp.batch.stages import resolve_force_layout
+from mjxgrasp.batch import engines
 from mjxgrasp.errors import ConfigError
 from mjxgrasp.metrics.wrench import phase_steps
 from mjxgrasp.sim.force_test import force_test
@@ -113,12 +113,19 @@ def test_force_index_walks_the_six_directions():
     assert int(nxt) == T0 + STEPS  # a slip ends the direction
 
 
+def resolve_force_layout(cfg):
+    return engines.resolve(cfg)[1]
+
+
 def test_force_layout_resolves_and_refuses_warp():
+    """Each engine resolves "auto" to the layout it runs (MJX-JAX on the CPU: sequential; warp
+    and MuJoCo C: parallel); sequential on warp is refused by the config."""
     assert jax.default_backend() == "cpu"
     cfg = mg.GraspConfig(impl="jax")
     assert resolve_force_layout(cfg).force_layout == "sequential"
     assert resolve_force_layout(cfg.replace(force_layout="parallel")).force_layout == "parallel"
     assert resolve_force_layout(mg.GraspConfig(impl="warp")).force_layout == "parallel"
+    assert resolve_force_layout(mg.GraspConfig(impl="c")).force_layout == "parallel"
     with pytest.raises(ConfigError, match="force_layout"):
         mg.GraspConfig(impl="warp", force_layout="sequential")
     with pytest.raises(ConfigError, match="force_layout"):

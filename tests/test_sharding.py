@@ -30,7 +30,7 @@ import pytest
 
 from mjxgrasp.batch import multihost
 from mjxgrasp.constants import CRACKER_BOX_SIZE
-from mjxgrasp.batch.evaluate import bucket_size
+from mjxgrasp.batching import bucket_size
 from mjxgrasp.report.results import part_dir, read_results, read_trajectories
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.batching import pad_index

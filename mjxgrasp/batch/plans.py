@@ -8,8 +8,9 @@ call is) as the worlds ask for them, and hands each world its distinct row's pla
 computed per row of a vmapped program, so it is the same whichever rows share its call: the
 results are those of planning every world.
 
-Every engine takes its plans here: MJX-JAX and warp per simulation call (evaluate._stages),
-impl c per chunk of worlds while MuJoCo C steps the chunks before (evaluate._run_c).
+Every engine takes its plans here, through the batch (worlds.Batch.plans): MJX-JAX and warp
+per simulation call (engines/mjx.py), impl c per chunk of worlds while MuJoCo C steps the
+chunks before (engines/c.py).
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from mjxgrasp.model import floating
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report.stats import wilson_interval
 from mjxgrasp.sim import touch
-from mjxgrasp.sim.engines import engine
+from mjxgrasp.sim.engines import engine_of
 
 MISS_SHARE = 0.5  # the pre-check warns when more of the grasps than this miss the object
 
@@ -167,8 +167,7 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
                    progress=None) -> PoseResult:
     """Judge every grasp of `grasps` with the hand MJCF at path `hand` under `cfg`; progress
     (optional) is called with the number of grasps finished after each (object, scale)."""
-    eng = engine(cfg.impl, **({"threads": cfg.threads, "all_directions": cfg.all_directions}
-                              if cfg.impl == "c" else {"batch_size": cfg.batch_size}))
+    eng = engine_of(cfg)
     t0 = time.perf_counter()
     parts = groups(grasps)
     prepared, metrics = [], []  # the grasp and squeeze poses' contacts, before simulating

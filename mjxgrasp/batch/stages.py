@@ -15,14 +15,12 @@ import jax.numpy as jnp
 from mjxgrasp.batch.result import FLOAT_FIELDS, GraspResult
 from mjxgrasp.batch.sharding import shard_rows
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.errors import ConfigError
 from mjxgrasp.grasp.plan import plan_and_solve
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.force_test import force_test_stage, holds_object
 from mjxgrasp.sim.rollout import rollout
-from mjxgrasp.sim.warp_backend import require_warp
-from mjxgrasp.sim.world import world_models, world_sims
+from mjxgrasp.sim.world import world_models
 from mjxgrasp.xla import jit as _jit
 
 
@@ -31,19 +29,6 @@ from mjxgrasp.xla import jit as _jit
 # force test or thresholds share it.
 PLAN_FIELDS = ("squeeze", "max_overshoot", "pregrasp_clearance", "ik_iterations", "ik_tolerance",
                "grasp_strategy")
-
-
-def resolve_force_layout(cfg: GraspConfig) -> GraspConfig:
-    """cfg (impl resolved) with force_layout "auto" replaced by the layout that runs:
-    "sequential" under impl="jax" on the CPU backend (a compile costs there more than the
-    test's parallel copies gain), else "parallel"."""
-    if cfg.impl == "warp" and cfg.force_layout == "sequential":
-        raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
-                          f"impl resolved to 'warp' ({jax.default_backend()} backend)")
-    if cfg.force_layout != "auto":
-        return cfg
-    seq = cfg.impl == "jax" and jax.default_backend() == "cpu"
-    return cfg.replace(force_layout="sequential" if seq else "parallel")
 
 
 def plan_config(cfg: GraspConfig) -> GraspConfig:
@@ -73,14 +58,13 @@ def compiled_plan(scene: Scene, pcfg: GraspConfig, mesh=None, with_params: bool 
 
 
 @functools.lru_cache(maxsize=32)
-def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = False, mesh=None):
-    """jit of the simulation stage: (size, seed, planned, friction, mass, force_on) ->
-    (GraspResult, final states[, replay]). cfg.force_test is not part of it: under
+def compiled_simulation(scene: Scene, cfg: GraspConfig, worlds, record_controls: bool = False,
+                        mesh=None):
+    """jit of the simulation stage on `worlds` (sim.world.JaxWorlds or WarpWorlds): (size, seed,
+    planned, friction, mass, force_on) -> (GraspResult, final states[, replay]). cfg.force_test is not part of it: under
     cfg.force_layout="sequential" the force test runs in the rollout's loop where force_on (a
     traced () bool) says so, and the GraspResult has its fields; under "parallel" force_on is
     not read and compiled_force_test runs it from the final states."""
-    if cfg.impl == "warp":
-        require_warp("GraspConfig.impl")
     sequential = cfg.force_layout == "sequential"
 
     def run(size, seed, planned, friction, mass, force_on):
@@ -88,12 +72,11 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
         # runs on an MJX-Warp model with the same friction and object fields; under shard_map,
         # size holds this device's worlds: one warp call (its own contact buffer) per device.
         n = size.shape[0]
-        m, in_axes = world_models(scene, cfg, size, friction, mass)
-        sim = world_sims(scene, cfg, n)
+        m, in_axes = world_models(scene, worlds, cfg, size, friction, mass)
+        sim = worlds.sims(scene, cfg, n)
 
         def one(mw, s, k, p, w):
-            return rollout(scene, mw, s, k, cfg, record_controls, planned=p,
-                           sim=None if sim is None else sim(w),
+            return rollout(scene, mw, s, k, cfg, record_controls, planned=p, sim=sim(w),
                            force_on=force_on if sequential else None)
 
         out = jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
@@ -112,24 +95,24 @@ def compiled_simulation(scene: Scene, cfg: GraspConfig, record_controls: bool = 
 
 
 @functools.lru_cache(maxsize=32)
-def compiled_force_test(scene: Scene, cfg: GraspConfig, mesh=None):
-    """jit of the force test stage: (size, final states, lift_passed, diverged, friction, mass)
-    -> dict(force_margin (n, 6), wrench_test_passed (n,)[, force_overflow (n,)])."""
+def compiled_force_test(scene: Scene, cfg: GraspConfig, worlds, mesh=None):
+    """jit of the force test stage on `worlds` (as compiled_simulation's): (size, final states,
+    lift_passed, diverged, friction, mass) -> dict(force_margin (n, 6), wrench_test_passed
+    (n,)[, force_overflow (n,)])."""
 
     def run(size, state, lift_passed, diverged, friction, mass):
         n = size.shape[0]
-        m, in_axes = world_models(scene, cfg, size, friction, mass)
-        sim = world_sims(scene, cfg, n)
+        m, in_axes = world_models(scene, worlds, cfg, size, friction, mass)
+        sim = worlds.sims(scene, cfg, n)
 
         def one(mw, st, lp, dv, w):
-            return force_test_stage(scene, cfg, mw, st, lp, dv,
-                                    None if sim is None else sim(w))
+            return force_test_stage(scene, cfg, mw, st, lp, dv, sim(w))
 
         def test():
             return jax.vmap(one, in_axes=(in_axes, 0, 0, 0, 0))(
                 m, state, lift_passed, diverged, jnp.arange(n, dtype=jnp.int32))
 
-        if cfg.impl == "jax":
+        if worlds.skips_idle_force_test:
             # A world that is not holding its object gets margins 0 and a failed test without
             # stepping (force_test_stage); when no world of the batch holds one, skip the
             # stepping (on the CPU the test costs about twice the whole rollout).
@@ -164,7 +147,7 @@ class Ahead:
 _AHEAD_DONE: set = set()
 
 
-def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: bool,
+def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, worlds, record: bool,
                   plan_size, sim_args: tuple, plan_params=None) -> Ahead:
     """Trace each stage of a first call on this thread while a worker thread compiles the one
     before it, so that tracing (Python) and XLA's compile (which releases the GIL) overlap: on a
@@ -183,10 +166,10 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
     with_params = plan_params is not None
     plan_key = (scene, plan_config(cfg), plan_size) + ((plan_params,) if with_params else ())
     keys = {"plan": plan_key,
-            "simulation": (scene, sim_cfg, record, avals)}
+            "simulation": (scene, sim_cfg, worlds, record, avals)}
     parallel = static.force_test and static.force_layout == "parallel"
     if parallel:
-        keys["force_test"] = (scene, static, avals)
+        keys["force_test"] = (scene, static, worlds, avals)
     if all((stage, key) in _AHEAD_DONE for stage, key in keys.items()):
         return Ahead()
     if len(_AHEAD_DONE) > 256:  # bounded like the stages' caches (it holds their scenes)
@@ -207,12 +190,12 @@ def compile_ahead(scene: Scene, cfg: GraspConfig, static: GraspConfig, record: b
         n = size.shape[0]  # the plan runs in calls of plan_size's rows, concatenated
         planned = jax.tree_util.tree_map(
             lambda s: jax.ShapeDtypeStruct((n,) + s.shape[1:], s.dtype), plan.out_info)
-        sim = compiled_simulation(scene, sim_cfg, record, None).trace(
+        sim = compiled_simulation(scene, sim_cfg, worlds, record, None).trace(
             size, seed, planned, friction, mass, force_on)
         send("simulation", sim)
         if parallel:
             res, state = sim.out_info[:2]
-            send("force_test", compiled_force_test(scene, static, None).trace(
+            send("force_test", compiled_force_test(scene, static, worlds, None).trace(
                 size, state, res.lift_passed, res.diverged, friction, mass))
     finally:
         pool.shutdown(wait=False)

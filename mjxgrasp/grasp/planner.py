@@ -176,6 +176,13 @@ def plan_grasp(scene: Scene, size: jax.Array, cfg: GraspConfig,
         thumb_depth = thumb_depth + params["depth_offset"]
     if cfg.grasp_strategy == "opposition":
         return _plan_opposition(scene, size, cfg, thumb_depth, params)
+    return _plan_thumb_over(scene, size, cfg, thumb_depth, params)
+
+
+def _plan_thumb_over(scene: Scene, size: jax.Array, cfg: GraspConfig, thumb_depth,
+                     params: dict | None) -> dict:
+    """plan_grasp of the thumb-over strategies: the fingers on the -x face along their pitch
+    arcs, the opposing finger (thumb) on the +x face thumb_depth below the top edge."""
     v = _lengths(cfg, params)
     geo = hand_geometry(scene)
     k0, o = scene.hand.opposing_index, scene.hand.others  # the thumb; the fingers

@@ -108,6 +108,24 @@ def validate_grasp(contact_pos, contact_normal, contact_mask, cfg: GraspConfig |
     args = (contact_pos, contact_normal, contact_mask, weights)
     xp = np if all(isinstance(a, (np.ndarray, np.generic)) or a is None for a in args) \
         else jnp
+    pos, nrm, mask, lead = _padded(xp, contact_pos, contact_normal, contact_mask)
+    m3 = mask[..., None]
+    count = xp.sum(mask, axis=-1, dtype=xp.int32)
+    denom = xp.maximum(count, 1).astype(pos.dtype)[..., None]
+    centroid = xp.sum(pos, axis=-2) / denom
+    dist = xp.linalg.norm(xp.where(m3, pos - centroid[..., None, :], 0.0), axis=-1)
+    spread = xp.max(xp.where(mask, dist, 0.0), axis=-1)
+    normal_sum_norm = xp.linalg.norm(_normal_sum(xp, nrm, mask, lead, weights), axis=-1)
+    valid = (count >= cfg.min_contacts) & (spread <= cfg.max_spread) & (
+        normal_sum_norm <= cfg.max_normal_sum
+    )
+    return GraspValidity(valid=valid, count=count, spread=spread, normal_sum_norm=normal_sum_norm)
+
+
+def _padded(xp, contact_pos, contact_normal, contact_mask) -> tuple:
+    """(pos (..., N, 3), normals (..., N, 3), mask (..., N), the leading shape + (N,)): the
+    inputs broadcast together, padding entries replaced by 0 before any arithmetic touches
+    them (they may be NaN)."""
     pos = xp.asarray(contact_pos)
     pos = pos.astype(xp.result_type(pos.dtype, xp.float32))
     nrm = xp.asarray(contact_normal).astype(pos.dtype)
@@ -117,29 +135,20 @@ def validate_grasp(contact_pos, contact_normal, contact_mask, cfg: GraspConfig |
     nrm = xp.broadcast_to(nrm, lead + (3,))
     mask = xp.broadcast_to(mask, lead)
     m3 = mask[..., None]
+    return xp.where(m3, pos, 0.0), xp.where(m3, nrm, 0.0), mask, lead
 
-    # Padding (possibly NaN) is replaced before any arithmetic touches it.
-    pos = xp.where(m3, pos, 0.0)
-    nrm = xp.where(m3, nrm, 0.0)
-    count = xp.sum(mask, axis=-1, dtype=xp.int32)
-    denom = xp.maximum(count, 1).astype(pos.dtype)[..., None]
-    centroid = xp.sum(pos, axis=-2) / denom
-    dist = xp.linalg.norm(xp.where(m3, pos - centroid[..., None, :], 0.0), axis=-1)
-    spread = xp.max(xp.where(mask, dist, 0.0), axis=-1)
 
+def _normal_sum(xp, nrm, mask, lead, weights):
+    """(..., 3): the sum of the unit normals, or (weights) their weighted mean."""
+    m3 = mask[..., None]
     length = xp.linalg.norm(nrm, axis=-1, keepdims=True)
     unit = xp.where(m3 & (length > 0), nrm / xp.where(length > 0, length, 1.0), 0.0)
     if weights is None:
         normal_sum = xp.sum(unit, axis=-2)
     else:
-        w = xp.broadcast_to(xp.asarray(weights).astype(pos.dtype), lead)
+        w = xp.broadcast_to(xp.asarray(weights).astype(nrm.dtype), lead)
         w = xp.where(mask, w, 0.0)
         w_total = xp.sum(w, axis=-1, keepdims=True)
         safe_total = xp.where(w_total > 0, w_total, 1.0)
         normal_sum = xp.where(w_total > 0, xp.sum(w[..., None] * unit, axis=-2) / safe_total, 0.0)
-    normal_sum_norm = xp.linalg.norm(normal_sum, axis=-1)
-
-    valid = (count >= cfg.min_contacts) & (spread <= cfg.max_spread) & (
-        normal_sum_norm <= cfg.max_normal_sum
-    )
-    return GraspValidity(valid=valid, count=count, spread=spread, normal_sum_norm=normal_sum_norm)
+    return normal_sum

@@ -25,7 +25,8 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
+from mjxgrasp.batch.evaluate import record_rollouts
+from mjxgrasp.batch.worlds import validate_seeds
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.checks import validate_grasp

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxgrasp.batching import bucket_size
-from mjxgrasp.config import DYNAMIC_FIELDS, GraspConfig
+from mjxgrasp.config import GraspConfig
 from mjxgrasp.model.scene import Scene, object_mass, resting_object_qpos
 from mjxgrasp.sim import rollout as ro
 from mjxgrasp.sim.c_pool import stepper
@@ -49,8 +49,8 @@ def resolve_threads(cfg: GraspConfig) -> int:
 
 def static_config(cfg: GraspConfig) -> GraspConfig:
     """cfg with the fields that do not enter the compiled pieces (config.DYNAMIC_FIELDS)
-    at their defaults: the key of their compiles."""
-    return cfg.replace(**{f: getattr(GraspConfig, f) for f in DYNAMIC_FIELDS})
+    at their defaults: the key of their compiles (GraspConfig.static, as every engine's)."""
+    return cfg.static()
 
 
 @functools.lru_cache(maxsize=16)

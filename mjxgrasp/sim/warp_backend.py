@@ -55,15 +55,6 @@ def require_warp(name: str = "impl") -> None:
                          "an NVIDIA GPU, or the CPU for small batches); use impl='jax'")
 
 
-def resolve_impl(cfg):
-    """cfg (GraspConfig) with impl "auto" replaced by the backend that runs: "warp" where JAX's
-    default backend is a GPU and warp-lang is installed, else "jax"."""
-    if cfg.impl != "auto":
-        return cfg
-    fast = jax.default_backend() == "gpu" and warp_available()
-    return cfg.replace(impl="warp" if fast else "jax")
-
-
 @functools.lru_cache(maxsize=8)
 def warp_model(scene: Scene, physics: str = "paper") -> mjx.Model:
     """The scene's MJX-Warp model (float32) under physics profile `physics` on this process's

@@ -3,7 +3,9 @@ world's object size and mass and the call's contact friction (traced, so no reco
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -53,18 +55,42 @@ def jax_model(scene: Scene, physics: str = "paper"):
         return mjx_model_of(physics_mj_model(scene, physics), scene.object_geom)[0]
 
 
-def world_models(scene: Scene, cfg: GraspConfig, size, friction, mass):
-    """Every world's model (MJX-JAX or MJX-Warp as cfg.impl says) with its object size, mass
-    and the contact friction; returns (models, in_axes) as batch_models does."""
-    model = jax_model(scene, cfg.physics) if cfg.impl == "jax" else warp_model(scene, cfg.physics)
+@dataclasses.dataclass(frozen=True)
+class JaxWorlds:
+    """impl="jax": each world steps its own MJX-JAX model and Data."""
+
+    name: ClassVar[str] = "jax"
+    # a batch in which no world holds its object skips the force test's stepping (a cond: on
+    # the CPU the test costs about twice the whole rollout)
+    skips_idle_force_test: ClassVar[bool] = True
+
+    def model(self, scene: Scene, physics: str):
+        return jax_model(scene, physics)
+
+    def sims(self, scene: Scene, cfg: GraspConfig, n: int):
+        """A function of the world index: what rollout.rollout's `sim` is (None here)."""
+        return lambda w: None
+
+
+@dataclasses.dataclass(frozen=True)
+class WarpWorlds:
+    """impl="warp": the n worlds of a device step in one MJX-Warp call, their contacts in one
+    buffer (sim/warp_backend.py)."""
+
+    name: ClassVar[str] = "warp"
+    skips_idle_force_test: ClassVar[bool] = False  # the worlds share one call: a cond saves nothing
+
+    def model(self, scene: Scene, physics: str):
+        return warp_model(scene, physics)
+
+    def sims(self, scene: Scene, cfg: GraspConfig, n: int):
+        """A function of the world index that gives that world's WarpSim."""
+        cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
+        return lambda w: WarpSim(w, cap)
+
+
+def world_models(scene: Scene, worlds, cfg: GraspConfig, size, friction, mass):
+    """Every world's model (worlds: JaxWorlds or WarpWorlds) with its object size, mass and the
+    contact friction; returns (models, in_axes) as batch_models does."""
     return batch_models(scene, size, mass, cfg.mass_policy,
-                        m=with_friction(scene, model, friction))
-
-
-def world_sims(scene: Scene, cfg: GraspConfig, n: int):
-    """None under impl="jax"; under "warp" a function of the world index that gives that
-    world's WarpSim (one MJX-Warp call over the n worlds of this device)."""
-    if cfg.impl == "jax":
-        return None
-    cap = capacity(scene, n, cfg.warp_contacts, cfg.warp_njmax)
-    return lambda w: WarpSim(w, cap)
+                        m=with_friction(scene, worlds.model(scene, cfg.physics), friction))

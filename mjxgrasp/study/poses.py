@@ -38,6 +38,7 @@ from mjxgrasp.grasp import schedule
 from mjxgrasp.grasp.files import read_grasps
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
+from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
 from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_out_dir,
@@ -217,12 +218,6 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
     return finish_folder(out, grasps, hand, cfg, meta, session, figures=figures, say=say)
 
 
-def _device(cfg: PoseConfig, info: dict | None) -> str:
-    if cfg.impl == "c":
-        return f"CPU (MuJoCo C, {cfg.threads or os.cpu_count() or 1} threads)"
-    return f"{info['device_kind']} ({info['platform']})" if info else "unknown"
-
-
 def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say) -> None:
     """figures/: the plots, then the phase strips; a failure warns (RuntimeWarning) instead of
     ending the run, as the sweep's pictures do (no OpenGL, above all)."""
@@ -259,7 +254,7 @@ def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
     summary = {
         "config": {**meta["config"], "hand": meta["hand"], "grasps": meta["grasps"],
                    "object_root": meta["object_root"], "format": meta["format"]},
-        "versions": versions(), "device": _device(cfg, tot["device_info"]),
+        "versions": versions(), "device": engine_of(cfg).device(tot["device_info"]),
         "device_info": tot["device_info"], "wall_time_s": tot["wall_time_s"],
         "wall_time_note": "seconds from the start of each session to its summary, summed "
                           "over the sessions of an interrupted and resumed run",
@@ -280,12 +275,12 @@ def cli(argv=None) -> int:
     args = parser.parse_args(argv)
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
-    if cfg.impl == "warp":
-        from mjxgrasp.sim.warp_backend import warp_available  # noqa: PLC0415
+    from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
-        if not warp_available():
-            parser.error("argument --impl: 'warp' needs warp-lang (pip install -e '.[warp]'); "
-                         "use --impl c or jax")
+    try:
+        engine_of(cfg).require()
+    except MjxgraspError as e:
+        parser.error(f"argument --impl: {e}")
     out = args.out if args.out is not None else default_out()
     if not args.resume and holds_results(out):
         parser.error(f"argument --out: {out} already holds results; add --resume to continue "

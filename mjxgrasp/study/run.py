@@ -28,12 +28,6 @@ from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
 from mjxgrasp.study.session import CompileClock, Session, seed_array, study_pairs
 
-# one line when a study runs MJX-JAX on a CPU: MuJoCo C is the faster engine there
-CPU_HINT = ("note: MJX-JAX on the CPU (no GPU here); impl 'c' (--impl c: MuJoCo C, the same "
-            "closed-loop rollout on every CPU thread) runs 10-25 times faster on a 2-core CPU "
-            "(docs/performance.md)")
-
-
 def _object_key(scene) -> str:
     """How meta.json names a non-box object: its shape, or mesh:SOURCE@SCALE for a mesh."""
     mesh = getattr(scene, "object_mesh", None)
@@ -111,12 +105,13 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     how many rollouts are saved, and propagates; run again with resume=True to finish.
     """
     sizes, seeds, cfg, batch_size = _validated(sizes, seeds, cfg, batch_size)
-    import jax  # noqa: PLC0415
+    from mjxgrasp.batch.engines import grasp_engine  # noqa: PLC0415 (imports jax)
 
     out = Path(out)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    if cfg.impl == "jax" and jax.default_backend() == "cpu":
-        say(CPU_HINT)
+    note = grasp_engine(cfg.impl).note()
+    if note:
+        say(note)
     scene = default_scene() if scene is None else scene
     meta = _fingerprint(scene, cfg, sizes, seeds, extra_meta)
     st = _resume(out, meta, resume, scene, *study_pairs(sizes, seeds), say)
@@ -144,11 +139,10 @@ def _validated(sizes, seeds, cfg, batch_size):
     seeds = seed_array(seeds)
     if np.any(seeds < 0) or np.any(seeds >= 2**31):
         raise InputError("seeds must be integers in [0, 2**31)")
-    from mjxgrasp.sim.warp_backend import require_warp, resolve_impl  # noqa: PLC0415 (imports jax)
+    from mjxgrasp.batch.engines import require, resolve_impl  # noqa: PLC0415 (imports jax)
 
     cfg = resolve_impl(cfg)  # summary.json and the resume fingerprint name the backend that ran
-    if cfg.impl == "warp":  # fail before anything is written
-        require_warp("cfg.impl")
+    require(cfg.impl, "cfg.impl")  # fail before anything is written
     return sizes, seeds, cfg, int(batch_size)
 
 
@@ -266,20 +260,10 @@ def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool,
             if not boxed:  # the shape's parameters as columns
                 result = {**result_to_dict(result), **shape.values(b_sizes)}
             st.writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
-            rec = session.rec
-            if rec["first_call_s"] is None:
-                rec["first_call_s"] = dt
-            rec["compile_time_s"] += dc
-            rec["sim_time_s"] += max(dt - dc, 0.0)
-            rec["sim_rollouts"] += len(idx)
-            session.save()
+            _count(session, dt, dc, len(idx))
             chunks += 1
             if bar is not None:
-                rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
-                left = st.n_total - st.n_skip - rec["sim_rollouts"]
-                eta = bar.format_interval(left / rate) if rate > 0 else "?"
-                bar.set_postfix_str(f"{rate:.2f} rollouts/s, ETA {eta}", refresh=False)
-                bar.update(len(idx))
+                _tick(bar, st, session.rec, len(idx))
             if max_chunks is not None and chunks >= max_chunks and bi + 1 < len(batches):
                 raise KeyboardInterrupt(f"stopped after {chunks} chunk(s) (max_chunks)")
     except KeyboardInterrupt:
@@ -299,6 +283,27 @@ def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool,
     if bar is not None:
         bar.close()
     return session, pictures
+
+
+def _count(session: Session, dt: float, dc: float, n: int) -> None:
+    """Add a saved batch of n rollouts that took dt s, dc s of them compiling, to the session's
+    record, and save it."""
+    rec = session.rec
+    if rec["first_call_s"] is None:
+        rec["first_call_s"] = dt
+    rec["compile_time_s"] += dc
+    rec["sim_time_s"] += max(dt - dc, 0.0)
+    rec["sim_rollouts"] += n
+    session.save()
+
+
+def _tick(bar, st: _Run, rec: dict, n: int) -> None:
+    """Advance the progress bar by n rollouts, with the rate and ETA so far."""
+    rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
+    left = st.n_total - st.n_skip - rec["sim_rollouts"]
+    eta = bar.format_interval(left / rate) if rate > 0 else "?"
+    bar.set_postfix_str(f"{rate:.2f} rollouts/s, ETA {eta}", refresh=False)
+    bar.update(n)
 
 
 def _finish_study(st: _Run, cfg, sizes, meta, extra_meta, session, render, scene, say,

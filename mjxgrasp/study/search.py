@@ -175,6 +175,45 @@ def search_grasp(scene, object_size, cfg: GraspConfig | None = None, *, budget: 
     t0 = time.perf_counter()
     cfg = GraspConfig() if cfg is None else cfg
     gens = check_search(population, seeds, budget, holdout, first_seed)
+    names, size, box = _checked(cfg, names, sigma, margin_weight, bounds, object_size)
+    default = GraspParams.default(cfg)
+    validate_params(default.row(), 1)  # a cfg whose squeeze etc. lie outside BOUNDS
+    space = _Space(default.row(), [NAMES.index(n) for n in names], box)
+    evaluate = _evaluate if evaluate is None else evaluate
+    scale = functools.cache(lambda: _margin_scale(scene, cfg, size))  # read with a margin only
+
+    def run(rows: np.ndarray, seed_list: np.ndarray):  # every row x every seed, one call
+        k, s = len(rows), len(seed_list)
+        return evaluate(scene, np.tile(size, (k * s, 1)), np.tile(seed_list, k), cfg,
+                        np.repeat(rows, s, axis=0))
+
+    key = json.dumps(dict(version=STATE_VERSION, size=size.tolist(), cfg=repr(cfg),
+                          budget=budget, population=population, seeds=seeds, names=names,
+                          box=box.tolist(), sigma=sigma, seed=seed, first_seed=first_seed,
+                          margin_weight=margin_weight), sort_keys=True)
+    state = _load(checkpoint, key) or _fresh(key, space.u0, sigma, seed, population)
+    while state["generation"] < gens:
+        g = state["generation"]
+        out_of = lambda us: run(space.rows(us), first_seed + g * seeds  # noqa: E731
+                                + np.arange(seeds, dtype=np.int64))
+        rec = _generation(state, g, space.u0, population, seed, out_of, seeds, margin_weight,
+                          scale)
+        if checkpoint is not None:
+            atomic_write(checkpoint, pickle.dumps(state))
+        if on_generation is not None:
+            on_generation(rec)
+    best = GraspParams(**dict(zip(NAMES, map(float, space.rows(state["best_u"][None])[0]))))
+    hold = _holdout(run, default, best, holdout, seeds, margin_weight, scale)
+    return SearchResult(best=best, best_score=float(state["best_score"]), default=default,
+                        names=names, history=list(state["history"]), holdout=hold,
+                        rollouts=gens * population * seeds + 2 * holdout,
+                        wall_time_s=time.perf_counter() - t0)
+
+
+def _checked(cfg: GraspConfig, names, sigma: float, margin_weight: float, bounds,
+             object_size) -> tuple:
+    """search_grasp's arguments checked: (names searched, size (3,) m, box (d, 2) m);
+    InputError naming the bad one."""
     names = tuple(USED[cfg.grasp_strategy] if names is None else names)
     if not names or any(n not in NAMES for n in names) or len(set(names)) < len(names):
         raise InputError(f"names must be distinct parameters of {NAMES}, got {names!r}")
@@ -186,71 +225,59 @@ def search_grasp(scene, object_size, cfg: GraspConfig | None = None, *, budget: 
     size = np.asarray(object_size, np.float64)
     if size.shape != (3,) or not np.all(np.isfinite(size)):
         raise InputError(f"object_size must be one size (3,) m, got shape {size.shape}")
-    default = GraspParams.default(cfg)
-    validate_params(default.row(), 1)  # a cfg whose squeeze etc. lie outside BOUNDS
-    d0 = default.row()
-    col = [NAMES.index(n) for n in names]
-    u0 = np.clip((d0[col] - box[:, 0]) / (box[:, 1] - box[:, 0]), 0.0, 1.0)
-    evaluate = _evaluate if evaluate is None else evaluate
-    scale = functools.cache(lambda: _margin_scale(scene, cfg, size))  # read with a margin only
+    return names, size, box
 
-    def rows_of(u: np.ndarray) -> np.ndarray:  # (k, d) in [0, 1] -> (k, P) params rows
-        r = np.tile(d0, (len(u), 1))
-        r[:, col] = box[:, 0] + np.clip(u, 0.0, 1.0) * (box[:, 1] - box[:, 0])
+
+class _Space:
+    """The search's coordinates: u in [0, 1]^d over the box of the searched columns `col`;
+    the other columns keep the default row d0 (P,)."""
+
+    def __init__(self, d0: np.ndarray, col: list, box: np.ndarray):
+        self.d0, self.col, self.box = d0, col, box
+        self.u0 = np.clip((d0[col] - box[:, 0]) / (box[:, 1] - box[:, 0]), 0.0, 1.0)
+
+    def rows(self, u: np.ndarray) -> np.ndarray:
+        """(k, d) in [0, 1] -> (k, P) params rows."""
+        r = np.tile(self.d0, (len(u), 1))
+        r[:, self.col] = self.box[:, 0] + np.clip(u, 0.0, 1.0) * (self.box[:, 1] - self.box[:, 0])
         return r
 
-    def run(rows: np.ndarray, seed_list: np.ndarray):  # every row x every seed, one call
-        k, s = len(rows), len(seed_list)
-        out = evaluate(scene, np.tile(size, (k * s, 1)), np.tile(seed_list, k), cfg,
-                       np.repeat(rows, s, axis=0))
-        return out
 
-    key = json.dumps(dict(version=STATE_VERSION, size=size.tolist(), cfg=repr(cfg),
-                          budget=budget, population=population, seeds=seeds, names=names,
-                          box=box.tolist(), sigma=sigma, seed=seed, first_seed=first_seed,
-                          margin_weight=margin_weight), sort_keys=True)
-    state = _load(checkpoint, key)
-    if state is None:
-        from cmaes import CMA  # noqa: PLC0415 (the optimizer: only when searching)
+def _fresh(key: str, u0: np.ndarray, sigma: float, seed: int, population: int) -> dict:
+    """A new search's state: CMA-ES at the default grasp."""
+    from cmaes import CMA  # noqa: PLC0415 (the optimizer: only when searching)
 
-        opt = CMA(mean=u0.copy(), sigma=sigma, bounds=np.tile([0.0, 1.0], (len(names), 1)),
-                  seed=seed, population_size=population)
-        state = dict(key=key, opt=opt, history=[], best_u=u0.copy(), best_score=-np.inf,
-                     generation=0)
+    opt = CMA(mean=u0.copy(), sigma=sigma, bounds=np.tile([0.0, 1.0], (len(u0), 1)),
+              seed=seed, population_size=population)
+    return dict(key=key, opt=opt, history=[], best_u=u0.copy(), best_score=-np.inf,
+                generation=0)
+
+
+def _generation(state: dict, g: int, u0: np.ndarray, population: int, seed: int,
+                out_of: Callable, seeds: int, margin_weight: float, scale: Callable) -> dict:
+    """Generation g of the search: ask, evaluate (out_of(us)), tell; updates state, returns
+    its history record."""
     opt = state["opt"]
-    while state["generation"] < gens:
-        g = state["generation"]
-        # the draws of generation g are a function of (seed, g): cmaes does not pickle its
-        # random state, and a resumed search must draw what the uninterrupted one would
-        opt.reseed_rng((seed * 1_000_003 + g) % 2**32)
-        us = np.stack([opt.ask() for _ in range(population)])
-        if g == 0:
-            us[0] = u0  # today's grasp competes in the first generation
-        gen_seeds = first_seed + g * seeds + np.arange(seeds, dtype=np.int64)
-        out = run(rows_of(us), gen_seeds)
-        score, held = objective(out["success"], out.get("force_margin"), seeds, margin_weight,
-                                scale)
-        opt.tell([(u, -float(v)) for u, v in zip(us, score)])  # cmaes minimises
-        i = int(np.argmax(score))
-        # ties go to the later candidate: drawn from a distribution that has learnt more (with
-        # few seeds per candidate, an early perfect score is often luck)
-        if score[i] >= state["best_score"]:
-            state["best_score"], state["best_u"] = float(score[i]), us[i].copy()
-        rec = dict(generation=g, best_score=float(score[i]), best_held=float(held[i]),
-                   mean_score=float(score.mean()), mean_held=float(held.mean()),
-                   evaluations=(g + 1) * population * seeds, best_so_far=state["best_score"])
-        state["history"].append(rec)
-        state["generation"] = g + 1
-        if checkpoint is not None:
-            atomic_write(checkpoint, pickle.dumps(state))
-        if on_generation is not None:
-            on_generation(rec)
-    best = GraspParams(**dict(zip(NAMES, map(float, rows_of(state["best_u"][None])[0]))))
-    hold = _holdout(run, default, best, holdout, seeds, margin_weight, scale)
-    return SearchResult(best=best, best_score=float(state["best_score"]), default=default,
-                        names=names, history=list(state["history"]), holdout=hold,
-                        rollouts=gens * population * seeds + 2 * holdout,
-                        wall_time_s=time.perf_counter() - t0)
+    # the draws of generation g are a function of (seed, g): cmaes does not pickle its random
+    # state, and a resumed search must draw what the uninterrupted one would
+    opt.reseed_rng((seed * 1_000_003 + g) % 2**32)
+    us = np.stack([opt.ask() for _ in range(population)])
+    if g == 0:
+        us[0] = u0  # today's grasp competes in the first generation
+    out = out_of(us)
+    score, held = objective(out["success"], out.get("force_margin"), seeds, margin_weight, scale)
+    opt.tell([(u, -float(v)) for u, v in zip(us, score)])  # cmaes minimises
+    i = int(np.argmax(score))
+    # ties go to the later candidate: drawn from a distribution that has learnt more (with
+    # few seeds per candidate, an early perfect score is often luck)
+    if score[i] >= state["best_score"]:
+        state["best_score"], state["best_u"] = float(score[i]), us[i].copy()
+    rec = dict(generation=g, best_score=float(score[i]), best_held=float(held[i]),
+               mean_score=float(score.mean()), mean_held=float(held.mean()),
+               evaluations=(g + 1) * population * seeds, best_so_far=state["best_score"])
+    state["history"].append(rec)
+    state["generation"] = g + 1
+    return rec
 
 
 def _holdout(run, default: GraspParams, best: GraspParams, n: int, n_search: int,

@@ -90,7 +90,8 @@ class Replay:
 def replay_rollouts(scene: Scene, sizes, seeds, cfg: GraspConfig | None = None) -> Replay:
     """Record the rollouts (sizes (B, 3) m, seeds (B,)) in MJX in batches of MAX_WORLDS and
     replay them in MuJoCo C; returns a Replay."""
-    from mjxgrasp.batch.evaluate import record_rollouts, validate_seeds
+    from mjxgrasp.batch.evaluate import record_rollouts
+    from mjxgrasp.batch.worlds import validate_seeds
 
     cfg = GraspConfig() if cfg is None else cfg
     size = validate_sizes(sizes, "sizes", scene.shape)

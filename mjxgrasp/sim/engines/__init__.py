@@ -26,4 +26,17 @@ def engine(name: str, **options) -> Engine:
     raise ConfigError(f"impl must be one of {ENGINES}, got {name!r}")
 
 
-__all__ = ["ENGINES", "Engine", "Trace", "engine"]
+def engine_of(cfg) -> Engine:
+    """The engine a PoseConfig names (cfg.impl), with its options (threads, batch size ...)."""
+    if cfg.impl == "c":
+        from mjxgrasp.sim.engines.c import CEngine  # noqa: PLC0415
+
+        return CEngine.of(cfg)
+    from mjxgrasp.sim.engines.mjx import MjxEngine  # noqa: PLC0415
+
+    if cfg.impl not in ENGINES:
+        raise ConfigError(f"impl must be one of {ENGINES}, got {cfg.impl!r}")
+    return MjxEngine.of(cfg)
+
+
+__all__ = ["ENGINES", "Engine", "Trace", "engine", "engine_of"]

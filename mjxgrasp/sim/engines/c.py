@@ -62,8 +62,20 @@ class CEngine:
     all_directions: bool = True
     name: str = "c"
 
+    @staticmethod
+    def of(cfg) -> "CEngine":
+        """The engine of a PoseConfig (impl "c")."""
+        return CEngine(threads=cfg.threads, all_directions=cfg.all_directions)
+
+    def require(self) -> None:
+        return None
+
     def check(self, scene) -> None:
         return None
+
+    def device(self, info: dict | None) -> str:
+        """What ran, for summary.json: the CPU and the threads."""
+        return f"CPU (MuJoCo C, {self.threads or os.cpu_count() or 1} threads)"
 
     def run(self, scene, s, holds) -> Trace:
         m = scene.mj_model

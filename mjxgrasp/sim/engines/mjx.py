@@ -69,7 +69,17 @@ from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.sim import warp_backend
 from mjxgrasp.sim.engines.base import Trace
 
-IMPLS = ("jax", "warp")
+class Backend(NamedTuple):
+    """What differs between the two MJX backends here (BACKENDS, by impl)."""
+
+    label: str  # in messages: MJX-<label>
+    warp: bool  # the worlds of a call share one contact buffer; sticky overflow bits
+    noslip: bool  # runs MuJoCo's noslip solver (MJX-JAX has none)
+
+
+BACKENDS = {"jax": Backend("JAX", warp=False, noslip=False),
+            "warp": Backend("Warp", warp=True, noslip=True)}
+IMPLS = tuple(BACKENDS)
 # the Data fields a direction starts from (the state, the inputs held after the approach)
 CARRY = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl", "mocap_pos", "mocap_quat")
 # static numpy fields of mjx.Model that change with the object's scale (see the docstring)
@@ -121,7 +131,7 @@ def _unsupported(impl: str, e: Exception) -> SceneError:
         hint = "give every geom condim 3, 4 or 6 (FcPhysics.condim), or " + hint
     elif "margin" in msg:
         hint = "set the geoms' margin and gap to 0, or " + hint
-    return SceneError(f"MJX-{impl.upper() if impl == 'jax' else 'Warp'} cannot simulate this "
+    return SceneError(f"MJX-{BACKENDS[impl].label} cannot simulate this "
                       f"scene: {msg or type(e).__name__}; {hint}")
 
 
@@ -160,7 +170,7 @@ def _prepare_warp(mj: mujoco.MjModel, contacts: int, njmax: int) -> Prepared:
 def engine_model(mj: mujoco.MjModel, impl: str) -> mujoco.MjModel:
     """The MjModel `impl` steps: a copy of `mj`, without noslip on MJX-JAX (it has none)."""
     out = copy.copy(mj)
-    if impl == "jax":
+    if not BACKENDS[impl].noslip:
         out.opt.noslip_iterations = 0
     return out
 
@@ -180,7 +190,7 @@ def prepare(scene, impl: str, contacts: int = 0, njmax: int = 0) -> Prepared:
             return _prepared[key][1]
     mj = engine_model(scene.mj_model, impl)
     try:
-        p = _prepare_jax(mj) if impl == "jax" else _prepare_warp(mj, contacts, njmax)
+        p = _prepare_warp(mj, contacts, njmax) if BACKENDS[impl].warp else _prepare_jax(mj)
     except NotImplementedError as e:
         raise _unsupported(impl, e) from e
     with _lock:
@@ -191,9 +201,9 @@ def prepare(scene, impl: str, contacts: int = 0, njmax: int = 0) -> Prepared:
 
 
 class Statics(NamedTuple):
-    """What a program closes over: the impl, the scene's indices and the buffers per world."""
+    """What a program closes over: the backend, the scene's indices and the buffers per world."""
 
-    impl: str
+    warp: bool  # Backend.warp
     hand_mocap: int
     obj_body: int
     obj_qpos: int
@@ -209,7 +219,7 @@ def _world(st: Statics, m: mjx.Model, d0: mjx.Data, nsteps, state, hpos, hquat, 
     over0 = state.pop("overflow")
     d = d0.replace(**state)
     d = d.replace(xfrc_applied=d.xfrc_applied.at[st.obj_body].set(force))
-    warp = st.impl == "warp"
+    warp = st.warp
 
     def segment(carry, x):
         d, over = carry
@@ -234,7 +244,7 @@ def program(st: Statics):
     (n, 6)) -> (object poses (n, K, 7), untrusted (n, K), end state)."""
 
     def run(m, d0, nsteps, state, hpos, hquat, ctrl, force):
-        if st.impl == "warp":
+        if st.warp:
             d0 = mjx_compat.grow_contacts(d0, st.cap.contacts * force.shape[0])
 
         def one(s, p, q, c, f):
@@ -322,16 +332,30 @@ class MjxEngine:
     def name(self) -> str:
         return self.impl
 
+    @staticmethod
+    def of(cfg) -> "MjxEngine":
+        """The engine of a PoseConfig (impl "jax" or "warp")."""
+        return MjxEngine(impl=cfg.impl, batch_size=cfg.batch_size)
+
+    def require(self) -> None:
+        """BackendError where this backend cannot run here (warp-lang missing)."""
+        if BACKENDS[self.impl].warp:
+            warp_backend.require_warp("impl")
+
     def check(self, scene) -> None:
         """BackendError (warp-lang missing) or SceneError (a feature MJX lacks)."""
         self.prepared(scene)
+
+    def device(self, info: dict | None) -> str:
+        """What ran, for summary.json: the JAX device."""
+        return f"{info['device_kind']} ({info['platform']})" if info else "unknown"
 
     def prepared(self, scene) -> Prepared:
         return prepare(scene, self.impl, self.warp_contacts, self.warp_njmax)
 
     def statics(self, scene) -> Statics:
         """The key of the program that runs `scene` (program(statics))."""
-        return Statics(self.impl, int(scene.hand_mocap), int(scene.obj_body),
+        return Statics(BACKENDS[self.impl].warp, int(scene.hand_mocap), int(scene.obj_body),
                        int(scene.obj_qpos), self.prepared(scene).cap)
 
     def run(self, scene, s, holds=None) -> Trace:
@@ -342,7 +366,7 @@ class MjxEngine:
         K, n = max(U, C), min(int(self.batch_size), W * D)
         # MJX-JAX: one chunk size for both phases, so one (long) compile; MJX-Warp compiles in
         # seconds (Warp caches its kernels) and steps at a cost per world: a size per phase
-        na = n if self.impl == "jax" else min(int(self.batch_size), W)
+        na = min(int(self.batch_size), W) if BACKENDS[self.impl].warp else n
         sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
         ns = np.zeros(K, np.int32)
         ns[:U] = s.inner

@@ -1,0 +1,184 @@
+"""The MJX engines of evaluate_grasp: MJX-JAX (impl "jax") and MJX-Warp (impl "warp").
+
+A batch runs as compiled calls of the simulation stage (batch/stages.py: approach, close,
+lift, perturbation; under force_layout "sequential" the force test as steps of the same loop)
+and, under "parallel", of the force test stage from the final states. On the CPU backend a
+batch larger than batching.cpu_chunk() worlds per device runs as calls of that many, the last
+padded with repeats of real rows; each call takes its worlds' plans from the Batch. The two
+engines differ in the worlds they step (sim.world.JaxWorlds or WarpWorlds), the force layouts
+they run and what they refuse.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxgrasp.batch.result import GraspResult
+from mjxgrasp.batch.sharding import mesh_size, place
+from mjxgrasp.batch.stages import Ahead, compile_ahead, compiled_force_test, compiled_simulation
+from mjxgrasp.batch.worlds import Batch
+from mjxgrasp.batching import cpu_chunk
+from mjxgrasp.config import GraspConfig
+from mjxgrasp.errors import BackendError, ConfigError
+from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.force_test import fold_force_overflow
+from mjxgrasp.sim.warp_backend import require_warp
+from mjxgrasp.sim.world import JaxWorlds, WarpWorlds, contact_friction
+
+
+class MjxEngine:
+    """The compiled stages on `worlds` (JaxWorlds or WarpWorlds)."""
+
+    compiles_ahead = False  # compile a first call's stages while tracing the next (Ahead)
+
+    def __init__(self, worlds):
+        self.worlds = worlds
+        self.name = worlds.name
+
+    def resolve(self, cfg: GraspConfig) -> GraspConfig:
+        return cfg if cfg.force_layout != "auto" else cfg.replace(force_layout="parallel")
+
+    def require(self, name: str = "GraspConfig.impl") -> None:
+        return None
+
+    def check(self, scene: Scene, cfg: GraspConfig) -> None:
+        self.require()
+
+    def note(self) -> str | None:
+        return None
+
+    def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
+        chunk = cpu_chunk() * mesh_size(batch.mesh)
+        b, n = batch.b, batch.n
+        if chunk and jax.default_backend() == "cpu" and n > chunk:
+            calls = [(np.arange(i, min(i + chunk, b)), chunk) for i in range(0, b, chunk)]
+        else:
+            calls = [(np.arange(b), n)]
+        outs = []
+        for rows, k in calls:
+            out = self._stages(batch, batch.padded(rows, k), record)
+            # padding repeats real rows: it is dropped here
+            outs.append(jax.tree_util.tree_map(lambda x: x[:rows.size], out)
+                        if k != rows.size else out)
+        out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(
+            lambda *xs: jnp.concatenate(xs), *outs)
+        return out if record else (out, None)
+
+    def _stages(self, batch: Batch, rows: np.ndarray, record: bool):
+        """The simulation and force test stages on worlds `rows` (n,), n a bucket size (the
+        real ones, then repeats); a first call's stages compile while the next is traced
+        (stages.compile_ahead). Returns (GraspResult, replay) if record, else GraspResult."""
+        scene, static, mesh = batch.scene, batch.static, batch.mesh
+        args = self.stage_inputs(batch, rows)
+        # On the CPU one program serves evaluate_grasp and record_rollouts: the recording costs
+        # nothing next to a step there, and a second compile of the rollout costs minutes.
+        recorded = record or jax.default_backend() == "cpu"
+        ahead = Ahead()
+        if mesh is None and self.compiles_ahead:
+            k = batch.plans.call_rows
+            dtype = batch.dtype
+            params = (None if batch.params is None
+                      else jax.ShapeDtypeStruct((k, batch.params.shape[1]), dtype))
+            ahead = compile_ahead(scene, batch.cfg, static, self.worlds, recorded,
+                                  jax.ShapeDtypeStruct((k, 3), dtype), args, params)
+        ahead.wait("plan")
+        planned = jax.tree_util.tree_map(lambda a: place(a, mesh, True), batch.plans.of(rows))
+        res, replay = self.simulate(batch, args, planned, recorded, ahead)
+        return (res, replay) if record else res
+
+    def stage_inputs(self, batch: Batch, rows: np.ndarray) -> tuple:
+        """The simulation inputs of worlds `rows`: (size (n, 3), seed (n,) uint32, friction (3,),
+        mass (), force_on ()) placed on the batch's devices."""
+        cfg, mesh = batch.cfg, batch.mesh
+        dtype = batch.dtype
+        return (place(batch.size[rows].astype(dtype), mesh, True),
+                place(batch.seed[rows].astype(np.uint32), mesh, True),
+                place(contact_friction(cfg).astype(dtype), mesh, False),
+                place(np.asarray(cfg.object_mass, dtype), mesh, False),
+                place(np.asarray(batch.static.force_test), mesh, False))
+
+    def simulate(self, batch: Batch, args: tuple, planned, record: bool,
+                 ahead: Ahead | None = None):
+        """The compiled simulation stage on the worlds of args (stage_inputs) with their plans,
+        then (static.force_test, force_layout "parallel") the compiled force test stage from
+        the final states (under "sequential" the simulation ran it): (GraspResult, replay or
+        None)."""
+        scene, static, mesh = batch.scene, batch.static, batch.mesh
+        size, seed, friction, mass, force_on = args
+        ahead = Ahead() if ahead is None else ahead
+        ahead.wait("simulation")
+        out = compiled_simulation(scene, static.replace(force_test=False), self.worlds, record,
+                                  mesh)(size, seed, planned, friction, mass, force_on)
+        res, state = out[:2]
+        if static.force_layout == "sequential":
+            if not static.force_test:
+                res = dataclasses.replace(res, force_margin=None, wrench_test_passed=None)
+        elif static.force_test:
+            ahead.wait("force_test")
+            force = compiled_force_test(scene, static, self.worlds, mesh)(
+                size, state, res.lift_passed, res.diverged, friction, mass)
+            res = _with_force_test(res, force)
+        return res, (out[2] if record else None)
+
+
+class JaxEngine(MjxEngine):
+    """impl="jax": MJX-JAX, each world its own Data; on the CPU the force test runs as steps of
+    the rollout's loop (one compile fewer, which costs more there than the test's parallel
+    copies gain)."""
+
+    compiles_ahead = True
+
+    def __init__(self):
+        super().__init__(JaxWorlds())
+
+    def resolve(self, cfg: GraspConfig) -> GraspConfig:
+        if cfg.force_layout != "auto":
+            return cfg
+        seq = jax.default_backend() == "cpu"
+        return cfg.replace(force_layout="sequential" if seq else "parallel")
+
+    def check(self, scene: Scene, cfg: GraspConfig) -> None:
+        if not scene.jax_contacts:
+            raise BackendError(
+                f"cfg.impl: MJX-JAX cannot collide the scene's {scene.object_shape} object "
+                "with every hand geom (no cylinder-box function: the palm is a box); run it "
+                "with impl='warp' (MuJoCo Warp, the `warp` extra; CPU or GPU), impl='c', or "
+                "grasp a capsule")
+
+    def note(self) -> str | None:
+        if jax.default_backend() != "cpu":
+            return None
+        return ("note: MJX-JAX on the CPU (no GPU here); impl 'c' (--impl c: MuJoCo C, the same "
+                "closed-loop rollout on every CPU thread) runs 10-25 times faster on a 2-core CPU "
+                "(docs/performance.md)")
+
+
+class WarpEngine(MjxEngine):
+    """impl="warp": MJX-Warp, the worlds of a device in one call (sim/warp_backend.py); a world
+    whose contacts overflowed a buffer is flagged (GraspResult.overflow) and diverged."""
+
+    def __init__(self):
+        super().__init__(WarpWorlds())
+
+    def resolve(self, cfg: GraspConfig) -> GraspConfig:
+        if cfg.force_layout == "sequential":
+            raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
+                              f"impl resolved to 'warp' ({jax.default_backend()} backend)")
+        return super().resolve(cfg)
+
+    def require(self, name: str = "GraspConfig.impl") -> None:
+        require_warp(name)
+
+
+def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
+    """res with the force test's fields; under impl="warp" a world whose test overflowed a
+    buffer gets every verdict a diverged world gets (force_test.fold_force_overflow)."""
+    fields = dict(force_margin=force["force_margin"], wrench_test_passed=force["wrench_test_passed"])
+    if "force_overflow" not in force:
+        return dataclasses.replace(res, **fields)
+    out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
+    return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
