@@ -4,6 +4,7 @@ modules small enough to read in one sitting (ast of the source; nothing is impor
 import ast
 import io
 import pathlib
+import re
 import tokenize
 
 import pytest
@@ -92,6 +93,56 @@ def test_no_import_cycles():
 def test_modules_small():
     big = {n: len(p.read_text().splitlines()) for n, p in MODULES.items()}
     assert {n: k for n, k in big.items() if k > MAX_LINES} == {}
+
+
+MAX_FUNCTION_LINES = 60
+PARSERS = {"build_parser"}  # argument parsers: one add_argument per option, long by nature
+
+
+def _long_functions(path: pathlib.Path) -> list[str]:
+    return [f"{node.name} ({node.end_lineno - node.lineno + 1} lines)"
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES
+            and node.name not in PARSERS]
+
+
+def test_functions_small():
+    long = {n: f for n, p in MODULES.items() if (f := _long_functions(p))}
+    assert long == {}
+
+
+# Where the engine may be named: the configs' validation and the engine registries. Everything
+# else asks the engine (batch/engines, sim/engines) what it does.
+IMPL_BRANCHES = {"mjxgrasp.config", "mjxgrasp.pose_config", "mjxgrasp.batch.engines",
+                 "mjxgrasp.sim.engines"}
+_IMPL_TEST = re.compile(r"\bimpl\s*(==|!=|in\b|not in\b)")
+
+
+def _impl_branches(path: pathlib.Path) -> list[int]:
+    """Lines that compare an `impl` (code only: comments and strings are not read)."""
+    toks = [t for t in tokenize.generate_tokens(io.StringIO(path.read_text()).readline)
+            if t.type not in (tokenize.COMMENT, tokenize.STRING, tokenize.NL, tokenize.NEWLINE)]
+    out = []
+    for a, b in zip(toks, toks[1:]):
+        if a.type == tokenize.NAME and a.string == "impl" and b.string in ("==", "!=", "in",
+                                                                             "not"):
+            out.append(a.start[0])
+    return out
+
+
+def test_only_the_registries_branch_on_impl():
+    bad = [f"{n}:{line}" for n, p in MODULES.items() if n not in IMPL_BRANCHES
+           for line in _impl_branches(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_impl_check_sees_a_branch(tmp_path):
+    src = tmp_path / "m.py"
+    src.write_text('# impl == "c" in a comment\nx = "impl == c"\nif cfg.impl == "c":\n    pass\n'
+                   'y = a.impl in ("c",)\n')
+    assert _impl_branches(src) == [3, 5]
+    assert _long_functions(src) == []
 
 
 def test_the_checker_sees_an_upward_import(tmp_path):

@@ -182,11 +182,7 @@ def search_grasp(scene, object_size, cfg: GraspConfig | None = None, *, budget: 
     evaluate = _evaluate if evaluate is None else evaluate
     scale = functools.cache(lambda: _margin_scale(scene, cfg, size))  # read with a margin only
 
-    def run(rows: np.ndarray, seed_list: np.ndarray):  # every row x every seed, one call
-        k, s = len(rows), len(seed_list)
-        return evaluate(scene, np.tile(size, (k * s, 1)), np.tile(seed_list, k), cfg,
-                        np.repeat(rows, s, axis=0))
-
+    run = functools.partial(_run_rows, evaluate, scene, size, cfg)
     key = json.dumps(dict(version=STATE_VERSION, size=size.tolist(), cfg=repr(cfg),
                           budget=budget, population=population, seeds=seeds, names=names,
                           box=box.tolist(), sigma=sigma, seed=seed, first_seed=first_seed,
@@ -196,18 +192,22 @@ def search_grasp(scene, object_size, cfg: GraspConfig | None = None, *, budget: 
         g = state["generation"]
         out_of = lambda us: run(space.rows(us), first_seed + g * seeds  # noqa: E731
                                 + np.arange(seeds, dtype=np.int64))
-        rec = _generation(state, g, space.u0, population, seed, out_of, seeds, margin_weight,
-                          scale)
-        if checkpoint is not None:
-            atomic_write(checkpoint, pickle.dumps(state))
-        if on_generation is not None:
-            on_generation(rec)
+        _generation(state, g, space.u0, population, seed, out_of, seeds, margin_weight, scale,
+                    checkpoint, on_generation)
     best = GraspParams(**dict(zip(NAMES, map(float, space.rows(state["best_u"][None])[0]))))
     hold = _holdout(run, default, best, holdout, seeds, margin_weight, scale)
     return SearchResult(best=best, best_score=float(state["best_score"]), default=default,
                         names=names, history=list(state["history"]), holdout=hold,
                         rollouts=gens * population * seeds + 2 * holdout,
                         wall_time_s=time.perf_counter() - t0)
+
+
+def _run_rows(evaluate: Callable, scene, size: np.ndarray, cfg: GraspConfig, rows: np.ndarray,
+              seed_list: np.ndarray):
+    """evaluate on every params row (k, P) x every seed (s,), one call of k s worlds."""
+    k, s = len(rows), len(seed_list)
+    return evaluate(scene, np.tile(size, (k * s, 1)), np.tile(seed_list, k), cfg,
+                    np.repeat(rows, s, axis=0))
 
 
 def _checked(cfg: GraspConfig, names, sigma: float, margin_weight: float, bounds,
@@ -254,9 +254,10 @@ def _fresh(key: str, u0: np.ndarray, sigma: float, seed: int, population: int) -
 
 
 def _generation(state: dict, g: int, u0: np.ndarray, population: int, seed: int,
-                out_of: Callable, seeds: int, margin_weight: float, scale: Callable) -> dict:
-    """Generation g of the search: ask, evaluate (out_of(us)), tell; updates state, returns
-    its history record."""
+                out_of: Callable, seeds: int, margin_weight: float, scale: Callable,
+                checkpoint=None, on_generation: Callable | None = None) -> None:
+    """Generation g of the search: ask, evaluate (out_of(us)), tell; updates state, saves it
+    to checkpoint (if any) and hands its history record to on_generation (if any)."""
     opt = state["opt"]
     # the draws of generation g are a function of (seed, g): cmaes does not pickle its random
     # state, and a resumed search must draw what the uninterrupted one would
@@ -277,7 +278,10 @@ def _generation(state: dict, g: int, u0: np.ndarray, population: int, seed: int,
                evaluations=(g + 1) * population * seeds, best_so_far=state["best_score"])
     state["history"].append(rec)
     state["generation"] = g + 1
-    return rec
+    if checkpoint is not None:
+        atomic_write(checkpoint, pickle.dumps(state))
+    if on_generation is not None:
+        on_generation(rec)
 
 
 def _holdout(run, default: GraspParams, best: GraspParams, n: int, n_search: int,

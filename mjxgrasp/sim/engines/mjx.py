@@ -323,7 +323,7 @@ class MjxEngine:
     warp_njmax: int = 0
 
     def __post_init__(self):
-        if self.impl not in IMPLS:
+        if BACKENDS.get(self.impl) is None:
             raise ConfigError(f"MjxEngine.impl must be one of {IMPLS}, got {self.impl!r}")
         if int(self.batch_size) < 1:
             raise ConfigError(f"MjxEngine.batch_size must be >= 1, got {self.batch_size!r}")
