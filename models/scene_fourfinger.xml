@@ -32,9 +32,9 @@
     <geom name="table" type="plane" size="0.6 0.6 0.02" material="table" contype="0"
       conaffinity="2" condim="6" friction="1 0.1 0.1" solref="-10000 -200"
       solimp="0.99 0.999 0.001"/>
-    <!-- grasp: the phase pictures' view (mjxgrasp.render), from the -y side a little behind the
-         fingers' -x face, looking at (-0.03, 0, 0.205): table, box and the lifted hand stay in
-         frame for boxes 0.03 to 0.12 m thick. -->
+    <!-- grasp: the phase pictures' view (mjxgrasp.viz.render), from the -y side a little
+         behind the fingers' -x face, looking at (-0.03, 0, 0.205): table, box and the lifted
+         hand stay in frame for boxes 0.03 to 0.12 m thick. -->
     <camera name="grasp" pos="-0.15 -0.62 0.33" xyaxes="0.982 -0.19 0 0.037 0.191 0.981" fovy="41"/>
   </worldbody>
 

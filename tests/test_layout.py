@@ -19,9 +19,9 @@ LEVELS = {
     "replay": 5,
     "viz": 6,
     "study": 7,
-    "top": 8,  # the package itself, the CLI (sweep) and the old names (crosscheck, render)
+    "top": 8,  # the package itself and its CLIs (sweep, search, hand, evaluate)
 }
-TOP = {"__init__", "sweep", "search", "crosscheck", "render", "hand", "evaluate"}
+TOP = {"__init__", "sweep", "search", "hand", "evaluate"}
 MAX_LINES = 400
 
 
