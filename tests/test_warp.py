@@ -169,17 +169,17 @@ def test_overflow_is_detected(scene):
 
 def test_overflow_warning():
     """evaluate_grasp warns with the count of overflowed rollouts, and stays quiet without."""
-    from mjxgrasp.batch import evaluate
+    from mjxgrasp.batch.engines.mjx import warn_overflow
 
     cfg = mg.GraspConfig(impl="warp", warp_contacts=2)
     required = [f.name for f in dataclasses.fields(mg.GraspResult)
                 if f.default is dataclasses.MISSING]
     res = mg.GraspResult(**{f: np.zeros(2) for f in required}, overflow=np.array([True, False]))
     with pytest.warns(RuntimeWarning, match="1 of 2 rollouts overflowed"):
-        evaluate._warn_overflow(res, cfg)
+        warn_overflow(res, cfg)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        evaluate._warn_overflow(dataclasses.replace(res, overflow=np.zeros(2, bool)), cfg)
+        warn_overflow(dataclasses.replace(res, overflow=np.zeros(2, bool)), cfg)
 
 
 def test_force_test_overflow_folds_into_the_verdicts():

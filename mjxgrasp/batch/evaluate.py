@@ -6,7 +6,6 @@ the engine is picked once (engines.resolve)."""
 from __future__ import annotations
 
 import dataclasses
-import warnings
 
 import numpy as np
 
@@ -59,7 +58,6 @@ def _evaluate(scene: Scene, object_size, seeds, cfg: GraspConfig | None,
     res, replay = engine.run(batch, record_controls)
     if not cfg.record_trajectory:
         res = dataclasses.replace(res, trajectory=None)
-    _warn_overflow(res, cfg)
     return with_margins(res, cfg), replay
 
 
@@ -67,20 +65,6 @@ def with_margins(res: GraspResult, cfg: GraspConfig) -> GraspResult:
     """res with verdict_margin and fragile filled in (mjxgrasp.metrics.margin; cheap, not compiled)."""
     margin = verdict_margin(res, cfg)
     return dataclasses.replace(res, verdict_margin=margin, fragile=fragile(res, cfg, margin))
-
-
-def _warn_overflow(res: GraspResult, cfg: GraspConfig) -> None:
-    """A RuntimeWarning when MJX-Warp buffers overflowed in some world (impl="warp")."""
-    if res.overflow is None:
-        return
-    k = int(np.count_nonzero(np.asarray(res.overflow)))
-    if k:
-        warnings.warn(
-            f"impl='warp': {k} of {res.overflow.shape[0]} rollouts overflowed MJX-Warp's contact "
-            f"or constraint buffers (GraspConfig.warp_contacts={cfg.warp_contacts}, "
-            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity: 38 and 252); they are reported "
-            "as diverged (GraspResult.overflow). Raise those settings.",
-            RuntimeWarning, stacklevel=3)
 
 
 def record_rollouts(scene: Scene, object_size, seeds, cfg: GraspConfig | None = None, *,

@@ -12,6 +12,7 @@ they run and what they refuse.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -173,6 +174,11 @@ class WarpEngine(MjxEngine):
     def require(self, name: str = "GraspConfig.impl") -> None:
         require_warp(name)
 
+    def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
+        res, replay = super().run(batch, record)
+        warn_overflow(res, batch.cfg, stacklevel=4)  # at evaluate_grasp's caller's call
+        return res, replay
+
 
 def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
     """res with the force test's fields; under impl="warp" a world whose test overflowed a
@@ -182,3 +188,17 @@ def _with_force_test(res: GraspResult, force: dict) -> GraspResult:
         return dataclasses.replace(res, **fields)
     out = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)} | fields
     return GraspResult(**fold_force_overflow(out, force["force_overflow"]))
+
+
+def warn_overflow(res: GraspResult, cfg: GraspConfig, stacklevel: int = 2) -> None:
+    """A RuntimeWarning when MJX-Warp buffers overflowed in some world (impl="warp")."""
+    if res.overflow is None:
+        return
+    k = int(np.count_nonzero(np.asarray(res.overflow)))
+    if k:
+        warnings.warn(
+            f"impl='warp': {k} of {res.overflow.shape[0]} rollouts overflowed MJX-Warp's contact "
+            f"or constraint buffers (GraspConfig.warp_contacts={cfg.warp_contacts}, "
+            f"warp_njmax={cfg.warp_njmax}; 0 = the model's full capacity: 38 and 252); they are reported "
+            "as diverged (GraspResult.overflow). Raise those settings.",
+            RuntimeWarning, stacklevel=stacklevel + 1)
