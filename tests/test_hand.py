@@ -14,7 +14,7 @@ from mjxgrasp.model.dexhand import FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.errors import SceneError
 from mjxgrasp.grasp import planner
 from mjxgrasp.model.dexhand import DEXHAND
-from mjxgrasp.model.finger_kinematics import tip_kinematics
+from mjxgrasp.grasp.finger_kinematics import tip_kinematics
 from mjxgrasp.model.hand import OppositionTable
 
 # the DexHand's MJCF read as a four-finger hand: its pinky is no finger (it stays at home)

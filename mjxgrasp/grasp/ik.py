@@ -31,7 +31,7 @@ from mujoco import mjx
 from mjxgrasp.config import GraspConfig
 from mjxgrasp import xla
 from mjxgrasp.errors import InputError
-from mjxgrasp.model.finger_kinematics import (base_pose, chain_tips, matvec3, scene_chains,
+from mjxgrasp.grasp.finger_kinematics import (base_pose, chain_tips, matvec3, scene_chains,
                                               step_values)
 from mjxgrasp.model.scene import Scene
 

@@ -15,7 +15,7 @@ from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp import planner
 from mjxgrasp.grasp.params import as_dict
 from mjxgrasp.grasp.ik import solve_fingertips
-from mjxgrasp.model.finger_kinematics import tip_kinematics
+from mjxgrasp.grasp.finger_kinematics import tip_kinematics
 from mjxgrasp.model.scene import Scene, resting_object_qpos
 
 N_WAYPOINTS = 6  # IK points along each fingertip's straight path (pre-grasp -> contact)
