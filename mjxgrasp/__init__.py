@@ -23,12 +23,12 @@ from mjxgrasp.grasp.ik import IKResult, solve_ik
 from mjxgrasp.grasp.files import read_grasps
 from mjxgrasp.grasp.params import GraspParams
 from mjxgrasp.grasp.poses import GraspSet
+from mjxgrasp.hands.dexhand import FINGERS  # the default hand's finger order
+from mjxgrasp.hands.mjcf import hand_from_mjcf
 from mjxgrasp.metrics.checks import GraspValidity, validate_grasp
 from mjxgrasp.metrics.failures import DEFAULT_CHECKS, FAILURE_CAUSES, Check, register_check
 from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.metrics.wrench import FORCE_DIRECTIONS
-from mjxgrasp.model.dexhand import FINGERS  # the default hand's finger order
-from mjxgrasp.model.hand_mjcf import hand_from_mjcf
 from mjxgrasp.model.scene import Scene, batch_models, load_scene
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.study.search import SearchResult, search_grasp

@@ -1,5 +1,5 @@
 """Names and fixed numbers shared by every module, whatever the hand (a hand's own names live
-in its table: model/dexhand.py, model/fourfinger.py)."""
+in its table: hands/dexhand.py, hands/fourfinger.py)."""
 # the order of an object's extents and of every per-axis column (x = the grasp axis)
 AXES = ("x", "y", "z")
 

@@ -4,11 +4,12 @@
         --tips left_tip right_tip thumb_tip --palm palm --opposing thumb
     python -m mjxgrasp.sweep --hand examples/threefinger_hand.xml
 
-`table` reads the hand (model/hand_mjcf.py: each finger's joints from its tip site up to the
-palm, their limits and actuators), builds its scene (the project's table, object and lights
-around it: model/custom_hand.py), runs the opposition grasp's kinematics search with MuJoCo C
-(model/opposition_search.py; seconds) and writes the table as JSON, by default HAND.hand.json
-beside HAND.xml, where load_scene(hand="HAND.xml") and `--hand HAND.xml` find it.
+`table` reads the hand (hands/mjcf.py: each finger's joints from its tip site up to the palm,
+their limits and actuators), builds its scene (the project's table, object and lights around
+it: hands/scene_file.py), runs the opposition grasp's kinematics search with MuJoCo C
+(hands/opposition.py; seconds) and writes the table as JSON (hands/table_file.py), by default
+HAND.hand.json beside HAND.xml, where load_scene(hand="HAND.xml") and `--hand HAND.xml` find
+it.
 
 Library use: `build_hand_table(path, tips=..., palm=..., opposing=...)` returns the HandTable
 with its opposition table and writes nothing; `write_hand_table(...)` also writes the file.
@@ -22,10 +23,11 @@ import pathlib
 import sys
 
 from mjxgrasp.errors import MjxgraspError
-from mjxgrasp.model.custom_hand import save_table, table_path
-from mjxgrasp.model.hand import HandTable
-from mjxgrasp.model.hand_mjcf import hand_from_mjcf
-from mjxgrasp.model.opposition_search import WIDTHS, build_table
+from mjxgrasp.hands.mjcf import hand_from_mjcf
+from mjxgrasp.hands.opposition import WIDTHS, build_table
+from mjxgrasp.hands.resolve import resolve_hand
+from mjxgrasp.hands.table import HandTable
+from mjxgrasp.hands.table_file import save_table, table_path
 
 
 def build_hand_table(path, tips, palm: str, opposing: str, wrist=None, name: str | None = None,
@@ -33,10 +35,8 @@ def build_hand_table(path, tips, palm: str, opposing: str, wrist=None, name: str
     """(the hand's HandTable with its computed opposition table, the search's record).
 
     Arguments as hand_from_mjcf's; widths: the object thicknesses searched, m."""
-    from mjxgrasp.model.scene import load_scene  # noqa: PLC0415 (imports jax)
-
     hand = hand_from_mjcf(path, tips=tips, palm=palm, opposing=opposing, wrist=wrist, name=name)
-    table, record = build_table(load_scene(hand=hand), widths, say=say)
+    table, record = build_table(*resolve_hand(hand), widths, say=say)
     return dataclasses.replace(hand, opposition=table), record
 
 

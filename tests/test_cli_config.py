@@ -1,4 +1,4 @@
-"""The render and crosscheck commands judge a hand as the sweep does (model/hands.hand_config:
+"""The render and crosscheck commands judge a hand as the sweep does (model/options.py:
 judged_config for a hand of fewer fingers than the contact check asks for) and refuse
 out-of-range physics as argparse errors naming the option. The commands' work is replaced by
 recorders: what is tested is the config they build."""
@@ -8,7 +8,8 @@ import pathlib
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.model.hands import hand_of, judged_config
+from mjxgrasp.hands.resolve import resolve_hand
+from mjxgrasp.model.options import judged_config
 from mjxgrasp.replay import crosscheck
 from mjxgrasp.viz import render
 
@@ -38,7 +39,7 @@ def seen(monkeypatch):
 def test_a_three_finger_hand_is_judged_as_the_sweep_judges_it(main, seen):
     assert main(["--hand", str(THREE), "--friction", "0.7", "--mass", "0.2"]) == 0
     cfg = seen[-1]
-    hand = hand_of(str(THREE))
+    hand, _ = resolve_hand(str(THREE))
     want = judged_config(mg.GraspConfig(grasp_strategy=hand.default_strategy, friction=0.7,
                                         object_mass=0.2), hand)
     assert cfg.min_contacts == hand.n_fingers == 3 and cfg.normal_weighting == "force"

@@ -1,4 +1,4 @@
-"""The hand as a value (model/hand.py): the DexHand's table, its checks, and the same IK,
+"""The hand as a value (hands/table.py): the DexHand's table, its checks, and the same IK,
 kinematics and planner on another table over the same MJCF (a four-finger hand: the DexHand
 without its pinky), against MuJoCo C."""
 
@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.model.dexhand import FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.hands.dexhand import DEXHAND, FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.errors import SceneError
 from mjxgrasp.grasp import planner
-from mjxgrasp.model.dexhand import DEXHAND
 from mjxgrasp.grasp.finger_kinematics import tip_kinematics
-from mjxgrasp.model.hand import OppositionTable
+from mjxgrasp.hands.table import OppositionTable
 
 # the DexHand's MJCF read as a four-finger hand: its pinky is no finger (it stays at home)
 FOUR = dataclasses.replace(
@@ -174,7 +173,7 @@ def test_the_four_finger_hand_holds_what_it_spans_and_refuses_what_it_cannot():
 
 
 def test_the_four_finger_hand_has_no_thumb_over_grasp():
-    from mjxgrasp.model.hands import HANDS
+    from mjxgrasp.hands.resolve import HANDS
 
     assert HANDS["fourfinger"][1].default_strategy == "opposition"
     with pytest.raises(mg.errors.ConfigError, match="supports \\('opposition',\\)"):
@@ -184,7 +183,7 @@ def test_the_four_finger_hand_has_no_thumb_over_grasp():
 def test_hand_arguments_pick_the_hands_strategy():
     import argparse
 
-    from mjxgrasp.model.hands import add_hand_arguments, hand_strategy
+    from mjxgrasp.model.options import add_hand_arguments, hand_strategy
 
     p = argparse.ArgumentParser()
     add_hand_arguments(p)

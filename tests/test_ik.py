@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.dexhand import DEXHAND, FINGER_JOINTS, FINGERS, TIP_SITES
+from mjxgrasp.hands.dexhand import DEXHAND, FINGER_JOINTS, FINGERS, TIP_SITES
 from mjxgrasp.grasp.finger_kinematics import read_chains, tip_kinematics
 from mjxgrasp.grasp import ik
 from mjxgrasp.grasp.ik import IKResult, fingertip_fn, solve_ik

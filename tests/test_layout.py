@@ -12,14 +12,15 @@ PKG = pathlib.Path(__file__).resolve().parents[1] / "mjxgrasp"
 # lowest first; a module imports modules of its own package or of a lower level only
 LEVELS = {
     "base": 0,  # errors, config, constants and the other top-level helpers
-    "model": 1, "report": 1,
-    "grasp": 2, "metrics": 2,
-    "sim": 3,
-    "batch": 4,
-    "replay": 5,
-    "viz": 6,
-    "study": 7,
-    "top": 8,  # the package itself, the CLI (sweep) and the old names (crosscheck, render)
+    "hands": 1,  # the hand tables, their files and the resolver (MuJoCo C only)
+    "model": 2, "report": 2,
+    "grasp": 3, "metrics": 3,
+    "sim": 4,
+    "batch": 5,
+    "replay": 6,
+    "viz": 7,
+    "study": 8,
+    "top": 9,  # the package itself, the CLI (sweep) and the old names (crosscheck, render)
 }
 TOP = {"__init__", "sweep", "search", "crosscheck", "render", "hand", "evaluate"}
 MAX_LINES = 400
@@ -155,7 +156,7 @@ SHARED_OPTIONS = {"--hand", "--strategy", "--object", "--scale", "--protocol", "
                   "--friction", "--torsional-friction", "--rolling-friction", "--mujoco-friction",
                   "--mass", "--force-test", "--impl", "--c-threads", "--c-processes",
                   "--batch-size", "--x64", "--out", "--resume", "--no-render", "--no-progress"}
-OPTIONS_HOME = {"mjxgrasp.model.options", "mjxgrasp.model.hands"}  # hands: --hand, --strategy
+OPTIONS_HOME = {"mjxgrasp.model.options"}
 # the evaluate CLI's --hand (an MJCF), --impl, --protocol, --mass, --friction and --batch-size
 # are PoseConfig's, other options under the same names; the hand table's --out is its file
 OWN_MEANING = {"mjxgrasp.study.poses_cli": {"--hand", "--impl", "--protocol", "--mass",

@@ -12,10 +12,11 @@ import pytest
 import mjxgrasp as mg
 from mjxgrasp.errors import SceneError
 from mjxgrasp.hand import build_hand_table, main as hand_main
-from mjxgrasp.model.custom_hand import load_table, save_table, table_path
-from mjxgrasp.model.dexhand import DEXHAND
-from mjxgrasp.model.fourfinger import FOURFINGER
-from mjxgrasp.model.opposition_search import build_table
+from mjxgrasp.hands.dexhand import DEXHAND
+from mjxgrasp.hands.fourfinger import FOURFINGER
+from mjxgrasp.hands.opposition import build_table
+from mjxgrasp.hands.resolve import resolve_hand
+from mjxgrasp.hands.table_file import load_table, save_table, table_path
 from tests.threefinger import TIPS, hand_xml
 
 
@@ -138,14 +139,14 @@ def test_the_command_writes_the_table(tmp_path, capsys):
 def test_the_shipped_tables_come_out_of_the_same_search():
     """The DexHand's 60 mm row (its thumb pose, its fingers' and where the box sits) and every
     row of the four-finger hand's table are what the search gives."""
-    dex, _ = build_table(mg.load_scene(), widths=(0.06,))
+    dex, _ = build_table(*resolve_hand("dexhand"), widths=(0.06,))
     k = DEXHAND.opposition.w.index(0.06)
     assert dex.w == (0.06,)
     assert dex.x[0] == pytest.approx(DEXHAND.opposition.x[k], abs=5e-4)
     assert dex.z[0] == pytest.approx(DEXHAND.opposition.z[k], abs=1e-4)
     for mine, shipped in zip(dex.pose, DEXHAND.opposition.pose):
         np.testing.assert_allclose(mine[0], shipped[k], atol=2e-3)
-    four, _ = build_table(mg.load_scene(hand="fourfinger"))
+    four, _ = build_table(*resolve_hand("fourfinger"))
     ref = FOURFINGER.opposition
     assert four.w == ref.w
     np.testing.assert_allclose(four.x, ref.x, atol=1e-4)

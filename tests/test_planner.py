@@ -7,6 +7,7 @@ import pytest
 
 import mjxgrasp as mg
 from mjxgrasp.grasp import planner
+from mjxgrasp.hands.opposition import OPPOSITION_DEPTH, OPPOSITION_TILT
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +90,7 @@ def test_strategy_is_validated_and_mounts_the_hand(scene, opp_scene):
     palm = mujoco.mj_name2id(scene.mj_model, mujoco.mjtObj.mjOBJ_BODY, "palm")
     q0, q1 = scene.mj_model.body_quat[palm], opp_scene.mj_model.body_quat[palm]
     angle = 2 * np.arccos(np.clip(abs(np.dot(q0, q1)), 0, 1))
-    np.testing.assert_allclose(angle, planner.OPPOSITION_TILT, atol=1e-9)
+    np.testing.assert_allclose(angle, OPPOSITION_TILT, atol=1e-9)
     np.testing.assert_array_equal(np.delete(scene.mj_model.body_quat, palm, 0),
                                   np.delete(opp_scene.mj_model.body_quat, palm, 0))
 
@@ -104,7 +105,7 @@ def test_opposition_targets_are_opposed_and_level(opp_scene, size):
     np.testing.assert_allclose(p["inward"][:, 0], [-1, 1, 1, 1, 1])
     # the thumb at the height of the fingers' centroid, below the top
     np.testing.assert_allclose(c[0, 2], c[1:, 2].mean(), atol=1e-6)
-    np.testing.assert_allclose(c[:, 2], h - planner.OPPOSITION_DEPTH, atol=1e-6)
+    np.testing.assert_allclose(c[:, 2], h - OPPOSITION_DEPTH, atol=1e-6)
     assert np.all(np.abs(c[:, 1]) <= d / 2 - pad + 1e-9)
     sign = p["inward"][:, 0]
     np.testing.assert_allclose(sign * (c[:, 0] - p["pregrasp"][:, 0]), OPP.pregrasp_clearance,

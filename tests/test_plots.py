@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mjxgrasp.model.dexhand import FINGERS
+from mjxgrasp.hands.dexhand import FINGERS
 from mjxgrasp.report.plots import make_all, plot_success_vs_size
 from mjxgrasp.report.results import ResultsWriter, read_results
 from plots_check import check_png

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjxgrasp.report.columns import finger_array, finger_axis_array, flatten_result
-from mjxgrasp.model.dexhand import FINGERS
+from mjxgrasp.hands.dexhand import FINGERS
 from mjxgrasp.report.tables import PAPER_TABLE1
 from mjxgrasp.atomic import write_json
 from mjxgrasp.report.results import ResultsWriter, read_results, read_trajectories

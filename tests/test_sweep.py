@@ -19,7 +19,7 @@ from plots_check import check_png
 
 from mjxgrasp.report.columns import finger_array
 from mjxgrasp.constants import CRACKER_BOX_SIZE
-from mjxgrasp.model.dexhand import FINGERS
+from mjxgrasp.hands.dexhand import FINGERS
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.report.results import read_results, read_trajectories
 from mjxgrasp.config import GraspConfig

@@ -6,7 +6,7 @@ scores a whole population of grasps over many seeds (mjxgrasp.study.search). Eve
 length in m; the order of the columns is NAMES:
 
   depth_offset  added to the depths below the object's top at which the contacts are planned:
-                "opposition": every contact (planner.OPPOSITION_DEPTH, 0.03 m); "thumb_over":
+                "opposition": every contact (hands.opposition.OPPOSITION_DEPTH, 0.03 m); "thumb_over":
                 each thumb depth the plan tries (hand.thumb_depths). Positive: lower contacts.
   lateral       the hand (wrist and every target) moved along the object's width (world y).
   squeeze       how far the targets sit inside the surface (GraspConfig.squeeze).
@@ -20,8 +20,8 @@ length in m; the order of the columns is NAMES:
 
 params=None is today's grasp through today's compiled program (constants, not traced inputs);
 GraspParams.default(cfg) is the same grasp as a row, through the traced program. The mount's tilt
-of "opposition" (planner.OPPOSITION_TILT) is not a parameter: it is the palm's orientation in the
-model, which the plan's kinematics and MuJoCo C's models share across worlds.
+of "opposition" (hands.opposition.OPPOSITION_TILT) is not a parameter: it is the palm's
+orientation in the model, which the plan's kinematics and MuJoCo C's models share across worlds.
 """
 
 from __future__ import annotations

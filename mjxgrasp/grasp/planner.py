@@ -9,7 +9,7 @@ reaches over the top and presses on the +x face. Fingertip sites are the centres
 curvature, so a target on a face lies one pad radius outside it.
 
 The hand's numbers (its open pose, the thumb depths, the opposition table) come from its table,
-scene.hand (model/hand.py; the DexHand's in model/dexhand.py); the opposing finger (the thumb)
+scene.hand (hands/table.py; the DexHand's in hands/dexhand.py); the opposing finger (the thumb)
 is alone on the +x face, every other finger on the -x face.
 
 The wrist is placed from the fingers' open pose (hand.open_pose), which is their pre-grasp
@@ -20,14 +20,15 @@ its inner phalanges touching the top edge; the fingers' targets keep their open-
 clamped into the face and above the table.
 
 "opposition": the hand is mounted tilted by OPPOSITION_TILT about the world y axis
-(strategy_scene), its palm over the box facing down and +x, the fingers pointing down and back
-(-x) and the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
+(strategy_scene; the constant's home is hands/opposition.py, whose table search mounts it so
+too), its palm over the box facing down and +x, the fingers pointing down and back (-x) and
+the thumb hanging down beyond the +x face. The four fingertips press on the -x face and
 the thumb on the +x face, all at one height, OPPOSITION_DEPTH below the top: opposed point
 contacts, in force closure with Coulomb friction alone. The wrist and the IK's start pose come
 from the hand's opposition table (hand.opposition), measured offline with MuJoCo C kinematics
-(experiments/opposition_table.py; per box thickness: a pose whose thumb and fingertips are
-level, their pads facing the faces, the hand clear of the box above the contacts and the
-curling joints farthest from their upper limits, so that the squeeze has room).
+(hands/opposition.py; per box thickness: a pose whose thumb and fingertips are level, their
+pads facing the faces, the hand clear of the box above the contacts and the curling joints
+farthest from their upper limits, so that the squeeze has room).
 Boxes thicker than the table's range are still attempted; what the hand cannot span leaves the
 IK off its targets by more than a pad radius and fails as "ik".
 """
@@ -45,14 +46,13 @@ import numpy as np
 
 from mjxgrasp.config import GRASP_STRATEGIES, GraspConfig
 from mjxgrasp.errors import ConfigError, SceneError
+from mjxgrasp.hands.opposition import OPPOSITION_DEPTH, OPPOSITION_TILT, tilt_palm
 from mjxgrasp.model.scene import Scene, mjx_model_of
 
 TOP_GAP = 0.05  # m, palm base (wrist) above the box top
 STRATEGIES = GRASP_STRATEGIES  # the planner's name for them
 
-# --- "opposition"
-OPPOSITION_TILT = np.pi / 4  # rad, the palm turned about world y (fingers down and toward -x)
-OPPOSITION_DEPTH = 0.03  # m, the contacts below the box top
+# --- "opposition" (its tilt and depth: OPPOSITION_TILT, OPPOSITION_DEPTH of hands/opposition.py)
 APPROACH_HEIGHT = 0.06  # m, the hand starts this far above its pre-grasp pose
 TABLE_MARGIN = 0.005  # m, fingertip pads kept this far above the table
 
@@ -65,10 +65,6 @@ class HandGeometry:
     tip_open: np.ndarray  # (F, 3) tip sites at q_open relative to the wrist position, m
     pivot: np.ndarray  # (F, 3) each finger's pivot joint (hand.pivots), same frame, m
     pad: np.ndarray  # (F,) pad radii, m
-
-
-def _quat_y(angle: float) -> np.ndarray:
-    return np.array([np.cos(angle / 2), 0.0, np.sin(angle / 2), 0.0])
 
 
 @functools.lru_cache(maxsize=8)
@@ -87,10 +83,7 @@ def strategy_scene(scene: Scene, strategy: str) -> Scene:
     if scene.mount != "thumb_over":
         raise SceneError(f"scene: mounted for {scene.mount!r}; pass the scene of load_scene()")
     m = copy.copy(scene.mj_model)
-    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.hand.palm)
-    q = np.zeros(4)
-    mujoco.mju_mulQuat(q, _quat_y(OPPOSITION_TILT), m.body_quat[palm].copy())
-    m.body_quat[palm] = q
+    tilt_palm(m, scene.hand.palm, OPPOSITION_TILT)
     return dataclasses.replace(scene, mj_model=m, mjx_model=mjx_model_of(m, scene.object_geom)[0],
                                mount=strategy)
 
@@ -262,7 +255,7 @@ def _table(scene: Scene):
     t = scene.hand.opposition
     if t is None:
         raise ConfigError(f"grasp_strategy: hand {scene.hand.name!r} has no opposition table "
-                          "(model.hand.OppositionTable)")
+                          "(hands.table.OppositionTable)")
     return t
 
 

@@ -1,2 +1,3 @@
-"""The model: the scene (hand, table, object), object shapes, physics profiles, finger kinematics,
-size specs. Imports only the base modules (errors, config, constants)."""
+"""The model: the scene (a hand of mjxgrasp.hands, table, object), object shapes, physics
+profiles, size specs and the command lines' shared options. Imports the hands and the base
+modules (errors, config, constants)."""

@@ -1,11 +1,12 @@
 """The options the command lines share, each defined once: one function per group adds the
 group to an argparse parser (add_scene_options, add_physics_options, add_engine_options,
 add_output_options), and config_from_args builds the GraspConfig of parsed options under the
-same judging rules for every command (the hand's strategy, hands.judged_config).
+same judging rules for every command (the hand's strategy, judged_config).
 
 Used by the sweep (mjxgrasp.study.cli), the search (mjxgrasp.search), the pictures
 (mjxgrasp.viz.render) and the MuJoCo C cross-check (mjxgrasp.replay.crosscheck); it sits in
-model/, the lowest level that knows the hands and objects, so that all of them may import it.
+model/, the lowest level that knows the hands and the objects, so that all of them may import
+it.
 Option values are checked as they are parsed: a bad one is an argparse error naming the option
 (exit status 2)."""
 
@@ -14,8 +15,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mjxgrasp.config import IMPLS, PHYSICS, PROTOCOLS, GraspConfig
-from mjxgrasp.model.hands import add_hand_arguments, hand_of, judged_config
+from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.hands.resolve import HANDS, resolve_hand
 from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import parse_float, parse_size_token
 
@@ -87,6 +88,16 @@ def object_arg(text: str) -> str:
     return text
 
 
+def hand_arg(text: str) -> str:
+    """--hand's value: a shipped hand's name, or a hand MJCF / table file as an absolute path
+    (ValueError if it is neither)."""
+    if text in HANDS:
+        return text
+    if not Path(text).is_file():
+        raise ValueError(f"{text!r} is neither a shipped hand ({', '.join(HANDS)}) nor a file")
+    return str(Path(text).resolve())
+
+
 def size_arg(text: str):
     """A --sizes / --size token: a shape parameter spec (NAME=VALUES,..., parsed once --object
     is known) is kept as text, anything else parsed now (parse_size_token)."""
@@ -96,8 +107,27 @@ def size_arg(text: str):
 
 
 # ----------------------------------------------------------------------------- option groups
+def add_hand_arguments(parser) -> None:
+    """--hand and --strategy on an argparse parser, their one definition (every command's
+    scene options: add_scene_options); config_from_args(args, ...) or hand_config(args, ...)
+    then gives the config to run."""
+    parser.add_argument("--hand", default="dexhand", type=arg(hand_arg, "hand"),
+                        metavar="{" + ",".join(HANDS) + ",PATH}",
+                        help="the hand (mjxgrasp.hands: dexhand, the default, the paper's "
+                             "five-finger DexHand v2 layout; fourfinger, a thumb and three "
+                             "fingers in the Allegro / LEAP layout, opposition grasp only; or "
+                             "your own hand's MJCF or table JSON, from python -m mjxgrasp.hand "
+                             "table: docs/hands.md)")
+    parser.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
+                        help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
+                             "over the top) or opposition (the hand tilted over the box, thumb "
+                             "against the fingers at one height: force closure). Default: "
+                             "thumb_over (the sweep: its preset's, opposition for --preset "
+                             "shapes) where the hand has it, else the hand's only one")
+
+
 def add_scene_options(p, *, objects: bool = True) -> None:
-    """--hand and --strategy (hands.add_hand_arguments); objects: also --object and --scale."""
+    """--hand and --strategy (add_hand_arguments); objects: also --object and --scale."""
     add_hand_arguments(p)
     if not objects:
         return
@@ -194,6 +224,29 @@ def add_output_options(p, *, out_help: str, out_type=Path, out_default=None,
 
 
 # ----------------------------------------------------------------------------- the config
+def judged_config(cfg: GraspConfig, hand) -> GraspConfig:
+    """cfg for a hand (hands.table.HandTable) of fewer fingers than cfg.min_contacts:
+    min_contacts its finger count and force-weighted normals (a two-against-one grasp's three
+    unit normals sum to one, so the paper's four-contact, unit-normal check could never pass
+    it); else cfg as it is."""
+    if hand.n_fingers >= cfg.min_contacts:
+        return cfg
+    return cfg.replace(min_contacts=hand.n_fingers, normal_weighting="force")
+
+
+def hand_strategy(args) -> str:
+    """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
+    return args.strategy or resolve_hand(args.hand)[0].default_strategy
+
+
+def hand_config(args, **fields) -> GraspConfig:
+    """The GraspConfig of parsed --hand / --strategy (add_hand_arguments) and `fields`, judged as
+    the sweep judges that hand (judged_config): the strategy asked for, else the hand's default.
+    ConfigError (a ValueError) names a field out of its range."""
+    cfg = GraspConfig(grasp_strategy=hand_strategy(args), **fields)
+    return judged_config(cfg, resolve_hand(args.hand)[0])
+
+
 _FROM_ARGS = ("protocol", "impl", "physics", "c_threads", "c_processes", "force_test")
 
 
@@ -202,10 +255,10 @@ def config_from_args(args: argparse.Namespace, *, strategy: str | None = None,
     """The GraspConfig of parsed options (the groups above; options a parser lacks keep
     GraspConfig's defaults) and `fields` (which win over the options), judged as every command
     judges a hand: --strategy if given, else `strategy` (the caller's default, e.g. a preset's)
-    where the hand has it, else the hand's own; then hands.judged_config (a hand of fewer
+    where the hand has it, else the hand's own; then judged_config (a hand of fewer
     fingers than the contact check asks for). ConfigError (a ValueError) names a field out of
     its range."""
-    hand = hand_of(getattr(args, "hand", "dexhand"))
+    hand, _ = resolve_hand(getattr(args, "hand", "dexhand"))
     asked = getattr(args, "strategy", None)
     chosen = asked or strategy or hand.default_strategy
     if asked is None and chosen not in hand.strategies:

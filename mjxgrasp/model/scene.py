@@ -10,9 +10,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
-import importlib.resources
 import math
-import os
 import pathlib
 
 import jax
@@ -23,10 +21,11 @@ from mujoco import mjx
 
 from mjxgrasp.constants import OBJECT, SIZE_MAX, SIZE_MIN
 from mjxgrasp.errors import InputError, SceneError
-from mjxgrasp.model.custom_hand import load_hand, scene_file
-from mjxgrasp.model.dexhand import DEXHAND
-from mjxgrasp.model.hand import HandTable
-from mjxgrasp.model.hands import HANDS
+from mjxgrasp.hands.dexhand import DEXHAND
+from mjxgrasp.hands.layout import finger_geoms, joint_ids, name_id, pad_radii, site_ids
+from mjxgrasp.hands.resolve import resolve_hand
+from mjxgrasp.hands.scene_file import models_file
+from mjxgrasp.hands.table import HandTable
 from mjxgrasp.model.objects import (
     SHAPES,
     MeshShape,
@@ -42,10 +41,7 @@ from mjxgrasp.model.objects import (
 def default_scene_path(name: str = "scene.xml") -> pathlib.Path:
     """Path of an embedded scene (models/NAME, installed as mjxgrasp.models; default the
     DexHand's scene.xml)."""
-    try:
-        return pathlib.Path(str(importlib.resources.files("mjxgrasp.models") / name))
-    except ModuleNotFoundError:  # running from a source tree that was not pip-installed
-        return pathlib.Path(__file__).resolve().parents[2] / "models" / name
+    return models_file(name)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -100,21 +96,15 @@ class Scene:
         return self.home_qpos[self.finger_qpos]
 
 
-def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
-    i = mujoco.mj_name2id(m, kind, name)
-    if i < 0:
-        raise SceneError(f"scene has no {kind.name[6:].lower()} named {name!r}")
-    return i
-
-
 def load_scene(path: str | pathlib.Path | None = None, object: str | None = None,
                scale: float = 1.0, hand: HandTable | str | None = None) -> Scene:
     """Compile a scene MJCF (default: the embedded hand + cracker box scene).
 
-    hand: a shipped hand's name (model.hands.HANDS: "dexhand", the default, or "fourfinger"),
-    whose scene is then the default path, or a model.hand.HandTable for the scene at `path`,
-    or a user's hand (docs/hands.md): its table file or MJCF path, or hand_from_mjcf's table,
-    whose scene (path None) is the hand with the project's table and object (custom_hand.py).
+    hand: what hands.resolve.resolve_hand takes, which gives the table and the default path: a
+    shipped hand's name (hands.resolve.HANDS: "dexhand", the default, or "fourfinger"), a
+    hands.table.HandTable for the scene at `path`, or a user's hand (docs/hands.md): its
+    table file or MJCF path, or hand_from_mjcf's table, whose scene is the hand with the
+    project's table and object (hands/scene_file.py).
     A custom scene must have the hand's names (the DexHand's: the 21 finger joints,
     wrist_x/y/z, the five `<finger>_tip` sites, the palm and the `<finger>_base` bodies), a
     free body and geom named `object` (a box, cylinder, sphere or capsule: objects.SHAPES), a
@@ -132,17 +122,8 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
     beside it) and shape, so loading
     the same scene twice returns the same object and reuses its compiled functions.
     """
-    if isinstance(hand, (str, os.PathLike)) and str(hand) not in HANDS:
-        hand = load_hand(hand, tuple(HANDS))  # a table file, or a hand MJCF with one beside it
-    if isinstance(hand, HandTable) and hand.mjcf is not None and path is None:
-        path = scene_file(hand)  # the project's table, object and lights around the hand
-    if isinstance(hand, str):
-        if hand not in HANDS:
-            raise SceneError(f"hand must be one of {tuple(HANDS)} or a model.hand.HandTable, "
-                             f"got {hand!r}")
-        file, hand = HANDS[hand]
-        path = default_scene_path(file) if path is None else path
-    path = default_scene_path() if path is None else pathlib.Path(path)
+    table, scene_path = resolve_hand(hand)
+    path = scene_path if path is None else pathlib.Path(path)
     if not path.is_file():
         raise SceneError(f"path: no MJCF file at {str(path)!r}")
     if object is not None and object not in SHAPES:
@@ -151,9 +132,7 @@ def load_scene(path: str | pathlib.Path | None = None, object: str | None = None
             raise InputError(f"scale must be in (0, 100], got {scale!r}")
     # the files it may include (models/hand.xml, object.xml) are part of the key too
     stamp = tuple((p.name, p.stat().st_mtime_ns) for p in sorted(path.parent.glob("*.xml")))
-    if hand is not None and not isinstance(hand, HandTable):
-        raise SceneError(f"hand must be a model.hand.HandTable, got {type(hand).__name__}")
-    return _load_scene(str(path.resolve()), stamp, object, float(scale), hand or DEXHAND)
+    return _load_scene(str(path.resolve()), stamp, object, float(scale), table)
 
 
 @functools.lru_cache(maxsize=1)
@@ -168,52 +147,14 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
                 hand: HandTable = DEXHAND) -> Scene:
     del stamp  # part of the cache key only
     path = pathlib.Path(path_str)
-    mesh = None
-    if kind is not None and kind not in SHAPES:
-        mesh = mesh_object(path, kind, scale)
-        m = compile_with_object(path, "mesh", mesh=mesh)
-    else:
-        m = compile_with_object(path, kind)
-    J, S, B, G = (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY,
-                  mujoco.mjtObj.mjOBJ_GEOM)
-    names = hand.joint_names
-    fj = np.array([_id(m, J, n) for n in names])
-    wj = np.array([_id(m, J, n) for n in hand.wrist])
-    act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
-                    if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
-    missing = [names[i] for i, j in enumerate(fj) if j not in act_of_joint]
-    missing += [hand.wrist[i] for i, j in enumerate(wj) if j not in act_of_joint]
-    if missing:
-        raise SceneError(f"scene: joints without a position actuator: {missing}")
-    obj_body = _id(m, B, OBJECT)
-    obj_joint = int(m.body_jntadr[obj_body])
-    if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
-        raise SceneError("scene: body 'object' must have a free joint")
-    obj_geom = _id(m, G, OBJECT)
-    if mesh is None and m.geom_type[obj_geom] == mujoco.mjtGeom.mjGEOM_MESH:
-        raise SceneError("scene: a mesh object is given by load_scene(object=NAME or FILE), "
-                         "not in the MJCF")
-    obj_shape = mesh or shape_of_geom(m.geom_type[obj_geom])
-    key = _id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
-
-    palm_body = _id(m, B, hand.palm)
-    geom_finger = np.full(m.ngeom, -1, dtype=np.int32)
-    finger_root = [_id(m, B, r) for r in hand.roots]
-    for g in range(m.ngeom):
-        b = int(m.geom_bodyid[g])
-        chain = []
-        while b > 0:
-            chain.append(b)
-            b = int(m.body_parentid[b])
-        for k, root in enumerate(finger_root):
-            if root in chain:
-                geom_finger[g] = k
-        if geom_finger[g] < 0 and int(m.geom_bodyid[g]) == palm_body:
-            geom_finger[g] = hand.palm_index
-    tip = np.array([_id(m, S, n) for n in hand.tips])
-    pad = np.array([m.geom_size[np.flatnonzero((m.geom_bodyid == m.site_bodyid[s])
-                                               & (geom_finger >= 0))[0], 0] for s in tip])
-
+    m, mesh = _compile(path, kind, scale)
+    fj, wj = joint_ids(m, hand.joint_names), joint_ids(m, hand.wrist)
+    finger_act, wrist_act = _actuators(m, hand, fj, wj)
+    obj_body, obj_joint, obj_geom, obj_shape = _object(m, mesh)
+    key = name_id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+    geom_finger = finger_geoms(m, hand)
+    tip = site_ids(m, hand.tips)
+    pad = pad_radii(m, tip, geom_finger)
     # MJX defaults to jax.devices()[0], which only process 0 of several can address.
     mx, jax_contacts = mjx_model_of(m, obj_geom)
     return Scene(
@@ -224,16 +165,16 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
         finger_dof=m.jnt_dofadr[fj].copy(),
         finger_lower=m.jnt_range[fj, 0].copy(),
         finger_upper=m.jnt_range[fj, 1].copy(),
-        finger_act=np.array([act_of_joint[int(j)] for j in fj]),
+        finger_act=finger_act,
         wrist_qpos=m.jnt_qposadr[wj].copy(),
-        wrist_act=np.array([act_of_joint[int(j)] for j in wj]),
+        wrist_act=wrist_act,
         tip_site=tip,
         object_body=obj_body,
         object_geom=obj_geom,
         object_joint=obj_joint,
         object_qpos=int(m.jnt_qposadr[obj_joint]),
         object_dof=int(m.jnt_dofadr[obj_joint]),
-        table_geom=_id(m, G, "table"),
+        table_geom=name_id(m, mujoco.mjtObj.mjOBJ_GEOM, "table"),
         geom_finger=geom_finger,
         home_qpos=m.key_qpos[key].copy(),
         home_ctrl=m.key_ctrl[key].copy(),
@@ -246,6 +187,44 @@ def _load_scene(path_str: str, stamp: tuple, kind: str | None = None, scale: flo
         jax_contacts=jax_contacts,
         hand=hand,
     )
+
+
+def _compile(path: pathlib.Path, kind: str | None, scale: float
+             ) -> tuple[mujoco.MjModel, MeshShape | None]:
+    """(MuJoCo C's compile of the scene, its object made load_scene's `object` kind; the
+    MeshShape where that is a mesh, else None)."""
+    if kind is not None and kind not in SHAPES:
+        mesh = mesh_object(path, kind, scale)
+        return compile_with_object(path, "mesh", mesh=mesh), mesh
+    return compile_with_object(path, kind), None
+
+
+def _actuators(m: mujoco.MjModel, hand: HandTable, fj: np.ndarray, wj: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(actuator ids of the finger joints fj (J,), of the wrist joints wj (3,)); SceneError
+    naming the joints without a position actuator."""
+    act_of_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
+                    if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+    missing = [hand.joint_names[i] for i, j in enumerate(fj) if j not in act_of_joint]
+    missing += [hand.wrist[i] for i, j in enumerate(wj) if j not in act_of_joint]
+    if missing:
+        raise SceneError(f"scene: joints without a position actuator: {missing}")
+    return (np.array([act_of_joint[int(j)] for j in fj]),
+            np.array([act_of_joint[int(j)] for j in wj]))
+
+
+def _object(m: mujoco.MjModel, mesh: MeshShape | None) -> tuple[int, int, int, Shape | MeshShape]:
+    """(body, free joint, geom, shape) of the scene's object; SceneError if it is not a free
+    body with a geom of a shape of objects.SHAPES (a mesh comes from load_scene(object=...))."""
+    obj_body = name_id(m, mujoco.mjtObj.mjOBJ_BODY, OBJECT)
+    obj_joint = int(m.body_jntadr[obj_body])
+    if obj_joint < 0 or m.jnt_type[obj_joint] != mujoco.mjtJoint.mjJNT_FREE:
+        raise SceneError("scene: body 'object' must have a free joint")
+    obj_geom = name_id(m, mujoco.mjtObj.mjOBJ_GEOM, OBJECT)
+    if mesh is None and m.geom_type[obj_geom] == mujoco.mjtGeom.mjGEOM_MESH:
+        raise SceneError("scene: a mesh object is given by load_scene(object=NAME or FILE), "
+                         "not in the MJCF")
+    return obj_body, obj_joint, obj_geom, mesh or shape_of_geom(m.geom_type[obj_geom])
 
 
 def mjx_model_of(m: mujoco.MjModel, obj_geom: int) -> tuple[mjx.Model, bool]:

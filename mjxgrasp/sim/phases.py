@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.hand import HandTable
+from mjxgrasp.hands.table import HandTable
 
 CLOSE_FRACTION = 0.75  # share of close_steps spent on the straight paths; the rest overshoots
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
-from mjxgrasp.model.hands import hand_of
+from mjxgrasp.hands.resolve import resolve_hand
 from mjxgrasp.model.objects import NOMINAL, SHAPES
 from mjxgrasp.model.options import (
     add_engine_options,
@@ -200,7 +200,7 @@ def resolve(args: argparse.Namespace) -> dict:
     if args.first_seed + n_seeds > 2**31:
         raise ValueError("--first-seed + --seeds must be <= 2**31")
     seeds = np.arange(args.first_seed, args.first_seed + n_seeds, dtype=np.int64)
-    hand = hand_of(getattr(args, "hand", "dexhand"))
+    hand, _ = resolve_hand(getattr(args, "hand", "dexhand"))
     cfg = config_from_args(
         args, strategy=preset.get("strategy", "thumb_over"),
         protocol=args.protocol or preset["protocol"],

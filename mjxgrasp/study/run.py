@@ -22,7 +22,7 @@ import numpy as np
 from mjxgrasp.batching import pad_index
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError
-from mjxgrasp.model.dexhand import DEXHAND
+from mjxgrasp.hands.dexhand import DEXHAND
 from mjxgrasp.model.sizespec import AXES, check_extent, unique_rows
 from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape

@@ -4,7 +4,7 @@ needs that its MJCF cannot say (open poses, thumb depths, the opposition table).
 Every module reads the hand from `scene.hand` (load_scene(hand=...)); none knows how many
 fingers or joints a hand has. A finger's joints are a chain, listed root first; the joint
 vector q (J,) is the fingers' joints concatenated in finger order, so finger k's joints are
-q[hand.slices[k]]. The default hand is the DexHand v2 layout of models/ (model/dexhand.py).
+q[hand.slices[k]]. The default hand is the DexHand v2 layout of models/ (hands/dexhand.py).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from mjxgrasp.errors import SceneError
 @dataclasses.dataclass(frozen=True)
 class OppositionTable:
     """The opposition grasp's wrist and IK start per object thickness w, from an offline MuJoCo
-    C kinematics search (model/opposition_search.py): W rows, w increasing."""
+    C kinematics search (hands/opposition.py): W rows, w increasing."""
 
     w: tuple[float, ...]  # (W,) object thickness along the grasp axis, m
     x: tuple[float, ...]  # (W,) the object centre's x relative to the wrist, m
@@ -41,7 +41,7 @@ class HandTable:
     pre-grasp pose of "thumb_over". thumb_depths: depths of the opposing finger's target below
     the object's top that "thumb_over" tries, in order (open_pose None: the hand has no
     "thumb_over" grasp). opposition: the "opposition" grasp's table (None: no such grasp).
-    mjcf: the hand's own MJCF where the table was read from one (model/hand_mjcf.py; None: a
+    mjcf: the hand's own MJCF where the table was read from one (hands/mjcf.py; None: a
     shipped hand, whose scene file holds it). source: the table file (JSON) it was loaded from,
     what a study records to load it again (None: a shipped hand, known by its name)."""
 

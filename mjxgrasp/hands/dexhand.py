@@ -1,7 +1,7 @@
-"""The DexHand v2 layout of models/hand.xml: its table (model/hand.py), every number of it in one
+"""The DexHand v2 layout of models/hand.xml: its table (hands/table.py), every number of it in one
 place (as MuJoCo Playground's leap_hand_constants.py)."""
 
-from mjxgrasp.model.hand import HandTable, OppositionTable
+from mjxgrasp.hands.table import HandTable, OppositionTable
 
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")  # mjxgrasp.FINGERS
 FINGER_JOINTS = (

@@ -1,4 +1,4 @@
-"""A hand table (model/hand.py) read from a hand's own MJCF: `hand_from_mjcf`.
+"""A hand table (hands/table.py) read from a hand's own MJCF: `hand_from_mjcf`.
 
 The user names what an MJCF cannot say: which sites are the fingertips, which body is the palm,
 which three slides carry the hand and which finger opposes the others. The rest is read from
@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from mjxgrasp.errors import SceneError
-from mjxgrasp.model.hand import HandTable, OppositionTable
+from mjxgrasp.hands.table import HandTable, OppositionTable
 
 _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 _J, _B, _S = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_SITE
@@ -171,7 +171,7 @@ def hand_from_mjcf(path: str | pathlib.Path, tips, palm: str, opposing: str,
         world x, y, z).
       name: the hand's name (default: the MJCF's model name, else the file's stem).
       pivots: each finger's pitch joint (default: the first of its last three joints).
-      opposition: the opposition grasp's table (opposition_search.build_table; None: none yet).
+      opposition: the opposition grasp's table (hands.opposition.build_table; None: none yet).
     Raises SceneError naming what is missing or inconsistent and what the file has.
     """
     m = compile_hand(path)

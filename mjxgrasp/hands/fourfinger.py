@@ -1,7 +1,7 @@
 """The four-finger hand of models/fourfinger_hand.xml (an Allegro / LEAP layout: a thumb and
-three fingers of four joints): its table (model/hand.py), every number of it in one place."""
+three fingers of four joints): its table (hands/table.py), every number of it in one place."""
 
-from mjxgrasp.model.hand import HandTable, OppositionTable
+from mjxgrasp.hands.table import HandTable, OppositionTable
 
 FINGERS = ("thumb", "index", "middle", "ring")
 JOINTS = tuple(tuple(f"{f}_{j}" for j in ("yaw", "pitch", "flexor", "dip")) for f in FINGERS)
