@@ -178,7 +178,25 @@ def hand_from_mjcf(path: str | pathlib.Path, tips, palm: str, opposing: str,
     fingers, sites = _finger_names(tips)
     site_ids = [_id(m, _S, s, "tips", path) for s in sites]
     palm_id = _id(m, _B, str(palm), "palm", path)
-    chains = [_chain(m, s, palm_id, f, path) for f, s in zip(fingers, site_ids)]
+    chains, joints = _finger_chains(m, fingers, site_ids, palm_id, path)
+    wrist = _wrist(m, palm_id, wrist, path)
+    _check_actuators(m, fingers, chains, wrist)
+    opposing = _opposing_finger(opposing, fingers, sites)
+    if pivots is None:
+        pivots = tuple(js[max(len(js) - 3, 0)] for js in joints)
+    return HandTable(
+        name=name or _model_name(m) or pathlib.Path(path).stem,
+        fingers=fingers, joints=tuple(joints), tips=sites,
+        roots=tuple(m.body(r).name for _, r in chains), palm=str(palm), wrist=wrist,
+        opposing=opposing, pivots=tuple(pivots), open_pose=None, thumb_depths=(),
+        opposition=opposition, mjcf=str(pathlib.Path(path).resolve()))
+
+
+def _finger_chains(m, fingers, site_ids, palm: int, path
+                   ) -> tuple[list[tuple[list[int], int]], list[tuple[str, ...]]]:
+    """(each finger's (joint ids root first, root body), each finger's joint names): one chain
+    of its own per finger from the palm, every joint named and limited."""
+    chains = [_chain(m, s, palm, f, path) for f, s in zip(fingers, site_ids)]
     roots = [r for _, r in chains]
     for k, r in enumerate(roots):
         if roots.index(r) != k:
@@ -193,29 +211,35 @@ def hand_from_mjcf(path: str | pathlib.Path, tips, palm: str, opposing: str,
     if free:
         raise SceneError(f"joints {free} have no range; every finger joint needs its limits "
                          "(range=\"LOW HIGH\")")
-    wrist = _wrist(m, palm_id, wrist, path)
+    return chains, joints
+
+
+def _check_actuators(m, fingers, chains, wrist) -> None:
+    """SceneError unless every wrist slide and finger joint has a position actuator."""
     acts = position_actuators(m)
     driven = [mujoco.mj_name2id(m, _J, n) for n in wrist] + [j for js, _ in chains for j in js]
     missing = [m.joint(j).name for j in driven if j not in acts]
-    if missing:
-        by_finger = [f for f, (js, _) in zip(fingers, chains) if any(j not in acts for j in js)]
-        have = [f"{m.actuator(a).name or a} -> {m.joint(j).name}" for j, a in acts.items()]
-        raise SceneError(
-            f"actuators: joints {missing} have no position actuator"
-            + (f" (fingers {by_finger})" if by_finger else "")
-            + "; mjxgrasp drives every finger joint and the three wrist slides with <position> "
-            f"actuators; the file's position actuators: {have or 'none'}")
+    if not missing:
+        return
+    by_finger = [f for f, (js, _) in zip(fingers, chains) if any(j not in acts for j in js)]
+    have = [f"{m.actuator(a).name or a} -> {m.joint(j).name}" for j, a in acts.items()]
+    raise SceneError(
+        f"actuators: joints {missing} have no position actuator"
+        + (f" (fingers {by_finger})" if by_finger else "")
+        + "; mjxgrasp drives every finger joint and the three wrist slides with <position> "
+        f"actuators; the file's position actuators: {have or 'none'}")
+
+
+def _opposing_finger(opposing: str, fingers, sites) -> str:
+    """The opposing finger's name, given as a finger or its tip site."""
     if opposing in sites:
         opposing = fingers[sites.index(opposing)]
     if opposing not in fingers:
         raise SceneError(f"opposing must be one of the fingers {list(fingers)} (or their tip "
                          f"sites), got {opposing!r}")
-    if pivots is None:
-        pivots = tuple(js[max(len(js) - 3, 0)] for js in joints)
-    model_name = m.names[:m.names.index(b"\0")].decode() if m.names else ""
-    return HandTable(
-        name=name or model_name or pathlib.Path(path).stem,
-        fingers=fingers, joints=tuple(joints), tips=sites,
-        roots=tuple(m.body(r).name for r in roots), palm=str(palm), wrist=wrist,
-        opposing=opposing, pivots=tuple(pivots), open_pose=None, thumb_depths=(),
-        opposition=opposition, mjcf=str(pathlib.Path(path).resolve()))
+    return opposing
+
+
+def _model_name(m: mujoco.MjModel) -> str:
+    """The MJCF's <mujoco model=...> name ("" if none)."""
+    return m.names[:m.names.index(b"\0")].decode() if m.names else ""
