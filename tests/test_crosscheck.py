@@ -80,13 +80,14 @@ def test_c_verdict_sees_a_dropped_object(scene, batches):
     """The C-side checks are not a copy of MJX's numbers: a rollout whose recorded controls are
     replayed with an object far too heavy for the grasp fails in C (the shared mixed batch's
     first row: the cracker box, held in MJX)."""
-    from mjxgrasp.replay.crosscheck import c_verdicts, replay
+    from mjxgrasp.replay.crosscheck import c_verdicts, replay_states
 
     b = batches("mixed")
     cfg, rec, res = b["cfg"], b["rec"], b["res"]
     heavy = [c_model(scene, b["sizes"][0], 8.0, cfg.friction)]
-    q = replay(scene, heavy, rec["qpos0"][:1], rec["ctrl"][:1], rec["force"][:1])
-    c = c_verdicts(scene, cfg, heavy, q, res["plan_usable"][:1])
+    q, diverged = replay_states(scene, heavy, rec["qpos0"][:1], rec["ctrl"][:1],
+                                rec["force"][:1])
+    c = c_verdicts(scene, cfg, heavy, q, res["plan_usable"][:1], diverged)
     assert bool(res["success"][0]) and not c["success"][0]
     assert c["object_rise"][0] < cfg.lift_height - cfg.max_lift_slip
     # dropped: C counts no hand contact in some step of the lift (the let_go check's count)

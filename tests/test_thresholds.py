@@ -71,7 +71,8 @@ def _verdicts(scene, cfg):
     d.qpos[:] = _still_inputs(scene, cfg)["qpos0"]
     mujoco.mj_forward(m, d)
     qpos = np.tile(d.qpos, (1, ro.Timeline.of(cfg).total + 1, 1))
-    replay = crosscheck.c_verdicts(scene, cfg, [m], qpos, np.ones(1, bool))
+    replay = crosscheck.c_verdicts(scene, cfg, [m], qpos, np.ones(1, bool),
+                                   qvel=np.zeros(qpos.shape[:2] + (m.nv,)))
     keys = ("lift_passed", "perturbation_passed", "success")
     out = {"c": {"lift_passed": run["state"]["lift_passed"]},
            "mjx": {k: bool(np.asarray(mjx_out[k])) for k in keys},

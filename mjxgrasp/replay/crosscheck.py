@@ -41,6 +41,8 @@ from mjxgrasp.model.options import (
 )
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
+from mjxgrasp.sim import bookkeeping as bk
+from mjxgrasp.sim.contacts import HandContacts, active, into_object, pair_finger
 from mjxgrasp.sim.rollout import Timeline
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -83,12 +85,11 @@ def replay_states(scene: Scene, models, qpos0, ctrl, force, threads: int | None 
     datas = [mujoco.MjData(m0) for _ in range(nthread)]
     state, _ = mujoco.rollout.rollout(list(models), datas, init, control,
                                       control_spec=CONTROL)
-    t = state.shape[1]
     qpos = state[:, :, 1:1 + m0.nq]  # the state vector starts with time
     qvel = state[:, :, 1 + m0.nq:1 + m0.nq + m0.nv]
-    bad = ~states_ok(qpos.reshape(b * t, -1), qvel.reshape(b * t, -1)).reshape(b, t)
-    bad |= np.diff(state[:, :, 0], axis=1, prepend=init[:, :1]) <= 0
-    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1), bad.any(axis=1)
+    bad = replay_diverged(qpos, qvel)
+    bad |= (np.diff(state[:, :, 0], axis=1, prepend=init[:, :1]) <= 0).any(axis=1)
+    return np.concatenate([np.asarray(qpos0)[:, None], qpos], axis=1), bad
 
 
 def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None) -> np.ndarray:
@@ -96,40 +97,52 @@ def replay(scene: Scene, models, qpos0, ctrl, force, threads: int | None = None)
     return replay_states(scene, models, qpos0, ctrl, force, threads)[0]
 
 
-def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray, d: mujoco.MjData | None = None):
-    """Hand-object contacts of MuJoCo C at configuration qpos (nq,): (pos (N, 3), normal into
-    the object (N, 3)), penetrating contacts only. d: an MjData of m to reuse."""
+def c_contacts(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray,
+               d: mujoco.MjData | None = None) -> HandContacts:
+    """Hand-object contacts of MuJoCo C at configuration qpos (nq,), penetrating ones only
+    (mask all True; contacts.py's rules): force NaN (a configuration alone gives no contact
+    forces). d: an MjData of m to reuse."""
     d = mujoco.MjData(m) if d is None else d
     d.qpos[:] = qpos
     mujoco.mj_forward(m, d)
     con = d.contact  # every field as an (ncon, ...) array
     g = np.reshape(con.geom, (-1, 2))
-    o = scene.object_geom
-    hand = np.where(g[:, 0] == o, g[:, 1], g[:, 0])
-    keep = np.any(g == o, axis=1) & (con.dist < 0) & (np.asarray(scene.geom_finger)[hand] >= 0)
-    # the contact normal points from geom1 to geom2: into the object when it is geom2
-    nrm = np.reshape(con.frame, (-1, 9))[:, :3] * np.where(g[:, 1] == o, 1.0, -1.0)[:, None]
-    return np.reshape(con.pos, (-1, 3))[keep], nrm[keep]
+    finger = pair_finger(scene.geom_finger, scene.object_geom, g[:, 0], g[:, 1], np)
+    keep = active(finger, con.dist)
+    nrm = into_object(np.reshape(con.frame, (-1, 9))[:, :3], g[:, 1], scene.object_geom, np)
+    return HandContacts(pos=np.reshape(con.pos, (-1, 3))[keep], normal=nrm[keep],
+                        mask=np.ones(int(keep.sum()), bool), finger=finger[keep].astype(np.int32),
+                        force=np.full(int(keep.sum()), np.nan))
 
 
-def _contact_hold(scene: Scene, m: mujoco.MjModel, qpos: np.ndarray) -> tuple[int, int]:
-    """(fewest hand-object contacts, longest run of consecutive contact-free configurations)
-    of MuJoCo C over the configurations qpos (T, nq)."""
+def _contact_hold(scene: Scene, cfg: GraspConfig, m: mujoco.MjModel, qpos: np.ndarray
+                  ) -> tuple[int, int]:
+    """bookkeeping.hold_over (fewest hand-object contacts after the judgement, longest
+    contact-free run) of MuJoCo C over the configurations qpos (T + 1, nq) a replay went
+    through (step t's contacts: those of qpos[t])."""
+    tl = Timeline.of(cfg)
     d = mujoco.MjData(m)
-    n = np.array([len(c_contacts(scene, m, q, d)[0]) for q in qpos], int)
-    if not len(n):
-        return 0, 0
-    run = longest = 0
-    for free in n == 0:
-        run = run + 1 if free else 0
-        longest = max(longest, run)
-    return int(n.min()), longest
+    t = np.arange(len(qpos) - 1)
+    n = np.array([bk.hand_count(c_contacts(scene, m, qpos[k], d)) if bk.holding(tl, k) else 0
+                  for k in t], np.int32)
+    hold, lost = bk.hold_over(tl, n)
+    return (0 if hold is None else hold), lost
 
 
-def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx, diverged=None) -> dict:
+def replay_diverged(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """(B,) bool: a world some of whose replayed states (qpos (B, T, nq), qvel (B, T, nv))
+    metrics/thresholds.states_ok does not trust."""
+    b, t = qpos.shape[:2]
+    return ~states_ok(qpos.reshape(b * t, -1), qvel.reshape(b * t, -1)).reshape(b, t).all(axis=1)
+
+
+def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx, diverged=None,
+               qvel=None) -> dict:
     """The protocol's checks (failures.py, those of cfg) recomputed from C trajectories qpos
-    (B, T + 1, nq); diverged (B,) bool: replay_states' (None: from positions alone, a
-    non-finite one).
+    (B, T + 1, nq) by sim/bookkeeping.py's rules; diverged (B,) bool: replay_states' (its rule:
+    thresholds.states_ok of every state, or MuJoCo's BADQACC reset); or, with diverged None,
+    replay_diverged of qpos and the states' velocities qvel (B, T + 1, nv) (positions alone
+    cannot say a state was too fast: one of the two is required).
 
     mjx: MJX's GraspResult fields {field: (B, ...)} (at least plan_usable), or plan_usable (B,)
     bool alone. The plan is an input of the replay: plan_usable and ik_converged (all True when
@@ -140,46 +153,43 @@ def c_verdicts(scene: Scene, cfg: GraspConfig, models, qpos, mjx, diverged=None)
     normal_sum_norm_force needs contact forces and stays MJX's). Under "lift" the verdict is
     physical, as MJX's: an unusable plan fails, an IK that merely missed its tolerance does not.
 
-    MJX judges step t on the state it starts from (contacts and positions of step t are those
-    of qpos[:, t]); the indices below follow that.
+    Step t reads what every engine reads (bookkeeping.Readings): the contacts and the object of
+    the state it starts from, qpos[:, t], the wrist after it, qpos[:, t + 1].
     """
+    if diverged is None and qvel is None:
+        raise ValueError("c_verdicts: pass replay_states' diverged or the states' qvel")
     given = dict(mjx) if isinstance(mjx, Mapping) else {"plan_usable": mjx}
     given["plan_usable"] = np.asarray(given["plan_usable"], bool)
     given.setdefault("ik_converged", np.ones_like(given["plan_usable"]))
     tl = Timeline.of(cfg)
     oq = scene.object_qpos
-    obj = qpos[:, :, oq:oq + 3]
-    rel = obj - qpos[:, :, scene.wrist_qpos] if cfg.protocol == "lift" else obj
-    judged, pert0 = tl.judge - 1, tl.pert0 - 1
+    frame, hand = qpos[:, :-1, oq:oq + 3], qpos[:, 1:, np.asarray(scene.wrist_qpos)]
     algo1 = []
-    for m, q in zip(models, qpos[:, judged]):
-        pos, nrm = c_contacts(scene, m, q)
-        n = max(len(pos), 1)
-        mask = np.arange(n) < len(pos)
-        pos = np.concatenate([pos, np.zeros((n - len(pos), 3))])
-        nrm = np.concatenate([nrm, np.zeros((n - len(nrm), 3))])
-        v = validate_grasp(pos, nrm, mask, cfg)
+    for m, q in zip(models, qpos[:, bk.judge_at(tl)]):
+        c = c_contacts(scene, m, q)
+        n = max(len(c.pos), 1)  # one masked slot where there is none
+        v = validate_grasp(np.concatenate([c.pos, np.zeros((n - len(c.pos), 3))]),
+                           np.concatenate([c.normal, np.zeros((n - len(c.pos), 3))]),
+                           np.arange(n) < len(c.pos), cfg)
         algo1.append((int(v.count), float(v.spread), float(v.normal_sum_norm)))
     count, spread, normal_sum = (np.array(a) for a in zip(*algo1)) if algo1 else (
         np.zeros(0, int), np.zeros(0), np.zeros(0))
-    finite = (~np.asarray(diverged, bool) if diverged is not None
-              else np.all(np.isfinite(qpos), axis=(1, 2)))  # the world is to be trusted
-    disp = np.linalg.norm(rel[:, pert0 + 1:tl.total] - rel[:, pert0:pert0 + 1], axis=-1).max(axis=1)
-    rise = obj[:, pert0, 2] - obj[:, judged, 2]
-    lift = lift_passed(cfg, rise, ~finite)
+    bad = (np.asarray(diverged, bool) if diverged is not None
+           else replay_diverged(np.asarray(qpos), np.asarray(qvel)))
+    disp = np.array([bk.max_displacement_over(cfg, tl, f, h) for f, h in zip(frame, hand)])
+    rise = np.array([bk.rise_over(tl, f[:, 2]) for f in frame])
     chosen = given.get("normal_sum_norm_force", normal_sum) if cfg.normal_weighting == "force" \
         else normal_sum
-    # fewest hand-object contacts after the judged grasp and the longest contact-free run, as
-    # MJX counts them (after each step from the lift's first on): what the let_go check reads
-    held = [_contact_hold(scene, m, q[tl.lift0 + 1:tl.total + 1]) if ok else (0, 0)
-            for m, q, ok in zip(models, qpos, finite)]
+    held = [_contact_hold(scene, cfg, m, q) if not b else (0, 0)
+            for m, q, b in zip(models, qpos, bad)]
     hold, lost = (np.array(a, np.int32).reshape(len(held)) for a in zip(*held)) if held else (
         np.zeros(0, np.int32), np.zeros(0, np.int32))
-    out = dict(diverged=~finite, contact_count=count, contact_spread=spread,
+    out = dict(diverged=bad, contact_count=count, contact_spread=spread,
                normal_sum_norm=normal_sum, hold_contacts=hold, contact_lost_steps=lost,
                grasp_valid=(count >= cfg.min_contacts) & (spread <= cfg.max_spread)
                & (chosen <= cfg.max_normal_sum),
-               lift_passed=lift, perturbation_passed=perturbation_passed(cfg, disp, ~finite),
+               lift_passed=lift_passed(cfg, rise, bad),
+               perturbation_passed=perturbation_passed(cfg, disp, bad),
                object_rise=rise, max_displacement=disp)
     success, failure = judge({**given, **out}, cfg)
     return dict(success=success, failure=failure, **out)

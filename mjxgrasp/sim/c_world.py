@@ -7,8 +7,9 @@ state and sensors; only the overshoot, whose finger targets follow each step's c
 one mj_step at a time from Python. What the bookkeeping reads per step comes from sensors the
 world's model carries (add_sensors): the fingertip sites, the object's frame and centre of
 mass, and the hand-object contacts (position, normal into the object, normal force, depth) per
-finger and the palm. The bookkeeping is then computed over all steps at once with the rules of
-rollout.rollout. sim/c_rollout.py prepares the inputs and runs the worlds on a pool."""
+finger and the palm (readings: bookkeeping.Readings). The bookkeeping is then computed over all
+steps at once by sim/bookkeeping.py's trajectory forms (carry_over), the rules the MJX scan
+applies per step. sim/c_rollout.py prepares the inputs and runs the worlds on a pool."""
 
 from __future__ import annotations
 
@@ -19,11 +20,12 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.thresholds import lift_passed, states_ok
 from mjxgrasp.metrics.wrench import DIRECTION_VECTORS, force_profile, phase_steps
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim import bookkeeping as bk
 from mjxgrasp.sim import rollout as ro
+from mjxgrasp.sim.contacts import HandContacts, active
 from mjxgrasp.sim.force_sequential import holds_object, slip_point
 
 _FIELDS = mujoco.mjtConDataField
@@ -67,38 +69,25 @@ def add_sensors(scene: Scene, slots: int):
     return edit
 
 
-@dataclasses.dataclass(frozen=True)
-class Readings:
-    """Per-step readings of T steps: tips (T, F, 3) m, object frame (T, 3) m and centre of
-    mass (T, 3) m, hand-object contacts in S slots: pos (T, S, 3), normal into the object
-    (T, S, 3), normal force (T, S) N, mask (T, S) (found and penetrating); finger (S,) the
-    finger index of each slot (hand.palm_index the palm's); full (T,) bool where a sensor
-    was filled (contacts may have been left out)."""
-
-    tips: np.ndarray
-    frame: np.ndarray
-    com: np.ndarray
-    pos: np.ndarray
-    normal: np.ndarray
-    force: np.ndarray
-    mask: np.ndarray
-    finger: np.ndarray
-    full: np.ndarray
-
-    @staticmethod
-    def of(layout: "Layout", sd: np.ndarray) -> "Readings":
-        """From sensordata rows sd (T, nsensordata) of a model built with add_sensors."""
-        T, F = len(sd), layout.n_fingers
-        c = layout.contacts(sd)
-        found = c[:, :, :1, 0]  # min(matched, slots), in every filled slot
-        mask = (np.arange(layout.slots) < found) & (c[..., 4] < 0)
-        S = len(layout.finger)
-        return Readings(
-            tips=sd[:, layout.tips].reshape(T, F, 3), frame=sd[:, layout.frame],
-            com=sd[:, layout.com], pos=c[..., 5:8].reshape(T, S, 3),
-            normal=c[..., 8:11].reshape(T, S, 3), force=c[..., 1].reshape(T, S),
-            mask=mask.reshape(T, S), finger=layout.finger,
-            full=(found[..., 0] >= layout.slots).any(axis=1))
+def readings(layout: "Layout", sd: np.ndarray, hand: np.ndarray
+             ) -> tuple[bk.Readings, np.ndarray]:
+    """(bookkeeping.Readings of T steps, full (T,) bool: a contact sensor was filled, contacts
+    may have been left out) from sensordata rows sd (T, nsensordata) of a model built with
+    add_sensors and the wrist's qpos after each step hand (T, 3). The contacts: S slots, each
+    finger's sensor then the palm's; a slot holds a contact where it was found and it
+    penetrates; its normal points into the object (the sensor's, from the hand to the object)."""
+    T, F = len(sd), layout.n_fingers
+    c = layout.contacts(sd)
+    found = c[:, :, :1, 0]  # min(matched, slots), in every filled slot
+    S = len(layout.finger)
+    finger = np.broadcast_to(layout.finger, (T, S))
+    mask = (np.arange(layout.slots) < found).reshape(T, S) & active(finger,
+                                                                    c[..., 4].reshape(T, S))
+    con = HandContacts(pos=c[..., 5:8].reshape(T, S, 3), normal=c[..., 8:11].reshape(T, S, 3),
+                       mask=mask, finger=finger, force=c[..., 1].reshape(T, S))
+    return (bk.Readings(con=con, tips=sd[:, layout.tips].reshape(T, F, 3),
+                        frame=sd[:, layout.frame], com=sd[:, layout.com], hand=hand),
+            (found[..., 0] >= layout.slots).any(axis=1))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,7 +132,7 @@ class Layout:
 
     def touching(self, row: np.ndarray) -> np.ndarray:
         """(F,) bool: each finger has a penetrating contact with the object in one step's
-        sensordata row (Readings.of's mask, for one row and the fingers alone)."""
+        sensordata row (readings' mask, for one row and the fingers alone)."""
         return ((self.slot < row[self.found]) & (row[self.dist] < 0)).any(axis=1)
 
 
@@ -169,21 +158,6 @@ def _stretch(m: mujoco.MjModel, state: np.ndarray, t_start: float, reset: bool) 
     (T, nstate) of a stretch that started at time t_start (reset: as _diverged)."""
     qpos, qvel = state[:, 1:1 + m.nq], state[:, 1 + m.nq:1 + m.nq + m.nv]
     return qpos, _diverged(qpos, qvel, state[:, 0], t_start, reset)
-
-
-def _first_valid(r: Readings, candidate: np.ndarray, cfg: GraspConfig) -> int:
-    """1 + the first step among `candidate` (T,) bool whose contacts validate_grasp accepts,
-    -1 if none: validated in order, 64 steps first and twice as many each time after, up to
-    the first valid one (each step's verdict is its own)."""
-    rows = np.flatnonzero(candidate)
-    start, chunk = 0, 64
-    while start < len(rows):
-        ix = rows[start:start + chunk]
-        hit = np.flatnonzero(validate_grasp(r.pos[ix], r.normal[ix], r.mask[ix], cfg).valid)
-        if hit.size:
-            return int(ix[hit[0]]) + 1
-        start, chunk = start + chunk, 2 * chunk
-    return -1
 
 
 class World:
@@ -229,8 +203,7 @@ class World:
         parts = [self._roll(d, ctrl[:tl.overshoot0], xfrc[:tl.overshoot0])]
         alpha = np.zeros(scene.hand.n_fingers)
         if parts[0][2] == tl.overshoot0:
-            step_alpha = 1.0 / max(1, cfg.close_steps - tl.n_close)
-            closed = self._closed_loop(d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha)
+            closed = self._closed_loop(d, ctrl, xfrc, q_sq, dq, joint_finger, alpha)
             parts.append(closed[0])
             alpha = closed[1]
             if closed[0][2] == tl.judge - tl.overshoot0:
@@ -240,10 +213,11 @@ class World:
         sd = np.concatenate([p[1] for p in parts])
         t_stop = sum(p[2] for p in parts)
         diverged = t_stop < tl.total
-        r = Readings.of(self.layout, sd[:t_stop])
-        if r.full.any():
+        r, full = readings(self.layout, sd[:t_stop],
+                           qpos[:t_stop, np.asarray(scene.wrist_qpos)])
+        if full.any():
             raise SlotsFull
-        state, traj = self._carry(r, qpos[:t_stop], tips0)
+        state, traj = bk.carry_over(cfg, tl, r, tips0), bk.close_path(tl, r.tips)
         state["diverged"] = diverged
         state["lift_passed"] = bool(lift_passed(cfg, np.float64(state["rise"]),
                                                    np.bool_(diverged)))
@@ -275,9 +249,9 @@ class World:
         d.ctrl[:] = ctrl[-1]
         return qpos, sd[0], good
 
-    def _closed_loop(self, d, ctrl, xfrc, q_sq, dq, joint_finger, alpha, step_alpha) -> tuple:
-        """The overshoot, one mj_step at a time: each finger not touching the object after a
-        step moves step_alpha further toward its overshoot target. Returns (the _roll tuple
+    def _closed_loop(self, d, ctrl, xfrc, q_sq, dq, joint_finger, alpha) -> tuple:
+        """The overshoot, one mj_step at a time: each finger's progress toward its overshoot
+        target after each step is bookkeeping.overshoot of that step's contacts. Returns (the _roll tuple
         of its steps, alpha (F,) at the judge). The states are checked (thresholds.states_ok)
         once at the end, all steps at once: what follows a diverged step is dropped."""
         scene, m, tl, layout = self.scene, self.m, self.tl, self.layout
@@ -296,53 +270,10 @@ class World:
             if warn.number > warn0:  # MuJoCo reset the state: this step is the diverged one
                 done = i
                 break
-            touching = layout.touching(sd[i])
-            alpha = np.where(touching, alpha, np.minimum(alpha + step_alpha, 1.0))
+            alpha = bk.overshoot(self.cfg, tl, t, alpha, layout.touching(sd[i]))
         bad = np.flatnonzero(~states_ok(qpos[:done], qvel[:done]))
         good = int(bad[0]) if bad.size else done
         return (qpos[:good + 1], sd[:good + 1], good), alpha
-
-    def _carry(self, r: Readings, qpos: np.ndarray, tips0: np.ndarray) -> tuple[dict, np.ndarray]:
-        """The carry's fields of rollout.rollout from the readings of the steps before any
-        divergence (T = len(qpos)), and the fingertips over close and settle."""
-        tl, cfg, scene = self.tl, self.cfg, self.scene
-        T, F = len(qpos), scene.hand.n_fingers
-        t = np.arange(T)
-
-        def at(step, a, default):
-            return a[step].copy() if 0 <= step < T else default
-
-        prev = np.concatenate([tips0[None], r.tips[:-1]])
-        closing = (t >= tl.close0) & (t < tl.judge)
-        path_len = (np.linalg.norm(r.tips - prev, axis=-1) * closing[:, None]).sum(axis=0)
-        traj = np.zeros((tl.judge - tl.close0, F, 3))
-        k = min(T, tl.judge)
-        traj[:max(0, k - tl.close0)] = r.tips[tl.close0:k]
-        j = tl.judge - 1
-        judge = None
-        if j < T and r.mask[j].any():
-            keep = r.mask[j]
-            judge = (r.pos[j, keep], r.normal[j, keep], r.finger[keep], r.force[j, keep])
-        z_lift0 = at(j, r.frame[:, 2], 0.0)
-        rel = r.frame - qpos[:, np.asarray(scene.wrist_qpos)] if cfg.protocol == "lift" \
-            else r.frame
-        p = tl.pert0 - 1
-        ref = at(p, rel, np.zeros(3))
-        # the rise uses the lift's start as set before step pert0 - 1 (rollout's carry)
-        rise = float(r.frame[p, 2] - (z_lift0 if j < p else 0.0)) if p < T else 0.0
-        pert = t >= tl.pert0
-        max_disp = float(np.linalg.norm(rel[pert] - ref, axis=-1).max(initial=0.0))
-        n_hand = r.mask.sum(axis=1)
-        after = t >= tl.lift0
-        hold = int(n_hand[after].min()) if after.any() else None
-        lost = after & (n_hand == 0)
-        runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost, [0]]))))[::2]
-        first_valid = _first_valid(r, (t >= tl.close0) & (n_hand >= cfg.min_contacts), cfg)
-        state = dict(first_valid=first_valid, tip_start=at(tl.close0 - 1, r.tips, tips0),
-                     path_len=path_len, tip_judge=at(j, r.tips, tips0), judge=judge,
-                     judge_center=at(j, r.com, np.zeros(3)), rise=rise, max_disp=max_disp,
-                     hold_contacts=hold, lost_steps=int(runs.max(initial=0)))
-        return state, traj
 
     def _force_test(self, d: mujoco.MjData, s: dict) -> tuple[np.ndarray, np.ndarray]:
         """(margin (6,) N, passed (6,) bool) of the six-axis force test (force_sequential.py's rules)

@@ -1,4 +1,11 @@
-"""Hand-object contacts read from MJX data, as padded arrays."""
+"""Hand-object contacts as one record (HandContacts) for every engine, and the rules that make a
+contact one: which geom pairs are the hand's and the object's, which are active, which way the
+normal points.
+
+Readers: hand_contacts here (MJX-JAX and MJX-Warp Data), sim/c_world.py (MuJoCo C's contact
+sensors of each finger and the palm, whose normal MuJoCo already orients from the hand to the
+object) and replay/crosscheck.c_contacts (MuJoCo C's contacts at a configuration);
+sim/warp_backend.py gathers MJX-Warp's slots with pair_finger and active."""
 
 from __future__ import annotations
 
@@ -15,13 +22,34 @@ from mjxgrasp.model.scene import Scene
 
 
 class HandContacts(NamedTuple):
-    """Padded hand-object contacts of one world; N is the model's contact capacity."""
+    """Padded hand-object contacts of one world; N is the model's contact capacity (or the
+    reader's slots). Over a trajectory every field has a leading (T,) axis."""
 
     pos: jax.Array  # (N, 3) contact points (midpoint between the surfaces), world, m
     normal: jax.Array  # (N, 3) unit normals pointing into the object
     mask: jax.Array  # (N,) bool, an active (penetrating) hand-object contact
     finger: jax.Array  # (N,) int32, 0..F-1 finger, F palm (hand.palm_index), -1 not the hand's
-    force: jax.Array  # (N,) normal force, N (0 where masked)
+    force: jax.Array  # (N,) normal force, N (0 where masked; NaN where the reader has none)
+
+
+def pair_finger(geom_finger, obj: int, g1, g2, xp=jnp):
+    """(N,) the finger (scene.geom_finger: 0..F-1, F the palm) of the hand geom of each geom
+    pair (g1, g2) (N,) with the object geom obj; -1 where the pair is not a hand geom and the
+    object. xp: the array module (numpy for MuJoCo C)."""
+    hand_geom = xp.where(g1 == obj, g2, g1)
+    is_pair = (g1 == obj) | (g2 == obj)
+    return xp.where(is_pair, xp.asarray(geom_finger)[xp.maximum(hand_geom, 0)], -1)
+
+
+def active(finger, dist):
+    """(N,) bool: a hand-object contact (pair_finger >= 0) that penetrates (dist < 0)."""
+    return (finger >= 0) & (dist < 0)
+
+
+def into_object(frame_normal, g2, obj: int, xp=jnp):
+    """(N, 3) contact normals pointing into the object: MuJoCo's frame[0] (frame_normal (N, 3))
+    points from geom1 to geom2, into the object when the object is geom2 (g2 (N,))."""
+    return xp.where((g2 == obj)[:, None], frame_normal, -frame_normal)
 
 
 def _normal_force(efc_force: jax.Array, adr, dim, pyramidal: bool) -> jax.Array:
@@ -61,16 +89,10 @@ def hand_contacts(scene: Scene, d: mjx.Data, slots: jax.Array | None = None,
         live = slots >= 0
     efc_force = (mjx_compat.jax_efc_force(d) if slots is None
                  else mjx_compat.warp_rows(d).force)
-    geom_finger = jnp.asarray(scene.geom_finger)
     g1, g2 = geom[:, 0], geom[:, 1]
-    obj = scene.object_geom
-    hand_geom = jnp.where(g1 == obj, g2, g1)
-    is_pair = (g1 == obj) | (g2 == obj)
-    finger = jnp.where(is_pair, geom_finger[jnp.maximum(hand_geom, 0)], -1)
-    mask = live & is_pair & (finger >= 0) & (dist < 0)
-    # MuJoCo's frame[0] points from geom1 to geom2: into the object when the object is geom2.
-    n = frame[:, 0, :]
-    normal = jnp.where((g2 == obj)[:, None], n, -n)
+    finger = pair_finger(scene.geom_finger, scene.object_geom, g1, g2)
+    mask = live & active(finger, dist)
+    normal = into_object(frame[:, 0, :], g2, scene.object_geom)
     force = jnp.where(mask, _normal_force(efc_force, adr, dim, pyramidal), 0.0)
     return HandContacts(pos=pos, normal=normal, mask=mask, finger=finger.astype(jnp.int32),
                         force=force)

@@ -35,7 +35,8 @@ from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.quality import ferrari_canny
 from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed, state_ok
 from mjxgrasp.model.scene import Scene, resting_object_qpos
-from mjxgrasp.sim.contacts import HandContacts, finger_touching, hand_contacts
+from mjxgrasp.sim import bookkeeping as bk
+from mjxgrasp.sim.contacts import hand_contacts
 from mjxgrasp.sim import force_sequential as fst
 from mjxgrasp.sim.phases import Timeline, controls, perturbation
 from mjxgrasp.sim.stepper import JaxStepper, WarpStepper
@@ -138,12 +139,11 @@ def step_inputs(lp: Loop, s: SimState, t):
 
 
 class Stepped(NamedTuple):
-    """A step's outcome that every phase reads: the Data after it, its hand-object contacts and
-    fingertip sites (F, 3) m."""
+    """A step's outcome that every phase reads: the Data after it and its readings
+    (bookkeeping.Readings: hand-object contacts, fingertips, object, wrist)."""
 
     d: mjx.Data
-    con: HandContacts
-    tips: jax.Array
+    r: bk.Readings
 
 
 def _trust(lp: Loop, s: SimState, d_new: mjx.Data) -> tuple[dict, Stepped]:
@@ -155,72 +155,21 @@ def _trust(lp: Loop, s: SimState, d_new: mjx.Data) -> tuple[dict, Stepped]:
         ok = ok & trusted
     diverged = s.diverged | ~ok
     d_new = lp.backend.freeze(d_new, s.d, diverged)
-    con = hand_contacts(lp.scene, d_new, slots, lp.pyramidal)
-    return dict(extra, diverged=diverged), Stepped(d_new, con, d_new.site_xpos[lp.scene.tip_site])
-
-
-def _close(lp: Loop, s: SimState, x: Stepped, t) -> dict:
-    """The close: each finger's overshoot progress, the first step Algorithm 1 holds and the
-    fingertips' start and path length."""
-    tl, cfg = lp.tl, lp.cfg
-    touching = finger_touching(x.con, lp.scene.hand.n_fingers)
-    n_overshoot = max(1, cfg.close_steps - tl.n_close)
-    alpha = jnp.where((t >= tl.overshoot0) & ~touching & (t < tl.judge),
-                      jnp.minimum(s.alpha + 1.0 / n_overshoot, 1.0), s.alpha)
-    valid = validate_grasp(x.con.pos, x.con.normal, x.con.mask, cfg).valid
-    first_valid = jnp.where((s.first_valid < 0) & valid & (t >= tl.close0), t + 1, s.first_valid)
-    closing = (t >= tl.close0) & (t < tl.judge)
-    step_len = jnp.linalg.norm(x.tips - s.tip_prev, axis=-1)
-    return dict(alpha=alpha, first_valid=first_valid, tip_prev=x.tips,
-                tip_start=jnp.where(t == tl.close0 - 1, x.tips, s.tip_start),
-                path_len=s.path_len + jnp.where(closing, step_len, 0.0))
-
-
-def _judge(lp: Loop, s: SimState, x: Stepped, t) -> dict:
-    """The judgement (the settle's last step): the contacts, fingertips and object it reads."""
-    at = t == lp.tl.judge - 1
-    obj_b = lp.scene.object_body
-    return dict(tip_judge=jnp.where(at, x.tips, s.tip_judge),
-                judge_pos=jnp.where(at, x.con.pos, s.judge_pos),
-                judge_normal=jnp.where(at, x.con.normal, s.judge_normal),
-                judge_mask=jnp.where(at, x.con.mask, s.judge_mask),
-                judge_force=jnp.where(at, x.con.force, s.judge_force),
-                judge_center=jnp.where(at, x.d.xipos[obj_b], s.judge_center),
-                z_lift0=jnp.where(at, x.d.xpos[obj_b][2], s.z_lift0))
-
-
-def _lift_and_perturb(lp: Loop, s: SimState, x: Stepped, t) -> dict:
-    """The lift's rise (judgement to perturbation) and Algorithm 2's largest displacement of
-    the object (relative to the hand under "lift") from where the perturbation began."""
-    tl = lp.tl
-    obj_pos = x.d.xpos[lp.scene.object_body]
-    hand_pos = x.d.qpos[lp.scene.wrist_qpos]
-    rel = obj_pos - hand_pos if lp.cfg.protocol == "lift" else obj_pos
-    at_pert = t == tl.pert0 - 1
-    ref = jnp.where(at_pert, rel, s.ref)
-    disp = jnp.where(t >= tl.pert0, jnp.linalg.norm(rel - ref), 0.0)
-    return dict(rise=jnp.where(at_pert, obj_pos[2] - s.z_lift0, s.rise), ref=ref,
-                max_disp=jnp.maximum(s.max_disp, disp))
-
-
-def _hold(lp: Loop, s: SimState, x: Stepped, t) -> dict:
-    """After the judgement: the fewest hand-object contacts (0: the object was let go and caught
-    again, a grip the engines may not share) and the longest contact-free run (one step is
-    contact chatter, more is not)."""
-    n_hand = jnp.sum(x.con.mask, dtype=jnp.int32)
-    after = t >= lp.tl.lift0
-    lost_run = jnp.where(after & (n_hand == 0), s.lost_run + 1, 0)
-    return dict(hold_contacts=jnp.where(after, jnp.minimum(s.hold_contacts, n_hand),
-                                        s.hold_contacts),
-                lost_run=lost_run, lost_steps=jnp.maximum(s.lost_steps, lost_run))
+    scene, obj_b = lp.scene, lp.scene.object_body
+    r = bk.Readings(con=hand_contacts(scene, d_new, slots, lp.pyramidal),
+                    tips=d_new.site_xpos[scene.tip_site], frame=d_new.xpos[obj_b],
+                    com=d_new.xipos[obj_b], hand=d_new.qpos[scene.wrist_qpos])
+    return dict(extra, diverged=diverged), Stepped(d_new, r)
 
 
 def after_step(lp: Loop, s: SimState, t, d_new: mjx.Data) -> SimState:
-    """The carry after rollout step t stepped s.d to d_new: every phase's piece reads the
-    carry before the step (s), so their order does not matter."""
+    """The carry after rollout step t stepped s.d to d_new: every phase's piece (bookkeeping.py's
+    *_step rules) reads the carry before the step (s), so their order does not matter."""
     trust, x = _trust(lp, s, d_new)
-    return SimState(d=x.d, **trust, **_close(lp, s, x, t), **_judge(lp, s, x, t),
-                    **_lift_and_perturb(lp, s, x, t), **_hold(lp, s, x, t))
+    tl, cfg, r = lp.tl, lp.cfg, x.r
+    return SimState(d=x.d, **trust, **bk.close_step(cfg, tl, lp.scene.hand.n_fingers, s, r, t),
+                    **bk.judge_step(tl, s, r, t), **bk.perturb_step(cfg, tl, s, r, t),
+                    **bk.hold_step(tl, s, r, t))
 
 
 def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: GraspConfig,
@@ -251,13 +200,38 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         raise ValueError("rollout: force_on (the force test as steps of the rollout) is "
                          "impl='jax' only")
     scene = planner.strategy_scene(scene, cfg.grasp_strategy)
-    tl = Timeline.of(cfg)
     plan, path, ik = plan_and_solve(scene, m, size, cfg) if planned is None else planned
     lp = Loop(scene=scene, cfg=cfg, backend=JaxStepper() if sim is None else WarpStepper(sim),
               plan=plan, path=path, ik=ik, key=jax.random.PRNGKey(seed), dtype=size.dtype,
               pyramidal=int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
     state0, qpos0 = initial_state(lp, m, size)
-    obj_q = scene.object_qpos
+    s, ys, final, forced = _loop(lp, m, state0, record_controls, force_on)
+    tips = ys[0] if record_controls else ys
+    out = verdicts(scene, cfg, plan, ik, s, bk.close_path(lp.tl, tips),
+                   m.geom_friction[scene.object_geom, 0], size)
+    if sim is not None:
+        out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
+    if forced is not None:
+        out.update(forced)
+    out["final_state"] = final
+    if record_controls:
+        out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
+    return out
+
+
+def _held(cfg: GraspConfig, s: SimState) -> jax.Array:
+    """The force test applies to the world of carry s (force_sequential.holds_object)."""
+    return fst.holds_object(cfg, lift_passed(cfg, s.rise, s.diverged), s.diverged)
+
+
+def _loop(lp: Loop, m: mjx.Model, state0: SimState, record_controls: bool,
+          force_on: jax.Array | None) -> tuple:
+    """The rollout's steps from state0: (the final carry, the per-step outputs (fingertips
+    (T, F, 3), with record_controls a tuple (fingertips, ctrl, force, object position)), the
+    state the force test starts from, and with force_on the force test's outputs
+    {force_margin, wrench_test_passed}, else None). Without force_on a lax.scan of the
+    protocol's steps, with it force_sequential's loop, which goes on with the force test."""
+    cfg, total, obj_q = lp.cfg, lp.tl.total, lp.scene.object_qpos
 
     def after(s: SimState, t, d_new, ctrl, force):
         """(carry, per-step outputs) after rollout step t stepped s.d to d_new."""
@@ -269,31 +243,16 @@ def rollout(scene: Scene, m: mjx.Model, size: jax.Array, seed: jax.Array, cfg: G
         d_in, ctrl, force = step_inputs(lp, s, t)
         return after(s, t, mjx.step(m, d_in), ctrl, force)
 
-    def held(s: SimState):  # the force test applies (force_sequential.holds_object)
-        return fst.holds_object(cfg, lift_passed(cfg, s.rise, s.diverged), s.diverged)
-
     if force_on is None:
-        s, ys = jax.lax.scan(step, state0, jnp.arange(tl.total, dtype=jnp.int32))
+        s, ys = jax.lax.scan(step, state0, jnp.arange(total, dtype=jnp.int32))
         # what the force test (compiled apart) starts from; ctrl stays as last applied
-        final = {f: getattr(s.d, f) for f in START_FIELDS}
-    else:
-        s, fs, ys = fst.with_force_test(scene, cfg, m, tl.total, state0,
-                                         functools.partial(step_inputs, lp), after, held,
-                                         force_on)
-        final = fs.start
-    tips = ys[0] if record_controls else ys
-    out = verdicts(scene, cfg, plan, ik, s, tips[tl.close0:tl.judge],
-                   m.geom_friction[scene.object_geom, 0], size)
-    if sim is not None:
-        out.update(overflow=s.overflow, peak_contacts=s.peak_contacts, peak_rows=s.peak_rows)
-    if force_on is not None:
-        ran = force_on & held(s)
-        out.update(force_margin=jnp.where(ran, fs.margin, 0.0),
-                   wrench_test_passed=ran & jnp.all(fs.passed))
-    out["final_state"] = final
-    if record_controls:
-        out.update(qpos0=qpos0, ctrl=ys[1], force=ys[2], object_pos=ys[3])
-    return out
+        return s, ys, {f: getattr(s.d, f) for f in START_FIELDS}, None
+    s, fs, ys = fst.with_force_test(lp.scene, cfg, m, total, state0,
+                                     functools.partial(step_inputs, lp), after,
+                                     functools.partial(_held, cfg), force_on)
+    ran = force_on & _held(cfg, s)
+    return s, ys, fs.start, dict(force_margin=jnp.where(ran, fs.margin, 0.0),
+                                 wrench_test_passed=ran & jnp.all(fs.passed))
 
 
 def verdicts(scene: Scene, cfg: GraspConfig, plan: dict, ik: dict, c: SimState,

@@ -31,6 +31,7 @@ from mujoco import mjx
 from mjxgrasp import mjx_compat
 from mjxgrasp.errors import BackendError
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.contacts import active, pair_finger
 from mjxgrasp.sim.state import STATE_FIELDS
 
 # MuJoCo Warp's OverflowType bits that mean dropped contacts or constraint rows (nefc > njmax,
@@ -155,11 +156,9 @@ def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:
 
 
 def hand_object(scene: Scene, g1: jax.Array, g2: jax.Array) -> jax.Array:
-    """bool, same shape: the geom pair (g1, g2) is a hand geom and the object."""
-    obj = scene.object_geom
-    other = jnp.where(g1 == obj, g2, g1)
-    geom_finger = jnp.asarray(scene.geom_finger)
-    return ((g1 == obj) | (g2 == obj)) & (geom_finger[jnp.maximum(other, 0)] >= 0)
+    """bool, same shape: the geom pair (g1, g2) is a hand geom and the object (contacts.py's
+    pair rule)."""
+    return pair_finger(scene.geom_finger, scene.object_geom, g1, g2) >= 0
 
 
 class WorldContacts(NamedTuple):
@@ -188,8 +187,8 @@ def world_contacts_rows(scene: Scene, d: mjx.Data, cap: Capacity) -> WorldContac
     """
     i = mjx_compat.warp_contacts(d)
     cid, first = _contact_rows(d, cap)
-    hand = hand_object(scene, i.geom[cid, 0], i.geom[cid, 1])
-    keep = first & hand & (i.dist[cid] < 0)
+    finger = pair_finger(scene.geom_finger, scene.object_geom, i.geom[cid, 0], i.geom[cid, 1])
+    keep = first & active(finger, i.dist[cid])
     count = jnp.sum(keep, dtype=jnp.int32)
     (idx,) = jnp.nonzero(keep, size=cap.hand_slots, fill_value=-1)
     slots = jnp.where(idx >= 0, cid[jnp.maximum(idx, 0)], -1).astype(jnp.int32)

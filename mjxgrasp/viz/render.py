@@ -156,6 +156,12 @@ def _state(m: mujoco.MjModel, qpos) -> mujoco.MjData:
     return d
 
 
+def _marks(scene: Scene, m: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pos (N, 3), normal (N, 3)): the hand-object contacts drawn at configuration q."""
+    c = c_contacts(scene, m, q)
+    return c.pos, c.normal
+
+
 def render_phases(scene: Scene, rp: Replay, i: int, cam: Offscreen,
                   contacts: bool = False) -> tuple[list[np.ndarray], list[str]]:
     """World i's phase frames ((H, W, 3) uint8 each) and their labels (phase names, with the
@@ -163,7 +169,7 @@ def render_phases(scene: Scene, rp: Replay, i: int, cam: Offscreen,
     m, frames, labels = rp.models[i], [], []
     for name, t in phase_steps(rp.cfg).items():
         q = rp.qpos[i, t]
-        marks = c_contacts(scene, m, q) if contacts else None
+        marks = _marks(scene, m, q) if contacts else None
         frames.append(cam.rgb(m, _state(m, q), marks))
         n = 0 if marks is None else len(marks[0])
         labels.append(f"{name} ({n} contact{'' if n == 1 else 's'})" if contacts else name)
@@ -184,7 +190,7 @@ def render_video(scene: Scene, rp: Replay, i: int, cam: Offscreen, contacts: boo
     m, frames = rp.models[i], []
     for t in range(0, rp.qpos.shape[1], stride):
         q = rp.qpos[i, t]
-        marks = c_contacts(scene, m, q) if contacts else None
+        marks = _marks(scene, m, q) if contacts else None
         frames.append(caption(cam.rgb(m, _state(m, q), marks),
                               f"{t * m.opt.timestep:.2f} s  {phase_at(rp.cfg, t)}"))
     return frames
