@@ -8,8 +8,9 @@ Phases (steps at 240 Hz, lengths from GraspConfig):
   lift      ("lift" protocol) the wrist rises lift_height, then holds
   perturb   Algorithm 2: a force U(-F, F)^3 on the object each step
 Everything runs in one loop; the phase is a function of the step index (phases.py). A step is
-step_inputs, mjx.step, then after_step: the divergence check and one piece per phase (close,
-judge, lift and perturbation, hold), each reading the carry before the step. The six-axis force
+step_inputs, mjx.step, then after_step: the divergence check, the step's readings and one piece
+per phase (close, judge, lift and perturbation, hold: sim/bookkeeping.py's per-step rules, which
+MuJoCo C and its replay apply over their recorded steps), each reading the carry before the step. The six-axis force
 test (wrench.py) then starts from the final state: under force_layout="sequential" as steps of
 the same loop (force_sequential.py), else compiled apart (force_test.py's `force_test_stage`).
 Under impl="warp" the IK and plan use the MJX-JAX model and the steps an MJX-Warp one
