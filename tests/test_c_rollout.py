@@ -56,15 +56,16 @@ def test_c_replays_its_own_controls_open_loop(scene, mixed_c):
     """The closed-loop rollout's recorded controls and forces, replayed open loop by
     mujoco.rollout (crosscheck), give the same object path and verdicts: the closed loop
     applied exactly what it recorded."""
-    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay
+    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay_states
 
     b, c, rec = mixed_c
     cfg = b["cfg"]
     models = [c_model(scene, s, cfg.object_mass, cfg.friction) for s in b["sizes"]]
-    qpos = replay(scene, models, rec["qpos0"], rec["ctrl"], rec["force"], threads=2)
+    qpos, diverged = replay_states(scene, models, rec["qpos0"], rec["ctrl"], rec["force"],
+                                   threads=2)
     oq = scene.object_qpos
     np.testing.assert_allclose(qpos[:, 1:, oq:oq + 3], rec["object_pos"], atol=1e-6)
-    v = c_verdicts(scene, cfg, models, qpos, c)
+    v = c_verdicts(scene, cfg, models, qpos, c, diverged)
     np.testing.assert_array_equal(v["success"], c["success"])
     np.testing.assert_array_equal(v["hold_contacts"], c["hold_contacts"])
 
