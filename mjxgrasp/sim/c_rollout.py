@@ -13,7 +13,7 @@ through their physics.
 MuJoCo releases the GIL in mj_step, so a pool of threads steps worlds in parallel (or, with
 GraspConfig.c_processes, of processes: sim/c_pool.py); each world is one task and its result
 depends on nothing but its own inputs, so results depend neither on the worker count nor on the
-pool. A world whose state turns non-finite, too fast (rollout.MAX_SPEED) or whose
+pool. A world whose state turns non-finite, too fast (thresholds.MAX_SPEED) or whose
 accelerations MuJoCo rejected (its mjWARN_BADQACC reset) is diverged and stops there.
 """
 
