@@ -159,8 +159,11 @@ def replay_variant(scene, rec, edit, threads, cfg=None, repeats=1):
         state, _ = mujoco.rollout.rollout(models, datas, init, control, control_spec=CONTROL)
         seconds = min(seconds, time.perf_counter() - t0)
     nq = models[0].nq
+    nv = models[0].nv
     qpos = np.concatenate([rec["qpos0"][:, None], state[:, :, 1:1 + nq]], axis=1)
-    v = c_verdicts(scene, cfg, models, qpos, rec["plan_usable"])
+    qvel = np.concatenate([np.zeros((len(models), 1, nv)), state[:, :, 1 + nq:1 + nq + nv]],
+                          axis=1)  # the replay starts at rest
+    v = c_verdicts(scene, cfg, models, qpos, rec["plan_usable"], qvel=qvel)
     # solver effort: one world's replay, step by step (mujoco.rollout keeps no per-step stats)
     iters, rows = [], []
     for w in range(min(8, len(models))):

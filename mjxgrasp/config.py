@@ -54,7 +54,7 @@ class GraspConfig:
     protocol: str = "lift"  # "lift": held off the table (physical verdict); "paper": on the table
     impl: str = "auto"  # MJX backend: "jax" (CPU/GPU, differentiable), "warp" (MuJoCo Warp:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
-    # backend is a GPU and warp-lang is installed, else jax (warp_backend.resolve_impl; the
+    # backend is a GPU and warp-lang is installed, else jax (batch.engines.resolve_impl; the
     # results say which ran: summary.json's config, GraspResult.overflow is None under jax).
     # "c": MuJoCo C (float64) on a thread pool, the closed-loop rollout with the JAX plan
     # (sim/c_rollout.py): the fast choice on a machine without a GPU; asked for explicitly
@@ -131,7 +131,7 @@ class GraspConfig:
     # loop (one compiled copy of the physics; a direction ends when the object slips;
     # impl="jax" only), or "parallel", six copies of each world in a stage compiled apart
     # (more parallel worlds on a GPU). "auto": sequential where JAX's default backend is the
-    # CPU and impl is jax, else parallel (batch.stages.resolve_force_layout). Same verdicts.
+    # CPU and impl is jax, else parallel (each engine's resolve: batch/engines). Same verdicts.
     force_layout: str = "auto"
     force_steps: int = 120  # per direction: a rise, a hold at the required force, a ramp
     # to the cap (wrench.phase_steps: a tenth, three tenths and the rest)
