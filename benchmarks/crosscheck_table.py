@@ -61,7 +61,8 @@ def run(a) -> None:
         import jax
         jax.config.update("jax_enable_x64", True)
     import mjxgrasp as mg
-    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay_states
+    from mjxgrasp.model.c_model import c_model
+    from mjxgrasp.replay.crosscheck import c_verdicts, replay_states
     from mjxgrasp.batch.evaluate import record_rollouts
 
     scene = mg.load_scene()

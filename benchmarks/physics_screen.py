@@ -38,7 +38,8 @@ import mujoco.rollout
 import numpy as np
 
 import mjxgrasp as mg
-from mjxgrasp.replay.crosscheck import CONTROL, c_model, c_verdicts, replay_inputs
+from mjxgrasp.model.c_model import c_model
+from mjxgrasp.replay.crosscheck import CONTROL, c_verdicts, replay_inputs
 from mjxgrasp.batch.evaluate import record_rollouts
 from mjxgrasp.grasp.planner import strategy_scene
 

@@ -36,6 +36,7 @@ import numpy as np
 from mujoco import mjx
 
 import mjxgrasp as mg
+from mjxgrasp import mjx_compat
 from mjxgrasp.batch.sharding import local_mesh
 from mjxgrasp.batch import plans
 from mjxgrasp.sim import warp_backend as wb
@@ -66,7 +67,7 @@ def make_runner(scene, m_c, batch, per_world, njmax, piece, steps, graph_mode=No
     cfg = mg.GraspConfig()
 
     def world(qpos, qvel, ctrl, w):
-        d = wb.grow_contacts(tmpl, cap.contact_slots)
+        d = mjx_compat.grow_contacts(tmpl, cap.contact_slots)
         d = mjx.forward(m, d.replace(qpos=qpos, qvel=qvel, ctrl=ctrl))
 
         def body(c, t):

@@ -83,7 +83,7 @@ def _hand_obj(scene, g1, g2):
 def c_replay(a):
     import mujoco
     import mjxgrasp as mg
-    from mjxgrasp.replay.crosscheck import c_model
+    from mjxgrasp.model.c_model import c_model
     scene = mg.load_scene()
     rec = np.load(f"{a.out}/rec.npz")
     m = c_model(scene, SIZE, MASS, FRICTION)

@@ -56,7 +56,8 @@ def test_c_replays_its_own_controls_open_loop(scene, mixed_c):
     """The closed-loop rollout's recorded controls and forces, replayed open loop by
     mujoco.rollout (crosscheck), give the same object path and verdicts: the closed loop
     applied exactly what it recorded."""
-    from mjxgrasp.replay.crosscheck import c_model, c_verdicts, replay_states
+    from mjxgrasp.model.c_model import c_model
+    from mjxgrasp.replay.crosscheck import c_verdicts, replay_states
 
     b, c, rec = mixed_c
     cfg = b["cfg"]

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.replay.crosscheck import c_model, crosscheck, crosscheck_recorded
+from mjxgrasp.model.c_model import c_model
+from mjxgrasp.replay.crosscheck import crosscheck, crosscheck_recorded
 
 NOMINAL = np.array(mg.CRACKER_BOX_SIZE)
 

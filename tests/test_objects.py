@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import mjxgrasp as mg
-from mjxgrasp.replay.crosscheck import c_model, crosscheck
+from mjxgrasp.model.c_model import c_model
+from mjxgrasp.replay.crosscheck import crosscheck
 from mjxgrasp.errors import InputError
 from mjxgrasp.model.objects import NOMINAL, SHAPES
 from mjxgrasp.grasp.planner import surface_x

@@ -10,7 +10,7 @@ import pytest
 import mjxgrasp as mg
 from mjxgrasp.errors import ConfigError
 from mjxgrasp.grasp.planner import strategy_scene
-from mjxgrasp.replay.crosscheck import c_model
+from mjxgrasp.model.c_model import c_model
 from mjxgrasp.sim.world import jax_model
 from mjxgrasp.model.physics import (GEOM_EDITS, PHYSICS, PROFILES, apply_physics,
                                     physics_mj_model)

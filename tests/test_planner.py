@@ -135,7 +135,7 @@ def test_opposition_start_pose_clears_the_box(opp_scene, size):
     """At the wrist's pre-grasp position in the IK's start pose (OPPOSITION_TABLE, its tips
     within about a centimetre of the targets), only the fingertip pads reach the box: no
     palm or inner phalanx sinks into it by more than 1 mm (MuJoCo C)."""
-    from mjxgrasp.replay.crosscheck import c_model
+    from mjxgrasp.model.c_model import c_model
 
     m = c_model(opp_scene, size, 0.4, 1.0)
     d = mujoco.MjData(m)

@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 import mjxgrasp as mg
-from mjxgrasp.replay.crosscheck import c_model
+from mjxgrasp.model.c_model import c_model
 from mjxgrasp.viz.offscreen import Offscreen, gl_backend
 from mjxgrasp.viz.render import (
     phase_at, phase_steps, replay_recorded, replay_rollouts, size_tag, study_picks,

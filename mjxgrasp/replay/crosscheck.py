@@ -32,7 +32,7 @@ from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
 from mjxgrasp.metrics.thresholds import lift_passed, perturbation_passed, states_ok
-from mjxgrasp.model.c_model import c_model  # noqa: F401 (its home before model/)
+from mjxgrasp.model.c_model import c_model
 from mjxgrasp.model.options import (
     add_engine_options,
     add_output_options,

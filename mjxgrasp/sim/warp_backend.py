@@ -133,9 +133,6 @@ def empty_data(scene: Scene, contact_slots: int, njmax: int) -> mjx.Data:
     return mjx_compat.grow_contacts(_template(scene, njmax), contact_slots)
 
 
-grow_contacts = mjx_compat.grow_contacts
-
-
 def freeze_state(d_new: mjx.Data, d: mjx.Data, frozen: jax.Array) -> mjx.Data:
     """`d_new` with the state fields (STATE_FIELDS) of `d` where `frozen` (() bool, per world).
 
