@@ -282,7 +282,7 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
     def fake_stages(self, batch, rows, record):
         calls.append(rows)
         assert batch.plans.distinct == 2 and not record
-        size, seed, _ = batch.take(rows)
+        size, seed = batch.size[rows], batch.seed[rows]
         return dict(value=jnp.asarray(size.sum(axis=1) * 1000 + seed), seed=jnp.asarray(seed))
 
     monkeypatch.setattr(MjxEngine, "_stages", fake_stages)

@@ -91,8 +91,3 @@ class Batch:
         bucket) with repeats of real rows; a result's first len(rows) rows are the real ones."""
         rows = np.arange(self.b) if rows is None else np.asarray(rows)
         return rows[pad_index(rows.size, self.n if n is None else n)]
-
-    def take(self, rows: np.ndarray) -> tuple:
-        """(size, seed, params or None) of worlds `rows`."""
-        return (self.size[rows], self.seed[rows],
-                None if self.params is None else self.params[rows])

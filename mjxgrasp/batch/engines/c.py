@@ -11,31 +11,18 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from mjxgrasp.batch.engines.base import GraspEngine
 from mjxgrasp.batch.plans import plan_rows
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.stages import compiled_plan, plan_config
 from mjxgrasp.batch.worlds import Batch
-from mjxgrasp.config import GraspConfig
-from mjxgrasp.model.scene import Scene
 
 
-class CEngine:
-    """impl="c": MuJoCo C (float64), every collision MuJoCo has."""
+class CEngine(GraspEngine):
+    """impl="c": MuJoCo C (float64), every collision MuJoCo has; the force test runs as steps
+    of each world (c_world.World) whatever the layout says."""
 
     name = "c"
-
-    def resolve(self, cfg: GraspConfig) -> GraspConfig:
-        # the force test runs as steps of each world (c_world.World), whatever the layout says
-        return cfg if cfg.force_layout != "auto" else cfg.replace(force_layout="parallel")
-
-    def require(self, name: str = "GraspConfig.impl") -> None:
-        return None
-
-    def check(self, scene: Scene, cfg: GraspConfig) -> None:
-        return None
-
-    def note(self) -> str | None:
-        return None
 
     def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
         from mjxgrasp.sim import c_rollout  # noqa: PLC0415 (mujoco's C rollout: only when asked for)

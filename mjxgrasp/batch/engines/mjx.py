@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp.batch.engines.base import GraspEngine
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.sharding import mesh_size, place
 from mjxgrasp.batch.stages import Ahead, compile_ahead, compiled_force_test, compiled_simulation
@@ -31,7 +32,7 @@ from mjxgrasp.sim.warp_backend import require_warp
 from mjxgrasp.sim.world import JaxWorlds, WarpWorlds, contact_friction
 
 
-class MjxEngine:
+class MjxEngine(GraspEngine):
     """The compiled stages on `worlds` (JaxWorlds or WarpWorlds)."""
 
     compiles_ahead = False  # compile a first call's stages while tracing the next (Ahead)
@@ -39,18 +40,6 @@ class MjxEngine:
     def __init__(self, worlds):
         self.worlds = worlds
         self.name = worlds.name
-
-    def resolve(self, cfg: GraspConfig) -> GraspConfig:
-        return cfg if cfg.force_layout != "auto" else cfg.replace(force_layout="parallel")
-
-    def require(self, name: str = "GraspConfig.impl") -> None:
-        return None
-
-    def check(self, scene: Scene, cfg: GraspConfig) -> None:
-        self.require()
-
-    def note(self) -> str | None:
-        return None
 
     def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
         chunk = cpu_chunk() * mesh_size(batch.mesh)
