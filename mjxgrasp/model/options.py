@@ -109,8 +109,8 @@ def size_arg(text: str):
 # ----------------------------------------------------------------------------- option groups
 def add_hand_arguments(parser) -> None:
     """--hand and --strategy on an argparse parser, their one definition (every command's
-    scene options: add_scene_options); config_from_args(args, ...) or hand_config(args, ...)
-    then gives the config to run."""
+    scene options: add_scene_options); config_from_args(args, ...) then gives the config to
+    run."""
     parser.add_argument("--hand", default="dexhand", type=arg(hand_arg, "hand"),
                         metavar="{" + ",".join(HANDS) + ",PATH}",
                         help="the hand (mjxgrasp.hands: dexhand, the default, the paper's "
@@ -237,14 +237,6 @@ def judged_config(cfg: GraspConfig, hand) -> GraspConfig:
 def hand_strategy(args) -> str:
     """The strategy of parsed --hand / --strategy: the one asked for, else the hand's default."""
     return args.strategy or resolve_hand(args.hand)[0].default_strategy
-
-
-def hand_config(args, **fields) -> GraspConfig:
-    """The GraspConfig of parsed --hand / --strategy (add_hand_arguments) and `fields`, judged as
-    the sweep judges that hand (judged_config): the strategy asked for, else the hand's default.
-    ConfigError (a ValueError) names a field out of its range."""
-    cfg = GraspConfig(grasp_strategy=hand_strategy(args), **fields)
-    return judged_config(cfg, resolve_hand(args.hand)[0])
 
 
 _FROM_ARGS = ("protocol", "impl", "physics", "c_threads", "c_processes", "force_test")
