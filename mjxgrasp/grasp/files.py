@@ -18,7 +18,8 @@ Poses are [x, y, z, qw, qx, qy, qz] (m, scalar-first quaternion) followed by the
 (rad; m for slides). Grasps stored without a pregrasp and a squeeze get both equal to the grasp
 and derived=True: the evaluator, which knows the hand, derives them (poses.derive_poses).
 
-.npy files are unpickled (allow_pickle=True, the layouts store dicts): read trusted files only.
+The layouts store dicts in pickles; they are read by a restricted unpickler (grasp/unpickle.py)
+that builds only dicts, lists, strings, numbers and numpy arrays, so loading a file runs no code.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mjxgrasp.errors import InputError
+from mjxgrasp.grasp import unpickle
 from mjxgrasp.grasp.poses import ROOT, GraspSet, concat
 
 FORMATS = ("dexgraspbench", "npz", "dexgraspnet")
@@ -90,16 +92,8 @@ def _grasp_files(path: str) -> list[str]:
 
 
 def _load(file: str):
-    """What np.load returns (an NpzFile read into a dict), InputError if it cannot be read."""
-    try:
-        data = np.load(file, allow_pickle=True)
-        if isinstance(data, np.lib.npyio.NpzFile):
-            with data:
-                return {k: data[k] for k in data.files}
-        return data
-    except Exception as e:  # a corrupt file raises anything from OSError to an UnpicklingError
-        raise InputError(f"{file}: not a readable .npy/.npz file ({type(e).__name__}: {e})"
-                         ) from None
+    """What np.load returns (an .npz read into a dict), pickles restricted (unpickle.load)."""
+    return unpickle.load(file)
 
 
 def _detect(file: str, data) -> str:
