@@ -187,3 +187,19 @@ def test_phase_strip_and_gif(scene, replayed, tmp_path):
                          gif=True)[0]["gif"]
     with Image.open(gif) as im:
         assert im.n_frames > 20 and im.size == (w, h)
+
+
+def test_titles_name_the_object():
+    """A box by its sides, a primitive by its parameters, a mesh by its name and scale."""
+    from types import SimpleNamespace
+
+    from mjxgrasp.model.objects import SHAPES
+    from mjxgrasp.viz.render import object_text
+
+    assert object_text(SimpleNamespace(shape=SHAPES["box"]), [0.06, 0.158, 0.21]) == \
+        "0.060 x 0.158 x 0.210 m box"
+    assert object_text(SimpleNamespace(shape=SHAPES["cylinder"]), [0.06, 0.06, 0.12]) == \
+        "cylinder, radius 30 mm, height 120 mm"
+    mesh = SimpleNamespace(name="mug", scale=1.2, params=("scale",))
+    text = object_text(SimpleNamespace(shape=mesh), [0.096, 0.096, 0.12])
+    assert text == "mug x1.2, 96 x 96 x 120 mm" and "box" not in text

@@ -182,6 +182,20 @@ def test_generic_fields(tmp_path):
     assert list(arrays) == ["trajectory"]
 
 
+def test_failure_written_by_name(tmp_path):
+    """With failure_names the results.csv holds cause names, counted as the codes would be."""
+    sizes, seeds = study(3)
+    codes = np.array([0, 2, 1, 2, 2, 0])
+    names = ("success", "ik", "lift_slip")
+    w = ResultsWriter(tmp_path, fingers=FINGERS, failure_names=names)
+    w.write_chunk({"success": codes == 0, "failure": codes}, sizes, seeds)
+    rows = read_results(w.finalize())
+    order = np.lexsort((seeds, *np.round(sizes, 9).T[::-1]))
+    assert rows["failure"].tolist() == [names[c] for c in codes[order]]
+    s = summarize(rows, {"protocol": "lift"}, {}, "cpu", 1, 1)
+    assert s["overall"]["failures"] == {"ik": 1, "lift_slip": 3}
+
+
 def strict_json(path):
     def bad(c):
         raise AssertionError(f"invalid JSON constant {c}")

@@ -94,12 +94,16 @@ class ResultsWriter:
     resuming, compared with the saved one (ValueError if they differ).
     fingers: the finger names of the hand that ran (scene.hand.fingers): the per-finger
     columns' names; needed to write chunks, not to resume or finalize.
+    failure_names: failure code -> cause name (metrics.failures.cause_names(cfg)): the `failure`
+    column is written as the cause's name ("success", "lift_slip", ...); None: the code.
     """
 
     def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None,
-                 fingers: tuple[str, ...] | None = None):
+                 fingers: tuple[str, ...] | None = None,
+                 failure_names: tuple[str, ...] | None = None):
         self.out_dir = Path(out_dir)
         self.fingers = None if fingers is None else tuple(fingers)
+        self.failure_names = None if failure_names is None else tuple(failure_names)
         self.chunk_dir = self.out_dir / "chunks"
         self.chunk_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
@@ -154,6 +158,8 @@ class ResultsWriter:
         n = int(cols["seed"].shape[0])
         if n == 0:
             return None
+        if self.failure_names is not None and "failure" in cols:
+            cols["failure"] = np.asarray(self.failure_names)[cols["failure"].astype(np.int64)]
         idx = self._next
         self._next += 1
         if "trajectory" in arrays:  # written first: a chunk CSV implies its trajectories exist

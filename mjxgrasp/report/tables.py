@@ -43,7 +43,8 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
                    failure_names: Sequence[str] | None = None) -> dict[str, int]:
     """Failure causes over all rows given.
 
-    With an integer `failure` column: rollouts per nonzero code (0 is success), named
+    With a `failure` column of cause names (results.csv): rollouts per name other than
+    "success". With an integer one: rollouts per nonzero code (0 is success), named
     failure_names[code] (else str(code)), e.g. failures.cause_names(cfg).
     Otherwise non-exclusive counts of: failed (not success), diverged, ik (the plan unusable,
     or under "lift" the IK off its tolerance in a failed grasp: a held grasp whose IK missed
@@ -52,6 +53,9 @@ def failure_counts(rows: Mapping, config: Mapping | None = None,
     """
     config = dict(config or {})
     n = n_rows(rows)
+    if "failure" in rows and np.asarray(rows["failure"]).dtype.kind in "UO":
+        names, counts = np.unique(np.asarray(rows["failure"], dtype=str), return_counts=True)
+        return {str(k): int(v) for k, v in zip(names, counts) if k not in ("success", "")}
     if "failure" in rows:
         codes = np.asarray(rows["failure"])
         codes = codes[np.isfinite(codes.astype(np.float64))].astype(np.int64)

@@ -61,7 +61,8 @@ def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     summary.update(
         object=dict(shape=shape.name, parameters=list(shape.params)),  # objects.py
         hand=getattr(getattr(scene, "hand", None), "name", "dexhand"),
-        failure_causes=list(cause_names(cfg)),  # results.csv's failure code -> cause
+        failure_causes=list(cause_names(cfg)),  # failure code (evaluate_grasp's) -> name
+        failure_codes={n: i for i, n in enumerate(cause_names(cfg))},  # results.csv's name -> code
         device_info=dev,
         rollouts_per_s_note=RATE_NOTE,
         wall_time_note="seconds from the start of run_study to the last figure, summed over "

@@ -23,6 +23,7 @@ from mjxgrasp.batching import pad_index
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError
 from mjxgrasp.hands.dexhand import DEXHAND
+from mjxgrasp.metrics.failures import cause_names
 from mjxgrasp.model.sizespec import AXES, check_extent, unique_rows
 from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
@@ -204,7 +205,8 @@ def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, sa
     # the per-finger columns are named by the hand that ran (a stand-in scene: the default's)
     hand = getattr(scene, "hand", None)
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
-                           fingers=(DEXHAND if hand is None else hand).fingers)
+                           fingers=(DEXHAND if hand is None else hand).fingers,
+                           failure_names=cause_names(cfg))
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
     todo = mine[np.array([k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])],
                          dtype=bool)]

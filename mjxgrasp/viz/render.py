@@ -138,6 +138,21 @@ def size_tag(size) -> str:
     return "x".join(f"{v:.3f}" for v in np.asarray(size, np.float64))
 
 
+def object_text(scene: Scene, size) -> str:
+    """The object of a world for a title: '0.060 x 0.158 x 0.210 m box', 'cylinder, radius 30
+    mm, height 120 mm', or a mesh's name, scale and extents ('mug x1.2, 96 x 96 x 120 mm').
+    size: the world's extents (3,), m."""
+    shape = getattr(scene, "shape", None)
+    name = getattr(shape, "name", "box")
+    if name == "box" or shape is None:
+        return f"{size_tag(size).replace('x', ' x ')} m box"
+    if "scale" in getattr(shape, "params", ()):  # a mesh: one size per scene
+        mm = " x ".join(f"{1000 * v:.0f}" for v in np.asarray(size, np.float64))
+        return f"{name} x{shape.scale:g}, {mm} mm"
+    values = shape.values(np.asarray(size, np.float64))
+    return ", ".join([name, *(f"{k} {1000 * float(v):.0f} mm" for k, v in values.items())])
+
+
 def verdict_text(rp: Replay, i: int) -> str:
     """World i's verdict: 'success' or 'failure: <cause>', and the C replay's if it differs."""
     names, text = cause_names(rp.cfg), cause_text(rp.cfg)
@@ -227,7 +242,7 @@ def write_pictures(scene: Scene, rp: Replay, out_dir, *, gif: bool = False,
     with Offscreen(rp.models[0], width, height, camera) as cam:
         for i, name in zip(which, names):
             frames, labels = render_phases(scene, rp, i, cam, contacts)
-            title = (f"{size_tag(rp.size[i]).replace('x', ' x ')} m box, seed {rp.seed[i]}, "
+            title = (f"{object_text(scene, rp.size[i])}, seed {rp.seed[i]}, "
                      f"protocol {rp.cfg.protocol}: {verdict_text(rp, i)}")
             png = out_dir / f"{name}.png"
             phase_strip(frames, labels, title, bool(rp.mjx["success"][i])).save(png, optimize=True)
