@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import os
 import struct
 import time
+import warnings
 
 import mujoco
 import numpy as np
@@ -76,6 +78,13 @@ def write_stl(path, v, f):
             for i in t:
                 fh.write(struct.pack("<3f", *v[i]))
             fh.write(b"\0\0")
+
+
+def write_ascii_stl(path, v, f):
+    facets = ["facet normal 0 0 0\n outer loop\n"
+              + "".join(f"  vertex {x!r} {y!r} {z!r}\n" for x, y, z in np.asarray(v)[t].tolist())
+              + " endloop\nendfacet\n" for t in f]
+    path.write_text("solid tetra\n" + "".join(facets) + "endsolid tetra\n")
 
 
 def signed_volume(v, f):
@@ -175,7 +184,7 @@ def test_compiled_mass(tmp_path):
         P.add_pieces(body, spec, obj, 0.07, rho)
 
 
-def test_stl_reading_undoes_recentring(tmp_path):
+def test_stl_and_obj_agree_with_mujoco(tmp_path):
     v = np.array([[0, 0, 0], [3, 0.2, 0.1], [0.5, 1.5, 0.3], [0.2, 0.4, 2.2]]) + [1, 2, 3]
     f = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     write_stl(tmp_path / "t.stl", v, f)
@@ -282,7 +291,10 @@ def test_errors(tmp_path, cache):
     bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n")
     with pytest.raises(InputError, match="convex_piece_005.obj line 4"):
         P.load_object(obj, cache_dir=cache)
-    bad.write_text("v 0 0 zero\n")
+    bad.write_text("v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")  # trimesh's ValueError
+    with pytest.raises(InputError, match="convex_piece_005.obj"):
+        P.load_object(obj, cache_dir=cache)
+    bad.write_text("v 0 0\n")
     with pytest.raises(InputError, match="line 1"):
         P.load_object(obj, cache_dir=cache)
     (tmp_path / "mesh.ply").write_text("ply\n")
@@ -301,13 +313,107 @@ def test_errors(tmp_path, cache):
 
 
 def test_obj_parser_forms(tmp_path):
+    """Quads, a pentagon, `a//n` and `a/t` refs, negative indices: fan triangles, outward."""
     path = tmp_path / "poly.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 1\n"
                     "f 1//1 4//1 3//1 2//1\nf 1/1 2/1 5/1\nf -4 -3 -1\nf 3 4 5\nf 4 1 5\n")
-    v, groups = P._read_obj(path)
-    assert v.shape == (5, 3) and len(groups) == 1
-    faces = groups[0]
-    assert faces.shape == (6, 3)  # the quad fan-wise into 2, 4 triangles
-    np.testing.assert_array_equal(faces[:2], [[0, 3, 2], [0, 2, 1]])
-    np.testing.assert_array_equal(faces[3], [1, 2, 4])  # negative indices are relative
-    assert signed_volume(v, faces) == pytest.approx(1 / 3)
+    [(v, faces)] = P._read_obj(path)
+    np.testing.assert_array_equal(v, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1]])
+    assert faces.shape == (6, 3)  # the quad into 2, 4 triangles
+    def canon(t):  # a triangle up to rotation (orientation kept)
+        return tuple(int(i) for i in np.roll(t, -int(np.argmin(t))))
+
+    sides = [(0, 1, 4), (1, 2, 4), (2, 3, 4), (3, 0, 4)]  # -4 -3 -1 is (1, 2, 4)
+    assert {canon(t) for t in faces} >= {canon(t) for t in sides}
+    assert signed_volume(v, faces) == pytest.approx(1 / 3)  # outward: the pyramid's volume
+    pent = tmp_path / "pent.obj"
+    ring = [[np.cos(a), np.sin(a), 0.0] for a in np.linspace(0, 2 * np.pi, 5, endpoint=False)]
+    pent.write_text(obj_text(ring + [[0, 0, -1]], [[0, 1, 2, 3, 4]]
+                             + [[(i + 1) % 5, i, 5] for i in range(5)]))
+    [(pv, pf)] = P._read_obj(pent)
+    assert pf.shape == (3 + 5, 3)
+    hull = ConvexHull(np.asarray(ring + [[0, 0, -1]]))
+    assert signed_volume(pv, pf) == pytest.approx(hull.volume, rel=1e-12)
+
+
+def test_obj_quad_cube_volume(tmp_path):
+    """A cube of 6 quads in `f v/t/n` form: 12 outward triangles, the hull's volume."""
+    v, quads = box([0.1, -0.2, 0.3], [0.6, 0.3, 0.8])
+    path = write_box(tmp_path / "cube.obj", [0.1, -0.2, 0.3], [0.6, 0.3, 0.8])
+    [(got_v, got_f)] = P._read_obj(path)
+    np.testing.assert_array_equal(got_v, v)
+    assert got_f.shape == (12, 3)
+    assert signed_volume(got_v, got_f) == pytest.approx(ConvexHull(v).volume, rel=1e-12)
+    mv, mf = P._read_mesh(path)
+    np.testing.assert_array_equal(mv, v)
+    assert mf.dtype == np.int32 and signed_volume(mv, mf) == pytest.approx(0.125)
+
+
+def test_obj_groups_relative_indices_and_missing_mtl(tmp_path, cache, caplog):
+    """DexGraspNet-style groups: each o/g group one piece, in file order, even with a shared
+    name, relative indices per group, vertices shared across groups, a missing .mtl, usemtl
+    cuts and empty groups; nothing logged at WARNING, no warnings, logging left as it was."""
+    a, b, c = box([0, 0, 0], [1, 1, 1]), box([0, 0, 2], [1, 1, 4]), box([3, 0, 0], [4, 3, 1])
+    rel = [[i - 8 for i in q] for q in _QUADS]  # relative to the 8 vertices just above
+    text = ("mtllib missing.mtl\no convex_0\n" + obj_text(a[0], [])
+            + "usemtl red\n" + obj_text([], _QUADS[:3]) + "usemtl blue\n"
+            + obj_text([], _QUADS[3:]) + "o empty\ng also_empty\n"
+            + "o convex_1\ng grp\nusemtl red\n" + obj_text(b[0], []) + "".join(
+                "f " + " ".join(str(i) for i in q) + "\n" for q in rel)
+            + "o convex_0\n" + obj_text(c[0], [], header="usemtl red") + "".join(
+                "f " + " ".join(str(i) for i in q) + "\n" for q in rel)
+            + "g shared\nf 1 2 9\n")  # a triangle of vertices of the first two groups
+    obj = tmp_path / "sem-Mug-1"
+    (obj / "coacd").mkdir(parents=True)
+    (obj / "coacd/decomposed.obj").write_text(text)
+    root, trimesh_log = logging.getLogger(), logging.getLogger("trimesh")
+    before = (list(root.handlers), root.level, list(trimesh_log.handlers), trimesh_log.level,
+              trimesh_log.propagate, logging.root.manager.disable)
+    with caplog.at_level(logging.DEBUG), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        groups = P._read_obj(obj / "coacd/decomposed.obj")
+        got = P.load_object(obj, cache_dir=cache)
+    assert not caught and not [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert before == (list(root.handlers), root.level, list(trimesh_log.handlers),
+                      trimesh_log.level, trimesh_log.propagate, logging.root.manager.disable)
+    assert [len(f) for _, f in groups] == [12, 12, 12, 1]
+    for (v, f), want in zip(groups, [a, b, c]):
+        np.testing.assert_array_equal(v, want[0])
+        assert signed_volume(v, f) == pytest.approx(ConvexHull(want[0]).volume, rel=1e-12)
+    np.testing.assert_array_equal(groups[3][0], [a[0][0], a[0][1], b[0][0]])
+    assert len(got.files) == 4
+    for v, (want, _) in zip(P.piece_vertices(got), groups):
+        np.testing.assert_array_equal(v, want)  # the split pieces read back the same
+
+
+def test_stl_binary_and_ascii_agree(tmp_path):
+    """The same tetrahedron and cube as binary and ASCII STL: the written vertices (binary at
+    float32), shared corners merged, outward faces, the hull's volume."""
+    v = np.array([[0, 0, 0], [3, 0.2, 0.1], [0.5, 1.5, 0.3], [0.2, 0.4, 2.2]]) + [1, 2, 3]
+    f = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    cube = box([0, 0, 0], [0.5, 0.5, 0.5])[0]
+
+    def outward(t):  # the hull's triangle t turned to face away from the centre
+        n = np.cross(cube[t[1]] - cube[t[0]], cube[t[2]] - cube[t[0]])
+        return t if np.dot(n, cube[t[0]] - cube.mean(0)) > 0 else t[::-1]
+
+    cube_f = np.array([outward(t) for t in ConvexHull(cube).simplices])
+    for verts, faces, name in ((v, f, "tetra"), (cube, cube_f, "cube")):
+        write_stl(tmp_path / f"{name}_bin.stl", verts, faces)
+        write_ascii_stl(tmp_path / f"{name}_ascii.stl", verts, faces)
+        bv, bf = P._read_stl(tmp_path / f"{name}_bin.stl")
+        av, af = P._read_stl(tmp_path / f"{name}_ascii.stl")
+        assert bv.shape == av.shape == verts.shape and bf.dtype == af.dtype == np.int32
+        np.testing.assert_allclose(bv, av, atol=1e-6)
+        np.testing.assert_array_equal(bf, af)
+        np.testing.assert_array_equal(av, verts[np.lexsort(verts.T[::-1])])  # exact digits
+        np.testing.assert_allclose(bv, verts[np.lexsort(verts.T[::-1])], atol=1e-6)
+        want = ConvexHull(verts).volume
+        assert signed_volume(av, af) == pytest.approx(want, rel=1e-12)
+        assert ConvexHull(bv).volume == pytest.approx(want, rel=1e-6)
+    assert want == pytest.approx(0.125)
+    (tmp_path / "empty.stl").write_text("solid e\nendsolid e\n")
+    with pytest.raises(InputError, match="empty.stl"):
+        P._read_stl(tmp_path / "empty.stl")
+    with pytest.raises(InputError, match="nope.stl"):
+        P._read_stl(tmp_path / "nope.stl")

@@ -13,19 +13,23 @@ Three sources give an object's convex pieces (load_object):
   the mesh file's bytes and the CoacdSettings, so a second call does not run CoACD.
 
 Pieces are always sorted by file name. Vertices are in the mesh file's units (m for the field's
-objects) at scale 1. MuJoCo recentres every mesh at its centroid and rotates it into its
-principal axes when it compiles (model.mesh_pos, model.mesh_quat; a geom that uses the mesh is
-offset by the same pose, so the world geometry does not move); _read_stl undoes that pose to
-get the file's own vertices back.
+objects) at scale 1. Mesh files are read by trimesh (STL binary and ASCII; OBJ vertices and
+polygon triangulation), after a line pass over the OBJ that finds its o/g groups and resolves
+negative indices (_obj_groups says what trimesh 5.2.5 gets wrong there). MuJoCo recentres every
+mesh at its centroid and rotates it into its principal axes when it compiles (model.mesh_pos,
+model.mesh_quat; a geom that uses the mesh is offset by the same pose, so the world geometry
+does not move).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from importlib.metadata import version as _version
@@ -100,54 +104,91 @@ class CoacdSettings:
                 raise InputError(f"CoacdSettings.{f} must be >= 1, got {getattr(self, f)}")
 
 
-# --- .obj reading and writing
+# --- mesh files, read by trimesh
 
-def _read_obj(path) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Parse an .obj: (vertices (V, 3) float64, [faces (F_g, 3) int, one per o/g group]).
+def _trimesh(data, file_type: str, path) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh's one mesh of `data` (str or bytes of a file_type file): vertices (V, 3) float64
+    and triangles (F, 3) int64 as in the file (process=False: nothing merged, reordered or
+    dropped; polygons fan-triangulated). Materials are never read (skip_materials), so nothing
+    is logged or looked up on disk. Raises InputError naming path."""
+    import trimesh
 
-    Faces index the file's global vertex list (0-based); polygons are triangulated fan-wise;
-    ``f a/b/c`` and negative (relative) indices are handled. A new group starts at an ``o`` or
-    ``g`` line once the current group has faces. Raises InputError naming the path.
+    buf = io.StringIO(data) if isinstance(data, str) else io.BytesIO(data)
+    try:
+        mesh = trimesh.load(buf, file_type=file_type, force="mesh", process=False,
+                            maintain_order=True, skip_materials=True)
+        verts = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+    except Exception as e:  # trimesh raises ValueError, IndexError, ... on a malformed file
+        raise InputError(f"trimesh cannot read mesh {path}: {type(e).__name__}: {e}") from e
+    if not np.all(np.isfinite(verts)):
+        raise InputError(f"mesh {path} has non-finite vertices")
+    return verts, faces
+
+
+def _obj_groups(path, split: bool) -> tuple[list[str], list[list[list[int]]]]:
+    """The .obj's vertex lines ("x y z" text) and its faces as 1-based absolute vertex indices,
+    one list of polygons per o/g group (split) or one list for the whole file (not split).
+
+    This pass does what trimesh 5.2.5's OBJ loader gets wrong for DexGraspNet's decomposed.obj:
+    a negative index is relative to the vertices defined above its line (trimesh counts from
+    the file's end), and every o/g line starts a new group once the current one has faces
+    (trimesh merges groups of the same name and returns them in reverse order). The vertex
+    coordinates are parsed by trimesh; vt/vn/usemtl/mtllib/s lines are not needed and skipped.
+    Raises InputError naming path (and the line, for a bad face).
     """
     try:
         text = Path(path).read_text(errors="replace")
     except OSError as e:
         raise InputError(f"cannot read mesh {path}: {e}") from e
-    verts, groups, faces = [], [], []
-    for lineno, line in enumerate(text.splitlines(), 1):
+    vlines, groups, faces = [], [], []
+    for lineno, line in enumerate(re.sub(r"\\\r?\n", " ", text).splitlines(), 1):
         tok = line.split()
         if not tok:
             continue
         try:
             if tok[0] == "v":
-                verts.append([float(t) for t in tok[1:4]])
-                if len(verts[-1]) != 3:
+                if len(tok) < 4:
                     raise ValueError("a vertex needs 3 coordinates")
+                vlines.append(" ".join(tok[1:4]))
             elif tok[0] == "f":
                 idx = [int(t.split("/")[0]) for t in tok[1:]]
-                idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
-                if len(idx) < 3 or any(not 0 <= i < len(verts) for i in idx):
+                idx = [i if i > 0 else len(vlines) + 1 + i for i in idx]
+                if len(idx) < 3 or any(not 1 <= i <= len(vlines) for i in idx):
                     raise ValueError("a face needs >= 3 indices of vertices defined above it")
-                faces += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
-            elif tok[0] in ("o", "g") and faces:
+                faces.append(idx)
+            elif tok[0] in ("o", "g") and split and faces:
                 groups.append(faces)
                 faces = []
         except ValueError as e:
             raise InputError(f"bad .obj {path} line {lineno} ({line.strip()!r}): {e}") from e
     if faces:
         groups.append(faces)
-    if not verts or not groups:
+    if not vlines or not groups:
         raise InputError(f"mesh {path} has no vertices or no faces")
-    v = np.asarray(verts, dtype=np.float64)
-    if not np.all(np.isfinite(v)):
-        raise InputError(f"mesh {path} has non-finite vertices")
-    return v, [np.asarray(g, dtype=np.int64) for g in groups]
+    return vlines, groups
 
 
-def _compact(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices (U, 3) that faces (F, 3) use, in order of index, and faces reindexed."""
-    used, inverse = np.unique(faces, return_inverse=True)
-    return verts[used], inverse.reshape(faces.shape)
+def _read_obj(path, split: bool = True) -> list[tuple[np.ndarray, np.ndarray]]:
+    """An .obj's o/g groups (split) or the whole file as one group (not split), in file order:
+    [(vertices (V_g, 3) float64 in the file's units, triangles (F_g, 3) int64)], each group
+    with just the vertices its faces use, in the file's order (a vertex two groups share is in
+    both). Quads and polygons are fan-triangulated by trimesh, orientation kept. Raises
+    InputError naming path."""
+    vlines, groups = _obj_groups(path, split)
+    out = []
+    for faces in groups:
+        used = sorted({i for f in faces for i in f})
+        local = {i: k for k, i in enumerate(used, 1)}
+        text = "\n".join([f"v {vlines[i - 1]}" for i in used]
+                         + ["f " + " ".join(str(local[i]) for i in f) for f in faces]) + "\n"
+        verts, tris = _trimesh(text, "obj", path)
+        if len(verts) != len(used) or len(tris) != sum(len(f) - 2 for f in faces):
+            raise InputError(f"trimesh read {len(verts)} vertices, {len(tris)} triangles of a "
+                             f"group of {path}; expected {len(used)}, "
+                             f"{sum(len(f) - 2 for f in faces)}")
+        out.append((verts, tris))
+    return out
 
 
 def _obj_text(verts: np.ndarray, faces: np.ndarray) -> str:
@@ -159,41 +200,38 @@ def _obj_text(verts: np.ndarray, faces: np.ndarray) -> str:
 
 def piece_vertices(pieces: ObjectPieces) -> list[np.ndarray]:
     """Vertices of each piece file, (V_i, 3) float64 in the file's units (m) at scale 1, in the
-    order of pieces.files (e.g. for the object's lowest point: min over pieces of v[:, 2])."""
-    return [_read_obj(f)[0] for f in pieces.files]
+    order of pieces.files (e.g. for the object's lowest point: min over pieces of v[:, 2]).
+    The vertices the file's faces use, each once."""
+    return [_read_obj(f, split=False)[0][0] for f in pieces.files]
 
 
 # --- whole meshes (for CoACD)
 
 def _read_stl(path) -> tuple[np.ndarray, np.ndarray]:
-    """An .stl's vertices (V, 3) float64 and triangles (F, 3) int32, read by MuJoCo's compiler.
+    """An .stl (binary or ASCII) as vertices (V, 3) float64 and triangles (F, 3) int32.
 
-    MuJoCo merges the STL's repeated vertices, keeps the faces (orientation included) and
-    stores the vertices in the mesh's inertial frame: v_model = R(mesh_quat)^T (v_file -
-    mesh_pos). This returns v_file = R(mesh_quat) v_model + mesh_pos (float32 precision, as
-    the STL itself).
+    trimesh reads the file's triangles (3 corners each; float32 values for a binary STL, the
+    written digits for an ASCII one); corners with exactly equal coordinates become one vertex
+    (np.unique: vertices in lexicographic order), faces keep their orientation. Raises
+    InputError naming path for an unreadable file or one without triangles.
     """
-    spec = mujoco.MjSpec()
-    mesh = spec.add_mesh(name="mesh", file=str(path))
-    mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # open meshes compile too
     try:
-        model = spec.compile()
-    except Exception as e:  # mujoco raises ValueError for an unreadable or degenerate mesh
-        raise InputError(f"MuJoCo cannot read mesh {path}: {e}") from e
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, model.mesh_quat[0])
-    verts = model.mesh_vert.astype(np.float64) @ rot.reshape(3, 3).T + model.mesh_pos[0]
-    if len(model.mesh_face) == 0:
-        raise InputError(f"mesh {path} has no faces")
-    return verts, model.mesh_face.astype(np.int32)
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read mesh {path}: {e}") from e
+    corners, tris = _trimesh(data, "stl", path)
+    if len(tris) == 0:
+        raise InputError(f"mesh {path} has no faces (not an STL, or an empty one)")
+    verts, inverse = np.unique(corners, axis=0, return_inverse=True)
+    return verts, inverse.reshape(-1)[tris].astype(np.int32)
 
 
 def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """A single .obj or .stl as one mesh: vertices (V, 3) float64, triangles (F, 3) int32."""
-    if path.suffix.lower() == ".stl":
+    if Path(path).suffix.lower() == ".stl":
         return _read_stl(path)
-    verts, groups = _read_obj(path)
-    return _compact(verts, np.concatenate(groups).astype(np.int32))
+    verts, tris = _read_obj(path, split=False)[0]
+    return verts, tris.astype(np.int32)
 
 
 # --- the cache
@@ -250,9 +288,7 @@ def _split_decomposed(path: Path, cache: Path) -> tuple[str, ...]:
     files = _cached_files(folder)
     if files:
         return files
-    verts, groups = _read_obj(path)
-    meshes = [_compact(verts, g) for g in groups]
-    return _write_cache(folder, meshes, {"source": str(path), "kind": "split"})
+    return _write_cache(folder, _read_obj(path), {"source": str(path), "kind": "split"})
 
 
 def _run_coacd(path: Path, settings: CoacdSettings, cache: Path) -> tuple[str, ...]:
