@@ -71,6 +71,7 @@ def test_c_replays_its_own_controls_open_loop(scene, mixed_c):
     np.testing.assert_array_equal(v["hold_contacts"], c["hold_contacts"])
 
 
+@pytest.mark.slow  # the mixed batch stepped again on other thread counts
 def test_thread_count_does_not_change_results(scene, batches):
     b = batches("mixed")
     sizes, seeds = b["sizes"][:4], b["seeds"][:4]

@@ -63,7 +63,7 @@ def test_paper_normal_sum_rejects_the_holding_grasp(nominal):
     assert np.all(nominal["normal_sum_norm_force"] < nominal["normal_sum_norm"])
 
 
-@pytest.mark.parametrize("case", ["frictionless", "heavy"])
+@pytest.mark.parametrize("case", [pytest.param("frictionless", marks=pytest.mark.slow), "heavy"])
 def test_impossible_grasps_are_rejected(scene, batches, case):
     if case == "heavy":  # 20 kg: the shared batch
         res = batches("heavy")["res"]
@@ -298,6 +298,7 @@ def test_large_cpu_batch_runs_in_chunks_of_eight(scene, monkeypatch):
                                rtol=1e-6)
 
 
+@pytest.mark.slow  # 8 more worlds of the lift rollout, end to end
 def test_rolling_and_torsional_friction_are_traced_and_matter(scene, nominal):
     """Absolute torsional / rolling friction: the paper's 0.1 m given explicitly is the
     default at friction 1 exactly; MuJoCo's defaults (0.005, 0.0001 m) drop the thumb-over grasp
@@ -439,6 +440,7 @@ def _assert_same(got: dict, want: dict) -> None:
         np.testing.assert_array_equal(got[k], np.asarray(want[k]), err_msg=k)
 
 
+@pytest.mark.slow  # a fresh process compiles the rollout again: minutes
 def test_a_plain_python_process_gives_the_suites_mixed_batch(mixed, tmp_path):
     """One input, one verdict: `python -c` with no XLA_FLAGS (a user's script) computes the
     mixed batch bit for bit as the suite (and so the sweep, the same path) did."""

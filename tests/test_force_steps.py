@@ -76,6 +76,7 @@ def layouts(box):
     return run
 
 
+@pytest.mark.slow  # the sequential force layout compiles a rollout of its own
 def test_sequential_margins_are_the_parallel_copies(layouts):
     margin, passed, n, ys, ref_margin, ref_passed = layouts(MU)
     assert n == T0 and ys.shape == (T0, 3)  # the rollout's carry is kept from the test
@@ -90,6 +91,7 @@ def test_sequential_margins_are_the_parallel_copies(layouts):
     assert passed.all()
 
 
+@pytest.mark.slow  # the sequential force layout compiles a rollout of its own
 def test_a_required_force_above_friction_fails_in_both(layouts):
     mu = 0.25 / 1.2  # the required 0.25 m g is 1.2 x the friction limit
     margin, passed, _, _, ref_margin, ref_passed = layouts(mu)
@@ -99,6 +101,7 @@ def test_a_required_force_above_friction_fails_in_both(layouts):
     assert np.all(margin[:4] <= 0.25 * MASS * G * (1 + 1e-5))
 
 
+@pytest.mark.slow  # the sequential force layout compiles a rollout of its own
 def test_force_off_runs_no_test_step(layouts):
     margin, passed, n, _, _, _ = layouts(MU, on=False)
     assert n == T0 and not margin.any() and not passed.any()

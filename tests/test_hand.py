@@ -148,6 +148,7 @@ def _holds_what_it_spans(scene, res):
     assert np.all(res["failure"][6:] == mg.FAILURE_CAUSES.index("ik"))  # 200 mm: unspannable
 
 
+@pytest.mark.slow  # the four-finger hand's plan stage compiles: a minute
 def test_the_four_finger_hand_holds_what_it_spans_in_mujoco_c():
     """The closed-loop rollout stepped by MuJoCo C (impl c: the plan and verdicts compile, not
     the MJX simulation), the same worlds as the MJX test below."""

@@ -246,6 +246,7 @@ def _check_distributed(dist: Path, single: Path, log1: Path) -> None:
     assert "process 1 of 2" in log1.read_text()
 
 
+@pytest.mark.slow  # real processes and jax.distributed
 def test_two_fake_processes_merge_to_the_single_process_folder(tmp_path):
     """Real processes and jax.distributed, fake physics: the CLI's process handling."""
     script = [str(FAKE_SWEEP)]
@@ -255,6 +256,7 @@ def test_two_fake_processes_merge_to_the_single_process_folder(tmp_path):
     _check_distributed(tmp_path / "dist", tmp_path / "single", tmp_path / "dist1.log")
 
 
+@pytest.mark.slow  # two processes compile the plan stage
 def test_plan_stage_on_four_devices_gives_the_one_device_plan(tmp_path):
     """The planning stage is split over devices as the simulation is (shard_rows, padding,
     block layout): 4 devices give the 1-device plan bit for bit."""

@@ -129,6 +129,7 @@ def _worlds(scene, heights, naconmax, hand_slots=None):
 HEIGHTS = [0.104, 0.26, 0.104, 0.245]
 
 
+@pytest.mark.slow  # warp's contact kernels compile on the CPU: minutes
 def test_each_world_gathers_its_own_hand_contacts(scene):
     slots, truncated, overflow, mask, d, (rows, rows_truncated, usage) = _worlds(
         scene, HEIGHTS, 38 * len(HEIGHTS))

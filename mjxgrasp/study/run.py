@@ -115,7 +115,7 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
         say(note)
     scene = default_scene() if scene is None else scene
     meta = _fingerprint(scene, cfg, sizes, seeds, extra_meta)
-    st = _resume(out, meta, resume, scene, *study_pairs(sizes, seeds), say)
+    st = _resume(out, meta, resume, scene, *study_pairs(sizes, seeds), say, cause_names(cfg))
     session, pictures = _execute(st, scene, cfg, batch_size, progress, render, max_chunks, say)
     check = render if engine_check is None else engine_check
     recorded = pictures.recorded() if pictures else None
@@ -183,7 +183,8 @@ class _Run(NamedTuple):
     who: str  # "process K of N: " or ""
 
 
-def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, say) -> _Run:
+def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, say,
+            failure_names: tuple[str, ...]) -> _Run:
     """Check the folder against the settings and find this process's pairs still to run.
 
     Several processes: each runs its slice of the pairs into DIR/parts/process_K; all of them
@@ -206,7 +207,7 @@ def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, sa
     hand = getattr(scene, "hand", None)
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
                            fingers=(DEXHAND if hand is None else hand).fingers,
-                           failure_names=cause_names(cfg))
+                           failure_names=failure_names)
     mine = np.arange(len(all_seeds))[process_slice(len(all_seeds), index, count)]
     todo = mine[np.array([k not in done for k in pair_keys(all_sizes[mine], all_seeds[mine])],
                          dtype=bool)]
