@@ -31,3 +31,8 @@ class ResumeError(MjxgraspError):
 
 class BackendError(MjxgraspError):
     """A backend that cannot run here (impl="warp" without warp-lang)."""
+
+
+class HandFileError(SceneError):
+    """A hand known by name whose MJCF is absent here, or not the copy mjxgrasp was checked
+    with (another checksum, other joints)."""

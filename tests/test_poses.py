@@ -180,13 +180,15 @@ def test_config_errors():
 
 
 def test_shadow_hand_floats():
-    # the Shadow Hand MJCF that mujoco-mjx's wheel ships (meshes, 24 joints with the wrist)
-    import os
+    # the Shadow Hand MJCF that mujoco-mjx's wheel ships (meshes, 24 joints with the wrist),
+    # by name (hands/shadow.py)
+    from mjxgrasp.errors import HandFileError
+    from mjxgrasp.hands.resolve import pose_hand_mjcf
 
-    path = os.path.join(os.path.dirname(mujoco.__file__), "mjx/test_data/shadow_hand",
-                        "right_hand.xml")
-    if not os.path.exists(path):
-        pytest.skip("mujoco-mjx's Shadow Hand test data is absent")
+    try:
+        path = pose_hand_mjcf("shadow")
+    except HandFileError:
+        pytest.skip("mujoco-mjx's Shadow Hand test data is absent or not the checked copy")
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:

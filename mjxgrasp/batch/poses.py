@@ -21,6 +21,7 @@ import numpy as np
 
 from mjxgrasp.grasp import files, schedule
 from mjxgrasp.grasp.poses import GraspSet, derive_poses
+from mjxgrasp.hands.resolve import pose_hand_mjcf
 from mjxgrasp.metrics import fc
 from mjxgrasp.model import floating
 from mjxgrasp.pose_config import PoseConfig
@@ -85,12 +86,12 @@ def prepare(grasps: GraspSet, scene: floating.PoseScene) -> GraspSet:
 
 def scene_of(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.PoseScene:
     """The PoseScene (kept per object, scale and settings) that evaluates grasps of `path` at
-    `scale` with hand MJCF `hand` under cfg."""
+    `scale` with `hand` (a hand MJCF's path or a name of hands.resolve.POSE_HANDS) under cfg."""
     phys = floating.FcPhysics(friction=tuple(cfg.friction),
                               noslip_iterations=cfg.noslip_iterations)
-    return floating.cached_scene(str(hand), str(path), float(scale), float(cfg.object_mass),
-                                 cfg.protocol, phys, tuple(cfg.drop_joints),
-                                 cfg.object_density)
+    return floating.cached_scene(pose_hand_mjcf(hand), str(path), float(scale),
+                                 float(cfg.object_mass), cfg.protocol, phys,
+                                 tuple(cfg.drop_joints), cfg.object_density)
 
 
 def groups(grasps: GraspSet) -> list[np.ndarray]:
@@ -165,8 +166,12 @@ def _pose_metrics(scene, g: GraspSet, root_offset) -> dict:
 
 def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
                    progress=None) -> PoseResult:
-    """Judge every grasp of `grasps` with the hand MJCF at path `hand` under `cfg`; progress
-    (optional) is called with the number of grasps finished after each (object, scale)."""
+    """Judge every grasp of `grasps` with `hand` under `cfg`; progress (optional) is called
+    with the number of grasps finished after each (object, scale).
+
+    hand: a hand MJCF's path, or a name of hands.resolve.POSE_HANDS: "shadow" (MuJoCo
+    Menagerie's Shadow Hand as the mujoco-mjx wheel ships it; HandFileError if that copy is
+    absent or changed), "dexhand", "fourfinger" (the shipped hands' MJCFs in models/)."""
     eng = engine_of(cfg)
     t0 = time.perf_counter()
     parts = groups(grasps)

@@ -7,6 +7,13 @@ command's --hand.
 
 The shipped hands are known by name (HANDS: each its scene MJCF in models/ and its table); a
 user's own hand by its MJCF or table file (docs/hands.md, hands/table_file.py).
+
+The grasps-you-bring evaluator (evaluate_poses, python -m mjxgrasp.evaluate) takes a bare hand
+MJCF; pose_hand_mjcf turns the names of POSE_HANDS into one:
+
+    pose_hand_mjcf("shadow")         # mujoco-mjx's copy of Menagerie's Shadow Hand, checked
+    pose_hand_mjcf("dexhand")        # models/hand.xml
+    pose_hand_mjcf("my_hand.xml")    # the path, as given
 """
 
 from __future__ import annotations
@@ -18,10 +25,31 @@ from mjxgrasp.errors import SceneError
 from mjxgrasp.hands.dexhand import DEXHAND
 from mjxgrasp.hands.fourfinger import FOURFINGER
 from mjxgrasp.hands.scene_file import models_file, scene_file
+from mjxgrasp.hands.shadow import SHADOW, PackagedHand, packaged_mjcf
 from mjxgrasp.hands.table import HandTable
 from mjxgrasp.hands.table_file import load_table, table_path
 
 HANDS = {"dexhand": ("scene.xml", DEXHAND), "fourfinger": ("scene_fourfinger.xml", FOURFINGER)}
+# the hands evaluate_poses knows by name: a file of models/, or another package's checked copy
+POSE_HANDS: dict[str, str | PackagedHand] = {"dexhand": "hand.xml",
+                                             "fourfinger": "fourfinger_hand.xml",
+                                             "shadow": SHADOW}
+
+
+def pose_hand_mjcf(hand: str | os.PathLike) -> str:
+    """The bare hand MJCF (no root joint, position actuators) that evaluate_poses mounts for
+    `hand`: a name of POSE_HANDS (a shipped hand's file in models/; "shadow": the Shadow Hand
+    that mujoco-mjx ships, HandFileError if it is absent or not the checked copy), or any
+    other path, returned as given (checked when the scene is built)."""
+    if not isinstance(hand, (str, os.PathLike)):
+        raise SceneError(f"hand must be a hand MJCF's path or one of {tuple(POSE_HANDS)}, got "
+                         f"{type(hand).__name__}")
+    known = POSE_HANDS.get(os.fspath(hand)) if isinstance(hand, str) else None
+    if known is None:
+        return os.fspath(hand)
+    if isinstance(known, PackagedHand):
+        return packaged_mjcf(known)
+    return str(models_file(known))
 
 
 def resolve_hand(hand: HandTable | str | os.PathLike | None = None

@@ -36,6 +36,7 @@ from mjxgrasp.batch.poses import evaluate_poses, groups
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.grasp import schedule
 from mjxgrasp.grasp.files import read_grasps
+from mjxgrasp.hands.resolve import POSE_HANDS
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
 from mjxgrasp.sim.engines import engine_of
@@ -68,7 +69,9 @@ def default_out(root="results") -> Path:
 def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> dict:
     """The settings a results folder records (DIR/config.json), as JSON types."""
     absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
-    return to_jsonable({"config": dataclasses.asdict(cfg), "hand": absolute(hand),
+    named = isinstance(hand, str) and hand in POSE_HANDS  # a hand by name is recorded by it
+    return to_jsonable({"config": dataclasses.asdict(cfg),
+                        "hand": hand if named else absolute(hand),
                         "grasps": absolute(grasps), "object_root": absolute(object_root),
                         "format": fmt})
 

@@ -12,8 +12,9 @@ import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
-from mjxgrasp.errors import ConfigError
+from mjxgrasp.errors import ConfigError, MjxgraspError
 from mjxgrasp.grasp.files import FORMATS
+from mjxgrasp.hands.resolve import POSE_HANDS, pose_hand_mjcf
 from mjxgrasp.model.options import add_output_options
 from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
 
@@ -55,8 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
             "grasps missing from it.", 78))
     p.add_argument("grasps", metavar="GRASPS", type=Path,
                    help="a grasp file or a folder of them (searched recursively for *.npy, *.npz)")
-    p.add_argument("--hand", required=True, type=Path, metavar="HAND.xml",
-                   help="the hand's MJCF (no root joint; position actuators)")
+    p.add_argument("--hand", required=True, metavar="{" + ",".join(POSE_HANDS) + ",HAND.xml}",
+                   help="the hand's MJCF (no root joint; position actuators), or a hand by "
+                        "name: shadow (MuJoCo Menagerie's Shadow Hand as the mujoco-mjx wheel "
+                        "ships it), dexhand, fourfinger (the shipped hands)")
     p.add_argument("--protocol", choices=POSE_PROTOCOLS, default="fc",
                    help="fc: gravity off, a force along each of +-x, +-y, +-z; lift: gravity "
                         "on, a floor, the hand lifts the object 0.1 m (default fc)")
@@ -128,9 +131,14 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
 
 
 def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """parser.error for a missing hand MJCF, grasps path or object root, and --resume without
-    --out."""
-    if not args.hand.is_file():
+    """parser.error for a missing hand MJCF (or a named hand whose file is absent or changed),
+    grasps path or object root, and --resume without --out."""
+    if args.hand in POSE_HANDS:
+        try:
+            pose_hand_mjcf(args.hand)
+        except MjxgraspError as e:
+            parser.error(f"argument --hand: {e}")
+    elif not Path(args.hand).is_file():
         parser.error(f"argument --hand: no MJCF file at {args.hand}")
     if not args.grasps.exists():
         parser.error(f"argument GRASPS: no such file or folder: {args.grasps}")
