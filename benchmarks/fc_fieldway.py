@@ -5,7 +5,7 @@ every grasp, a reset from the pregrasp for every direction, mj_step loops, a pro
 Independent of mjxgrasp's floating scene, schedule and engines (it shares no code with them).
 
     python benchmarks/fc_fieldway.py GRASPS --hand HAND.xml [--object-root DIR] [--workers 2]
-        [--limit N] [--out JSON]
+        [--limit N] [--multiccd] [--out JSON]
 
 times this baseline against mjxgrasp.evaluate_poses(impl="c") on the same grasps (both on
 all --workers CPUs) and writes their verdicts' agreement and rates (grasps/s).
@@ -28,15 +28,18 @@ MASS = 0.1
 DIRS = np.array([[-1.0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
 
 
-def build(hand_xml: str, obj_path: str, obj_scale: float):
-    """(model, qpos->ctrl matrix (nu, J), object body id) of MjHO's construction."""
+def build(hand_xml: str, obj_path: str, obj_scale: float, multiccd: bool = False):
+    """(model, qpos->ctrl matrix (nu, J), object body id) of MjHO's construction; multiccd:
+    MuJoCo 4's multi-contact convex collision instead of MuJoCo 3.3's one contact per pair."""
     info = json.load(open(os.path.join(obj_path, "info/simplified.json")))
     coef = info["mass"] / (info["density"] * info["scale"] ** 3)
     density = MASS / (coef * obj_scale ** 3)
     spec = mujoco.MjSpec()
     spec.option.timestep = 0.004
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.disableflags = mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    # multiccd off: MuJoCo 3.3's default, which DexGraspBench ran (MuJoCo 4 turned it on)
+    spec.option.disableflags = mujoco.mjtDisableBit.mjDSBL_GRAVITY | (
+        0 if multiccd else mujoco.mjtDisableBit.mjDSBL_MULTICCD)
     child = mujoco.MjSpec.from_file(hand_xml)
     for m in child.meshes:
         m.file = os.path.join(os.path.dirname(hand_xml), child.meshdir, m.file)
@@ -105,10 +108,11 @@ def delta(p1, p2):
     return float(np.linalg.norm(p1[:3] - p2[:3])), float(np.degrees(2 * np.arccos(min(w, 1))))
 
 
-def evaluate_one(grasp: dict, hand_xml: str, model=None) -> dict:
+def evaluate_one(grasp: dict, hand_xml: str, model=None, multiccd: bool = False) -> dict:
     """The field's verdict of one grasp dict (DexGraspBench's keys): succ, the last checked
     delta_pos m and delta_angle degrees, pen (failed before simulating)."""
-    m, ctrl_map, ob = model or build(hand_xml, grasp["obj_path"], float(grasp["obj_scale"]))
+    m, ctrl_map, ob = model or build(hand_xml, grasp["obj_path"], float(grasp["obj_scale"]),
+                                     multiccd)
     d = mujoco.MjData(m)
     _reset(m, d, ctrl_map, grasp["pregrasp_qpos"], grasp["obj_pose"])
     hand = [b for b in range(m.nbody) if 0 < b < ob - 1]  # bodies of the hand (not the mocap)
@@ -136,17 +140,18 @@ def evaluate_one(grasp: dict, hand_xml: str, model=None) -> dict:
 
 
 def _task(args):
-    path, hand_xml, root = args
+    path, hand_xml, root, multiccd = args
     g = np.load(path, allow_pickle=True).item()
     g["obj_path"] = os.path.normpath(os.path.join(root, g["obj_path"]))
-    return evaluate_one(g, hand_xml)
+    return evaluate_one(g, hand_xml, multiccd=multiccd)
 
 
-def fieldway(files, hand_xml, root, workers):
+def fieldway(files, hand_xml, root, workers, multiccd=False):
     """(verdicts, seconds) of the pool over grasp files, in their order."""
     t0 = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(workers) as pool:
-        out = list(pool.map(_task, [(f, hand_xml, root) for f in files], chunksize=1))
+        out = list(pool.map(_task, [(f, hand_xml, root, multiccd) for f in files],
+                            chunksize=1))
     return out, time.perf_counter() - t0
 
 
@@ -157,6 +162,8 @@ def main(argv=None):
     p.add_argument("--object-root", default=".")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--limit", type=int, default=0, help="every k-th file so that N remain")
+    p.add_argument("--multiccd", action="store_true",
+                   help="both sides with MuJoCo 4's multi-contact convex collision")
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
     import mjxgrasp as mg  # noqa: PLC0415
@@ -168,13 +175,14 @@ def main(argv=None):
         rows = rows[::max(1, len(rows) // a.limit)][:a.limit]
     grasps = grasps.take(rows)
     base, t_base = fieldway(list(grasps.source), os.path.abspath(a.hand),
-                            os.path.abspath(a.object_root), a.workers)
+                            os.path.abspath(a.object_root), a.workers, a.multiccd)
     t0 = time.perf_counter()
     res = mg.evaluate_poses(grasps, a.hand, mg.PoseConfig(impl="c", threads=a.workers,
-                                                          all_directions=False))
+                                                          all_directions=False,
+                                                          multiccd=a.multiccd))
     t_c = time.perf_counter() - t0
     ref = np.array([b["succ"] for b in base])
-    out = dict(n=len(grasps), workers=a.workers, cpu=os.cpu_count(),
+    out = dict(n=len(grasps), workers=a.workers, cpu=os.cpu_count(), multiccd=a.multiccd,
                fieldway_s=t_base, fieldway_grasps_per_s=len(grasps) / t_base,
                impl_c_s=t_c, impl_c_grasps_per_s=len(grasps) / t_c, speedup=t_base / t_c,
                agreement=float((ref == res.success).mean()),

@@ -38,7 +38,11 @@ class PoseConfig:
     noslip_iterations: MuJoCo C's noslip (MJX-JAX has none). threads: MuJoCo C threads
     (None: every CPU). all_directions: False lets MuJoCo C stop a grasp at its first failed
     direction as the field's evaluator does (same verdict; the rest of its directions not run,
-    their results NaN / False). batch_size: worlds per MJX call."""
+    their results NaN / False). batch_size: worlds per MJX call. multiccd: multi-contact
+    convex collision; None (default): the protocol's, off for "fc" (mjDSBL_MULTICCD, MuJoCo
+    3.3's contact model that the field ran; MuJoCo 4 turned it on) and on for "lift" (MuJoCo's
+    own default); True / False force it (MuJoCo C and MJX-Warp read the bit, MJX-JAX ignores
+    it: model/floating.py)."""
 
     protocol: str = "fc"
     impl: str = "c"
@@ -57,6 +61,13 @@ class PoseConfig:
     threads: int | None = None
     all_directions: bool = True
     batch_size: int = 256
+    multiccd: bool | None = None
+
+    @property
+    def multiccd_on(self) -> bool:
+        """Whether the scene runs multi-contact convex collision (multiccd resolved: None is
+        False under "fc", True under "lift")."""
+        return self.protocol == "lift" if self.multiccd is None else self.multiccd
 
     def __post_init__(self):
         if self.protocol not in POSE_PROTOCOLS:
@@ -73,6 +84,9 @@ class PoseConfig:
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise ConfigError(f"PoseConfig.threads must be None or an integer >= 1, "
                               f"got {self.threads!r}")
+        if self.multiccd is not None and not isinstance(self.multiccd, bool):
+            raise ConfigError(f"PoseConfig.multiccd must be None (the protocol's default), True "
+                              f"or False, got {self.multiccd!r}")
         _finite("noise_pos", self.noise_pos, 0, 0.1)
         _finite("noise_deg", self.noise_deg, 0, 90)
         _finite("object_mass", self.object_mass, 0, 100, open_lo=True)

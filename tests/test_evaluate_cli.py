@@ -5,7 +5,9 @@ changed config refused), Ctrl-C keeping the saved chunks, and bad arguments as a
 
 MuJoCo C only (--impl c): the one JAX program is evaluate_poses's Q1, compiled once per session
 (seconds from the persistent cache). Every chunk holds two grasps (one object and scale each).
-One results folder (a module fixture) serves the tests; those that change it work on a copy."""
+One results folder (a module fixture) serves the tests; those that change it work on a copy.
+The gripper's flat pads hold the cube through face contacts: every run here has --multiccd on
+(MuJoCo 4's multi-contact convex collision; the field's default, off, is test_multiccd.py's)."""
 
 import contextlib
 import csv
@@ -81,7 +83,7 @@ def world(tmp_path_factory):
 
 def _argv(world, out, *more):
     return [world["grasps"], "--hand", world["hand"], "--impl", "c", "--no-progress",
-            "--object-root", world["root"], "--out", str(out), *more]
+            "--object-root", world["root"], "--out", str(out), "--multiccd", "on", *more]
 
 
 def _main(argv):
@@ -196,7 +198,8 @@ def test_strips_are_skipped_with_a_warning_without_opengl(run, world, tmp_path, 
     meta = json.loads((out / "config.json").read_text())
     grasps = read_grasps(world["grasps"], object_root=world["root"])
     with pytest.warns(RuntimeWarning, match="no phase pictures.*no OpenGL"):
-        summary = study_poses.finish_folder(out, grasps, world["hand"], PoseConfig(seeds=2),
+        summary = study_poses.finish_folder(out, grasps, world["hand"],
+                                            PoseConfig(seeds=2, multiccd=True),
                                             meta, say=lambda *a: None)
     assert not list((out / "figures").glob("phases_*.png"))
     assert (out / "figures" / "success_per_object.png").exists() and summary["n"] == 6
@@ -235,11 +238,16 @@ def test_resume_with_another_config_is_refused(run, world, tmp_path, capsys):
     out = _copy(run, tmp_path)
     before = (out / "results.csv").read_text()
     with pytest.raises(ResumeError, match=r"config\.seeds.*saved 2, now 3"):
-        study_poses.evaluate_folder(world["grasps"], world["hand"], PoseConfig(seeds=3), out,
+        study_poses.evaluate_folder(world["grasps"], world["hand"],
+                                    PoseConfig(seeds=3, multiccd=True), out,
                                     object_root=world["root"], resume=True, say=lambda *a: None)
     code = main(_argv(world, out, "--seeds", "2", "--mass", "0.2", "--resume"))
     err = capsys.readouterr().err
     assert code == 2 and "config.object_mass" in err and "seeds" not in err.split("differ")[1]
+    # the contact model is part of the settings (recorded resolved: saved true, now false)
+    assert json.loads((out / "summary.json").read_text())["config"]["multiccd"] is True
+    code = main(_argv(world, out, "--seeds", "2", "--multiccd", "off", "--resume"))
+    assert code == 2 and "config.multiccd: saved True, now False" in capsys.readouterr().err
     assert (out / "results.csv").read_text() == before
     # how worlds are stepped changes no result: threads and batch sizes do not count
     code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--threads", "1",

@@ -18,7 +18,10 @@ Measured on the 2-core CPU (mujoco 4.0.1, mujoco-mjx 3.17.0, jax 0.10.2, warp-la
   * MJX-Warp (float32, noslip 2): C's poses within 1e-7 m, the same verdicts. Warp's kernels
     compile once (~85 s cold, then cached in ~/.cache/warp), the XLA program in ~3 s; a step
     costs ~2-3 ms a world on the CPU, so its test holds 100 steps (2 checks): ~20 s.
-POS_TOL and ANGLE_TOL hold the measured MJX-JAX gaps with a margin.
+POS_TOL and ANGLE_TOL hold the measured MJX-JAX gaps with a margin. The scenes run MuJoCo 4's
+multi-contact convex collision (FACES; the field's default turns it off): the pads hold the cube
+through face contacts, MJX-JAX's convex collider gives several contacts per pad whatever the
+flag, and MJX-Warp reads the flag as C does; the numbers above were measured so.
 """
 
 import dataclasses
@@ -45,6 +48,7 @@ PAD = 0.045  # a finger's joint value at which its pad reaches x = 0 (its inner 
 POS_TOL = 0.01  # m: object positions at the checks, MJX-JAX against C (measured <= 4.2 mm)
 ANGLE_TOL = 5.0  # degrees: their rotations (measured <= 2.3)
 WARP_POS_TOL = 1e-5  # m: MJX-Warp against C (measured < 1e-7)
+FACES = floating.FcPhysics(multiccd=True)  # the pads' face contacts (module docstring)
 
 
 def holds(ref, pose) -> bool:
@@ -58,9 +62,10 @@ def files(tmp_path_factory):
     return str(root / "gripper.xml"), str(write_cube(root / "cube"))
 
 
-def make_scene(files, scale: float, **kw) -> floating.PoseScene:
+def make_scene(files, scale: float, physics: floating.FcPhysics = FACES,
+               **kw) -> floating.PoseScene:
     hand, cube = files
-    return floating.compile_scene(hand, pieces.load_object(cube), scale, **kw)
+    return floating.compile_scene(hand, pieces.load_object(cube), scale, physics=physics, **kw)
 
 
 def grasps(cube: str, scale: float) -> GraspSet:
@@ -171,7 +176,8 @@ def test_check_refuses_and_cut_at_stop(files, monkeypatch):
     scene = make_scene(files, SCALES[0])
     engine("jax").check(scene)
     with pytest.raises(SceneError, match="condim"):
-        engine("jax").check(make_scene(files, SCALES[0], physics=floating.FcPhysics(condim=1)))
+        engine("jax").check(make_scene(files, SCALES[0],
+                                       physics=floating.FcPhysics(condim=1, multiccd=True)))
     monkeypatch.setattr(warp_backend, "warp_available", lambda: False)
     with pytest.raises(BackendError, match="warp"):
         engine("warp").check(make_scene(files, SCALES[1]))

@@ -1,7 +1,11 @@
 """evaluate_poses on hands, objects and grasps the tests write: the floating scene against
 MuJoCo's own numbers, the causes of held, distant and penetrating grasps, impl c against the
 field's plain one-grasp-at-a-time implementation (benchmarks/fc_fieldway.py), seeds, root
-offsets, derived poses and the lift protocol (MuJoCo C only: no JAX program but Q1's)."""
+offsets, derived poses and the lift protocol (MuJoCo C only: no JAX program but Q1's).
+
+The gripper's flat pads hold the cube through face-to-face contacts, so the fc runs here use
+MuJoCo 4's multi-contact convex collision (FACES: multiccd=True); with the field's default
+(off: one contact per pad) its held grasps slip (test_multiccd.py)."""
 
 import dataclasses
 import warnings
@@ -19,6 +23,7 @@ from mjxgrasp.model import floating, pieces
 
 pytestmark = pytest.mark.xdist_group("poses")
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+FACES = dict(multiccd=True)  # the pads' face contacts (module docstring)
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +40,7 @@ def three(world):
     g = grasp_set(world["cube"], ["held", "away", "penetrating"])
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
-        return g, mg.evaluate_poses(g, world["hand"], mg.PoseConfig(seeds=3))
+        return g, mg.evaluate_poses(g, world["hand"], mg.PoseConfig(seeds=3, **FACES))
 
 
 def test_scene_mass_actuators_and_weld(world):
@@ -93,7 +98,7 @@ def test_causes_of_held_away_and_penetrating(three):
 
 def test_seed_zero_is_the_files_grasp(world, three):
     g, r3 = three
-    r1 = mg.evaluate_poses(g.take([0]), world["hand"], mg.PoseConfig(seeds=1))
+    r1 = mg.evaluate_poses(g.take([0]), world["hand"], mg.PoseConfig(seeds=1, **FACES))
     assert r1.displacement[0].tolist() == r3.displacement[0].tolist()
     assert r3.seed_success.shape == (3, 3) and r3.seed_success[0, 0]
 
@@ -109,7 +114,7 @@ def test_impl_c_is_the_fields_plain_implementation(world):
             d[key][0] += 0.012 * k * (1 if k % 2 else -1)
         d["squeeze_qpos"][7:] -= rng.uniform(0, 0.008)
         grasps.append(d)
-    ref = [fw.evaluate_one(d, world["hand"]) for d in grasps]
+    ref = [fw.evaluate_one(d, world["hand"], multiccd=True) for d in grasps]
     gs = mg.GraspSet(
         obj_path=np.array([d["obj_path"] for d in grasps]), obj_scale=np.full(6, 0.04),
         obj_pose=np.stack([d["obj_pose"] for d in grasps]),
@@ -119,7 +124,7 @@ def test_impl_c_is_the_fields_plain_implementation(world):
         source=np.array(["t"] * 6), index=np.arange(6), derived=np.zeros(6, bool))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # most of these grasps miss on purpose
-        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(threads=2))
+        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(threads=2, **FACES))
     assert [x["succ"] for x in ref] == r.success.tolist()
     assert 0 < r.success.sum() < 6  # both verdicts occur
     # the same trajectories: a held grasp's last check (+z) to the rounding of the distance
@@ -135,12 +140,13 @@ def test_root_offset_and_the_miss_warning(world):
     inv = schedule.compose(np.array([[0, 0, 0, 1, 0, 0, 0.0]]), off)[0]
     shifted = dataclasses.replace(g, **{k: _pre_offset(getattr(g, k), off) for k in
                                         ("pregrasp", "grasp", "squeeze")})
-    r0 = mg.evaluate_poses(g, world["hand"])
+    r0 = mg.evaluate_poses(g, world["hand"], mg.PoseConfig(**FACES))
     with pytest.warns(UserWarning, match="root offset"):
-        mg.evaluate_poses(shifted, world["hand"])
+        mg.evaluate_poses(shifted, world["hand"], mg.PoseConfig(**FACES))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r1 = mg.evaluate_poses(shifted, world["hand"], mg.PoseConfig(root_offset=tuple(off)))
+        r1 = mg.evaluate_poses(shifted, world["hand"], mg.PoseConfig(root_offset=tuple(off),
+                                                                     **FACES))
     assert r1.success.tolist() == r0.success.tolist() == [True] * 3
     assert np.allclose(r1.displacement, r0.displacement, atol=1e-6)
     assert inv[2] == pytest.approx(0.06)
@@ -227,8 +233,9 @@ def test_stop_at_the_first_failed_direction(world):
     g = grasp_set(world["cube"], ["held", "away"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        full = mg.evaluate_poses(g, world["hand"])
-        first = mg.evaluate_poses(g, world["hand"], mg.PoseConfig(all_directions=False))
+        full = mg.evaluate_poses(g, world["hand"], mg.PoseConfig(**FACES))
+        first = mg.evaluate_poses(g, world["hand"], mg.PoseConfig(all_directions=False,
+                                                                  **FACES))
     assert first.success.tolist() == full.success.tolist() and first.cause.tolist() == \
         full.cause.tolist()
     assert first.displacement[0].tolist() == full.displacement[0].tolist()  # held: all run

@@ -88,7 +88,8 @@ def scene_of(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.Po
     """The PoseScene (kept per object, scale and settings) that evaluates grasps of `path` at
     `scale` with `hand` (a hand MJCF's path or a name of hands.resolve.POSE_HANDS) under cfg."""
     phys = floating.FcPhysics(friction=tuple(cfg.friction),
-                              noslip_iterations=cfg.noslip_iterations)
+                              noslip_iterations=cfg.noslip_iterations,
+                              multiccd=cfg.multiccd_on)
     return floating.cached_scene(pose_hand_mjcf(hand), str(path), float(scale),
                                  float(cfg.object_mass), cfg.protocol, phys,
                                  tuple(cfg.drop_joints), cfg.object_density)
@@ -192,6 +193,7 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
             progress(len(idx))
     res = _assemble(grasps, rows, cfg)
     info = dict(impl=cfg.impl, steps=steps, wall_time_s=time.perf_counter() - t0,
+                multiccd=cfg.multiccd_on,
                 seeds=cfg.seeds, directions=list(schedule.DIRECTION_NAMES)
                 if cfg.protocol == "fc" else ["lift"])
     return dataclasses.replace(res, info=info)

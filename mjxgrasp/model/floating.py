@@ -12,6 +12,16 @@ geom, the hand's geoms solref (0.005, 1) and solimp (0.5, 0.99, 0.0001), the wel
 (0.9, 0.95, 0.001, 0.5, 2). Protocol "fc": gravity off. Protocol "lift": gravity on, gravity
 compensation on the hand's bodies (the servos holding it), and a floor: a plane on a second
 mocap body, placed per world under the object (PoseScene.floor_mocap).
+
+Multi-contact convex collision (FcPhysics.multiccd): off by default, the field's contact model.
+DexGraspBench runs MuJoCo 3.3, where multiccd was an opt-in (mjENBL_MULTICCD); MuJoCo 4 made it
+the default, so the scene sets mjDSBL_MULTICCD: one contact per convex (GJK/EPA) geom pair, not
+a polygon of up to several. With it set DexGraspBench's 400 example grasps get its own verdict
+on all 400 with impl c (398 with multiccd on), in 75 s instead of about 175 s on 2 cores.
+What the engines do with the bit: MuJoCo C as above; MJX-Warp (mujoco_warp's
+collision_convex: use_multiccd = not disableflags & MULTICCD) the same, box-box keeping its own
+multi-contact either way; MJX-JAX carries the bit but never reads it: its convex colliders give
+fixed counts whatever the flag (convex-convex and box-box up to 4, capsule 2, sphere 1).
 """
 
 from __future__ import annotations
@@ -35,13 +45,16 @@ WELD_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 
 @dataclasses.dataclass(frozen=True)
 class FcPhysics:
-    """The simulation settings of the field's test; friction (sliding, torsional) on every geom."""
+    """The simulation settings of the field's test: timestep s, impratio, noslip iterations,
+    friction (sliding, torsional) and condim on every geom, multiccd (False: mjDSBL_MULTICCD
+    set, MuJoCo 3.3's and so the field's contact model)."""
 
     timestep: float = 0.004
     impratio: float = 10.0
     noslip_iterations: int = 2
     friction: tuple[float, float] = (0.6, 0.02)
     condim: int = 4
+    multiccd: bool = False  # True: MuJoCo 4's multi-contact convex collision (module doc)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,6 +160,8 @@ def build_spec(hand: str, obj: pieces_mod.ObjectPieces, scale: float, *, mass: f
     o.noslip_iterations = physics.noslip_iterations
     if protocol == "fc":
         o.disableflags |= mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    if not physics.multiccd:
+        o.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
     _attach_hand(spec, _hand_spec(hand, tuple(drop_joints)), gravcomp=protocol == "lift")
     body = spec.worldbody.add_body(name="object")
     body.add_freejoint(name="object")

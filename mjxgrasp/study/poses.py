@@ -70,7 +70,9 @@ def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> di
     """The settings a results folder records (DIR/config.json), as JSON types."""
     absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
     named = isinstance(hand, str) and hand in POSE_HANDS  # a hand by name is recorded by it
-    return to_jsonable({"config": dataclasses.asdict(cfg),
+    # multiccd as resolved (the protocol's default spelled out): a folder of another contact
+    # model, or of a version before the setting, is not resumed
+    return to_jsonable({"config": {**dataclasses.asdict(cfg), "multiccd": cfg.multiccd_on},
                         "hand": hand if named else absolute(hand),
                         "grasps": absolute(grasps), "object_root": absolute(object_root),
                         "format": fmt})

@@ -24,7 +24,9 @@ CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
 OPTIONS = {"protocol": "--protocol", "impl": "--impl", "seeds": "--seeds",
            "object_mass": "--mass", "friction": "--friction", "root_offset": "--root-offset",
            "drop_joints": "--drop-joints", "threads": "--threads", "batch_size": "--batch-size",
-           "object_density": "--density", "noslip_iterations": "--noslip-iterations"}
+           "object_density": "--density", "noslip_iterations": "--noslip-iterations",
+           "multiccd": "--multiccd"}
+MULTICCD = {"on": True, "off": False}  # --multiccd's values
 
 
 def _positive_int(text: str) -> int:
@@ -94,6 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noslip-iterations", type=int, default=PoseConfig.noslip_iterations,
                    metavar="N", help="MuJoCo C's noslip iterations (default 2, the field's; 0 "
                    "halves impl c's time: docs/poses.md says what it changes)")
+    p.add_argument("--multiccd", choices=tuple(MULTICCD), default=None,
+                   help="multi-contact convex collision (default: off for --protocol fc, as "
+                        "MuJoCo 3.3 that the field ran; on for lift, MuJoCo 4's default); "
+                        "impl c and warp read it, jax ignores it")
     p.add_argument("--first-failure", action="store_true",
                    help="--impl c: stop a grasp at its first failed direction, as the field's "
                         "evaluator does (same verdicts, faster on failing grasps; the other "
@@ -123,7 +129,8 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
                           root_offset=tuple(args.root_offset),
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
                           all_directions=not args.first_failure, batch_size=args.batch_size,
-                          noslip_iterations=args.noslip_iterations)
+                          noslip_iterations=args.noslip_iterations,
+                          multiccd=None if args.multiccd is None else MULTICCD[args.multiccd])
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))
         option = OPTIONS.get(field.group(1) if field else "", "")
