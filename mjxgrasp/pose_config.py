@@ -36,7 +36,8 @@ class PoseConfig:
     the hand MJCF's root in the grasp files' root frame [x y z qw qx qy qz] (a URDF's root
     may differ). drop_joints: hand joints removed (e.g. the shipped hands' wrist slides).
     noslip_iterations: MuJoCo C's noslip (MJX-JAX has none). threads: MuJoCo C threads
-    (None: every CPU). all_directions: False lets MuJoCo C stop a grasp at its first failed
+    (None: every CPU), or worker processes under processes=True (each its own GIL; they import
+    MuJoCo and numpy, not JAX; the same results). all_directions: False lets MuJoCo C stop a grasp at its first failed
     direction as the field's evaluator does (same verdict; the rest of its directions not run,
     their results NaN / False). batch_size: worlds per MJX call. multiccd: multi-contact
     convex collision; None (default): the protocol's, off for "fc" (mjDSBL_MULTICCD, MuJoCo
@@ -62,6 +63,7 @@ class PoseConfig:
     all_directions: bool = True
     batch_size: int = 256
     multiccd: bool | None = None
+    processes: bool = False
 
     @property
     def multiccd_on(self) -> bool:
@@ -84,6 +86,9 @@ class PoseConfig:
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise ConfigError(f"PoseConfig.threads must be None or an integer >= 1, "
                               f"got {self.threads!r}")
+        if not isinstance(self.processes, bool):
+            raise ConfigError(f"PoseConfig.processes must be True or False, "
+                              f"got {self.processes!r}")
         if self.multiccd is not None and not isinstance(self.multiccd, bool):
             raise ConfigError(f"PoseConfig.multiccd must be None (the protocol's default), True "
                               f"or False, got {self.multiccd!r}")

@@ -7,8 +7,9 @@
 The data flow: joints put in the hand's order, derived poses filled in; grasps grouped by
 (object, scale), one compiled scene each (model/floating.py); every (grasp, seed) world gets its
 schedule (grasp/schedule.py); the kinematic pre-check (sim/touch.py) fails a start that
-penetrates deeper than max_penetration unsimulated; the engine (sim/engines) steps the rest;
-metrics/fc.py judges them. On MJX one object's scales share one compile (same structure).
+penetrates deeper than max_penetration unsimulated; the engine (sim/engines) steps the rest
+(impl c: every group's worlds on one pool, CEngine.run_groups); metrics/fc.py judges them. On
+MJX one object's scales share one compile (same structure).
 """
 
 from __future__ import annotations
@@ -118,28 +119,34 @@ def _cause(verdict: fc.Verdict, pen: np.ndarray, squeeze_links: np.ndarray) -> n
     return out
 
 
-def _run_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig, eng) -> dict:
-    """Every world of one (object, scale) group of prepared grasps g on its scene: per-world
-    arrays (W = len(g) x seeds)."""
+def _start_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig) -> dict:
+    """One (object, scale) group of prepared grasps g on its scene before simulating: its
+    schedule of W = len(g) x seeds worlds, the pre-check, and the sub-schedule of the worlds
+    to simulate (those that do not start too deep)."""
     seeds = np.arange(cfg.seeds)
     s = schedule.build(scene, g, seeds, root_offset=np.asarray(cfg.root_offset),
                        noise_pos=cfg.noise_pos, noise_deg=cfg.noise_deg)
     start = touch.read(scene, s.qpos)
     pen = np.maximum(start.ho_penetration, start.hh_penetration) > cfg.max_penetration
+    run = np.flatnonzero(~pen)
+    sub = dataclasses.replace(s, **{k: getattr(s, k)[run] for k in (
+        "qpos", "ctrl0", "mocap_pos0", "mocap_quat0", "ctrl", "hand_pos", "hand_quat",
+        "force")})
+    return dict(scene=scene, g=g, s=s, start=start, pen=pen, run=run, sub=sub)
+
+
+def _finish_group(r: dict, tr, cfg: PoseConfig) -> dict:
+    """The group of _start_group's r judged from the Trace tr of its simulated worlds (None:
+    none simulated): per-world arrays."""
+    scene, s, pen, run = r["scene"], r["s"], r["pen"], r["run"]
     W, D, C = s.n_worlds, s.force.shape[1], s.n_checks
     checks = np.repeat(s.qpos[:, None, None, scene.obj_qpos:scene.obj_qpos + 7], D, 1)
     checks = np.repeat(checks, C, 2)
     diverged = np.zeros((W, D), bool)
     ran = np.ones((W, D), bool)
     aq = s.qpos.copy()
-    run = np.flatnonzero(~pen)
     steps = 0
-    if len(run):
-        sub = dataclasses.replace(s, **{k: getattr(s, k)[run] for k in (
-            "qpos", "ctrl0", "mocap_pos0", "mocap_quat0", "ctrl", "hand_pos", "hand_quat",
-            "force")})
-        tr = eng.run(scene, sub, lambda ref, p: bool(fc.holds(ref, p, cfg.max_translation,
-                                                              cfg.max_rotation)))
+    if tr is not None:
         checks[run], diverged[run], aq[run], steps = tr.checks, tr.diverged, \
             tr.approach_qpos, tr.steps
         if tr.ran is not None:
@@ -148,8 +155,22 @@ def _run_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig, eng) -> 
     v = fc.judge(ref, checks, diverged, cfg.max_translation, cfg.max_rotation, ran)
     v = dataclasses.replace(v, passed=v.passed & ~pen[:, None])
     squeeze_links = touch.read(scene, aq).links
-    return dict(scene=scene, g=g, s=s, start=start, pen=pen, verdict=v, steps=steps,
-                squeeze_links=squeeze_links, cause=_cause(v, pen, squeeze_links))
+    return dict(r, verdict=v, steps=steps, squeeze_links=squeeze_links,
+                cause=_cause(v, pen, squeeze_links))
+
+
+def _simulate(eng, started: list[dict], cfg: PoseConfig) -> list:
+    """The Trace of each started group's simulated worlds (None where there are none): all of
+    them on one pool where the engine can (impl c's run_groups), else group by group."""
+    todo = [r for r in started if len(r["run"])]
+    limits = (cfg.max_translation, cfg.max_rotation)
+    if hasattr(eng, "run_groups"):
+        traces = eng.run_groups([(r["scene"], r["sub"]) for r in todo], limits)
+    else:
+        holds = lambda ref, p: bool(fc.holds(ref, p, *limits))  # noqa: E731
+        traces = [eng.run(r["scene"], r["sub"], holds) for r in todo]
+    it = iter(traces)
+    return [next(it) if len(r["run"]) else None for r in started]
 
 
 def _pose_metrics(scene, g: GraspSet, root_offset) -> dict:
@@ -184,9 +205,10 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
         metrics.append(_pose_metrics(*prepared[-1], cfg.root_offset))
     _warn_misses(np.concatenate([m["grasp"][0].ho_penetration for m in metrics]),
                  np.concatenate([m["grasp"][0].ho_distance for m in metrics]))
+    started = [_start_group(scene, g, cfg) for scene, g in prepared]
     rows, steps = [], 0
-    for idx, (scene, g), pm in zip(parts, prepared, metrics):
-        r = _run_group(scene, g, cfg, eng)
+    for idx, r, tr, pm in zip(parts, started, _simulate(eng, started, cfg), metrics):
+        r = _finish_group(r, tr, cfg)
         steps += r["steps"]
         rows.append((idx, r, pm))
         if progress is not None:

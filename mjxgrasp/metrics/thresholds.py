@@ -6,13 +6,13 @@ by rollout.verdicts), the MuJoCo C replay (replay/crosscheck.py), the checks (fa
 the verdict margins (margin.py). So the engines can only disagree through their physics.
 
 The functions take jax or numpy arrays (numpy in, numpy out) and use only the operations each
-copy used before, so the compiled programs are unchanged.
+copy used before, so the compiled programs are unchanged. Importing this module imports no JAX.
 """
 
 from __future__ import annotations
 
-import jax
-import jax.numpy as jnp
+import sys
+
 import numpy as np
 
 from mjxgrasp.config import GraspConfig
@@ -21,7 +21,12 @@ MAX_SPEED = 50.0  # m/s or rad/s: a larger |qvel| counts as a diverged simulatio
 
 
 def _xp(*arrays):
-    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+    # JAX is not imported here, so that MuJoCo C's worker processes (sim/c_worker.py) read
+    # these rules without it: an array can be a jax.Array only once JAX is imported
+    jax = sys.modules.get("jax")
+    if jax is not None and any(isinstance(a, jax.Array) for a in arrays):
+        return jax.numpy
+    return np
 
 
 def state_ok(qpos, qvel):

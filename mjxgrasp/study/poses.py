@@ -12,7 +12,8 @@ index) and appends the rest; a line cut short by a crash is dropped first. At th
 
 Folder layout (the sweep's conventions, mjxgrasp.study.session and mjxgrasp.atomic):
   DIR/config.json       the settings fingerprint (PoseConfig, hand, grasps, object root,
-                        format): a resume must match it but for threads and batch_size
+                        format): a resume must match it but for threads, processes and
+                        batch_size
   DIR/results.csv       one row per grasp (report/poses.py names the columns)
   DIR/sweep_runs.json   timing of each session (study.session.Session), summed over resumes
   DIR/summary.json      config, versions, device, timing, rates, causes, pose check
@@ -47,7 +48,7 @@ from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_ou
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.csv"
-NOT_COMPARED = ("threads", "batch_size")  # how worlds are stepped: no result depends on them
+NOT_COMPARED = ("threads", "batch_size", "processes")  # how worlds are stepped: no result depends on them
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
@@ -80,7 +81,7 @@ def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> di
 
 def check_fingerprint(out: Path, meta: dict) -> None:
     """ResumeError naming every differing field ("config.<field>", "hand", ...) with its saved
-    and its new value, unless DIR/config.json records `meta` (threads, batch_size aside)."""
+    and its new value, unless DIR/config.json records `meta` (NOT_COMPARED aside)."""
     saved = json.loads((out / CONFIG_FILE).read_text())
     new = json.loads(json.dumps(meta))
     diff = []

@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="--impl c: MuJoCo C threads (default: every CPU); results do not "
                         "depend on it")
+    p.add_argument("--processes", action="store_true",
+                   help="--impl c: step the worlds in --threads worker processes (MuJoCo and "
+                        "numpy, no JAX; each its own GIL: for many cores) instead of threads; "
+                        "results do not depend on it")
     p.add_argument("--noslip-iterations", type=int, default=PoseConfig.noslip_iterations,
                    metavar="N", help="MuJoCo C's noslip iterations (default 2, the field's; 0 "
                    "halves impl c's time: docs/poses.md says what it changes)")
@@ -130,6 +134,7 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
                           all_directions=not args.first_failure, batch_size=args.batch_size,
                           noslip_iterations=args.noslip_iterations,
+                          processes=args.processes,
                           multiccd=None if args.multiccd is None else MULTICCD[args.multiccd])
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))

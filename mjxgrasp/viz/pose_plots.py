@@ -16,7 +16,6 @@ as report.poses.read_pose_results returns it.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,7 +31,7 @@ from mjxgrasp.metrics import fc
 from mjxgrasp.report.plots import _no_data, _save
 from mjxgrasp.report.poses import direction_label, directions_of
 from mjxgrasp.report.stats import wilson_interval
-from mjxgrasp.sim.engines import c as c_engine
+from mjxgrasp.sim import c_worlds
 from mjxgrasp.viz import offscreen
 from mjxgrasp.viz.strip import phase_strip
 
@@ -135,20 +134,19 @@ def replay_phases(scene, grasp, cfg, direction: int) -> list[tuple[str, np.ndarr
                        noise_pos=cfg.noise_pos, noise_deg=cfg.noise_deg)
     m = scene.mj_model
     d = mujoco.MjData(m)
-    c_engine.reset(m, d, s, 0)
+    x = c_worlds.world_inputs(s, 0)
+    c_worlds.reset(m, d, x)
     states = [("pregrasp", d.qpos.copy())]
     u = schedule.UPDATES
     stages = ("grasp", "squeeze", "lifted")[:s.ctrl.shape[1] // u]
     for k, name in enumerate(stages):
-        part = dataclasses.replace(s, ctrl=s.ctrl[:, k * u:(k + 1) * u],
-                                   hand_pos=s.hand_pos[:, k * u:(k + 1) * u],
-                                   hand_quat=s.hand_quat[:, k * u:(k + 1) * u])
-        c_engine.approach(m, d, part, 0, scene.hand_mocap)
+        part = {**x, **{f: x[f][k * u:(k + 1) * u] for f in ("ctrl", "hand_pos", "hand_quat")}}
+        c_worlds.approach(m, d, part, s.inner, scene.hand_mocap)
         states.append((name, d.qpos.copy()))
     sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
     ref = s.qpos[0, sl] + np.r_[s.ref_offset, 0, 0, 0, 0]
     checks = np.zeros((s.n_checks, 7))
-    c_engine.hold(m, d, s, 0, direction, scene.obj_body, sl, ref,
+    c_worlds.hold(m, d, x["force"][direction], c_worlds.group_constants(scene, s, True), ref,
                   lambda r, p: bool(fc.holds(r, p, cfg.max_translation, cfg.max_rotation)),
                   checks)
     name = schedule.DIRECTION_NAMES[direction] if s.force.shape[1] == 6 else "lift"

@@ -1,0 +1,90 @@
+"""impl c's one pool on the pose path (sim/c_pose_pool.py): every world of every (object, scale)
+group on one pool of threads or of worker processes gives the same bits as the groups run one
+by one (CEngine.run each), and a worker imports MuJoCo and numpy, not JAX. Two cube objects
+(one at two scales: three groups), held, marginal and missing grasps of the test gripper.
+MuJoCo C only, no JAX."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pose_fixtures import GRIPPER, grasp_set, write_cube
+
+import mjxgrasp as mg
+from mjxgrasp.batch.poses import _start_group, prepare, scene_of
+from mjxgrasp.metrics import fc
+from mjxgrasp.sim import c_pose_pool
+from mjxgrasp.sim.engines.c import CEngine
+
+CFG = mg.PoseConfig(seeds=2, multiccd=True)  # the pads' face contacts (test_poses.py)
+FIELDS = ("checks", "diverged", "ran", "approach_qpos", "approach_qvel")
+
+
+@pytest.fixture(scope="module")
+def started(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pool")
+    (d / "gripper.xml").write_text(GRIPPER)
+    hand = str(d / "gripper.xml")
+    out = []
+    for name, scale in (("cube", 0.04), ("block", 0.04), ("block", 0.045)):
+        obj = d / name
+        if not obj.exists():
+            write_cube(obj)
+        g = grasp_set(str(obj), ["held", "away", "held", "held"], scale=scale)
+        shift = np.zeros((4, 9))
+        shift[2:, 0] = [0.012, -0.024]  # roots moved along the pads: marginal and slipping
+        g = dataclasses.replace(g, **{k: getattr(g, k) + shift
+                                      for k in ("pregrasp", "grasp", "squeeze")})
+        scene = scene_of(hand, str(obj), scale, CFG)
+        out.append(_start_group(scene, prepare(g, scene), CFG))
+    return out
+
+
+def _same(a, b):
+    for k in FIELDS:
+        x, y = getattr(a, k), getattr(b, k)
+        assert x.shape == y.shape and np.array_equal(x, y), k
+    assert a.steps == b.steps
+
+
+@pytest.mark.parametrize("processes", [False, True])
+def test_one_pool_gives_the_per_group_bits(started, processes):
+    limits = (CFG.max_translation, CFG.max_rotation)
+    holds = lambda r, p: bool(fc.holds(r, p, *limits))  # noqa: E731
+    for all_directions in (True, False):
+        one = CEngine(threads=1, all_directions=all_directions)
+        alone = [one.run(r["scene"], r["sub"], holds) for r in started]
+        pool = CEngine(threads=2, all_directions=all_directions, processes=processes)
+        together = pool.run_groups([(r["scene"], r["sub"]) for r in started], limits)
+        for a, b in zip(alone, together):
+            _same(a, b)
+    assert sum(int(t.ran.all(axis=1).sum()) for t in alone) < sum(len(r["run"]) for r in started)
+    held = [fc.judge(r["sub"].qpos[:, r["scene"].obj_qpos:r["scene"].obj_qpos + 7],
+                     t.checks, t.diverged, *limits, t.ran).passed.all(axis=1)
+            for r, t in zip(started, together)]
+    assert 0 < np.concatenate(held).sum() < len(np.concatenate(held))  # both verdicts occur
+
+
+def test_a_worker_imports_no_jax():
+    w = c_pose_pool.Worker((0.05, 15.0))
+    try:
+        mods = w.call(("modules",))
+        with pytest.raises(c_pose_pool.WorkerError, match="unknown message"):
+            w.call(("nonsense",))
+    finally:
+        w.close()
+    assert "mujoco" in mods and "mjxgrasp.sim.c_worlds" in mods
+    assert not [m for m in mods if m == "jax" or m.startswith(("jax.", "jaxlib"))]
+    assert "mjxgrasp.batch" not in mods and w.proc.returncode == 0
+
+
+def test_config_and_command_line():
+    from mjxgrasp.errors import ConfigError
+    from mjxgrasp.study import poses_cli
+
+    with pytest.raises(ConfigError, match="processes"):
+        mg.PoseConfig(processes=1)
+    p = poses_cli.build_parser()
+    assert poses_cli.pose_config(p, p.parse_args(["g", "--hand", "h", "--processes"])).processes
+    assert CEngine.of(mg.PoseConfig(processes=True, threads=3)).device(None) == \
+        "CPU (MuJoCo C, 3 processes)"
