@@ -19,7 +19,7 @@ from mjxgrasp.model.sizespec import parse_sizes
 
 def test_every_error_is_a_value_error():
     for kind in (errors.ConfigError, errors.InputError, errors.SceneError, errors.ResumeError,
-                 errors.BackendError):
+                 errors.BackendError, errors.HandFileError):
         assert issubclass(kind, errors.MjxgraspError) and issubclass(kind, ValueError)
     assert mg.errors is errors
 

@@ -133,8 +133,12 @@ def run_worlds(groups, limits, workers: int, processes: bool = False,
     threads = [threading.Thread(target=drive, daemon=True) for _ in range(n)]
     for t in threads:
         t.start()
-    for t in threads:
-        t.join()
+    try:
+        for t in threads:
+            t.join()
+    except BaseException as e:  # Ctrl-C: the drivers stop after their world, workers end
+        errors.append(e)
+        raise
     if errors:
         raise errors[0]
     return out
