@@ -37,13 +37,13 @@ class PoseConfig:
     may differ). drop_joints: hand joints removed (e.g. the shipped hands' wrist slides).
     noslip_iterations: MuJoCo C's noslip (MJX-JAX has none). threads: MuJoCo C threads
     (None: every CPU), or worker processes under processes=True (each its own GIL; they import
-    MuJoCo and numpy, not JAX; the same results). all_directions: False lets MuJoCo C stop a grasp at its first failed
-    direction as the field's evaluator does (same verdict; the rest of its directions not run,
-    their results NaN / False). batch_size: worlds per MJX call. multiccd: multi-contact
-    convex collision; None (default): the protocol's, off for "fc" (mjDSBL_MULTICCD, MuJoCo
-    3.3's contact model that the field ran; MuJoCo 4 turned it on) and on for "lift" (MuJoCo's
-    own default); True / False force it (MuJoCo C and MJX-Warp read the bit, MJX-JAX ignores
-    it: model/floating.py)."""
+    MuJoCo and numpy, not JAX; the same results). all_directions: False lets MuJoCo C stop a
+    grasp at its first failed direction as the field's evaluator does (same verdict; the rest
+    of its directions not run, their results NaN / False). batch_size: worlds per MJX call.
+    multiccd: multi-contact convex collision; None (default): the protocol's, off for "fc"
+    (mjDSBL_MULTICCD, MuJoCo 3.3's contact model that the field ran; MuJoCo 4 turned it on)
+    and on for "lift" (MuJoCo's own default); True / False force it (MuJoCo C and MJX-Warp
+    read the bit, MJX-JAX ignores it: model/floating.py)."""
 
     protocol: str = "fc"
     impl: str = "c"

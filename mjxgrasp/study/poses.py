@@ -48,7 +48,8 @@ from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_ou
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.csv"
-NOT_COMPARED = ("threads", "batch_size", "processes")  # how worlds are stepped: no result depends on them
+# how worlds are stepped: no result depends on them
+NOT_COMPARED = ("threads", "batch_size", "processes")
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
