@@ -12,6 +12,7 @@ from pose_fixtures import GRIPPER, grasp_set, write_cube
 
 import mjxgrasp as mg
 from mjxgrasp.batch.poses import _start_group, prepare, scene_of
+from mjxgrasp.grasp.poses import concat
 from mjxgrasp.metrics import fc
 from mjxgrasp.sim import c_pose_pool
 from mjxgrasp.sim.engines.c import CEngine
@@ -36,7 +37,7 @@ def started(tmp_path_factory):
         g = dataclasses.replace(g, **{k: getattr(g, k) + shift
                                       for k in ("pregrasp", "grasp", "squeeze")})
         scene = scene_of(hand, str(obj), scale, CFG)
-        out.append(_start_group(scene, prepare(g, scene), CFG))
+        out.append(dict(_start_group(scene, prepare(g, scene), CFG), hand=hand))
     return out
 
 
@@ -88,3 +89,14 @@ def test_config_and_command_line():
     assert poses_cli.pose_config(p, p.parse_args(["g", "--hand", "h", "--processes"])).processes
     assert CEngine.of(mg.PoseConfig(processes=True, threads=3)).device(None) == \
         "CPU (MuJoCo C, 3 processes)"
+
+
+@pytest.mark.slow  # evaluate_poses's Q1 program compiles once (JAX)
+def test_evaluate_poses_with_processes_gives_the_threads_results(started):
+    g = concat([r["g"] for r in started])
+    hand = started[0]["hand"]
+    a = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2))
+    b = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2, processes=True))
+    assert a.success.tolist() == b.success.tolist() and a.cause.tolist() == b.cause.tolist()
+    assert np.array_equal(a.displacement, b.displacement, equal_nan=True)
+    assert np.array_equal(a.seed_success, b.seed_success) and 0 < a.success.sum() < len(a)
