@@ -5,6 +5,7 @@ by one (CEngine.run each), and a worker imports MuJoCo and numpy, not JAX. Two c
 MuJoCo C only, no JAX."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
@@ -95,8 +96,10 @@ def test_config_and_command_line():
 def test_evaluate_poses_with_processes_gives_the_threads_results(started):
     g = concat([r["g"] for r in started])
     hand = started[0]["hand"]
-    a = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2))
-    b = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2, processes=True))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # most of these grasps miss on purpose
+        a = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2))
+        b = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2, processes=True))
     assert a.success.tolist() == b.success.tolist() and a.cause.tolist() == b.cause.tolist()
     assert np.array_equal(a.displacement, b.displacement, equal_nan=True)
     assert np.array_equal(a.seed_success, b.seed_success) and 0 < a.success.sum() < len(a)
