@@ -12,7 +12,8 @@ index) and appends the rest; a line cut short by a crash is dropped first. At th
 
 Folder layout (the sweep's conventions, mjxgrasp.study.session and mjxgrasp.atomic):
   DIR/config.json       the settings fingerprint (PoseConfig, hand, grasps, object root,
-                        format): a resume must match it but for threads and batch_size
+                        format): a resume must match it but for threads, processes and
+                        batch_size
   DIR/results.csv       one row per grasp (report/poses.py names the columns)
   DIR/sweep_runs.json   timing of each session (study.session.Session), summed over resumes
   DIR/summary.json      config, versions, device, timing, rates, causes, pose check
@@ -36,6 +37,7 @@ from mjxgrasp.batch.poses import evaluate_poses, groups
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.grasp import schedule
 from mjxgrasp.grasp.files import read_grasps
+from mjxgrasp.hands.resolve import POSE_HANDS
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
 from mjxgrasp.sim.engines import engine_of
@@ -46,7 +48,8 @@ from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_ou
 
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.csv"
-NOT_COMPARED = ("threads", "batch_size")  # how worlds are stepped: no result depends on them
+# how worlds are stepped: no result depends on them
+NOT_COMPARED = ("threads", "batch_size", "processes")
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
@@ -68,14 +71,18 @@ def default_out(root="results") -> Path:
 def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> dict:
     """The settings a results folder records (DIR/config.json), as JSON types."""
     absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
-    return to_jsonable({"config": dataclasses.asdict(cfg), "hand": absolute(hand),
+    named = isinstance(hand, str) and hand in POSE_HANDS  # a hand by name is recorded by it
+    # multiccd as resolved (the protocol's default spelled out): a folder of another contact
+    # model, or of a version before the setting, is not resumed
+    return to_jsonable({"config": {**dataclasses.asdict(cfg), "multiccd": cfg.multiccd_on},
+                        "hand": hand if named else absolute(hand),
                         "grasps": absolute(grasps), "object_root": absolute(object_root),
                         "format": fmt})
 
 
 def check_fingerprint(out: Path, meta: dict) -> None:
     """ResumeError naming every differing field ("config.<field>", "hand", ...) with its saved
-    and its new value, unless DIR/config.json records `meta` (threads, batch_size aside)."""
+    and its new value, unless DIR/config.json records `meta` (NOT_COMPARED aside)."""
     saved = json.loads((out / CONFIG_FILE).read_text())
     new = json.loads(json.dumps(meta))
     diff = []

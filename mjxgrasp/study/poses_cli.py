@@ -12,8 +12,9 @@ import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
-from mjxgrasp.errors import ConfigError
+from mjxgrasp.errors import ConfigError, MjxgraspError
 from mjxgrasp.grasp.files import FORMATS
+from mjxgrasp.hands.resolve import POSE_HANDS, pose_hand_mjcf
 from mjxgrasp.model.options import add_output_options
 from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
 
@@ -23,7 +24,9 @@ CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
 OPTIONS = {"protocol": "--protocol", "impl": "--impl", "seeds": "--seeds",
            "object_mass": "--mass", "friction": "--friction", "root_offset": "--root-offset",
            "drop_joints": "--drop-joints", "threads": "--threads", "batch_size": "--batch-size",
-           "object_density": "--density", "noslip_iterations": "--noslip-iterations"}
+           "object_density": "--density", "noslip_iterations": "--noslip-iterations",
+           "multiccd": "--multiccd"}
+MULTICCD = {"on": True, "off": False}  # --multiccd's values
 
 
 def _positive_int(text: str) -> int:
@@ -55,8 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
             "grasps missing from it.", 78))
     p.add_argument("grasps", metavar="GRASPS", type=Path,
                    help="a grasp file or a folder of them (searched recursively for *.npy, *.npz)")
-    p.add_argument("--hand", required=True, type=Path, metavar="HAND.xml",
-                   help="the hand's MJCF (no root joint; position actuators)")
+    p.add_argument("--hand", required=True, metavar="{" + ",".join(POSE_HANDS) + ",HAND.xml}",
+                   help="the hand's MJCF (no root joint; position actuators), or a hand by "
+                        "name: shadow (MuJoCo Menagerie's Shadow Hand as the mujoco-mjx wheel "
+                        "ships it), dexhand, fourfinger (the shipped hands)")
     p.add_argument("--protocol", choices=POSE_PROTOCOLS, default="fc",
                    help="fc: gravity off, a force along each of +-x, +-y, +-z; lift: gravity "
                         "on, a floor, the hand lifts the object 0.1 m (default fc)")
@@ -88,9 +93,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="--impl c: MuJoCo C threads (default: every CPU); results do not "
                         "depend on it")
+    p.add_argument("--processes", action="store_true",
+                   help="--impl c: step the worlds in --threads worker processes (MuJoCo and "
+                        "numpy, no JAX; each its own GIL: for many cores) instead of threads; "
+                        "results do not depend on it")
     p.add_argument("--noslip-iterations", type=int, default=PoseConfig.noslip_iterations,
                    metavar="N", help="MuJoCo C's noslip iterations (default 2, the field's; 0 "
                    "halves impl c's time: docs/poses.md says what it changes)")
+    p.add_argument("--multiccd", choices=tuple(MULTICCD), default=None,
+                   help="multi-contact convex collision (default: off for --protocol fc, as "
+                        "MuJoCo 3.3 that the field ran; on for lift, MuJoCo 4's default); "
+                        "impl c and warp read it, jax ignores it")
     p.add_argument("--first-failure", action="store_true",
                    help="--impl c: stop a grasp at its first failed direction, as the field's "
                         "evaluator does (same verdicts, faster on failing grasps; the other "
@@ -120,7 +133,9 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
                           root_offset=tuple(args.root_offset),
                           drop_joints=tuple(args.drop_joints), threads=args.threads,
                           all_directions=not args.first_failure, batch_size=args.batch_size,
-                          noslip_iterations=args.noslip_iterations)
+                          noslip_iterations=args.noslip_iterations,
+                          processes=args.processes,
+                          multiccd=None if args.multiccd is None else MULTICCD[args.multiccd])
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))
         option = OPTIONS.get(field.group(1) if field else "", "")
@@ -128,9 +143,14 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
 
 
 def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """parser.error for a missing hand MJCF, grasps path or object root, and --resume without
-    --out."""
-    if not args.hand.is_file():
+    """parser.error for a missing hand MJCF (or a named hand whose file is absent or changed),
+    grasps path or object root, and --resume without --out."""
+    if args.hand in POSE_HANDS:
+        try:
+            pose_hand_mjcf(args.hand)
+        except MjxgraspError as e:
+            parser.error(f"argument --hand: {e}")
+    elif not Path(args.hand).is_file():
         parser.error(f"argument --hand: no MJCF file at {args.hand}")
     if not args.grasps.exists():
         parser.error(f"argument GRASPS: no such file or folder: {args.grasps}")
