@@ -27,6 +27,7 @@ import numpy as np
 
 from mjxgrasp.model.options import (
     add_engine_options,
+    add_export_option,
     add_output_options,
     add_physics_options,
     add_scene_options,
@@ -76,6 +77,7 @@ def build_search_parser() -> argparse.ArgumentParser:
         p, out_help="results folder (default results/search-<timestamp>)",
         resume_help="continue the search in --out DIR from its last finished generation",
         render_help="no phase strips")
+    add_export_option(p, what="the best grasp found (one file)")
     p.add_argument("--max-generations", type=pos, help=argparse.SUPPRESS)
     return p
 
@@ -137,6 +139,12 @@ def main(argv: Sequence[str] | None = None, evaluate=None) -> int:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2
     _write(args, study, scene, size, out, result, evaluate is None)
+    if args.export_grasps is not None:
+        from mjxgrasp.study.export import export_grasps  # noqa: PLC0415
+
+        files = export_grasps(args.export_grasps, scene, size[None], study["cfg"],
+                              params=result.best.row()[None])
+        print(f"mjxgrasp.search: the best grasp exported to {files[0]}", file=sys.stderr)
     return 0
 
 

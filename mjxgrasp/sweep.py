@@ -225,7 +225,18 @@ def _run_one(parser, args, argv, study: dict, scene, index: int, count: int):
     except (ValueError, FileExistsError) as e:
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return 2, None
+    if args.export_grasps is not None and index == 0:
+        _export(args.export_grasps, out, scene, cfg)
     return None, summary
+
+
+def _export(folder: Path, out: Path, scene, cfg) -> None:
+    """--export-grasps: every row of the study's results.csv as floating-hand grasp files."""
+    from mjxgrasp.study.export import export_study  # noqa: PLC0415
+
+    files = export_study(out, folder, scene, cfg)
+    print(f"mjxgrasp.sweep: {len(files)} grasps exported to {folder}{os.sep} (evaluate them: "
+          f"python -m mjxgrasp.evaluate {folder} --hand {scene.hand.name} ...)", file=sys.stderr)
 
 
 def _merge_main(parser: argparse.ArgumentParser, out: Path) -> int:

@@ -206,7 +206,8 @@ ARGPARSE_PRIVATE = {"_actions", "_add_action", "_remove_action", "_option_string
 SHARED_OPTIONS = {"--hand", "--strategy", "--object", "--scale", "--protocol", "--physics",
                   "--friction", "--torsional-friction", "--rolling-friction", "--mujoco-friction",
                   "--mass", "--force-test", "--impl", "--c-threads", "--c-processes",
-                  "--batch-size", "--x64", "--out", "--resume", "--no-render", "--no-progress"}
+                  "--batch-size", "--x64", "--out", "--resume", "--no-render", "--no-progress",
+                  "--export-grasps"}
 OPTIONS_HOME = {"mjxgrasp.model.options"}
 # the evaluate CLI's --hand (an MJCF), --impl, --protocol, --mass, --friction and --batch-size
 # are PoseConfig's, other options under the same names; the hand table's --out is its file

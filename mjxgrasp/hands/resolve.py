@@ -22,6 +22,9 @@ from mjxgrasp.hands.table import HandTable
 from mjxgrasp.hands.table_file import load_table, table_path
 
 HANDS = {"dexhand": ("scene.xml", DEXHAND), "fourfinger": ("scene_fourfinger.xml", FOURFINGER)}
+# the shipped hands' own MJCFs (the hand alone, its wrist slides included), which their scenes
+# include: what a floating-hand evaluation (evaluate_poses) loads
+HAND_FILES = {"dexhand": "hand.xml", "fourfinger": "fourfinger_hand.xml"}
 
 
 def resolve_hand(hand: HandTable | str | os.PathLike | None = None
@@ -64,3 +67,16 @@ def load_hand(hand: str | os.PathLike) -> HandTable:
                          f"python -m mjxgrasp.hand table {p} --tips SITE ... --palm BODY "
                          "--opposing FINGER (docs/hands.md)")
     return load_table(t, mjcf=p)
+
+
+def hand_mjcf(hand: HandTable | str) -> pathlib.Path:
+    """The MJCF of the hand alone (no table, no object; its wrist slides `hand.wrist` included)
+    of a HandTable or a shipped hand's name: a user's hand's own file (HandTable.mjcf), a
+    shipped hand's file in models/ (HAND_FILES). SceneError for a table of neither."""
+    name = hand if isinstance(hand, str) else hand.name
+    if not isinstance(hand, str) and hand.mjcf is not None:
+        return pathlib.Path(hand.mjcf)
+    if name not in HAND_FILES:
+        raise SceneError(f"hand {name!r}: neither a shipped hand {tuple(HAND_FILES)} nor a "
+                         "table read from a hand MJCF (HandTable.mjcf)")
+    return models_file(HAND_FILES[name])

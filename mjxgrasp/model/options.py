@@ -1,7 +1,7 @@
 """The options the command lines share, each defined once: one function per group adds the
 group to an argparse parser (add_scene_options, add_physics_options, add_engine_options,
-add_output_options), and config_from_args builds the GraspConfig of parsed options under the
-same judging rules for every command (the hand's strategy, judged_config).
+add_output_options, add_export_option), and config_from_args builds the GraspConfig of parsed
+options under the same judging rules for every command (the hand's strategy, judged_config).
 
 Used by the sweep (mjxgrasp.study.cli), the search (mjxgrasp.search), the pictures
 (mjxgrasp.viz.render) and the MuJoCo C cross-check (mjxgrasp.replay.crosscheck); it sits in
@@ -221,6 +221,16 @@ def add_output_options(p, *, out_help: str, out_type=Path, out_default=None,
         p.add_argument("--no-render", action="store_true", help=render_help)
     if progress:
         p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def add_export_option(p, *, what: str) -> None:
+    """--export-grasps DIR: `what` (the grasps a command judged) written as DexGraspBench grasp
+    files of the hand as a floating hand, with the objects (mjxgrasp.study.export)."""
+    p.add_argument("--export-grasps", type=Path, metavar="DIR",
+                   help=f"also write {what} as DexGraspBench .npy grasp files of the hand as a "
+                        "floating hand (DIR/<object>/<scale>/<k>.npy, the objects in "
+                        "DIR/objects/), for python -m mjxgrasp.evaluate DIR --hand HAND "
+                        "(docs/poses.md)")
 
 
 # ----------------------------------------------------------------------------- the config

@@ -14,6 +14,7 @@ from mjxgrasp.hands.resolve import resolve_hand
 from mjxgrasp.model.objects import NOMINAL, SHAPES
 from mjxgrasp.model.options import (
     add_engine_options,
+    add_export_option,
     add_output_options,
     add_physics_options,
     add_scene_options,
@@ -123,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "pairs not saved yet; the study's settings must be the same",
         render_help="no phase pictures (figures/phases_*.png: one successful and one failed "
                     "rollout per size, replayed in MuJoCo C and rendered headless)")
+    add_export_option(p, what="every grasp the study judged (one file per size and seed, "
+                              "its sweep verdict in the file's sweep_success)")
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,
                    help="record fingertip trajectories (trajectories.npz, figures/trajectories.png; "
                         "~14 kB per rollout). Default: on for quick and paper, off for robustness")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from mjxgrasp.errors import ConfigError
 from mjxgrasp.grasp.files import FORMATS
+from mjxgrasp.hands.resolve import HAND_FILES, hand_mjcf, resolve_hand
 from mjxgrasp.model.options import add_output_options
 from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
 
@@ -56,7 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("grasps", metavar="GRASPS", type=Path,
                    help="a grasp file or a folder of them (searched recursively for *.npy, *.npz)")
     p.add_argument("--hand", required=True, type=Path, metavar="HAND.xml",
-                   help="the hand's MJCF (no root joint; position actuators)")
+                   help="the hand's MJCF (no root joint; position actuators), or a shipped "
+                        "hand's name (" + ", ".join(HAND_FILES) + "): its MJCF in models/ "
+                        "without its wrist slides (--drop-joints default), the hand of "
+                        "--export-grasps files")
     p.add_argument("--protocol", choices=POSE_PROTOCOLS, default="fc",
                    help="fc: gravity off, a force along each of +-x, +-y, +-z; lift: gravity "
                         "on, a floor, the hand lifts the object 0.1 m (default fc)")
@@ -129,7 +133,12 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
 
 def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """parser.error for a missing hand MJCF, grasps path or object root, and --resume without
-    --out."""
+    --out. A shipped hand's name (HAND_FILES) becomes its MJCF, and its wrist slides the
+    --drop-joints where none are given."""
+    if not args.hand.is_file() and str(args.hand) in HAND_FILES:
+        table, _ = resolve_hand(str(args.hand))
+        args.hand = hand_mjcf(table)
+        args.drop_joints = args.drop_joints or list(table.wrist)
     if not args.hand.is_file():
         parser.error(f"argument --hand: no MJCF file at {args.hand}")
     if not args.grasps.exists():
