@@ -10,7 +10,8 @@ Layout: out/<object>/<scale>/<k>.npy, k = 0, 1, ... in the order of the rows giv
 pickled dict in read_grasps' "dexgraspbench" layout: obj_path (str), obj_scale (float),
 obj_pose (7,), pregrasp_qpos, grasp_qpos, squeeze_qpos (7 + J,), and mjxgrasp's own keys,
 which readers ignore: object_size (3,) m, seed, sweep_success (the sweep's verdict, where
-known), hand (its name), drop_joints (its wrist slides). <object> names the shape and its
+known), plan_usable (the IK reached the targets: a False row is the sweep's "ik" failure),
+hand (its name), drop_joints (its wrist slides). <object> names the shape and its
 extents in mm (box_60.0x158.0x210.0mm) or the mesh; <scale> is scale<obj_scale>.
 The objects: out/objects/<object>/urdf/meshes/convex_piece_000.obj (the body frame, m, at scale
 1) and info/simplified.json (mass kg, density kg/m^3, scale 1: the sweep's mass for that size).
@@ -96,7 +97,8 @@ def root_poses(scene, qpos: np.ndarray) -> np.ndarray:
 
 def floating_poses(scene, sizes, cfg: GraspConfig, params=None) -> dict[str, np.ndarray]:
     """The planned grasps of object sizes (B, 3) m (params (B, P) or None, as evaluate_grasp's)
-    as floating-hand poses: {pregrasp, grasp, squeeze (B, 7 + J), obj_pose (B, 7)}, J =
+    as floating-hand poses: {pregrasp, grasp, squeeze (B, 7 + J), obj_pose (B, 7), usable (B,)
+    bool: the IK put every tip within a pad radius of its target (the sweep's plan_usable)}, J =
     floating_joints(scene). Plans through the compiled plan stage (batch.plans.WorldPlans, the
     one the sweep ran: no new compile in its process)."""
     import jax.numpy as jnp  # noqa: PLC0415
@@ -109,7 +111,7 @@ def floating_poses(scene, sizes, cfg: GraspConfig, params=None) -> dict[str, np.
     mounted = strategy_scene(scene, cfg.grasp_strategy)
     dtype = np.dtype(jnp.zeros(()).dtype)
     p = None if params is None else np.asarray(params)
-    plan, path, _ = WorldPlans(mounted, sizes.astype(dtype), cfg, local_mesh(), p).of(
+    plan, path, ik = WorldPlans(mounted, sizes.astype(dtype), cfg, local_mesh(), p).of(
         np.arange(len(sizes)))
     m = mounted.mj_model
     names = floating_joints(scene)
@@ -119,7 +121,7 @@ def floating_poses(scene, sizes, cfg: GraspConfig, params=None) -> dict[str, np.
         raise SceneError(f"hand: joint {e} of its MJCF is not in the scene") from None
     obj = np.zeros((len(sizes), 7))
     obj[:, 2], obj[:, 3] = sizes[:, 2] / 2, 1.0  # resting_object_qpos: upright, on the table
-    out = {"obj_pose": obj}
+    out = {"obj_pose": obj, "usable": np.asarray(ik["usable"], bool)}
     for key, row in (("pregrasp", 0), ("grasp", -2), ("squeeze", -1)):
         q = np.tile(np.asarray(mounted.home_qpos, np.float64), (len(sizes), 1))
         q[:, mounted.wrist_qpos] = np.asarray(plan["wrist"], np.float64)
@@ -257,7 +259,8 @@ def export_grasps(out, scene, sizes, cfg: GraspConfig, *, seeds=None, success=No
         d = dict(obj_path=objects[name], obj_scale=scale, obj_pose=poses["obj_pose"][i],
                  pregrasp_qpos=poses["pregrasp"][i], grasp_qpos=poses["grasp"][i],
                  squeeze_qpos=poses["squeeze"][i], object_size=size, seed=int(seeds[i]),
-                 hand=scene.hand.name, drop_joints=wrist)
+                 hand=scene.hand.name, drop_joints=wrist,
+                 plan_usable=bool(poses["usable"][i]))
         if success is not None:
             d["sweep_success"] = bool(success[i])
         where.mkdir(parents=True, exist_ok=True)
