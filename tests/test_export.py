@@ -95,3 +95,24 @@ def test_export_option_on_sweep_and_search():
     p = argparse.ArgumentParser()
     add_export_option(p, what="x")
     assert "DexGraspBench" in p.format_help()
+
+
+@pytest.mark.slow
+def test_search_exports_its_best_grasp(exported, tmp_path):
+    """python -m mjxgrasp.search --export-grasps (on the fake evaluator: the export plans the
+    best grasp's params itself): one file, its root moved by the best's lateral offset."""
+    import json
+
+    from fakes import fake_search_evaluate
+
+    from mjxgrasp import search as cli
+
+    argv = ["--out", str(tmp_path / "s"), "--budget", "64", "--population", "4", "--seeds",
+            "4", "--holdout", "8", "--no-progress", "--no-render",
+            "--export-grasps", str(tmp_path / "g")]
+    assert cli.main(argv, evaluate=fake_search_evaluate) == 0
+    g = mg.read_grasps(tmp_path / "g")
+    best = json.loads((tmp_path / "s" / "search.json").read_text())["best"]
+    default = mg.read_grasps(exported["out"]).grasp[0]  # the same box, today's grasp
+    assert len(g) == 1 and "sweep_success" not in np.load(g.source[0], allow_pickle=True).item()
+    assert g.grasp[0, 1] - default[1] == pytest.approx(best["lateral"], abs=1e-5)
