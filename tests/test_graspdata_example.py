@@ -40,3 +40,18 @@ def test_two_example_grasps_held_and_dropped():
                                         all_directions=False))
     assert r.success.tolist() == [True, False]
     assert r.cause[1].startswith("slip")
+
+
+def test_evaluate_takes_a_shipped_hand_by_name():
+    """--hand fourfinger (the README's command): its MJCF, its wrist slides dropped unless
+    --drop-joints says otherwise."""
+    from mjxgrasp.study import poses_cli
+
+    p = poses_cli.build_parser()
+    args = p.parse_args([str(DATA), "--hand", "fourfinger"])
+    poses_cli.check_paths(p, args)
+    assert args.hand == hand_mjcf("fourfinger") and args.hand.is_file()
+    assert poses_cli.pose_config(p, args).drop_joints == ("wrist_x", "wrist_y", "wrist_z")
+    args = p.parse_args([str(DATA), "--hand", "fourfinger", "--drop-joints", "wrist_z"])
+    poses_cli.check_paths(p, args)
+    assert list(args.drop_joints) == ["wrist_z"]
