@@ -74,6 +74,22 @@ def test_floating_hand_puts_the_tips_where_the_sweep_planned_them(exported):
     assert np.allclose(tips[1:, 0], -0.03 - scene.pad_radius[1:], atol=1e-3)
 
 
+def test_export_study_reads_the_sweeps_results(exported, tmp_path):
+    """export_study (the sweep's --export-grasps): one file per results.csv row, in its order,
+    with its seed and verdict; relative obj_paths under object_root."""
+    x, y, z = exported["sizes"][0]
+    (tmp_path / "results.csv").write_text(
+        f"size_x,size_y,size_z,seed,success\n{x},{y},{z},7,True\n{x},{y},{z},9,False\n")
+    files = export.export_study(tmp_path, tmp_path / "g", exported["scene"], exported["cfg"],
+                                object_root=tmp_path)
+    ds = [np.load(f, allow_pickle=True).item() for f in files]
+    assert [f.name for f in files] == ["0.npy", "1.npy"]
+    assert [(d["seed"], d["sweep_success"]) for d in ds] == [(7, True), (9, False)]
+    assert ds[0]["obj_path"] == "g/objects/box_60.0x158.0x210.0mm" and ds[0]["plan_usable"]
+    g = mg.read_grasps(tmp_path / "g", object_root=tmp_path)
+    assert np.allclose(g.grasp, mg.read_grasps(exported["out"]).grasp[:2])
+
+
 @pytest.mark.slow
 def test_evaluate_poses_judges_the_export(exported):
     scene, g = exported["scene"], mg.read_grasps(exported["out"])
