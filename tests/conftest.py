@@ -67,7 +67,7 @@ def batches():
 _GROUPS = {
     "test_evaluate.py": "default_rollout", "test_sweep.py": "default_rollout",
     "test_render.py": "default_rollout", "test_crosscheck.py": "default_rollout",
-    "test_c_rollout.py": "default_rollout",
+    "test_c_rollout.py": "default_rollout", "test_export.py": "default_rollout",
 }
 
 
