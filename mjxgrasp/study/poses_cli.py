@@ -14,7 +14,7 @@ from pathlib import Path
 
 from mjxgrasp.errors import ConfigError, MjxgraspError
 from mjxgrasp.grasp.files import FORMATS
-from mjxgrasp.hands.resolve import POSE_HANDS, pose_hand_mjcf
+from mjxgrasp.hands.resolve import HAND_FILES, POSE_HANDS, hand_mjcf, pose_hand_mjcf, resolve_hand
 from mjxgrasp.model.options import add_output_options
 from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
 
@@ -61,7 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand", required=True, metavar="{" + ",".join(POSE_HANDS) + ",HAND.xml}",
                    help="the hand's MJCF (no root joint; position actuators), or a hand by "
                         "name: shadow (MuJoCo Menagerie's Shadow Hand as the mujoco-mjx wheel "
-                        "ships it), dexhand, fourfinger (the shipped hands)")
+                        "ships it), " + ", ".join(HAND_FILES) + " (the shipped hands: their "
+                        "MJCF in models/ without the wrist slides, --drop-joints default; the "
+                        "hand of --export-grasps files)")
     p.add_argument("--protocol", choices=POSE_PROTOCOLS, default="fc",
                    help="fc: gravity off, a force along each of +-x, +-y, +-z; lift: gravity "
                         "on, a floor, the hand lifts the object 0.1 m (default fc)")
@@ -144,8 +146,13 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
 
 def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """parser.error for a missing hand MJCF (or a named hand whose file is absent or changed),
-    grasps path or object root, and --resume without --out."""
-    if args.hand in POSE_HANDS:
+    grasps path or object root, and --resume without --out. A shipped hand's name (HAND_FILES)
+    becomes its MJCF, and its wrist slides the --drop-joints where none are given."""
+    if args.hand in HAND_FILES:
+        table, _ = resolve_hand(args.hand)
+        args.hand = hand_mjcf(table)
+        args.drop_joints = args.drop_joints or list(table.wrist)
+    elif args.hand in POSE_HANDS:
         try:
             pose_hand_mjcf(args.hand)
         except MjxgraspError as e:
