@@ -17,6 +17,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.model import mesh_files as M
 from mjxgrasp.model import pieces as P
 
 _QUADS = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
@@ -188,7 +189,7 @@ def test_stl_and_obj_agree_with_mujoco(tmp_path):
     v = np.array([[0, 0, 0], [3, 0.2, 0.1], [0.5, 1.5, 0.3], [0.2, 0.4, 2.2]]) + [1, 2, 3]
     f = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     write_stl(tmp_path / "t.stl", v, f)
-    got_v, got_f = P._read_stl(tmp_path / "t.stl")
+    got_v, got_f = M.read_stl(tmp_path / "t.stl")
     order = [int(np.argmin(np.linalg.norm(v - p, axis=1))) for p in got_v]
     np.testing.assert_allclose(got_v, v[order], atol=1e-6)
     assert sorted(order) == [0, 1, 2, 3]
@@ -196,7 +197,7 @@ def test_stl_and_obj_agree_with_mujoco(tmp_path):
     # the .obj parser and MuJoCo's reading of the same .obj agree (after undoing the pose)
     lv, lf = l_prism()
     (tmp_path / "l.obj").write_text(obj_text(lv, lf))
-    ov, of = P._read_mesh(tmp_path / "l.obj")
+    ov, of = M.read_mesh(tmp_path / "l.obj")
     spec = mujoco.MjSpec()
     spec.add_mesh(name="m", file=str(tmp_path / "l.obj"))
     m = spec.compile()
@@ -302,7 +303,7 @@ def test_errors(tmp_path, cache):
         P.load_object(tmp_path / "mesh.ply", cache_dir=cache)
     (tmp_path / "bad.stl").write_bytes(b"\0" * 10)
     with pytest.raises(InputError, match="bad.stl"):
-        P._read_mesh(tmp_path / "bad.stl")
+        M.read_mesh(tmp_path / "bad.stl")
     (obj / "urdf/meshes/convex_piece_005.obj").unlink()
     (obj / "info").mkdir()
     (obj / "info/simplified.json").write_text("{not json")
@@ -317,7 +318,7 @@ def test_obj_parser_forms(tmp_path):
     path = tmp_path / "poly.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 1\n"
                     "f 1//1 4//1 3//1 2//1\nf 1/1 2/1 5/1\nf -4 -3 -1\nf 3 4 5\nf 4 1 5\n")
-    [(v, faces)] = P._read_obj(path)
+    [(v, faces)] = M.read_obj(path)
     np.testing.assert_array_equal(v, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1]])
     assert faces.shape == (6, 3)  # the quad into 2, 4 triangles
     def canon(t):  # a triangle up to rotation (orientation kept)
@@ -330,7 +331,7 @@ def test_obj_parser_forms(tmp_path):
     ring = [[np.cos(a), np.sin(a), 0.0] for a in np.linspace(0, 2 * np.pi, 5, endpoint=False)]
     pent.write_text(obj_text(ring + [[0, 0, -1]], [[0, 1, 2, 3, 4]]
                              + [[(i + 1) % 5, i, 5] for i in range(5)]))
-    [(pv, pf)] = P._read_obj(pent)
+    [(pv, pf)] = M.read_obj(pent)
     assert pf.shape == (3 + 5, 3)
     hull = ConvexHull(np.asarray(ring + [[0, 0, -1]]))
     assert signed_volume(pv, pf) == pytest.approx(hull.volume, rel=1e-12)
@@ -340,11 +341,11 @@ def test_obj_quad_cube_volume(tmp_path):
     """A cube of 6 quads in `f v/t/n` form: 12 outward triangles, the hull's volume."""
     v, quads = box([0.1, -0.2, 0.3], [0.6, 0.3, 0.8])
     path = write_box(tmp_path / "cube.obj", [0.1, -0.2, 0.3], [0.6, 0.3, 0.8])
-    [(got_v, got_f)] = P._read_obj(path)
+    [(got_v, got_f)] = M.read_obj(path)
     np.testing.assert_array_equal(got_v, v)
     assert got_f.shape == (12, 3)
     assert signed_volume(got_v, got_f) == pytest.approx(ConvexHull(v).volume, rel=1e-12)
-    mv, mf = P._read_mesh(path)
+    mv, mf = M.read_mesh(path)
     np.testing.assert_array_equal(mv, v)
     assert mf.dtype == np.int32 and signed_volume(mv, mf) == pytest.approx(0.125)
 
@@ -371,7 +372,7 @@ def test_obj_groups_relative_indices_and_missing_mtl(tmp_path, cache, caplog):
               trimesh_log.propagate, logging.root.manager.disable)
     with caplog.at_level(logging.DEBUG), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        groups = P._read_obj(obj / "coacd/decomposed.obj")
+        groups = M.read_obj(obj / "coacd/decomposed.obj")
         got = P.load_object(obj, cache_dir=cache)
     assert not caught and not [r for r in caplog.records if r.levelno >= logging.WARNING]
     assert before == (list(root.handlers), root.level, list(trimesh_log.handlers),
@@ -401,8 +402,8 @@ def test_stl_binary_and_ascii_agree(tmp_path):
     for verts, faces, name in ((v, f, "tetra"), (cube, cube_f, "cube")):
         write_stl(tmp_path / f"{name}_bin.stl", verts, faces)
         write_ascii_stl(tmp_path / f"{name}_ascii.stl", verts, faces)
-        bv, bf = P._read_stl(tmp_path / f"{name}_bin.stl")
-        av, af = P._read_stl(tmp_path / f"{name}_ascii.stl")
+        bv, bf = M.read_stl(tmp_path / f"{name}_bin.stl")
+        av, af = M.read_stl(tmp_path / f"{name}_ascii.stl")
         assert bv.shape == av.shape == verts.shape and bf.dtype == af.dtype == np.int32
         np.testing.assert_allclose(bv, av, atol=1e-6)
         np.testing.assert_array_equal(bf, af)
@@ -414,6 +415,6 @@ def test_stl_binary_and_ascii_agree(tmp_path):
     assert want == pytest.approx(0.125)
     (tmp_path / "empty.stl").write_text("solid e\nendsolid e\n")
     with pytest.raises(InputError, match="empty.stl"):
-        P._read_stl(tmp_path / "empty.stl")
+        M.read_stl(tmp_path / "empty.stl")
     with pytest.raises(InputError, match="nope.stl"):
-        P._read_stl(tmp_path / "nope.stl")
+        M.read_stl(tmp_path / "nope.stl")

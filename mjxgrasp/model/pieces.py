@@ -15,7 +15,7 @@ Three sources give an object's convex pieces (load_object):
 Pieces are always sorted by file name. Vertices are in the mesh file's units (m for the field's
 objects) at scale 1. Mesh files are read by trimesh (STL binary and ASCII; OBJ vertices and
 polygon triangulation), after a line pass over the OBJ that finds its o/g groups and resolves
-negative indices (_obj_groups says what trimesh 5.2.5 gets wrong there). MuJoCo recentres every
+negative indices (obj_groups says what trimesh 5.2.5 gets wrong there). MuJoCo recentres every
 mesh at its centroid and rotates it into its principal axes when it compiles (model.mesh_pos,
 model.mesh_quat; a geom that uses the mesh is offset by the same pose, so the world geometry
 does not move).
@@ -25,11 +25,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import io
 import json
 import math
 import os
-import re
 import shutil
 import tempfile
 from importlib.metadata import version as _version
@@ -40,6 +38,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from mjxgrasp.errors import InputError, SceneError
+from mjxgrasp.model.mesh_files import obj_text, read_mesh, read_obj
 
 _PIECE_GLOB = "convex_piece_*.obj"
 _CACHE_FORMAT = 1  # part of every cache key: bump it when the cached files' layout changes
@@ -104,134 +103,11 @@ class CoacdSettings:
                 raise InputError(f"CoacdSettings.{f} must be >= 1, got {getattr(self, f)}")
 
 
-# --- mesh files, read by trimesh
-
-def _trimesh(data, file_type: str, path) -> tuple[np.ndarray, np.ndarray]:
-    """trimesh's one mesh of `data` (str or bytes of a file_type file): vertices (V, 3) float64
-    and triangles (F, 3) int64 as in the file (process=False: nothing merged, reordered or
-    dropped; polygons fan-triangulated). Materials are never read (skip_materials), so nothing
-    is logged or looked up on disk. Raises InputError naming path."""
-    import trimesh
-
-    buf = io.StringIO(data) if isinstance(data, str) else io.BytesIO(data)
-    try:
-        mesh = trimesh.load(buf, file_type=file_type, force="mesh", process=False,
-                            maintain_order=True, skip_materials=True)
-        verts = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
-        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
-    except Exception as e:  # trimesh raises ValueError, IndexError, ... on a malformed file
-        raise InputError(f"trimesh cannot read mesh {path}: {type(e).__name__}: {e}") from e
-    if not np.all(np.isfinite(verts)):
-        raise InputError(f"mesh {path} has non-finite vertices")
-    return verts, faces
-
-
-def _obj_groups(path, split: bool) -> tuple[list[str], list[list[list[int]]]]:
-    """The .obj's vertex lines ("x y z" text) and its faces as 1-based absolute vertex indices,
-    one list of polygons per o/g group (split) or one list for the whole file (not split).
-
-    This pass does what trimesh 5.2.5's OBJ loader gets wrong for DexGraspNet's decomposed.obj:
-    a negative index is relative to the vertices defined above its line (trimesh counts from
-    the file's end), and every o/g line starts a new group once the current one has faces
-    (trimesh merges groups of the same name and returns them in reverse order). The vertex
-    coordinates are parsed by trimesh; vt/vn/usemtl/mtllib/s lines are not needed and skipped.
-    Raises InputError naming path (and the line, for a bad face).
-    """
-    try:
-        text = Path(path).read_text(errors="replace")
-    except OSError as e:
-        raise InputError(f"cannot read mesh {path}: {e}") from e
-    vlines, groups, faces = [], [], []
-    for lineno, line in enumerate(re.sub(r"\\\r?\n", " ", text).splitlines(), 1):
-        tok = line.split()
-        if not tok:
-            continue
-        try:
-            if tok[0] == "v":
-                if len(tok) < 4:
-                    raise ValueError("a vertex needs 3 coordinates")
-                vlines.append(" ".join(tok[1:4]))
-            elif tok[0] == "f":
-                idx = [int(t.split("/")[0]) for t in tok[1:]]
-                idx = [i if i > 0 else len(vlines) + 1 + i for i in idx]
-                if len(idx) < 3 or any(not 1 <= i <= len(vlines) for i in idx):
-                    raise ValueError("a face needs >= 3 indices of vertices defined above it")
-                faces.append(idx)
-            elif tok[0] in ("o", "g") and split and faces:
-                groups.append(faces)
-                faces = []
-        except ValueError as e:
-            raise InputError(f"bad .obj {path} line {lineno} ({line.strip()!r}): {e}") from e
-    if faces:
-        groups.append(faces)
-    if not vlines or not groups:
-        raise InputError(f"mesh {path} has no vertices or no faces")
-    return vlines, groups
-
-
-def _read_obj(path, split: bool = True) -> list[tuple[np.ndarray, np.ndarray]]:
-    """An .obj's o/g groups (split) or the whole file as one group (not split), in file order:
-    [(vertices (V_g, 3) float64 in the file's units, triangles (F_g, 3) int64)], each group
-    with just the vertices its faces use, in the file's order (a vertex two groups share is in
-    both). Quads and polygons are fan-triangulated by trimesh, orientation kept. Raises
-    InputError naming path."""
-    vlines, groups = _obj_groups(path, split)
-    out = []
-    for faces in groups:
-        used = sorted({i for f in faces for i in f})
-        local = {i: k for k, i in enumerate(used, 1)}
-        text = "\n".join([f"v {vlines[i - 1]}" for i in used]
-                         + ["f " + " ".join(str(local[i]) for i in f) for f in faces]) + "\n"
-        verts, tris = _trimesh(text, "obj", path)
-        if len(verts) != len(used) or len(tris) != sum(len(f) - 2 for f in faces):
-            raise InputError(f"trimesh read {len(verts)} vertices, {len(tris)} triangles of a "
-                             f"group of {path}; expected {len(used)}, "
-                             f"{sum(len(f) - 2 for f in faces)}")
-        out.append((verts, tris))
-    return out
-
-
-def _obj_text(verts: np.ndarray, faces: np.ndarray) -> str:
-    """An .obj of verts (V, 3) and 0-based triangles (F, 3), coordinates to 17 digits."""
-    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(verts, dtype=np.float64).tolist()]
-    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(faces).tolist()]
-    return "\n".join(lines) + "\n"
-
-
 def piece_vertices(pieces: ObjectPieces) -> list[np.ndarray]:
     """Vertices of each piece file, (V_i, 3) float64 in the file's units (m) at scale 1, in the
     order of pieces.files (e.g. for the object's lowest point: min over pieces of v[:, 2]).
     The vertices the file's faces use, each once."""
-    return [_read_obj(f, split=False)[0][0] for f in pieces.files]
-
-
-# --- whole meshes (for CoACD)
-
-def _read_stl(path) -> tuple[np.ndarray, np.ndarray]:
-    """An .stl (binary or ASCII) as vertices (V, 3) float64 and triangles (F, 3) int32.
-
-    trimesh reads the file's triangles (3 corners each; float32 values for a binary STL, the
-    written digits for an ASCII one); corners with exactly equal coordinates become one vertex
-    (np.unique: vertices in lexicographic order), faces keep their orientation. Raises
-    InputError naming path for an unreadable file or one without triangles.
-    """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise InputError(f"cannot read mesh {path}: {e}") from e
-    corners, tris = _trimesh(data, "stl", path)
-    if len(tris) == 0:
-        raise InputError(f"mesh {path} has no faces (not an STL, or an empty one)")
-    verts, inverse = np.unique(corners, axis=0, return_inverse=True)
-    return verts, inverse.reshape(-1)[tris].astype(np.int32)
-
-
-def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """A single .obj or .stl as one mesh: vertices (V, 3) float64, triangles (F, 3) int32."""
-    if Path(path).suffix.lower() == ".stl":
-        return _read_stl(path)
-    verts, tris = _read_obj(path, split=False)[0]
-    return verts, tris.astype(np.int32)
+    return [read_obj(f, split=False)[0][0] for f in pieces.files]
 
 
 # --- the cache
@@ -270,7 +146,7 @@ def _write_cache(folder: Path, meshes, meta: dict) -> tuple[str, ...]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
     try:
         for i, (v, f) in enumerate(meshes):
-            (tmp / f"convex_piece_{i:03d}.obj").write_text(_obj_text(v, f))
+            (tmp / f"convex_piece_{i:03d}.obj").write_text(obj_text(v, f))
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
         try:
             os.replace(tmp, folder)
@@ -288,7 +164,7 @@ def _split_decomposed(path: Path, cache: Path) -> tuple[str, ...]:
     files = _cached_files(folder)
     if files:
         return files
-    return _write_cache(folder, _read_obj(path), {"source": str(path), "kind": "split"})
+    return _write_cache(folder, read_obj(path), {"source": str(path), "kind": "split"})
 
 
 def _run_coacd(path: Path, settings: CoacdSettings, cache: Path) -> tuple[str, ...]:
@@ -302,7 +178,7 @@ def _run_coacd(path: Path, settings: CoacdSettings, cache: Path) -> tuple[str, .
     except ImportError as e:
         raise InputError(f"decomposing {path} needs CoACD: pip install coacd "
                          f"(or pip install -e \".[meshes]\")") from e
-    verts, faces = _read_mesh(path)
+    verts, faces = read_mesh(path)
     try:
         parts = coacd.run_coacd(coacd.Mesh(verts, faces), **dataclasses.asdict(settings))
     except Exception as e:  # CoACD's failures have no type of their own
