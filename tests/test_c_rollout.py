@@ -27,6 +27,7 @@ def mixed_c(scene, batches):
     return b, res.to_numpy(), rec
 
 
+@pytest.mark.slow  # impl c's plan and verdict programs compile (about 2 min on 2 cores)
 def test_c_gives_mjx_verdicts_and_failure_causes(mixed_c):
     b, c, _ = mixed_c
     mjx = b["res"]
@@ -37,6 +38,7 @@ def test_c_gives_mjx_verdicts_and_failure_causes(mixed_c):
     np.testing.assert_array_equal(c["ik_residual"], mjx["ik_residual"])
 
 
+@pytest.mark.slow  # impl c's plan and verdict programs compile (about 2 min on 2 cores)
 def test_c_paths_of_held_boxes_follow_mjx(mixed_c):
     """A firm grasp's object path in MuJoCo C (float64) stays within millimetres of float32
     MJX's; the fingertips are judged where MJX judges them."""
@@ -52,6 +54,7 @@ def test_c_paths_of_held_boxes_follow_mjx(mixed_c):
     assert np.all(c["hold_contacts"][held] >= 1)
 
 
+@pytest.mark.slow  # impl c's plan and verdict programs compile (about 2 min on 2 cores)
 def test_c_replays_its_own_controls_open_loop(scene, mixed_c):
     """The closed-loop rollout's recorded controls and forces, replayed open loop by
     mujoco.rollout (crosscheck), give the same object path and verdicts: the closed loop
@@ -108,6 +111,7 @@ def test_thread_count_does_not_change_results(scene, batches):
         np.testing.assert_array_equal(rec[k], rec_threads[k], err_msg=k)
 
 
+@pytest.mark.slow  # impl c's plan and verdict programs compile (about 2 min on 2 cores)
 def test_a_filled_contact_sensor_reruns_the_world_with_more_slots(scene, batches, monkeypatch):
     """Contact sensors report a fixed number of contacts; a world whose sensor fills is run
     again with twice as many, so what it reports is every contact: with one slot a sensor (a
@@ -134,6 +138,7 @@ def test_a_filled_contact_sensor_reruns_the_world_with_more_slots(scene, batches
         np.testing.assert_allclose(one[k], ref[k], rtol=1e-6, atol=1e-9, err_msg=k)
 
 
+@pytest.mark.slow  # impl c's plan and verdict programs compile (about 2 min on 2 cores)
 def test_a_diverging_world_is_flagged(scene):
     """A push far beyond what the hand holds flings the box faster than rollout.MAX_SPEED:
     that world is diverged (failure 'diverged'), the other is not."""

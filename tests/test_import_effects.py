@@ -119,6 +119,7 @@ def test_needed_path_replaces_three_cpu_lowerings_and_says_so():
 
 @pytest.mark.parametrize("path, env", [("opt_out", {_cpu_linalg.OPT_OUT: "1"}),
                                        ("newer", {})], ids=["opt-out", "jaxlib-0.11"])
+@pytest.mark.slow  # two fresh interpreters import jax
 def test_other_paths_change_nothing(path, env):
     out = _import(path, **env)
     _unchanged_apart_from_lowerings(out)

@@ -274,6 +274,7 @@ def home_rollouts(scene, m, mjx_rollout):
             c_rollout(m, scene.home_qpos, scene.home_ctrl, T_ROLL))
 
 
+@pytest.mark.slow  # a 50-step MJX scan compiles (the crosscheck tests compare MJX with C on recorded rollouts)
 def test_50_steps_match_c(home_rollouts):
     q_mjx, q_c = home_rollouts
     err = np.abs(q_mjx[49] - q_c[49]).max()
@@ -282,6 +283,7 @@ def test_50_steps_match_c(home_rollouts):
     assert err <= STEP_TOL
 
 
+@pytest.mark.slow  # the 50-step MJX scan's compile (test_50_steps_match_c)
 def test_object_at_rest_drifts_less_than_1mm(scene, home_rollouts):
     a = scene.object_qpos
     for name, q in zip(("mjx", "c"), home_rollouts):
@@ -294,6 +296,7 @@ def test_object_at_rest_drifts_less_than_1mm(scene, home_rollouts):
         np.testing.assert_allclose(q[-1, :24], scene.home_qpos[:24], atol=1e-4, err_msg=name)
 
 
+@pytest.mark.slow  # the 50-step MJX scan's compile (test_50_steps_match_c)
 def test_finger_reaches_commanded_angle(scene, m, mjx_rollout):
     """index_pitch commanded from 0 to 0.8 rad is within 0.05 rad by 0.3 s (hand raised so the
     finger curls freely: at `home` it would touch the top of the box)."""

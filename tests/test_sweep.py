@@ -439,6 +439,7 @@ def test_a_mesh_study_has_the_hulls_one_size(tmp_path, monkeypatch):
     assert json.loads((out / "summary.json").read_text())["object"]["shape"] == "mug"
 
 
+@pytest.mark.slow  # a study per shipped shape, end to end
 def test_the_shapes_preset_runs_a_study_per_object(tmp_path, monkeypatch):
     """--preset shapes: one results folder per shipped object (shapes at their preset sizes with
     their parameter columns, meshes at their own size), the opposition grasp, and shapes.json /

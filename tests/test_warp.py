@@ -156,6 +156,7 @@ def test_each_world_gathers_its_own_hand_contacts(scene):
         assert (len(want) > 0) == (z > 0.2), (w, len(want))  # raised boxes touch the hand
 
 
+@pytest.mark.slow  # warp's contact kernels compile on the CPU: a minute
 def test_overflow_is_detected(scene):
     # 12 contacts (4 per box on the table, 2 per box in the hand) in 8 slots
     _, truncated, overflow, _, d, _ = _worlds(scene, HEIGHTS, 8)
