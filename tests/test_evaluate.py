@@ -94,6 +94,7 @@ def test_force_margins_of_the_held_box(nominal):
     assert np.median(margin[:, 4]) > np.median(margin[:, 5])
 
 
+@pytest.mark.slow  # 8 more worlds of the lift rollout, end to end
 def test_force_test_can_be_switched_off(scene, nominal, compiles):
     """Without the force test the rollout is the same compiled program (the test is a stage
     of its own): no new compile, the same verdicts as with it. The first call compiled its

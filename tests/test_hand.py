@@ -95,6 +95,7 @@ def test_four_finger_kinematics_match_mujoco_c(four):
             assert np.all(np.asarray(J[k])[:, other] == 0)
 
 
+@pytest.mark.slow  # the four-finger IK compiles
 def test_four_finger_ik_reaches_mujoco_c_tips(four):
     """solve_ik on the four-finger hand: targets (B, 4, 3) that MuJoCo C's kinematics put the
     tips at are solved to the tolerance; a (B, 5, 3) target is refused by name."""

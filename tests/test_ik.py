@@ -96,6 +96,7 @@ def test_result_type_and_shapes(problems):
     assert res.converged.dtype == bool and np.issubdtype(res.iterations.dtype, np.integer)
 
 
+@pytest.mark.slow  # a compile of its own (the Jacobian against mj_jacSite)
 def test_jacobian_matches_mj_jacsite(scene):
     m, mx = scene.mj_model, scene.mjx_model
     rng = np.random.default_rng(7)
@@ -257,6 +258,7 @@ def test_q0_is_used(scene, problems):
     np.testing.assert_allclose(res.q[:N_REACH], problems["q_true"], atol=1e-6)
 
 
+@pytest.mark.slow  # a compile of its own (the unbatched solve)
 def test_batched_equals_unbatched(scene, problems):
     """B = 1 calls (JAX arrays in) give the batched answers."""
     res = problems["res"]

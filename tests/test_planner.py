@@ -121,6 +121,7 @@ def _q1(scene, size, p, friction):
                                   radius=np.linalg.norm(size) / 2))
 
 
+@pytest.mark.slow  # two plan compiles and Q1
 def test_opposition_contacts_are_in_force_closure(scene, opp_scene):
     """Q1 > 0 from the planned contacts with Coulomb friction alone (no torsional or rolling
     friction enters Q1); the thumb-over plan, thumb above the fingers, has none."""

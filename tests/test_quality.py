@@ -143,6 +143,7 @@ def test_known_values(data):
     np.testing.assert_array_equal(q[expected == 0], 0.0)
 
 
+@pytest.mark.slow  # a float64 compile of its own
 def test_float64_batched_call_is_exact(data):
     """Under x64 the batched (leading dims, no vmap) call is never below Qhull by 1e-6."""
     P, N, M, mu, C, R, ref = (data[x][:40] for x in ("P", "N", "M", "mu", "C", "R", "ref"))

@@ -56,6 +56,7 @@ def test_profile_rises_holds_and_ramps():
     assert f[-1] == pytest.approx(10.0)
 
 
+@pytest.mark.slow  # the box-only force-test rollout compiles (about 20 s)
 def test_margins_match_friction_weight_and_table(box):
     margin, passed = (np.asarray(a) for a in box(0.25 * MASS * G))
     assert FORCE_DIRECTIONS == ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -72,6 +73,7 @@ def test_margins_match_friction_weight_and_table(box):
     assert passed.all()
 
 
+@pytest.mark.slow  # the box-only force-test rollout compiles (about 20 s)
 def test_required_force_above_friction_fails_horizontally(box):
     margin, passed = (np.asarray(a) for a in box(1.2 * MU * MASS * G))
     assert not passed[:4].any()
