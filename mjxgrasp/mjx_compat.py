@@ -123,6 +123,23 @@ def grow_contacts(t: mjx.Data, slots: int) -> mjx.Data:
     return d.replace(_impl=d._impl.replace(naconmax=int(slots), naccdmax=int(slots)))
 
 
+def mujoco_warp():
+    """(warp, mujoco_warp): MuJoCo Warp as mujoco-mjx ships it (mujoco.mjx.third_party), for
+    driving it without JAX (sim/engines/warp.py). Sets Warp quiet (no module-load lines)."""
+    import warp as wp  # noqa: PLC0415
+    from mujoco.mjx.third_party import mujoco_warp as mjw  # noqa: PLC0415
+
+    wp.config.quiet = True
+    return wp, mjw
+
+
+def warp_world_data(mj_model: mujoco.MjModel, nworld: int, contacts: int, njmax: int):
+    """mujoco_warp Data of nworld worlds: contacts x nworld contact slots shared by them, njmax
+    constraint rows each."""
+    _, mjw = mujoco_warp()
+    return mjw.make_data(mj_model, nworld=nworld, naconmax=nworld * contacts, njmax=njmax)
+
+
 def model_impl_field(m: mjx.Model, name: str):
     """Field `name` of mjx.Model `m`'s backend part (MJX-JAX's ModelJAX, MJX-Warp's ModelWarp)."""
     return getattr(m._impl, name)

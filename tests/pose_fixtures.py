@@ -1,10 +1,23 @@
 """Hands, objects and grasps the pose tests write (no shipped data): a two-finger slide gripper,
 a hand whose two joints share one position actuator through a fixed tendon, a cube of one
-convex piece in the MeshProcess layout, and grasps of the gripper on the cube."""
+convex piece in the MeshProcess layout, and grasps of the gripper on the cube; and the shipped
+example set (examples/graspdata) in four (object, scale) groups of one and two pieces."""
 
+import dataclasses
 import json
+import pathlib
 
 import numpy as np
+from scipy.spatial import ConvexHull
+
+import mjxgrasp as mg
+from mjxgrasp.grasp.poses import concat
+from mjxgrasp.model.mesh_files import obj_text, read_mesh
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "graspdata"
+# the example set's hand as the CLI runs it: the four-finger hand without its wrist slides
+EXAMPLE_CFG = mg.PoseConfig(impl="c", drop_joints=("wrist_x", "wrist_y", "wrist_z"))
 
 GRIPPER = """<mujoco model="gripper">
   <compiler angle="radian" autolimits="true"/>
@@ -108,3 +121,32 @@ def grasp_set(cube, cases, scale=0.04):
                     squeeze=np.stack([d["squeeze_qpos"] for d in ds]),
                     source=np.array([f"case:{c}" for c in cases]), index=np.arange(n),
                     derived=np.zeros(n, bool))
+
+
+def split_box(src: pathlib.Path, out: pathlib.Path) -> pathlib.Path:
+    """The one-piece box object at src as two convex pieces (its halves along x) in out."""
+    v, _ = read_mesh(next((src / "urdf" / "meshes").glob("*.obj")))
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    mid = (lo + hi) / 2
+    (out / "urdf" / "meshes").mkdir(parents=True)
+    (out / "info").mkdir()
+    (out / "info" / "simplified.json").write_text((src / "info" / "simplified.json").read_text())
+    for i, (a, b) in enumerate(((lo[0], mid[0]), (mid[0], hi[0]))):
+        hull = ConvexHull(np.array([[x, y, z] for x in (a, b) for y in (lo[1], hi[1])
+                                    for z in (lo[2], hi[2])]))
+        (out / "urdf" / "meshes" / f"convex_piece_{i:03d}.obj").write_text(
+            obj_text(hull.points, hull.simplices))
+    return out
+
+
+def example_groups(tmp: pathlib.Path, scale: float = 1.08):
+    """The example set with its 70 mm box as two pieces, and the cylinder's grasps also at a
+    second scale: 4 groups, of one and of two pieces."""
+    g = mg.read_grasps(EXAMPLE, object_root=ROOT)
+    box = next(p for p in set(g.obj_path) if "box_70" in p)
+    two = str(split_box(pathlib.Path(box), tmp / "box_70_in_two"))
+    g = dataclasses.replace(g, obj_path=np.array([two if p == box else p for p in g.obj_path]))
+    cyl = np.flatnonzero(["cylinder" in p for p in g.obj_path])
+    more = g.take(cyl)
+    more = dataclasses.replace(more, obj_scale=np.full(len(cyl), scale), index=more.index + 100)
+    return concat([g, more])

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pose_fixtures import GRIPPER, write_cube
+from pose_fixtures import EXAMPLE, GRIPPER, ROOT, write_cube
 
+from mjxgrasp.batch.poses import groups
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.evaluate import main
 from mjxgrasp.grasp.files import read_grasps
@@ -274,7 +275,9 @@ def test_an_interrupted_run_keeps_its_chunks(world, tmp_path, monkeypatch):
 
     monkeypatch.setattr(study_poses, "evaluate_poses", second_interrupts)
     out = tmp_path / "cut"
-    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--no-figures"))
+    # chunks of 2: the first holds the block's two grasps (chunks follow the groups' order)
+    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--no-figures",
+                                     "--chunk-size", "2"))
     assert code == 130 and "--resume" in stderr and "To finish it:" in stderr
     assert [r["source"] for r in _rows(out)] == [world["files"]["block/0.npy"],
                                                  world["files"]["block/1.npy"]]
@@ -311,3 +314,11 @@ def test_resume_needs_out_and_grasps_must_exist(world, capsys):
     with pytest.raises(SystemExit) as e:
         main(["/no/such/grasps", "--hand", world["hand"]])
     assert e.value.code == 2 and "GRASPS" in capsys.readouterr().err
+
+
+def test_chunks_span_groups_in_the_groups_order():
+    g = read_grasps(EXAMPLE, object_root=ROOT)
+    parts = study_poses.chunks(g, 4)
+    assert [len(c) for c in parts] == [4, 4, 1]
+    assert np.array_equal(np.concatenate(parts), np.concatenate(groups(g)))
+    assert len({g.obj_path[i] for i in parts[0]}) == 2  # one call, two objects

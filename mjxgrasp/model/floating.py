@@ -90,6 +90,12 @@ class PoseScene:
     scale: float
     radius: float
     vertices: np.ndarray  # (V, 3) the object's vertices in its body frame at its scale, m
+    # how it was built (build_spec's arguments), so that other scenes can be made of its parts
+    # (sim/warp_union.py: one model holding many objects' pieces)
+    hand_path: str = ""
+    piece_files: tuple[str, ...] = ()
+    physics: FcPhysics = FcPhysics()
+    drop_joints: tuple[str, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -239,7 +245,8 @@ def compile_scene(hand: str, obj: pieces_mod.ObjectPieces, scale: float, *, mass
         hand_bodies=hand_bodies, hand_geoms=np.flatnonzero(np.isin(m.geom_bodyid, hand_bodies)),
         object_geoms=np.flatnonzero(m.geom_bodyid == ob), mass=float(m.body_subtreemass[ob]),
         scale=float(scale), radius=float(np.linalg.norm(verts - com, axis=1).max()),
-        vertices=verts)
+        vertices=verts, hand_path=str(hand), piece_files=tuple(str(f) for f in obj.files),
+        physics=physics, drop_joints=tuple(drop_joints))
 
 
 def _under(m: mujoco.MjModel, b: int, root: int) -> bool:

@@ -3,8 +3,10 @@
 
     evaluate_folder("graspdata/", "right_hand.xml", PoseConfig(), "results/run1")
 
-The grasps (grasp.files.read_grasps) are split into chunks of one (object, scale) each of at most
-chunk_size grasps; every chunk is one batch.poses.evaluate_poses call whose rows are appended to
+The grasps (grasp.files.read_grasps), ordered by (object, scale) group, are split into chunks of
+at most chunk_size grasps that may span several groups (so impl c's one pool and Warp's union
+model batch a dataset's objects together); every chunk is one batch.poses.evaluate_poses call
+whose rows are appended to
 DIR/results.csv (flushed and fsync'ed) as soon as it returns, so an interrupted run loses at most
 the chunk in flight. A resume reads results.csv, skips the grasps it holds (by source file and
 index) and appends the rest; a line cut short by a crash is dropped first. At the end: figures/
@@ -138,8 +140,10 @@ def _append(path: Path, text: str) -> None:
 
 
 def chunks(grasps, size: int) -> list[np.ndarray]:
-    """Row indices of grasps in chunks of one (object, scale), at most `size` rows each."""
-    return [idx[i:i + size] for idx in groups(grasps) for i in range(0, len(idx), size)]
+    """Row indices of grasps in chunks of at most `size` rows, grouped by (object, scale) and
+    in order of the groups' first appearance; a chunk may hold several groups."""
+    order = np.concatenate(groups(grasps)) if len(grasps) else np.zeros(0, int)
+    return [order[i:i + size] for i in range(0, len(order), size)]
 
 
 def _progress_bar(total: int, initial: int):

@@ -1,5 +1,8 @@
 """Engines that step open-loop pose schedules (grasp/schedule.py): one door for MuJoCo C, MJX-JAX
-and MJX-Warp. `engine(name)` is the registry; base.Trace is what every engine returns."""
+and MuJoCo Warp. `engine(name)` is the registry; base.Trace is what every engine returns.
+"warp" is MuJoCo Warp driven directly on a union model of every group of a call
+(engines/warp.py); engines/mjx.py's MjxEngine(impl="warp") steps one group at a time through
+MJX (kept as the per-group reference)."""
 
 from __future__ import annotations
 
@@ -20,9 +23,9 @@ def engine(name: str, **options) -> Engine:
 
         return MjxEngine(impl="jax", **options)
     if name == "warp":
-        from mjxgrasp.sim.engines.mjx import MjxEngine  # noqa: PLC0415
+        from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
 
-        return MjxEngine(impl="warp", **options)
+        return WarpEngine(**options)
     raise ConfigError(f"impl must be one of {ENGINES}, got {name!r}")
 
 
@@ -32,6 +35,10 @@ def engine_of(cfg) -> Engine:
         from mjxgrasp.sim.engines.c import CEngine  # noqa: PLC0415
 
         return CEngine.of(cfg)
+    if cfg.impl == "warp":
+        from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
+
+        return WarpEngine.of(cfg)
     from mjxgrasp.sim.engines.mjx import MjxEngine  # noqa: PLC0415
 
     if cfg.impl not in ENGINES:

@@ -46,3 +46,19 @@ class Engine(Protocol):
 
     def run(self, scene, schedule, holds) -> Trace:
         ...
+
+
+def cut_first(checks: np.ndarray, bad: np.ndarray, ok: np.ndarray):
+    """Each direction of full records ended at its first check that is untrusted or fails:
+    checks (W, D, C, 7) poses, bad (W, D, C) untrusted, ok (W, D, C) within the limits.
+    Later checks repeat the stopping one's pose (as MuJoCo C stops). Returns (checks,
+    diverged (W, D): the stopping check was untrusted)."""
+    stop = bad | ~ok
+    C = stop.shape[-1]
+    any_stop = stop.any(axis=-1)
+    first = np.where(any_stop, np.argmax(stop, axis=-1), C - 1)  # (W, D)
+    c = np.arange(C)
+    src = np.minimum(c, first[..., None])  # (W, D, C): the check each one repeats
+    out = np.take_along_axis(checks, src[..., None], axis=2)
+    diverged = any_stop & np.take_along_axis(bad, first[..., None], axis=2)[..., 0]
+    return out, diverged

@@ -1,0 +1,343 @@
+"""MuJoCo Warp (mujoco_warp as mujoco-mjx ships it) on the pose schedules, driven directly (no
+JAX): every world of every (object, scale) group of a call in one batch on one union model
+(sim/warp_union.py), so a dataset's objects and scales share one set of kernels and a chunk of
+worlds mixes objects. Warp compiles its kernels once per model structure and caches them in
+~/.cache/warp; a new object or scale changes array contents, never a kernel.
+
+The worlds are CEngine's (engines/c.py) in float32: the approach (U target updates of `inner`
+steps) once per (grasp, seed) world, then each of its D directions from the approach's end
+state (qpos, qvel, act, warmstart, time, ctrl, mocap: the same state a restart reaches), the
+object's wrench applied, checked every `check_every` steps. Checks are recorded for every
+direction; each direction then ends at its first failed or untrusted check (cut_first), so
+judge() and the causes are CEngine's. A check is untrusted when the state fails
+thresholds.states_ok or a buffer overflowed (MuJoCo Warp's sticky overflow bits).
+
+Buffers from the work: contact slots (naconmax, shared by a chunk's worlds) and constraint rows
+per world (njmax) start at `contacts` and `njmax` (0: START_CONTACTS and the rows they can
+need) for the approach; the approach's peak use per world (read at every target update), times
+MARGIN, sizes the hold. A chunk in which a world overflows is run again with twice the buffers
+(at most MAX_GROWTH times; then its overflowing worlds are diverged), so no contact or row is
+ever silently cut. usage (after run_groups) says what was used and the bytes per world.
+On a CUDA device each run of steps is a CUDA graph, captured once per buffer size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from mjxgrasp import mjx_compat
+from mjxgrasp.errors import ConfigError, SceneError
+from mjxgrasp.metrics import fc
+from mjxgrasp.metrics.thresholds import states_ok
+from mjxgrasp.sim import warp_union
+from mjxgrasp.sim.engines.base import Trace, cut_first
+
+START_CONTACTS = 64  # contact slots per world of the approach (a grasp makes far fewer)
+MIN_CONTACTS = 8  # and at least this many per world in the hold
+MARGIN = 1.5  # the hold's buffers: the approach's peak use times this
+MAX_GROWTH = 4  # a chunk is rerun with doubled buffers at most this many times
+# MuJoCo Warp's OverflowType bits of dropped contacts or rows (sim/warp_backend.OVERFLOW_BITS)
+OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
+CARRY = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl", "mocap_pos", "mocap_quat")
+
+
+def _libs():
+    return mjx_compat.mujoco_warp()
+
+
+def rows_needed(m: mujoco.MjModel, contacts: int) -> int:
+    """Constraint rows per world that `contacts` contacts of m, its equalities, limits and
+    friction losses can need."""
+    elliptic = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+    dim = int(m.geom_condim.max()) if m.ngeom else 3
+    per = dim if elliptic else max(2 * (dim - 1), 1)
+    return (contacts * per + 6 * int(m.neq) + int(m.jnt_limited.sum())
+            + int((m.dof_frictionloss > 0).sum()))
+
+
+def _nbytes(x, seen=None) -> int:
+    """Bytes of the Warp arrays held by x (a mujoco_warp Data, recursively)."""
+    wp, _ = _libs()
+    seen = set() if seen is None else seen
+    if isinstance(x, wp.array):
+        if id(x) in seen:
+            return 0
+        seen.add(id(x))
+        return int(x.capacity or 0)
+    if dataclasses.is_dataclass(x):
+        return sum(_nbytes(getattr(x, f.name), seen) for f in dataclasses.fields(x))
+    return 0
+
+
+class _Batch:
+    """A union's model with `n` world rows and Data of n worlds with given buffers; steps."""
+
+    def __init__(self, u: warp_union.Union, n: int, contacts: int, njmax: int):
+        wp, mjw = _libs()
+        self.wp, self.mjw, self.u, self.n = wp, mjw, u, n
+        self.contacts, self.njmax = contacts, njmax
+        try:
+            self.m = mjw.put_model(u.mj_model, batch_sizes={f: n for f in warp_union.FIELDS})
+        except NotImplementedError as e:
+            raise SceneError(f"MuJoCo Warp cannot simulate this scene: {e}; run it on MuJoCo "
+                             "C (impl='c')") from e
+        self.d = mjx_compat.warp_world_data(u.mj_model, n, contacts, njmax)
+        self.graphs = {}
+        self.cuda = bool(wp.get_device().is_cuda)
+        mjw.step(self.m, self.d)  # loads every kernel (a graph capture cannot)
+        wp.synchronize()
+
+    @property
+    def bytes_per_world(self) -> float:
+        return _nbytes(self.d) / self.n
+
+    def set_groups(self, gidx: np.ndarray) -> None:
+        """Each world's model rows: those of group gidx[w] (n,)."""
+        for f in warp_union.FIELDS:
+            getattr(self.m, f).assign(self.u.rows[f][gidx])
+
+    def reset(self, state: dict, force: np.ndarray | None) -> None:
+        """Every world at `state` (CARRY fields, (n, ...)), `force` (n, 6) on the object."""
+        self.mjw.reset_data(self.m, self.d)
+        for k, v in state.items():
+            getattr(self.d, k).assign(v.astype(np.float32) if v.dtype.kind == "f" else v)
+        xf = np.zeros((self.n, self.u.mj_model.nbody, 6), np.float32)
+        if force is not None:
+            xf[:, self.u.scene.obj_body] = force
+        self.d.xfrc_applied.assign(xf)
+        self.d.overflow.zero_()
+
+    def steps(self, k: int) -> None:
+        if k <= 0:
+            return
+        if not self.cuda:
+            for _ in range(k):
+                self.mjw.step(self.m, self.d)
+            return
+        g = self.graphs.get(k)
+        if g is None:
+            with self.wp.ScopedCapture() as cap:
+                for _ in range(k):
+                    self.mjw.step(self.m, self.d)
+            g = self.graphs[k] = cap.graph
+        self.wp.capture_launch(g)
+
+    def read(self, *fields) -> dict:
+        return {f: getattr(self.d, f).numpy() for f in fields}
+
+    def usage(self) -> tuple[np.ndarray, np.ndarray]:
+        """(contacts (n,), rows (n,)) each world uses now."""
+        nacon = int(self.d.nacon.numpy()[0])
+        wid = self.d.contact.worldid.numpy()[:min(nacon, self.n * self.contacts)]
+        return np.bincount(wid, minlength=self.n)[:self.n], self.d.nefc.numpy()
+
+    def overflowed(self) -> np.ndarray:
+        return (self.d.overflow.numpy() & OVERFLOW_BITS) != 0
+
+
+@dataclasses.dataclass
+class WarpEngine:
+    """batch_size: worlds per launch; contacts, njmax: the approach's contact slots and
+    constraint rows per world (0: START_CONTACTS and rows_needed); the hold's follow the
+    approach's use (module doc)."""
+
+    batch_size: int = 4096
+    contacts: int = 0
+    njmax: int = 0
+    name: str = "warp"
+
+    def __post_init__(self):
+        for f in ("batch_size", "contacts", "njmax"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (f == "batch_size"):
+                raise ConfigError(f"WarpEngine.{f} must be an integer >= "
+                                  f"{int(f == 'batch_size')}, got {v!r}")
+        self.usage: dict = {}
+        self._batches: dict = {}
+
+    @staticmethod
+    def of(cfg) -> "WarpEngine":
+        """The engine of a PoseConfig (impl "warp")."""
+        return WarpEngine(batch_size=cfg.batch_size)
+
+    def require(self) -> None:
+        from mjxgrasp.sim import warp_backend  # noqa: PLC0415
+
+        warp_backend.require_warp("impl")
+
+    def check(self, scene) -> None:
+        self.require()
+        if scene.mj_model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+            raise SceneError("MuJoCo Warp engine: sleeping (mjENBL_SLEEP) is not supported "
+                             "here; turn it off in the MJCF")
+
+    def device(self, info: dict | None) -> str:
+        """What ran, for summary.json: the Warp device."""
+        wp, _ = _libs()
+        dev = wp.get_device()
+        return f"{dev.name} (MuJoCo Warp, {dev.alias})"
+
+    def run(self, scene, s, holds=None, limits=(fc.TRANS, fc.ANGLE)) -> Trace:
+        """One group's Trace (run_groups of one); holds(ref, pose) -> bool replaces the limits'
+        check where given."""
+        return self.run_groups([(scene, s)], limits, holds=holds)[0]
+
+    def _batch(self, u, n: int, contacts: int, njmax: int) -> _Batch:
+        key = (id(u), n, contacts, njmax)
+        b = self._batches.get(key)
+        if b is None:
+            self._batches = {k: v for k, v in self._batches.items() if k[0] == id(u)}
+            b = self._batches[key] = _Batch(u, n, contacts, njmax)
+        return b
+
+    def _chunked(self, u, n, buffers, gidx, starts, forces, phase):
+        """phase(batch, pad) -> dict of (n, ...) arrays over the worlds (gidx (N,): their
+        groups; starts: CARRY fields (N, ...); forces (N, 6) or None) in chunks of n (the last
+        padded with copies of its first world), each chunk run again with doubled buffers while
+        one of its worlds overflows. Returns (results (N, ...), overflowed (N,), buffers)."""
+        contacts, njmax = buffers
+        N = len(gidx)
+        out, over = [], np.zeros(N, bool)
+        for a in range(0, N, n):
+            idx = np.arange(a, min(a + n, N))
+            pad = np.concatenate([idx, np.full(n - len(idx), a)])
+            for grow in range(MAX_GROWTH + 1):
+                b = self._batch(u, n, contacts, njmax)
+                b.set_groups(gidx[pad])
+                b.reset({k: v[pad] for k, v in starts.items()},
+                        None if forces is None else forces[pad])
+                res = phase(b, pad)
+                bad = b.overflowed()[:len(idx)]
+                if not bad.any() or grow == MAX_GROWTH:
+                    break
+                contacts, njmax = 2 * contacts, 2 * njmax
+                self.usage["reruns"] += 1
+            over[idx] = bad
+            out.append({k: v[:len(idx)] for k, v in res.items()})
+            self.usage["bytes_per_world"] = max(self.usage.get("bytes_per_world", 0.0),
+                                                b.bytes_per_world)
+        merged = {k: np.concatenate([o[k] for o in out]) for k in out[0]}
+        return merged, over, (contacts, njmax)
+
+    def run_groups(self, items, limits=(fc.TRANS, fc.ANGLE), holds=None) -> list[Trace]:
+        """The Trace of each (scene, schedule) of items, every world of all of them on one
+        union model; limits: the hold check's (m, degrees); holds(ref, pose) -> bool replaces
+        it where given."""
+        if not items:
+            return []
+        for scene, _ in items:
+            self.check(scene)
+        u = warp_union.build([scene for scene, _ in items])
+        x = _inputs(u, [s for _, s in items])
+        self.usage = dict(reruns=0, worlds=x["W"], directions=x["D"], groups=len(items))
+        if x["W"] == 0:
+            return [_empty(scene, s) for scene, s in items]
+        m = u.mj_model
+        contacts = self.contacts or START_CONTACTS
+        buffers = (contacts, self.njmax or rows_needed(m, contacts))
+        na = min(int(self.batch_size), x["W"])
+        end, over_a, used = self._chunked(u, na, buffers, x["gidx"], x["start"], None,
+                                          lambda b, pad: _approach(b, pad, x))
+        pc, pr = int(end.pop("peak_c").max()), int(end.pop("peak_r").max())
+        hold_buffers = (max(MIN_CONTACTS, math.ceil(MARGIN * pc),
+                            used[0] if self.contacts else 0),
+                        max(math.ceil(MARGIN * pr), rows_needed(m, 0) + 1))
+        W, D = x["W"], x["D"]
+        ww, kk = np.repeat(np.arange(W), D), np.tile(np.arange(D), W)
+        rec, over_h, hold_used = self._chunked(
+            u, min(int(self.batch_size), W * D), hold_buffers, x["gidx"][ww],
+            {k: v[ww] for k, v in end.items()}, x["force"][ww, kk],
+            lambda b, pad: _hold(b, x))
+        self.usage.update(approach_peak_contacts=pc, approach_peak_rows=pr,
+                          approach_buffers=list(used), hold_buffers=list(hold_used),
+                          overflowed=int(over_a.sum() + over_h.sum()))
+        C = x["C"]
+        poses = rec["poses"].reshape(W, D, C, 7)
+        bad = rec["bad"].reshape(W, D, C) | over_a[:, None, None] | \
+            over_h.reshape(W, D)[:, :, None]
+        ref = x["ref"]
+        if holds is None:
+            ok = fc.holds(ref[:, None, None], poses, *limits)
+        else:
+            ok = np.array([[[bool(holds(ref[w], poses[w, k, c])) for c in range(C)]
+                            for k in range(D)] for w in range(W)]).reshape(W, D, C)
+        checks, diverged = cut_first(poses, bad, ok)
+        return _split(u, [s for _, s in items], x, checks, diverged, end)
+
+
+def _inputs(u: warp_union.Union, ss: list) -> dict:
+    """Every world of the schedules ss, concatenated: gidx (W,) each world's group, start
+    (CARRY fields at the reset), hand_pos, hand_quat, ctrl (W, U, ...), force (W, D, 6), ref
+    (W, 7) the check's reference; W, U, D, C, inner, check_every."""
+    shape = lambda s: (s.inner, s.check_every, s.n_checks, s.ctrl.shape[1],  # noqa: E731
+                       s.force.shape[1], tuple(s.ref_offset))
+    if len({shape(s) for s in ss}) != 1:
+        raise SceneError("WarpEngine.run_groups: the schedules' phases differ")
+    m, s0, ob = u.mj_model, ss[0], u.scene.obj_qpos
+    cat = lambda k: np.concatenate([getattr(s, k) for s in ss])  # noqa: E731
+    qpos = cat("qpos")
+    W = len(qpos)
+    start = dict(qpos=qpos, qvel=np.zeros((W, m.nv)), act=np.zeros((W, m.na)),
+                 qacc_warmstart=np.zeros((W, m.nv)), time=np.zeros(W), ctrl=cat("ctrl0"),
+                 mocap_pos=cat("mocap_pos0"), mocap_quat=cat("mocap_quat0"))
+    return dict(gidx=np.repeat(np.arange(len(ss)), [s.n_worlds for s in ss]), start=start,
+                hand_pos=cat("hand_pos"), hand_quat=cat("hand_quat"), ctrl=cat("ctrl"),
+                force=cat("force"), ref=qpos[:, ob:ob + 7] + np.r_[s0.ref_offset, 0, 0, 0, 0],
+                W=W, U=s0.ctrl.shape[1], D=s0.force.shape[1], C=s0.n_checks, inner=s0.inner,
+                check_every=s0.check_every, hand_mocap=u.scene.hand_mocap, obj_qpos=ob)
+
+
+def _approach(b: _Batch, pad: np.ndarray, x: dict) -> dict:
+    """The approach of the worlds pad: the U target updates of `inner` steps each; the end
+    state (CARRY) and each world's peak contacts and rows (read at every update)."""
+    hm = x["hand_mocap"]
+    mp, mq = x["start"]["mocap_pos"][pad].copy(), x["start"]["mocap_quat"][pad].copy()
+    peak_c, peak_r = np.zeros(b.n, int), np.zeros(b.n, int)
+    for k in range(x["U"]):
+        mp[:, hm], mq[:, hm] = x["hand_pos"][pad, k], x["hand_quat"][pad, k]
+        b.d.mocap_pos.assign(mp.astype(np.float32))
+        b.d.mocap_quat.assign(mq.astype(np.float32))
+        b.d.ctrl.assign(x["ctrl"][pad, k].astype(np.float32))
+        b.steps(x["inner"])
+        c, r = b.usage()
+        peak_c, peak_r = np.maximum(peak_c, c), np.maximum(peak_r, r)
+    return dict(b.read(*CARRY), peak_c=peak_c, peak_r=peak_r)
+
+
+def _hold(b: _Batch, x: dict) -> dict:
+    """A direction of each world of the batch (its state and wrench set): the object's pose
+    (n, C, 7) at each of the C checks and whether it is untrusted (n, C)."""
+    ob, C = x["obj_qpos"], x["C"]
+    poses, bad = np.zeros((b.n, C, 7)), np.zeros((b.n, C), bool)
+    for c in range(C):
+        b.steps(x["check_every"])
+        r = b.read("qpos", "qvel")
+        poses[:, c] = r["qpos"][:, ob:ob + 7]
+        bad[:, c] = ~states_ok(r["qpos"], r["qvel"]) | b.overflowed()
+    return dict(poses=poses, bad=bad)
+
+
+def _split(u, ss: list, x: dict, checks, diverged, end: dict) -> list[Trace]:
+    """The Trace of each schedule of ss from the concatenated records."""
+    out, a, ob, D = [], 0, x["obj_qpos"], x["D"]
+    for s in ss:
+        sl = slice(a, a + s.n_worlds)
+        a += s.n_worlds
+        out.append(Trace(start=x["start"]["qpos"][sl, ob:ob + 7].copy(), checks=checks[sl],
+                         diverged=diverged[sl],
+                         approach_qpos=end["qpos"][sl].astype(np.float64),
+                         approach_qvel=end["qvel"][sl].astype(np.float64),
+                         steps=s.n_worlds * (s.approach_steps + D * s.hold_steps)))
+    return out
+
+
+def _empty(scene, s) -> Trace:
+    m = scene.mj_model
+    D, C = s.force.shape[1], s.n_checks
+    return Trace(start=np.zeros((0, 7)), checks=np.zeros((0, D, C, 7)),
+                 diverged=np.zeros((0, D), bool), approach_qpos=np.zeros((0, m.nq)),
+                 approach_qvel=np.zeros((0, m.nv)), steps=0)
