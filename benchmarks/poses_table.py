@@ -1,14 +1,21 @@
-"""Grasps you bring, the engines' table: evaluate_poses on one set of grasp files with MuJoCo C
-(every CPU thread) and MJX-Warp / MJX-JAX, their rates and their verdicts' agreement.
+"""Grasps you bring, the engines' table in one run: evaluate_poses on one set of grasp files with
+MuJoCo Warp (the union of every group, sim/engines/warp.py), MuJoCo C on threads and on worker
+processes, and the field's way (benchmarks/fc_fieldway.py: a re-implementation of DexGraspBench's
+evaluator, a stand-in for its own code) on a process pool; rates and verdict agreement.
 
-    python benchmarks/poses_table.py GRASPS --hand HAND.xml [--object-root DIR]
-        [--impls c warp] [--agree-seeds 2] [--seeds 1 16 64] [--limit N] --out DIR
+    python benchmarks/poses_table.py GRASPS --hand HAND.xml [--object-root DIR] --out DIR
+        [--rows warp_s1 warp_s1 c_threads ...] [--workers 16] [--batch-size 8192]
 
-Rows, each written to DIR/<row>.json as soon as it is measured:
-  c_agree / <impl>_agree: every grasp at seeds 0 .. agree-seeds-1 (verdicts compared per world)
-  <impl>_s<S>: every grasp at S seeds (S x 6 directions x 700 steps a grasp-seed), the rate.
-Rates count grasp-seeds (one grasp at one seed, its six directions) per second; the first call of
-an impl is timed apart (compiles).
+Rows (each written to DIR/<n>_<row>.json as soon as it is measured, in the order given):
+  warp_s<S>      MuJoCo Warp, every grasp at S seeds (the first warp row includes Warp's
+                 kernel compile when its cache is cold; repeat a row to time it warm)
+  c_threads      MuJoCo C, --workers threads, seed 0 of every grasp
+  c_processes    MuJoCo C, --workers worker processes (c_start: their start, on one grasp)
+  c_one          MuJoCo C, one thread, the first group: MuJoCo C's own step rate per core
+  fieldway       the field's way on --workers processes (first failure stops a grasp)
+Warp rows record the agreement of their seed-0 verdicts with the last MuJoCo C row's, the
+engine's buffers and bytes per world. Rates: grasp-seeds (a grasp at a seed, its 6 directions)
+per second of the evaluate_poses call; world-steps per second from its step count.
 """
 
 from __future__ import annotations
@@ -16,35 +23,48 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pathlib
 import platform
+import sys
 import time
 
-import numpy as np
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # GPU memory left to Warp
+
+import numpy as np  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
 
 
-def _device() -> str:
+def _fieldway():
+    sys.path.insert(0, str(HERE))  # a module of its own name: its pool pickles its functions
+    import fc_fieldway  # noqa: PLC0415
+
+    return fc_fieldway
+
+
+def _write(out: pathlib.Path, name: str, row: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(row, indent=1))
+    print(name, json.dumps({k: v for k, v in row.items() if not isinstance(v, list)}),
+          flush=True)
+
+
+def _evaluate(mg, bp, grasps, hand, cfg, engine=None):
+    """evaluate_poses with `engine` (None: cfg's) and its wall time."""
+    real = bp.engine_of
+    if engine is not None:
+        bp.engine_of = lambda c: engine
     try:
-        import jax  # noqa: PLC0415
-
-        d = jax.devices()[0]
-        return f"{d.platform}:{getattr(d, 'device_kind', '')}"
-    except Exception as e:  # noqa: BLE001
-        return f"unknown ({e})"
-
-
-def _run(mg, grasps, hand, impl, seeds, threads=None, batch_size=8192):
-    cfg = mg.PoseConfig(impl=impl, seeds=seeds, threads=threads, batch_size=batch_size)
-    t0 = time.perf_counter()
-    r = mg.evaluate_poses(grasps, hand, cfg)
-    dt = time.perf_counter() - t0
-    return r, dt
+        t0 = time.perf_counter()
+        r = mg.evaluate_poses(grasps, hand, cfg)
+        return r, time.perf_counter() - t0
+    finally:
+        bp.engine_of = real
 
 
-def _write(out: str, name: str, row: dict) -> None:
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, f"{name}.json"), "w") as f:
-        json.dump(row, f, indent=1)
-    print(name, json.dumps({k: v for k, v in row.items() if not isinstance(v, list)}), flush=True)
+def _rates(r, dt: float, n_grasp_seeds: int) -> dict:
+    return dict(wall_s=dt, grasp_seeds_per_s=n_grasp_seeds / dt, steps=int(r.info["steps"]),
+                world_steps_per_s=r.info["steps"] / dt, success=float(r.success.mean()))
 
 
 def main(argv=None):
@@ -52,41 +72,66 @@ def main(argv=None):
     p.add_argument("grasps")
     p.add_argument("--hand", required=True)
     p.add_argument("--object-root", default=".")
-    p.add_argument("--impls", nargs="+", default=["c", "warp"])
-    p.add_argument("--agree-seeds", type=int, default=2)
-    p.add_argument("--seeds", type=int, nargs="+", default=[16])
-    p.add_argument("--limit", type=int, default=0)
+    p.add_argument("--rows", nargs="+", default=["c_threads", "warp_s1", "warp_s1"])
+    p.add_argument("--workers", type=int, default=os.cpu_count())
     p.add_argument("--batch-size", type=int, default=8192)
+    p.add_argument("--limit", type=int, default=0)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
     import mjxgrasp as mg  # noqa: PLC0415
+    from mjxgrasp import mjx_compat  # noqa: PLC0415
+    from mjxgrasp.batch import poses as bp  # noqa: PLC0415
+    from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
 
+    out = pathlib.Path(a.out)
     g = mg.read_grasps(a.grasps, object_root=a.object_root)
     if a.limit:
         g = g.take(np.arange(len(g))[::max(1, len(g) // a.limit)][:a.limit])
-    base = dict(n_grasps=len(g), cpu=os.cpu_count(), host=platform.node(), device=_device(),
-                hand=a.hand, objects=len(set(g.obj_path)))
+    base = dict(n_grasps=len(g), groups=len(bp.groups(g)), cpu=os.cpu_count(),
+                host=platform.node(), hand=a.hand, workers=a.workers)
     ref = None
-    for impl in a.impls:
-        r, dt = _run(mg, g, a.hand, impl, a.agree_seeds, batch_size=a.batch_size)
-        seeds_ok = r.seed_success.reshape(-1)
-        row = dict(base, impl=impl, seeds=a.agree_seeds, wall_s=dt,
-                   grasp_seeds_per_s=seeds_ok.size / dt, success=float(r.success.mean()),
-                   verdicts=seeds_ok.astype(int).tolist(), steps=r.info["steps"])
-        if impl == "c":
-            ref = seeds_ok
-        elif ref is not None:
-            row["agreement_with_c"] = float((ref == seeds_ok).mean())
-        _write(a.out, f"{impl}_agree", row)
-        if impl == "c":
-            continue
-        for s in a.seeds:
-            r, dt = _run(mg, g, a.hand, impl, s, batch_size=a.batch_size)
-            n = len(g) * s
-            _write(a.out, f"{impl}_s{s}", dict(
-                base, impl=impl, seeds=s, wall_s=dt, grasp_seeds_per_s=n / dt,
-                worlds=n * 6, success=float(r.success.mean()),
-                robust_rate=float(r.robust_rate.mean()), steps=r.info["steps"]))
+    for i, row in enumerate(a.rows):
+        t_row = time.perf_counter()
+        name = f"{i:02d}_{row}"
+        if row.startswith("warp_s"):
+            seeds = int(row[6:])
+            eng = WarpEngine(batch_size=a.batch_size)
+            cfg = mg.PoseConfig(impl="warp", seeds=seeds, batch_size=a.batch_size)
+            r, dt = _evaluate(mg, bp, g, a.hand, cfg, eng)
+            wp, _ = mjx_compat.mujoco_warp()
+            dev = wp.get_device()
+            res = dict(base, row=row, seeds=seeds, device=eng.device(None),
+                       gpu_free_gb=(dev.free_memory / 2**30) if dev.is_cuda else None,
+                       **_rates(r, dt, len(g) * seeds), usage=eng.usage,
+                       robust_rate=float(r.robust_rate.mean()))
+            if ref is not None:
+                res.update(agreement_with_c=float((r.success == ref.success).mean()),
+                           cause_agreement=float((r.cause == ref.cause).mean()),
+                           disagree=[str(s) for s in g.source[r.success != ref.success]])
+        elif row in ("c_threads", "c_processes", "c_start", "c_one"):
+            sub = g.take(bp.groups(g)[0]) if row == "c_one" else \
+                g.take([0]) if row == "c_start" else g
+            cfg = mg.PoseConfig(impl="c", threads=1 if row == "c_one" else a.workers,
+                                processes=row in ("c_processes", "c_start"))
+            r, dt = _evaluate(mg, bp, sub, a.hand, cfg)
+            res = dict(base, row=row, n=len(sub), **_rates(r, dt, len(sub)),
+                       steps_per_s_per_worker=r.info["steps"] / dt / cfg.threads)
+            if row in ("c_threads", "c_processes"):
+                ref = r
+        elif row == "fieldway":
+            fw = _fieldway()
+            verdicts, dt = fw.fieldway(list(g.source), os.path.abspath(a.hand),
+                                       os.path.abspath(a.object_root), a.workers)
+            succ = np.array([v["succ"] for v in verdicts])
+            res = dict(base, row=row, wall_s=dt, grasps_per_s=len(g) / dt,
+                       success=float(succ.mean()), note="re-implementation of DexGraspBench's "
+                       "evaluator (a stand-in), first failure stops a grasp")
+            if ref is not None:
+                res["agreement_with_c"] = float((succ == ref.success).mean())
+        else:
+            raise SystemExit(f"unknown row {row!r}")
+        res["row_wall_s"] = time.perf_counter() - t_row
+        _write(out, name, res)
 
 
 if __name__ == "__main__":

@@ -12,10 +12,11 @@ direction; each direction then ends at its first failed or untrusted check (cut_
 judge() and the causes are CEngine's. A check is untrusted when the state fails
 thresholds.states_ok or a buffer overflowed (MuJoCo Warp's sticky overflow bits).
 
-Buffers from the work: contact slots (naconmax, shared by a chunk's worlds) and constraint rows
-per world (njmax) start at `contacts` and `njmax` (0: START_CONTACTS and the rows they can
-need) for the approach; the approach's peak use per world (read at every target update), times
-MARGIN, sizes the hold. A chunk in which a world overflows is run again with twice the buffers
+Buffers from the work: contact slots (naconmax, shared by a chunk's worlds: the broadphase's
+candidate pairs and then the contacts use them) and constraint rows per world (njmax) start at
+`contacts` per world and `njmax` (0: START_CONTACTS and the rows they can need) for the
+approach; the approach's peak use (slots per world of a chunk, rows of its busiest world, read
+at every target update), times MARGIN, sizes the hold. A chunk in which a world overflows is run again with twice the buffers
 (at most MAX_GROWTH times; then its overflowing worlds are diverged), so no contact or row is
 ever silently cut. usage (after run_groups) says what was used and the bytes per world.
 On a CUDA device each run of steps is a CUDA graph, captured once per buffer size.
@@ -85,6 +86,7 @@ class _Batch:
         except NotImplementedError as e:
             raise SceneError(f"MuJoCo Warp cannot simulate this scene: {e}; run it on MuJoCo "
                              "C (impl='c')") from e
+        self.m.opt.warn_overflow = 0  # overflows are read from the bits, not printed
         self.d = mjx_compat.warp_world_data(u.mj_model, n, contacts, njmax)
         self.graphs = {}
         self.cuda = bool(wp.get_device().is_cuda)
@@ -129,11 +131,12 @@ class _Batch:
     def read(self, *fields) -> dict:
         return {f: getattr(self.d, f).numpy() for f in fields}
 
-    def usage(self) -> tuple[np.ndarray, np.ndarray]:
-        """(contacts (n,), rows (n,)) each world uses now."""
-        nacon = int(self.d.nacon.numpy()[0])
-        wid = self.d.contact.worldid.numpy()[:min(nacon, self.n * self.contacts)]
-        return np.bincount(wid, minlength=self.n)[:self.n], self.d.nefc.numpy()
+    def usage(self) -> tuple[float, np.ndarray]:
+        """(contact slots used per world, rows (n,) each world uses) at the last step: the
+        slots are shared, and the broadphase's candidate pairs take them before the contacts
+        (the larger of the two counts, over n)."""
+        used = max(int(self.d.nacon.numpy()[0]), int(self.d.ncollision.numpy()[0]))
+        return used / self.n, self.d.nefc.numpy()
 
     def overflowed(self) -> np.ndarray:
         return (self.d.overflow.numpy() & OVERFLOW_BITS) != 0
@@ -242,7 +245,7 @@ class WarpEngine:
         na = min(int(self.batch_size), x["W"])
         end, over_a, used = self._chunked(u, na, buffers, x["gidx"], x["start"], None,
                                           lambda b, pad: _approach(b, pad, x))
-        pc, pr = int(end.pop("peak_c").max()), int(end.pop("peak_r").max())
+        pc, pr = float(end.pop("peak_c").max()), int(end.pop("peak_r").max())
         hold_buffers = (max(MIN_CONTACTS, math.ceil(MARGIN * pc),
                             used[0] if self.contacts else 0),
                         max(math.ceil(MARGIN * pr), rows_needed(m, 0) + 1))
@@ -293,10 +296,11 @@ def _inputs(u: warp_union.Union, ss: list) -> dict:
 
 def _approach(b: _Batch, pad: np.ndarray, x: dict) -> dict:
     """The approach of the worlds pad: the U target updates of `inner` steps each; the end
-    state (CARRY) and each world's peak contacts and rows (read at every update)."""
+    state (CARRY), the peak contact slots per world of the batch and each world's peak rows
+    (read at every update)."""
     hm = x["hand_mocap"]
     mp, mq = x["start"]["mocap_pos"][pad].copy(), x["start"]["mocap_quat"][pad].copy()
-    peak_c, peak_r = np.zeros(b.n, int), np.zeros(b.n, int)
+    peak_c, peak_r = 0.0, np.zeros(b.n, int)
     for k in range(x["U"]):
         mp[:, hm], mq[:, hm] = x["hand_pos"][pad, k], x["hand_quat"][pad, k]
         b.d.mocap_pos.assign(mp.astype(np.float32))
@@ -304,8 +308,8 @@ def _approach(b: _Batch, pad: np.ndarray, x: dict) -> dict:
         b.d.ctrl.assign(x["ctrl"][pad, k].astype(np.float32))
         b.steps(x["inner"])
         c, r = b.usage()
-        peak_c, peak_r = np.maximum(peak_c, c), np.maximum(peak_r, r)
-    return dict(b.read(*CARRY), peak_c=peak_c, peak_r=peak_r)
+        peak_c, peak_r = max(peak_c, c), np.maximum(peak_r, r)
+    return dict(b.read(*CARRY), peak_c=np.full(b.n, peak_c), peak_r=peak_r)
 
 
 def _hold(b: _Batch, x: dict) -> dict:
