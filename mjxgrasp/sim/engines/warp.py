@@ -50,6 +50,13 @@ def _libs():
     return mjx_compat.mujoco_warp()
 
 
+def chunk_size(n_items: int, batch_size: int) -> int:
+    """Worlds per chunk: n_items in as few chunks of at most batch_size as can hold them, of
+    equal size (so the last is not padded up to batch_size)."""
+    k = -(-n_items // batch_size)
+    return -(-n_items // k)
+
+
 def rows_needed(m: mujoco.MjModel, contacts: int) -> int:
     """Constraint rows per world that `contacts` contacts of m, its equalities, limits and
     friction losses can need."""
@@ -242,7 +249,7 @@ class WarpEngine:
         m = u.mj_model
         contacts = self.contacts or START_CONTACTS
         buffers = (contacts, self.njmax or rows_needed(m, contacts))
-        na = min(int(self.batch_size), x["W"])
+        na = chunk_size(x["W"], int(self.batch_size))
         end, over_a, used = self._chunked(u, na, buffers, x["gidx"], x["start"], None,
                                           lambda b, pad: _approach(b, pad, x))
         pc, pr = float(end.pop("peak_c").max()), int(end.pop("peak_r").max())
@@ -252,7 +259,7 @@ class WarpEngine:
         W, D = x["W"], x["D"]
         ww, kk = np.repeat(np.arange(W), D), np.tile(np.arange(D), W)
         rec, over_h, hold_used = self._chunked(
-            u, min(int(self.batch_size), W * D), hold_buffers, x["gidx"][ww],
+            u, chunk_size(W * D, int(self.batch_size)), hold_buffers, x["gidx"][ww],
             {k: v[ww] for k, v in end.items()}, x["force"][ww, kk],
             lambda b, pad: _hold(b, x))
         self.usage.update(approach_peak_contacts=pc, approach_peak_rows=pr,
