@@ -154,6 +154,7 @@ def test_replay_reproduces_the_verdict_of_evaluate_grasp(scene, batches, case):
     assert rp.qpos.shape[:2] == (len(b["seeds"]), last + 1)
 
 
+@pytest.mark.slow  # a rollout of its own batch size: a compile (11 s) of its own
 def test_replay_rollouts_records_and_replays(scene, replayed):
     """replay_rollouts (record, then replay_recorded) of one world gives the C path that the
     shared batch's replay has for that (size, seed)."""

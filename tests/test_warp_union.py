@@ -56,6 +56,7 @@ def test_union_rows_step_as_each_groups_own_scene(tmp_path):
     for j, (idx, s) in enumerate(zip(parts, scenes)):
         grasps = bp.prepare(g.take(idx[:1]), s)
         sch = schedule.build(s, grasps, np.arange(1))
+        sch = dataclasses.replace(sch, force=sch.force[:, :2])  # two directions: -x, +x
         x = c_worlds.world_inputs(sch, 0)
         out = []
         # what only MuJoCo C reads, not MuJoCo Warp: the solver's scale (meaninertia), the

@@ -6,11 +6,13 @@
 The grasps (grasp.files.read_grasps), ordered by (object, scale) group, are split into chunks of
 at most chunk_size grasps that may span several groups (so impl c's one pool and Warp's union
 model batch a dataset's objects together); every chunk is one batch.poses.evaluate_poses call
-whose rows are appended to
-DIR/results.csv (flushed and fsync'ed) as soon as it returns, so an interrupted run loses at most
-the chunk in flight. A resume reads results.csv, skips the grasps it holds (by source file and
-index) and appends the rest; a line cut short by a crash is dropped first. At the end: figures/
-(viz/pose_plots.py) and, last, summary.json (its presence marks a finished run).
+whose rows are appended to DIR/results.csv (flushed and fsync'ed) as soon as it returns, so an
+interrupted run loses at most the chunk in flight. Under --impl warp the command sets
+XLA_PYTHON_CLIENT_PREALLOCATE=false unless it is set (MuJoCo Warp allocates its own GPU
+memory; JAX, for Q1, would otherwise reserve 75% of it first). A resume reads results.csv,
+skips the grasps it holds (by source file and index) and appends the rest; a line cut short by
+a crash is dropped first. At the end: figures/ (viz/pose_plots.py) and, last, summary.json (its
+presence marks a finished run).
 
 Folder layout (the sweep's conventions, mjxgrasp.study.session and mjxgrasp.atomic):
   DIR/config.json       the settings fingerprint (PoseConfig, hand, grasps, object root,
@@ -286,6 +288,8 @@ def cli(argv=None) -> int:
     args = parser.parse_args(argv)
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
+    if cfg.impl == "warp":  # Warp allocates its own GPU memory: XLA must not take 75% first
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
     try:
