@@ -49,7 +49,8 @@ def _same(a, b):
     assert a.steps == b.steps
 
 
-@pytest.mark.parametrize("processes", [False, True])
+# processes: worker processes that import MuJoCo and a model pickle each (slow: 11 s of start)
+@pytest.mark.parametrize("processes", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_one_pool_gives_the_per_group_bits(started, processes):
     limits = (CFG.max_translation, CFG.max_rotation)
     holds = lambda r, p: bool(fc.holds(r, p, *limits))  # noqa: E731

@@ -36,6 +36,7 @@ def scene():
     return mg.load_scene()
 
 
+@pytest.mark.slow  # a plan compile of its own batch shape (11 s)
 def test_each_world_gets_the_plan_of_its_own(scene):
     """16 worlds of 4 distinct sizes, in a mixed order: one plan call (not two), and every
     world's plan, path and IK summary bit-identical to planning the 16 worlds one by one (in

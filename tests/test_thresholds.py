@@ -82,6 +82,7 @@ def _verdicts(scene, cfg):
     return out, terms
 
 
+@pytest.mark.slow  # three engines' rollouts of their own (16 s)
 def test_one_lift_threshold_moves_every_engine(scene, monkeypatch):
     before, terms = _verdicts(scene, CFG)
     # the box stays on the table: no engine sees a lift

@@ -288,8 +288,9 @@ def cli(argv=None) -> int:
     args = parser.parse_args(argv)
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
-    if cfg.impl == "warp":  # Warp allocates its own GPU memory: XLA must not take 75% first
-        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+    # what the engine needs of the process before JAX starts (MuJoCo Warp: its GPU memory)
+    for k, v in getattr(engine_of(cfg), "process_env", dict)().items():
+        os.environ.setdefault(k, v)
     from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
     try:

@@ -174,6 +174,12 @@ class WarpEngine:
         """The engine of a PoseConfig (impl "warp")."""
         return WarpEngine(batch_size=cfg.batch_size)
 
+    @staticmethod
+    def process_env() -> dict:
+        """Environment a command line sets (unless set) before JAX starts: XLA must not
+        reserve 75% of the GPU's memory, which MuJoCo Warp allocates itself."""
+        return {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
+
     def require(self) -> None:
         from mjxgrasp.sim import warp_backend  # noqa: PLC0415
 
