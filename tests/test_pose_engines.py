@@ -159,11 +159,13 @@ def test_warp_agrees_with_c(files):
     np.testing.assert_array_equal(vw.stop, vc.stop)
     gap, _ = pose_gaps(tc, tw)
     assert gap.max() < WARP_POS_TOL, gap
-    # buffers too small for the pads' 8 contacts: an overflow, reported as diverged
+    # the per-group reference (MJX-Warp) with buffers too small for the pads' 8 contacts: an
+    # overflow, reported as diverged (engine "warp" grows its buffers instead: test_warp_engine)
     one = dataclasses.replace(s, **{k: getattr(s, k)[:1] for k in (
         "qpos", "ctrl0", "mocap_pos0", "mocap_quat0", "ctrl", "hand_pos", "hand_quat")},
         force=s.force[:1, :1], hold_steps=50)
-    over = engine("warp", batch_size=1, warp_contacts=2).run(scene, one, holds)
+    over = mjx_engine.MjxEngine(impl="warp", batch_size=1, warp_contacts=2).run(scene, one,
+                                                                               holds)
     assert over.diverged.all()
 
 
