@@ -24,6 +24,7 @@ does not move).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -106,8 +107,22 @@ class CoacdSettings:
 def piece_vertices(pieces: ObjectPieces) -> list[np.ndarray]:
     """Vertices of each piece file, (V_i, 3) float64 in the file's units (m) at scale 1, in the
     order of pieces.files (e.g. for the object's lowest point: min over pieces of v[:, 2]).
-    The vertices the file's faces use, each once."""
-    return [read_obj(f, split=False)[0][0] for f in pieces.files]
+    The vertices the file's faces use, each once. A file is parsed once while it is unchanged
+    (its path, size and modification time), however many scales and scenes read it."""
+    out = []
+    for f in pieces.files:
+        try:
+            st = os.stat(f)
+        except OSError:  # read_obj's InputError names the file
+            out.append(read_obj(f, split=False)[0][0])
+            continue
+        out.append(_file_vertices(str(f), st.st_size, st.st_mtime_ns).copy())
+    return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _file_vertices(path: str, size: int, mtime_ns: int) -> np.ndarray:
+    return read_obj(path, split=False)[0][0]
 
 
 # --- the cache
