@@ -289,12 +289,13 @@ def cli(argv=None) -> int:
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
     # what the engine needs of the process before JAX starts (MuJoCo Warp: its GPU memory)
-    for k, v in getattr(engine_of(cfg), "process_env", dict)().items():
+    eng = engine_of(cfg)
+    for k, v in getattr(eng, "process_env", dict)().items():
         os.environ.setdefault(k, v)
     from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
     try:
-        engine_of(cfg).require()
+        eng.require()
     except MjxgraspError as e:
         parser.error(f"argument --impl: {e}")
     out = args.out if args.out is not None else default_out()

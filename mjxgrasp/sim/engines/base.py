@@ -62,3 +62,23 @@ def cut_first(checks: np.ndarray, bad: np.ndarray, ok: np.ndarray):
     out = np.take_along_axis(checks, src[..., None], axis=2)
     diverged = any_stop & np.take_along_axis(bad, first[..., None], axis=2)[..., 0]
     return out, diverged
+
+
+def cut_at_stop(ref: np.ndarray, checks: np.ndarray, bad: np.ndarray, holds):
+    """CEngine's early stop applied to full records: each direction ends at its first check
+    that is untrusted (bad) or fails holds(ref (7,), pose (7,)); later checks repeat its pose.
+    Returns (checks, diverged (W, D): the stopping check was untrusted). holds None: no stop,
+    diverged where any check is untrusted."""
+    if holds is None:
+        return checks, bad.any(axis=-1)
+    checks = checks.copy()
+    diverged = np.zeros(bad.shape[:2], bool)
+    W, D, C = bad.shape
+    for w in range(W):
+        for k in range(D):
+            for c in range(C):
+                if bad[w, k, c] or not holds(ref[w], checks[w, k, c]):
+                    checks[w, k, c + 1:] = checks[w, k, c]
+                    diverged[w, k] = bad[w, k, c]
+                    break
+    return checks, diverged

@@ -67,7 +67,8 @@ from mjxgrasp import mjx_compat, xla
 from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.sim import warp_backend
-from mjxgrasp.sim.engines.base import Trace
+from mjxgrasp.sim.engines.base import Trace, cut_at_stop
+from mjxgrasp.sim.engines.warp import rows_needed
 
 class Backend(NamedTuple):
     """What differs between the two MJX backends here (BACKENDS, by impl)."""
@@ -115,13 +116,7 @@ def warp_capacity(m: mujoco.MjModel) -> Capacity:
     limits can need."""
     pairs = len(mjx_compat.pair_contacts(m))
     contacts = min(CONTACTS_PER_PAIR * max(pairs, 1), MAX_CONTACTS)
-    cone = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
-    dim = int(m.geom_condim.max()) if m.ngeom else 3
-    rows_per = dim if cone else max(2 * (dim - 1), 1)
-    eq = 6 * int(m.neq)
-    limits = int(m.jnt_limited.sum()) + int(m.tendon_limited.sum())
-    friction = int((m.dof_frictionloss > 0).sum()) + int((m.tendon_frictionloss > 0).sum())
-    return Capacity(contacts=contacts, njmax=contacts * rows_per + eq + limits + friction)
+    return Capacity(contacts=contacts, njmax=rows_needed(m, contacts))
 
 
 def _unsupported(impl: str, e: Exception) -> SceneError:
@@ -289,26 +284,6 @@ def _reset_state(m: mujoco.MjModel, s) -> dict:
     return dict(qpos=s.qpos, qvel=np.zeros((W, m.nv)), act=np.zeros((W, m.na)),
                 qacc_warmstart=np.zeros((W, m.nv)), time=np.zeros(W), ctrl=s.ctrl0,
                 mocap_pos=s.mocap_pos0, mocap_quat=s.mocap_quat0, overflow=np.zeros(W, bool))
-
-
-def cut_at_stop(ref: np.ndarray, checks: np.ndarray, bad: np.ndarray, holds):
-    """CEngine's early stop applied to full records: each direction ends at its first check
-    that is untrusted (bad) or fails holds(ref (7,), pose (7,)); later checks repeat its pose.
-    Returns (checks, diverged (W, D): the stopping check was untrusted). holds None: no stop,
-    diverged where any check is untrusted."""
-    if holds is None:
-        return checks, bad.any(axis=-1)
-    checks = checks.copy()
-    diverged = np.zeros(bad.shape[:2], bool)
-    W, D, C = bad.shape
-    for w in range(W):
-        for k in range(D):
-            for c in range(C):
-                if bad[w, k, c] or not holds(ref[w], checks[w, k, c]):
-                    checks[w, k, c + 1:] = checks[w, k, c]
-                    diverged[w, k] = bad[w, k, c]
-                    break
-    return checks, diverged
 
 
 @dataclasses.dataclass

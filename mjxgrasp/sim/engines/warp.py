@@ -35,7 +35,7 @@ from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.metrics import fc
 from mjxgrasp.metrics.thresholds import states_ok
 from mjxgrasp.sim import warp_union
-from mjxgrasp.sim.engines.base import Trace, cut_first
+from mjxgrasp.sim.engines.base import Trace, cut_at_stop, cut_first
 
 START_CONTACTS = 64  # contact slots per world of the approach (a grasp makes far fewer)
 MIN_CONTACTS = 8  # and at least this many per world in the hold
@@ -58,13 +58,14 @@ def chunk_size(n_items: int, batch_size: int) -> int:
 
 
 def rows_needed(m: mujoco.MjModel, contacts: int) -> int:
-    """Constraint rows per world that `contacts` contacts of m, its equalities, limits and
-    friction losses can need."""
+    """Constraint rows per world that `contacts` contacts of m, its equalities, joint and
+    tendon limits and friction losses can need."""
     elliptic = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
     dim = int(m.geom_condim.max()) if m.ngeom else 3
     per = dim if elliptic else max(2 * (dim - 1), 1)
-    return (contacts * per + 6 * int(m.neq) + int(m.jnt_limited.sum())
-            + int((m.dof_frictionloss > 0).sum()))
+    limits = int(m.jnt_limited.sum()) + int(m.tendon_limited.sum())
+    friction = int((m.dof_frictionloss > 0).sum()) + int((m.tendon_frictionloss > 0).sum())
+    return contacts * per + 6 * int(m.neq) + limits + friction
 
 
 def _nbytes(x, seen=None) -> int:
@@ -203,11 +204,12 @@ class WarpEngine:
         return self.run_groups([(scene, s)], limits, holds=holds)[0]
 
     def _batch(self, u, n: int, contacts: int, njmax: int) -> _Batch:
-        key = (id(u), n, contacts, njmax)
-        b = self._batches.get(key)
-        if b is None:
-            self._batches = {k: v for k, v in self._batches.items() if k[0] == id(u)}
-            b = self._batches[key] = _Batch(u, n, contacts, njmax)
+        """The batch of n worlds of union u with these buffers: one per (u, n), a regrown one
+        replacing the smaller (its GPU memory freed), another union's dropped."""
+        b = self._batches.get(n)
+        if b is None or b.u is not u or (b.contacts, b.njmax) != (contacts, njmax):
+            self._batches = {k: v for k, v in self._batches.items() if v.u is u and k != n}
+            b = self._batches[n] = _Batch(u, n, contacts, njmax)
         return b
 
     def _chunked(self, u, n, buffers, gidx, starts, forces, phase):
@@ -277,11 +279,10 @@ class WarpEngine:
             over_h.reshape(W, D)[:, :, None]
         ref = x["ref"]
         if holds is None:
-            ok = fc.holds(ref[:, None, None], poses, *limits)
+            checks, diverged = cut_first(poses, bad, fc.holds(ref[:, None, None], poses,
+                                                              *limits))
         else:
-            ok = np.array([[[bool(holds(ref[w], poses[w, k, c])) for c in range(C)]
-                            for k in range(D)] for w in range(W)]).reshape(W, D, C)
-        checks, diverged = cut_first(poses, bad, ok)
+            checks, diverged = cut_at_stop(ref, poses, bad, holds)
         return _split(u, [s for _, s in items], x, checks, diverged, end)
 
 
