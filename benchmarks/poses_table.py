@@ -150,7 +150,8 @@ def main(argv=None):
         name = f"{i:02d}_{row}" + (f"_b{batch}" if bs else "")
         if row.startswith("warp_s"):
             seeds = int(row[6:])
-            eng = WarpEngine(batch_size=batch)
+            lw = os.environ.get("WARP_LOAD_WORKERS")  # 0: Warp's own loading (sim/warp_load.py)
+            eng = WarpEngine(batch_size=batch, load_workers=None if lw is None else int(lw))
             cfg = mg.PoseConfig(impl="warp", seeds=seeds, batch_size=batch)
             r, dt = _evaluate(mg, bp, g, a.hand, cfg, eng)
             wp, _ = mjx_compat.mujoco_warp()
