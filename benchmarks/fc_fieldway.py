@@ -177,7 +177,7 @@ def main(argv=None):
     base, t_base = fieldway(list(grasps.source), os.path.abspath(a.hand),
                             os.path.abspath(a.object_root), a.workers, a.multiccd)
     t0 = time.perf_counter()
-    res = mg.evaluate_poses(grasps, a.hand, mg.PoseConfig(impl="c", threads=a.workers,
+    res = mg.evaluate_poses(grasps, a.hand, mg.PoseConfig(impl="c", c_threads=a.workers,
                                                           all_directions=False,
                                                           multiccd=a.multiccd))
     t_c = time.perf_counter() - t0

@@ -166,11 +166,11 @@ def main(argv=None):
         elif row in ("c_threads", "c_processes", "c_start", "c_one"):
             sub = g.take(bp.groups(g)[0]) if row == "c_one" else \
                 g.take([0]) if row == "c_start" else g
-            cfg = mg.PoseConfig(impl="c", threads=1 if row == "c_one" else a.workers,
-                                processes=row in ("c_processes", "c_start"))
+            cfg = mg.PoseConfig(impl="c", c_threads=1 if row == "c_one" else a.workers,
+                                c_processes=row in ("c_processes", "c_start"))
             r, dt = _evaluate(mg, bp, sub, a.hand, cfg)
             res = dict(base, row=row, n=len(sub), **_rates(r, dt, len(sub)),
-                       steps_per_s_per_worker=r.info["steps"] / dt / cfg.threads)
+                       steps_per_s_per_worker=r.info["steps"] / dt / cfg.c_threads)
             if row in ("c_threads", "c_processes"):
                 ref = r
         elif row == "fieldway":

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 
 from mjxgrasp.errors import ConfigError
 
@@ -28,30 +29,68 @@ DYNAMIC_FIELDS = ("friction", "torsional_friction", "rolling_friction", "object_
                   "record_trajectory", "c_threads", "c_processes")
 
 
-def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
-    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigError(f"GraspConfig.{name} must be finite and {bound}, got {value!r}")
+# what each protocol name means: GraspConfig's and PoseConfig's docstrings, both command lines'
+# --protocol help
+PROTOCOL_ABOUT = {
+    "lift": "gravity on, the object on a support (the table; a floor under a floating hand): "
+            "the hand lifts it 0.1 m and must hold it there",
+    "paper": "the paper's Algorithms 1 and 2 with the object on the table",
+    "fc": "gravity off, a force of 10 x the object's weight along each of +-x, +-y, +-z "
+          "(DexGraspBench's force closure); the object must stay within 5 cm and 15 degrees"}
 
 
-def _int_in(name: str, value: int, lo: int, hi: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ConfigError(f"GraspConfig.{name} must be an integer in [{lo}, {hi}], got {value!r}")
+@dataclasses.dataclass(frozen=True)
+class Checks:
+    """The range checks of one config class (owner: its name). Each raises ConfigError naming
+    "<owner>.<field>", the accepted range and the value."""
+
+    owner: str
+
+    def number(self, name: str, value, lo: float = 0.0, hi: float = math.inf, *,
+               open_lo: bool = False) -> None:
+        """A finite real number in [lo, hi] ((lo, hi] where open_lo)."""
+        ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(
+            value) and (value > lo if open_lo else value >= lo) and value <= hi
+        if not ok:
+            raise ConfigError(f"{self.owner}.{name} must be a finite number in "
+                              f"{'(' if open_lo else '['}{lo:g}, {hi:g}], got {value!r}")
+
+    def integer(self, name: str, value, lo: int, hi: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise ConfigError(f"{self.owner}.{name} must be an integer in [{lo}, {hi}], "
+                              f"got {value!r}")
+
+    def choice(self, name: str, value, choices: tuple) -> None:
+        if value not in choices:
+            raise ConfigError(f"{self.owner}.{name} must be one of {choices}, got {value!r}")
+
+    def flag(self, name: str, value) -> None:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self.owner}.{name} must be True or False, got {value!r}")
+
+    def engine(self, cfg) -> None:
+        """The engine part GraspConfig and PoseConfig share (the same names, the same meanings;
+        GraspConfig's comments say them): c_threads, c_processes, warp_contacts, warp_njmax."""
+        self.integer("c_threads", cfg.c_threads, 0, 4096)
+        self.flag("c_processes", cfg.c_processes)
+        self.integer("warp_contacts", cfg.warp_contacts, 0, 100_000)
+        self.integer("warp_njmax", cfg.warp_njmax, 0, 1_000_000)
 
 
-def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"GraspConfig.{name} must be one of {choices}, got {value!r}")
+_check = Checks("GraspConfig")
+_choice = _check.choice
 
 
 @dataclasses.dataclass(frozen=True)
 class GraspConfig:
     """Settings of one grasp evaluation. Lengths in m, forces in N, masses in kg, times in steps
-    of the model's timestep (1/240 s)."""
+    of the model's timestep (1/240 s). protocol: PROTOCOL_ABOUT's "lift" (the default, the
+    physical verdict; then the perturbation, in the air) or "paper". The engine fields (impl,
+    warp_contacts, warp_njmax, c_threads, c_processes) are PoseConfig's too, with the meanings
+    below (Checks.engine)."""
 
     # --- protocol and backend
-    protocol: str = "lift"  # "lift": held off the table (physical verdict); "paper": on the table
+    protocol: str = "lift"
     impl: str = "auto"  # MJX backend: "jax" (CPU/GPU, differentiable), "warp" (MuJoCo Warp:
     # NVIDIA GPU or CPU; needs warp-lang, the `warp` extra) or "auto": warp where JAX's default
     # backend is a GPU and warp-lang is installed, else jax (batch.engines.resolve_impl; the
@@ -63,17 +102,18 @@ class GraspConfig:
     # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C) or "point"
     # (point contacts with sliding friction only, pyramidal cones, no palm collisions; for
     # grasp_strategy="opposition" only, refused with "thumb_over")
-    # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
+    # impl="warp" only: MuJoCo Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
     # The defaults hold the peak use of a mixed batch of boxes, frictions and masses with room to
     # spare (docs/performance.md); GraspResult.peak_contacts / peak_rows report it per rollout.
-    warp_contacts: int = 16  # contact slots per world (the buffer: warp_contacts x B); 0: the
-    # model's full contact capacity, as impl="jax" allocates (38 for the default scene)
-    warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits);
-    # 0: as many as impl="jax" allocates (252)
-    # impl="c" only: workers stepping worlds in MuJoCo C; 0: every CPU of the process.
-    # Results do not depend on it
+    # 0: sized by the engine: here the model's full capacity, as impl="jax" allocates (38
+    # contacts and 252 rows for the default scene); PoseConfig's Warp engines size them from the
+    # work (sim/engines: a start size grown to the peak use the approach measured)
+    warp_contacts: int = 16  # contact slots per world (the buffer: warp_contacts x B)
+    warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits)
+    # impl="c" only: workers (threads, or processes under c_processes) stepping worlds in
+    # MuJoCo C; 0: every CPU of the process. Results do not depend on it
     c_threads: int = 0
     # impl="c" only: the workers are processes (spawned once, kept for later calls; each has its
     # own GIL: faster with many cores) instead of threads. Results do not depend on it; a script
@@ -156,55 +196,46 @@ class GraspConfig:
         self._check_choices()
         self._check_numbers()
         self._check_checks()
-        for name in ("record_trajectory", "c_processes"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"GraspConfig.{name} must be a bool")
+        _check.flag("record_trajectory", self.record_trajectory)
 
     def _check_choices(self) -> None:
         """The named options and the combinations that cannot run."""
-        _choice("protocol", self.protocol, PROTOCOLS)
+        _check.choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
-        _choice("force_layout", self.force_layout, FORCE_LAYOUTS)
+        _check.choice("force_layout", self.force_layout, FORCE_LAYOUTS)
         if self.impl == "warp" and self.force_layout == "sequential":
             raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
                               "impl='warp' needs force_layout 'parallel' or 'auto'")
-        _choice("physics", self.physics, PHYSICS)
-        _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
-        _choice("mass_policy", self.mass_policy, MASS_POLICIES)
-        _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
+        _check.choice("physics", self.physics, PHYSICS)
+        _check.choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
+        _check.choice("mass_policy", self.mass_policy, MASS_POLICIES)
+        _check.choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
         if (self.physics, self.grasp_strategy) in PHYSICS_STRATEGY_REFUSED:
             raise ConfigError(
                 f"GraspConfig.physics={self.physics!r} does not hold "
                 f"grasp_strategy={self.grasp_strategy!r}: its point contacts lack the torsional "
                 "and rolling friction that grasp holds by (mjxgrasp.model.physics); use "
                 "grasp_strategy='opposition' or another physics")
-        if not isinstance(self.force_test, bool):
-            raise ConfigError("GraspConfig.force_test must be a bool")
+        _check.flag("force_test", self.force_test)
 
     def _check_numbers(self) -> None:
         """Every number within its range."""
-        _int_in("warp_contacts", self.warp_contacts, 0, 100_000)
-        _int_in("warp_njmax", self.warp_njmax, 0, 1_000_000)
-        _int_in("c_threads", self.c_threads, 0, 4096)
-        _int_in("let_go_steps", self.let_go_steps, 1, 100_000)
-        _positive("friction", self.friction, allow_zero=True)
-        for name in ("torsional_friction", "rolling_friction"):
-            if getattr(self, name) is not None:
-                _positive(name, getattr(self, name), allow_zero=True)
-        _positive("object_mass", self.object_mass)
-        _int_in("min_contacts", self.min_contacts, 1, 64)
-        for name in ("max_spread", "max_normal_sum", "max_displacement", "ik_tolerance",
-                     "reach_threshold", "lift_height", "max_lift_slip", "force_slip",
-                     "force_cap"):
-            _positive(name, getattr(self, name))
-        for name in ("perturb_force", "squeeze", "pregrasp_clearance", "max_overshoot",
-                     "force_required"):
-            _positive(name, getattr(self, name), allow_zero=True)
-        _int_in("perturb_steps", self.perturb_steps, 1, 100_000)
-        _int_in("ik_iterations", self.ik_iterations, 1, 10_000)
+        _check.engine(self)
+        _check.integer("let_go_steps", self.let_go_steps, 1, 100_000)
+        for name in ("friction", "perturb_force", "squeeze", "pregrasp_clearance",
+                     "max_overshoot", "force_required", "torsional_friction", "rolling_friction"):
+            if getattr(self, name) is not None:  # the last two: None is the MJCF's
+                _check.number(name, getattr(self, name))
+        for name in ("object_mass", "max_spread", "max_normal_sum", "max_displacement",
+                     "ik_tolerance", "reach_threshold", "lift_height", "max_lift_slip",
+                     "force_slip", "force_cap"):
+            _check.number(name, getattr(self, name), open_lo=True)
+        _check.integer("min_contacts", self.min_contacts, 1, 64)
+        _check.integer("perturb_steps", self.perturb_steps, 1, 100_000)
+        _check.integer("ik_iterations", self.ik_iterations, 1, 10_000)
         for name in ("approach_steps", "close_steps", "settle_steps", "lift_steps", "hold_steps"):
-            _int_in(name, getattr(self, name), 1, 100_000)
-        _int_in("force_steps", self.force_steps, 10, 100_000)
+            _check.integer(name, getattr(self, name), 1, 100_000)
+        _check.integer("force_steps", self.force_steps, 10, 100_000)
         if self.force_cap < self.force_required:
             raise ConfigError(f"GraspConfig.force_cap must be >= force_required "
                              f"({self.force_required}), got {self.force_cap!r}")

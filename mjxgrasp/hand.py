@@ -28,6 +28,7 @@ from mjxgrasp.hands.opposition import WIDTHS, build_table
 from mjxgrasp.hands.resolve import resolve_hand
 from mjxgrasp.hands.table import HandTable
 from mjxgrasp.hands.table_file import save_table, table_path
+from mjxgrasp.model.options import add_output_options
 
 
 def build_hand_table(path, tips, palm: str, opposing: str, wrist=None, name: str | None = None,
@@ -62,8 +63,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--wrist", nargs=3, metavar=("X", "Y", "Z"),
                    help="the wrist's slide joints (default: the three above the palm)")
     t.add_argument("--name", help="the hand's name (default: the MJCF's model name)")
-    t.add_argument("--out", type=pathlib.Path,
-                   help="the table file (default: HAND.hand.json beside the MJCF)")
+    add_output_options(t, out_help="the table file (default: HAND.hand.json beside the MJCF)",
+                       out_metavar="FILE", progress=False)
     t.add_argument("--quiet", action="store_true", help="print only the table's path")
     return p
 

@@ -31,6 +31,7 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_physics_options,
     add_scene_options,
+    add_seeds_option,
     arg,
     int_at_least,
     positive_float,
@@ -64,9 +65,8 @@ def build_search_parser() -> argparse.ArgumentParser:
                    help="rollouts the search spends, held-out ones not counted (default 2048)")
     p.add_argument("--population", type=pos, default=8, metavar="N",
                    help="candidate grasps per generation, >= 4 (default 8)")
-    p.add_argument("--seeds", type=pos, default=8, metavar="N",
-                   help="rollouts per candidate, the same seeds for all candidates of a "
-                        "generation (default 8)")
+    add_seeds_option(p, per="candidate", default=8,
+                     note="the same seeds for all candidates of a generation; default 8")
     p.add_argument("--holdout", type=pos, default=64, metavar="N",
                    help="held-out seeds judging the best and the default grasp (default 64)")
     p.add_argument("--sigma", type=arg(positive_float, "sigma"), default=0.25,
@@ -76,7 +76,7 @@ def build_search_parser() -> argparse.ArgumentParser:
     add_output_options(
         p, out_help="results folder (default results/search-<timestamp>)",
         resume_help="continue the search in --out DIR from its last finished generation",
-        render_help="no phase strips")
+        render=f"{STRIPS}: the default and the best grasp")
     add_export_option(p, what="the best grasp found (one file)")
     p.add_argument("--max-generations", type=pos, help=argparse.SUPPRESS)
     return p

@@ -86,10 +86,10 @@ def test_config_and_command_line():
     from mjxgrasp.study import poses_cli
 
     with pytest.raises(ConfigError, match="processes"):
-        mg.PoseConfig(processes=1)
+        mg.PoseConfig(c_processes=1)
     p = poses_cli.build_parser()
-    assert poses_cli.pose_config(p, p.parse_args(["g", "--hand", "h", "--processes"])).processes
-    assert CEngine.of(mg.PoseConfig(processes=True, threads=3)).device(None) == \
+    assert poses_cli.pose_config(p, p.parse_args(["g", "--hand", "h", "--c-processes"])).c_processes
+    assert CEngine.of(mg.PoseConfig(c_processes=True, c_threads=3)).device(None) == \
         "CPU (MuJoCo C, 3 processes)"
 
 
@@ -99,8 +99,8 @@ def test_evaluate_poses_with_processes_gives_the_threads_results(started):
     hand = started[0]["hand"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # most of these grasps miss on purpose
-        a = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2))
-        b = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, threads=2, processes=True))
+        a = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, c_threads=2))
+        b = mg.evaluate_poses(g, hand, dataclasses.replace(CFG, c_threads=2, c_processes=True))
     assert a.success.tolist() == b.success.tolist() and a.cause.tolist() == b.cause.tolist()
     assert np.array_equal(a.displacement, b.displacement, equal_nan=True)
     assert np.array_equal(a.seed_success, b.seed_success) and 0 < a.success.sum() < len(a)

@@ -146,7 +146,7 @@ def test_summary_json(run, world):
         assert key in s, key
     assert s["config"]["hand"] == world["hand"] and s["config"]["grasps"] == world["grasps"]
     assert s["config"]["seeds"] == 2 and s["config"]["impl"] == "c"
-    assert s["config"]["friction"] == [0.6, 0.02]
+    assert (s["config"]["friction"], s["config"]["torsional_friction"]) == (0.6, 0.02)
     assert {"mjxgrasp", "mujoco", "mujoco-mjx", "jax"} <= set(s["versions"])
     assert "MuJoCo C" in s["device"] and s["wall_time_s"] > 0 and s["grasps_per_s"] > 0
     lo, hi = wilson_interval(2, 6)
@@ -212,7 +212,7 @@ def test_resume_fills_in_deleted_rows_and_leaves_the_others(run, world, tmp_path
     # rows 3 and 4 (the cube at scale 0.04: one chunk) go; the rest stays as it was
     kept, gone = lines[:3] + lines[5:], lines[3:5]
     (out / "results.csv").write_text("".join(kept))
-    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--resume", "--no-figures"))
+    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--resume", "--no-render"))
     assert code == 0, stderr
     assert "4 already saved, 2 to evaluate" in stderr
     now = (out / "results.csv").read_text().splitlines(keepends=True)
@@ -230,7 +230,7 @@ def test_resume_drops_a_line_cut_short(run, world, tmp_path):
     # the cube at 0.05: its first row gone, the second cut mid-line as a crash would leave it
     cut = "".join(lines[:5]) + lines[6][:40]
     (out / "results.csv").write_text(cut)
-    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--resume", "--no-figures"))
+    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--resume", "--no-render"))
     assert code == 0, stderr
     assert (out / "results.csv").read_text() == text  # whole again, in the same order
 
@@ -251,8 +251,8 @@ def test_resume_with_another_config_is_refused(run, world, tmp_path, capsys):
     assert code == 2 and "config.multiccd: saved True, now False" in capsys.readouterr().err
     assert (out / "results.csv").read_text() == before
     # how worlds are stepped changes no result: threads and batch sizes do not count
-    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--threads", "1",
-                                     "--batch-size", "8", "--resume", "--no-figures"))
+    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--c-threads", "1",
+                                     "--batch-size", "8", "--resume", "--no-render"))
     assert code == 0 and "6 already saved, 0 to evaluate" in stderr, stderr
     assert (out / "results.csv").read_text() == before
 
@@ -276,7 +276,7 @@ def test_an_interrupted_run_keeps_its_chunks(world, tmp_path, monkeypatch):
     monkeypatch.setattr(study_poses, "evaluate_poses", second_interrupts)
     out = tmp_path / "cut"
     # chunks of 2: the first holds the block's two grasps (chunks follow the groups' order)
-    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--no-figures",
+    code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--no-render",
                                      "--chunk-size", "2"))
     assert code == 130 and "--resume" in stderr and "To finish it:" in stderr
     assert [r["source"] for r in _rows(out)] == [world["files"]["block/0.npy"],
@@ -287,10 +287,11 @@ def test_an_interrupted_run_keeps_its_chunks(world, tmp_path, monkeypatch):
 @pytest.mark.parametrize("more, option", [
     (["--seeds", "0"], "--seeds"),
     (["--mass", "-1"], "--mass"),
-    (["--friction", "0.6", "-1"], "--friction"),
-    (["--friction", "0.6"], "--friction"),
+    (["--friction", "-1"], "--friction"),
+    (["--friction", "11"], "--friction"),
+    (["--torsional-friction", "-1"], "--torsional-friction"),
     (["--root-offset", "0", "0", "0", "0", "0", "0", "0"], "--root-offset"),
-    (["--threads", "0"], "--threads"),
+    (["--c-threads", "-1"], "--c-threads"),
     (["--batch-size", "0"], "--batch-size"),
     (["--chunk-size", "0"], "--chunk-size"),
     (["--protocol", "push"], "--protocol"),

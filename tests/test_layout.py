@@ -199,7 +199,9 @@ def test_the_internals_check_sees_a_private_field(tmp_path):
 
 
 # The command lines share options through mjxgrasp.model.options (one function per group), never
-# by copying another parser's actions through argparse's private API
+# by copying another parser's actions through argparse's private API; an option the registry
+# defines is defined nowhere else (one name, one meaning), and the evaluate CLI's options are
+# the registry's too
 ARGPARSE_PRIVATE = {"_actions", "_add_action", "_remove_action", "_option_string_actions",
                     "_action_groups", "_mutually_exclusive_groups", "_get_optional_actions",
                     "_get_positional_actions", "_registries", "_defaults"}
@@ -207,13 +209,10 @@ SHARED_OPTIONS = {"--hand", "--strategy", "--object", "--scale", "--protocol", "
                   "--friction", "--torsional-friction", "--rolling-friction", "--mujoco-friction",
                   "--mass", "--force-test", "--impl", "--c-threads", "--c-processes",
                   "--batch-size", "--x64", "--out", "--resume", "--no-render", "--no-progress",
-                  "--export-grasps"}
+                  "--export-grasps", "--seeds", "--object-root", "--format", "--root-offset",
+                  "--drop-joints", "--density", "--noslip-iterations", "--multiccd",
+                  "--first-failure", "--chunk-size"}
 OPTIONS_HOME = {"mjxgrasp.model.options"}
-# the evaluate CLI's --hand (an MJCF), --impl, --protocol, --mass, --friction and --batch-size
-# are PoseConfig's, other options under the same names; the hand table's --out is its file
-OWN_MEANING = {"mjxgrasp.study.poses_cli": {"--hand", "--impl", "--protocol", "--mass",
-                                            "--friction", "--batch-size"},
-               "mjxgrasp.hand": {"--out"}}
 
 
 def _argparse_private(path: pathlib.Path) -> list[tuple[int, str]]:
@@ -239,15 +238,16 @@ def test_no_argparse_internals():
 
 
 def test_shared_options_are_defined_once():
-    bad = {n: sorted(d) for n, p in MODULES.items() if n not in OPTIONS_HOME
-           if (d := (_options_defined(p) & SHARED_OPTIONS) - OWN_MEANING.get(n, set()))}
-    assert not bad, bad
     homes = {}
     for n in OPTIONS_HOME:
         for opt in _options_defined(MODULES[n]):
             homes.setdefault(opt, []).append(n)
     assert {o: h for o, h in homes.items() if len(h) > 1} == {}
     assert SHARED_OPTIONS <= set(homes)
+    bad = {n: sorted(d) for n, p in MODULES.items() if n not in OPTIONS_HOME
+           if (d := _options_defined(p) & set(homes))}
+    assert not bad, bad
+    assert _options_defined(MODULES["mjxgrasp.study.poses_cli"]) == set()
 
 
 def test_the_options_check_sees_a_copy(tmp_path):

@@ -124,7 +124,7 @@ def test_impl_c_is_the_fields_plain_implementation(world):
         source=np.array(["t"] * 6), index=np.arange(6), derived=np.zeros(6, bool))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # most of these grasps miss on purpose
-        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(threads=2, **FACES))
+        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(c_threads=2, **FACES))
     assert [x["succ"] for x in ref] == r.success.tolist()
     assert 0 < r.success.sum() < 6  # both verdicts occur
     # the same trajectories: a held grasp's last check (+z) to the rounding of the distance
@@ -180,7 +180,7 @@ def test_derived_poses_and_the_lift_protocol(world):
 
 def test_config_errors():
     for bad in (dict(protocol="x"), dict(impl="gpu"), dict(seeds=0), dict(object_mass=-1),
-                dict(friction=(0.6,)), dict(root_offset=(0,) * 7), dict(threads=0)):
+                dict(friction=(0.6,)), dict(root_offset=(0,) * 7), dict(c_threads=-1)):
         with pytest.raises(ConfigError):
             mg.PoseConfig(**bad)
 

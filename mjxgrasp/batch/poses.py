@@ -88,7 +88,7 @@ def prepare(grasps: GraspSet, scene: floating.PoseScene) -> GraspSet:
 def scene_of(hand: str, path: str, scale: float, cfg: PoseConfig) -> floating.PoseScene:
     """The PoseScene (kept per object, scale and settings) that evaluates grasps of `path` at
     `scale` with `hand` (a hand MJCF's path or a name of hands.resolve.POSE_HANDS) under cfg."""
-    phys = floating.FcPhysics(friction=tuple(cfg.friction),
+    phys = floating.FcPhysics(friction=(cfg.friction, cfg.torsional_friction),
                               noslip_iterations=cfg.noslip_iterations,
                               multiccd=cfg.multiccd_on)
     return floating.cached_scene(pose_hand_mjcf(hand), str(path), float(scale),
@@ -244,7 +244,7 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
             tg.ho_distance
         ints["links"][idx] = tg.links
         ts, qs = pm["squeeze"]
-        one["q1"][idx] = touch.q1(r["scene"], ts, qs, cfg.friction[0])
+        one["q1"][idx] = touch.q1(r["scene"], ts, qs, cfg.friction)
         ints["squeeze_links"][idx] = r["squeeze_links"][s0]
         diverged[idx] = v.diverged[s0].any(axis=1)
         cause[idx] = r["cause"][s0]

@@ -1,12 +1,15 @@
-"""The options the command lines share, each defined once: one function per group adds the
+"""The options of every command line, each defined once: one function per group adds the
 group to an argparse parser (add_scene_options, add_physics_options, add_engine_options,
-add_output_options, add_export_option), and config_from_args builds the GraspConfig of parsed
+add_output_options, add_export_option; the evaluate command's add_grasp_file_options and
+add_floating_physics_options), and config_from_args builds the GraspConfig of parsed
 options under the same judging rules for every command (the hand's strategy, judged_config).
+An option means the same in every command, in the same words (PROTOCOL_ABOUT, IMPL_ABOUT,
+HAND_ABOUT).
 
-Used by the sweep (mjxgrasp.study.cli), the search (mjxgrasp.search), the pictures
-(mjxgrasp.viz.render) and the MuJoCo C cross-check (mjxgrasp.replay.crosscheck); it sits in
-model/, the lowest level that knows the hands and the objects, so that all of them may import
-it.
+Used by the sweep (mjxgrasp.study.cli), the search (mjxgrasp.search), evaluate
+(mjxgrasp.study.poses_cli), the hand table (mjxgrasp.hand), the pictures (mjxgrasp.viz.render)
+and the MuJoCo C cross-check (mjxgrasp.replay.crosscheck); it sits in model/, the lowest level
+that knows the hands and the objects, so that all of them may import it.
 Option values are checked as they are parsed: a bad one is an argparse error naming the option
 (exit status 2)."""
 
@@ -15,10 +18,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
-from mjxgrasp.hands.resolve import HANDS, resolve_hand
+from mjxgrasp.config import (
+    GRASP_STRATEGIES,
+    IMPLS,
+    PHYSICS,
+    PROTOCOL_ABOUT,
+    PROTOCOLS,
+    GraspConfig,
+)
+from mjxgrasp.hands.resolve import HANDS, POSE_HANDS, resolve_hand
 from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import parse_float, parse_size_token
+from mjxgrasp.pose_config import POSE_PROTOCOLS, PoseConfig
 
 
 # ----------------------------------------------------------------------------- value checks
@@ -107,17 +118,39 @@ def size_arg(text: str):
 
 
 # ----------------------------------------------------------------------------- option groups
-def add_hand_arguments(parser) -> None:
-    """--hand and --strategy on an argparse parser, their one definition (every command's
-    scene options: add_scene_options); config_from_args(args, ...) then gives the config to
-    run."""
-    parser.add_argument("--hand", default="dexhand", type=arg(hand_arg, "hand"),
-                        metavar="{" + ",".join(HANDS) + ",PATH}",
-                        help="the hand (mjxgrasp.hands: dexhand, the default, the paper's "
-                             "five-finger DexHand v2 layout; fourfinger, a thumb and three "
-                             "fingers in the Allegro / LEAP layout, opposition grasp only; or "
-                             "your own hand's MJCF or table JSON, from python -m mjxgrasp.hand "
-                             "table: docs/hands.md)")
+# the words every command's --help uses for a hand, an engine
+HAND_ABOUT = {"dexhand": "the paper's five-finger DexHand v2 layout",
+              "fourfinger": "a thumb and three fingers in the Allegro / LEAP layout, opposition "
+                            "grasp only",
+              "shadow": "MuJoCo Menagerie's Shadow Hand as the mujoco-mjx wheel ships it"}
+IMPL_ABOUT = {"auto": "warp on a GPU where warp-lang is installed, else jax",
+              "jax": "MJX-JAX, CPU or GPU",
+              "warp": "MuJoCo Warp: NVIDIA GPU, or small CPU batches; needs warp-lang",
+              "c": "MuJoCo C on the CPU's threads (--c-threads): the fast choice without a GPU"}
+
+
+def _default(value) -> str:
+    return f"(default {value})"
+
+
+def add_hand_arguments(parser, *, floating: bool = False) -> None:
+    """--hand (every command's one definition) and, unless floating, --strategy; then
+    config_from_args(args, ...) gives the config to run. floating (python -m mjxgrasp.evaluate):
+    --hand is required and names a floating hand (hands.resolve.POSE_HANDS, or an MJCF; checked
+    by the command, study/poses_cli.check_paths)."""
+    names = POSE_HANDS if floating else HANDS
+    about = "; ".join(f"{k}, {HAND_ABOUT[k]}" for k in names)
+    own = ("your own hand's MJCF (no root joint; position actuators). A shipped hand floats as "
+           "its MJCF in models/ without the wrist slides (the --drop-joints default), the hand "
+           "of --export-grasps files" if floating else
+           "your own hand's MJCF or table JSON, from python -m mjxgrasp.hand table: "
+           "docs/hands.md) (default dexhand")
+    parser.add_argument("--hand", required=floating, default=None if floating else "dexhand",
+                        type=str if floating else arg(hand_arg, "hand"),
+                        metavar="{" + ",".join(names) + ",PATH}",
+                        help=f"the hand (mjxgrasp.hands: {about}; or {own})")
+    if floating:
+        return
     parser.add_argument("--strategy", choices=GRASP_STRATEGIES, default=None,
                         help="grasp strategy (GraspConfig.grasp_strategy): thumb_over (the thumb "
                              "over the top) or opposition (the hand tilted over the box, thumb "
@@ -142,63 +175,137 @@ def add_scene_options(p, *, objects: bool = True) -> None:
                    help="uniform scale of a mesh --object (default 1)")
 
 
-def add_physics_options(p, *, protocol_default: str | None = None) -> None:
-    """--protocol (default protocol_default; None: the caller's, e.g. the preset's), --physics,
-    the friction options, --mass and --force-test."""
-    p.add_argument("--protocol", choices=PROTOCOLS, default=protocol_default,
-                   help="success verdict: 'lift' (object lifted off the table and held through "
-                        "the perturbation) or 'paper' (the paper's Algorithms 1 and 2 with the "
-                        "object on the table) " + ("(default: the preset's)"
-                                                   if protocol_default is None else
-                                                   f"(default {protocol_default})"))
-    p.add_argument("--physics", choices=PHYSICS, default="paper",
-                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
-                        "'fast' (looser solver tolerance, same contact model), 'cold' (the "
-                        "solver's warm start off) or 'point' (point contacts, pyramidal cones, "
-                        "no palm collisions; the opposition grasp only) (default paper)")
+def add_grasp_file_options(p, *, formats: tuple[str, ...]) -> None:
+    """GRASPS, --object-root, --format (one of formats: grasp.files.FORMATS), --root-offset
+    and --drop-joints: grasps a generator made (python -m mjxgrasp.evaluate)."""
+    p.add_argument("grasps", metavar="GRASPS", type=Path,
+                   help="a grasp file or a folder of them (searched recursively for *.npy, *.npz)")
+    p.add_argument("--object-root", type=Path, metavar="DIR",
+                   help="folder relative obj_path values are resolved against (default: the "
+                        "current directory)")
+    p.add_argument("--format", choices=formats, default=None,
+                   help="the files' layout (default: detected per file)")
+    p.add_argument("--root-offset", type=float, nargs=7, metavar=("X", "Y", "Z", "QW", "QX",
+                                                                    "QY", "QZ"),
+                   default=PoseConfig.root_offset,
+                   help="pose of the hand MJCF's root in the grasp files' root frame (m, "
+                        "scalar-first quaternion; default 0 0 0 1 0 0 0)")
+    p.add_argument("--drop-joints", nargs="+", default=(), metavar="J",
+                   help="hand joints to remove (e.g. the shipped hands' wrist slides)")
+
+
+def add_seeds_option(p, *, per: str, note: str, default: int | None = None) -> None:
+    """--seeds N: rollouts (worlds) per `per`, one per seed; note: which seeds, the default."""
+    p.add_argument("--seeds", type=arg(positive_int, "count"), default=default, metavar="N",
+                   help=f"rollouts per {per}, one per seed ({note})")
+
+
+def add_protocol_option(p, *, choices: tuple[str, ...] = PROTOCOLS, default=None) -> None:
+    """--protocol (default None: the caller's, e.g. the preset's); its help says each name's
+    meaning (config.PROTOCOL_ABOUT)."""
+    about = "; ".join(f"'{k}': {PROTOCOL_ABOUT[k]}" for k in choices)
+    p.add_argument("--protocol", choices=choices, default=default,
+                   help=f"success verdict: {about} "
+                        + ("(default: the preset's)" if default is None else _default(default)))
+
+
+def add_friction_options(p, *, floating: bool = False) -> None:
+    """--friction and --torsional-friction (GraspConfig's / PoseConfig's fields of those names);
+    unless floating, also --rolling-friction and --mujoco-friction."""
     fr = arg(nonneg_float, "friction")
     p.add_argument("--friction", type=fr, metavar="MU",
-                   help="sliding friction of hand and object geoms (default 1.0, the paper's)")
+                   default=PoseConfig.friction if floating else None,
+                   help="sliding friction of hand and object geoms "
+                        + _default(PoseConfig.friction if floating else "1.0, the paper's"))
     p.add_argument("--torsional-friction", type=fr, metavar="M",
-                   help="torsional (spinning) friction of hand and object, m (default: the "
-                        "paper's 0.1 scaled with --friction)")
+                   default=PoseConfig.torsional_friction if floating else None,
+                   help="torsional (spinning) friction of hand and object, m "
+                        + _default(PoseConfig.torsional_friction if floating else
+                                   "the paper's 0.1 scaled with --friction"))
+    if floating:
+        return
     p.add_argument("--rolling-friction", type=fr, metavar="M",
                    help="rolling friction of hand and object, m (default: the paper's 0.1 "
                         "scaled with --friction)")
     p.add_argument("--mujoco-friction", action="store_true",
                    help="MuJoCo's default friction instead of the paper's: sliding 1.0, "
                         "torsional 0.005, rolling 0.0001 (other friction flags override)")
+
+
+def add_mass_option(p, *, floating: bool = False) -> None:
+    """--mass KG; floating: its default PoseConfig's, and --density."""
     p.add_argument("--mass", type=arg(object_mass, "mass"), metavar="KG",
-                   help="object mass in kg, the same for every size (default 0.411, the cracker box)")
+                   default=PoseConfig.object_mass if floating else None,
+                   help="object mass in kg, the same for every object and size " + _default(
+                       PoseConfig.object_mass if floating else "0.411, the cracker box"))
+    if floating:
+        p.add_argument("--density", type=arg(positive_float, "density"), metavar="KG_M3",
+                       help="object density, kg/m^3, instead of a fixed --mass (the mass follows "
+                            "the object's volume and scale)")
+
+
+def add_physics_options(p, *, protocol_default: str | None = None) -> None:
+    """--protocol (default protocol_default; None: the caller's, e.g. the preset's), --physics,
+    the friction options, --mass and --force-test."""
+    add_protocol_option(p, default=protocol_default)
+    p.add_argument("--physics", choices=PHYSICS, default="paper",
+                   help="solver profile (mjxgrasp.model.physics): 'paper' (the scene's settings), "
+                        "'fast' (looser solver tolerance, same contact model), 'cold' (the "
+                        "solver's warm start off) or 'point' (point contacts, pyramidal cones, "
+                        "no palm collisions; the opposition grasp only) (default paper)")
+    add_friction_options(p)
+    add_mass_option(p)
     p.add_argument("--force-test", action=argparse.BooleanOptionalAction, default=True,
                    help="after the protocol, ramp a force along +-x, +-y, +-z until the object "
                         "slips (force_margin_* columns, wrench_test_passed); --no-force-test "
                         "skips it (about half the simulation time)")
 
 
-def add_engine_options(p, *, impl_note: str = "", batch_size: bool = False,
-                       x64: bool = False) -> None:
-    """--impl (its help ending in impl_note), --c-threads, --c-processes; batch_size: also
-    --batch-size (default: the caller's); x64: also --x64."""
-    p.add_argument("--impl", choices=IMPLS, default="auto",
-                   help="physics backend: 'jax' (MJX-JAX, CPU or GPU), 'warp' (MuJoCo Warp: "
-                        "NVIDIA GPU, or small CPU batches; needs warp-lang), 'c' (MuJoCo C on "
-                        "every CPU thread, the closed-loop rollout: the fast choice without a "
-                        "GPU) or 'auto': warp on a GPU where warp-lang is installed, else jax "
-                        "(default auto" + (f"; {impl_note})" if impl_note else ")"))
+MULTICCD = {"on": True, "off": False}  # --multiccd's values
+
+
+def add_floating_physics_options(p) -> None:
+    """python -m mjxgrasp.evaluate's PoseConfig settings: --protocol fc|lift, the friction,
+    --mass / --density, --noslip-iterations, --multiccd and --first-failure."""
+    add_protocol_option(p, choices=POSE_PROTOCOLS, default=PoseConfig.protocol)
+    add_friction_options(p, floating=True)
+    add_mass_option(p, floating=True)
+    p.add_argument("--noslip-iterations", type=arg(nonneg_int, "count"), metavar="N",
+                   default=PoseConfig.noslip_iterations,
+                   help="MuJoCo C's noslip iterations (default 2, the field's; 0 halves impl "
+                        "c's time: docs/poses.md says what it changes)")
+    p.add_argument("--multiccd", choices=tuple(MULTICCD), default=None,
+                   help="multi-contact convex collision (default: off for --protocol fc, as "
+                        "MuJoCo 3.3 that the field ran; on for lift, MuJoCo 4's default); "
+                        "impl c and warp read it, jax ignores it")
+    p.add_argument("--first-failure", action="store_true",
+                   help="--impl c: stop a grasp at its first failed direction, as the field's "
+                        "evaluator does (same verdicts, faster on failing grasps; the other "
+                        "directions' columns empty)")
+
+
+def add_engine_options(p, *, impls: tuple[str, ...] = IMPLS, impl_default: str = "auto",
+                       impl_note: str = "", batch_size: str | None = None,
+                       batch_default: int | None = None, x64: bool = False) -> None:
+    """--impl (one of impls, its help ending in impl_note), --c-threads, --c-processes; where
+    batch_size (the help's note on batches: the default, what else a batch is) also
+    --batch-size; x64: also --x64."""
+    about = ", ".join(f"'{k}' ({IMPL_ABOUT[k]})" for k in impls)
+    p.add_argument("--impl", choices=impls, default=impl_default,
+                   help=f"physics engine: {about} (default {impl_default}"
+                        + (f"; {impl_note})" if impl_note else ")"))
     p.add_argument("--c-threads", type=arg(nonneg_int, "count"), default=0, metavar="N",
-                   help="--impl c: threads stepping worlds in MuJoCo C (default 0: every CPU); "
+                   help="--impl c: workers stepping worlds in MuJoCo C (default 0: every CPU); "
                         "results do not depend on it")
     p.add_argument("--c-processes", action="store_true",
-                   help="--impl c: step worlds in worker processes instead of threads (each its "
-                        "own GIL: faster on many cores; a few seconds to start them, once); "
-                        "results do not depend on it")
-    if batch_size:
+                   help="--impl c: the workers are processes instead of threads (each its own "
+                        "GIL: faster on many cores; a few seconds to start them, once); results "
+                        "do not depend on it")
+    if batch_size is not None:
         p.add_argument("--batch-size", type=arg(positive_int, "count"), metavar="B",
-                       help="worlds simulated per call; the study is split into batches of B "
-                            "(the last one padded) and each finished batch is saved at once. "
-                            "Bigger is faster on a GPU; memory grows with B (default: the "
-                            "preset's)")
+                       default=batch_default,
+                       help="most worlds simulated per engine call; bigger is faster on a GPU, "
+                            f"memory grows with B ({batch_size})")
     if x64:
         p.add_argument("--x64", action="store_true",
                        help="MJX in float64 (jax_enable_x64, process-wide): the precision in "
@@ -209,16 +316,24 @@ def add_engine_options(p, *, impl_note: str = "", batch_size: bool = False,
 
 def add_output_options(p, *, out_help: str, out_type=Path, out_default=None,
                        out_metavar: str = "DIR", resume_help: str | None = None,
-                       render_help: str | None = None, progress: bool = True) -> None:
+                       render: str | None = None, chunk_default: int | None = None,
+                       progress: bool = True) -> None:
     """--out DIR (out_help, out_type, out_default, out_metavar: what it names differs by
-    command); --resume where resume_help, --no-render where render_help is given, and
-    --no-progress unless progress=False."""
+    command); --resume where resume_help, --no-render where render (what the phase pictures
+    show), --chunk-size where chunk_default is given, and --no-progress unless
+    progress=False."""
     p.add_argument("--out", type=out_type, default=out_default, metavar=out_metavar,
                    help=out_help)
     if resume_help is not None:
         p.add_argument("--resume", action="store_true", help=resume_help)
-    if render_help is not None:
-        p.add_argument("--no-render", action="store_true", help=render_help)
+    if chunk_default is not None:
+        p.add_argument("--chunk-size", type=arg(positive_int, "count"), default=chunk_default,
+                       metavar="N", help="grasps per saved chunk, one object and scale each "
+                                         f"(default {chunk_default})")
+    if render is not None:
+        p.add_argument("--no-render", action="store_true",
+                       help=f"no phase pictures ({render}, replayed in MuJoCo C and rendered "
+                            "headless); the other figures are drawn")
     if progress:
         p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 

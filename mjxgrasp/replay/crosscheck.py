@@ -38,6 +38,7 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_physics_options,
     add_scene_options,
+    add_seeds_option,
     config_from_args,
 )
 from mjxgrasp.model.scene import Scene, validate_sizes
@@ -299,7 +300,7 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sizes", nargs="+", default=["0.06,0.158,0.21"],
                    help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
-    p.add_argument("--seeds", type=int, default=8, help="seeds per size (0..N-1)")
+    add_seeds_option(p, per="object size", default=8, note="seeds 0..N-1; default 8")
     add_output_options(p, out_help="write the summary as JSON here", out_type=str,
                        out_metavar="FILE", progress=False)
     add_scene_options(p, objects=False)

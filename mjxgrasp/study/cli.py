@@ -18,6 +18,7 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_physics_options,
     add_scene_options,
+    add_seeds_option,
     arg,
     config_from_args,
     nonneg_int,
@@ -110,20 +111,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_options(p)
     p.add_argument("--sizes", nargs="+", metavar="SIZE", type=arg(size_arg, "size spec"),
                    help=HELP_SIZES)
-    p.add_argument("--seeds", type=arg(positive_int, "count"), metavar="N",
-                   help="rollouts per object size; seeds FIRST..FIRST+N-1 (default: the preset's)")
+    add_seeds_option(p, per="object size", note="seeds FIRST..FIRST+N-1; default: the preset's")
     p.add_argument("--first-seed", type=arg(seed_start, "seed"), default=0, metavar="FIRST",
                    help="first seed (default 0); a seed fixes every random draw of a rollout")
     add_physics_options(p)
-    add_engine_options(p, impl_note="summary.json's config says which ran", batch_size=True,
-                       x64=True)
+    add_engine_options(p, impl_note="summary.json's config says which ran", x64=True,
+                       batch_size="the study is split into batches of B, the last one padded, "
+                                  "each saved when done; default: the preset's")
     add_output_options(
         p, out_help="results folder (default: results/<timestamp>); it must not hold result "
                     "chunks already unless --resume",
         resume_help="continue an interrupted study in --out DIR: run only the (size, seed) "
                     "pairs not saved yet; the study's settings must be the same",
-        render_help="no phase pictures (figures/phases_*.png: one successful and one failed "
-                    "rollout per size, replayed in MuJoCo C and rendered headless)")
+        render="figures/phases_*.png: one successful and one failed rollout per size")
     add_export_option(p, what="every grasp the study judged (one file per size and seed, "
                               "its sweep verdict in the file's sweep_success)")
     p.add_argument("--trajectory", action=argparse.BooleanOptionalAction, default=None,

@@ -53,7 +53,7 @@ from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_ou
 CONFIG_FILE = "config.json"
 RESULTS_FILE = "results.csv"
 # how worlds are stepped: no result depends on them
-NOT_COMPARED = ("threads", "batch_size", "processes")
+NOT_COMPARED = ("c_threads", "batch_size", "c_processes")
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
@@ -201,14 +201,15 @@ def run_chunks(todo, hand, cfg: PoseConfig, out: Path, header, session: Session,
 
 def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None, fmt=None,
                     resume: bool = False, progress: bool = True, figures: bool = True,
-                    chunk_size: int = CHUNK, say=_stderr) -> dict:
+                    render: bool = True, chunk_size: int = CHUNK, say=_stderr) -> dict:
     """Evaluate every grasp of `grasps_path` (a file or folder, read_grasps) with the hand MJCF
     `hand` under `cfg` into the results folder `out`; returns summary.json's dict.
 
     object_root, fmt: read_grasps's. resume: continue the run in `out` (its settings must match:
     ResumeError naming the fields otherwise). progress: a tqdm bar on stderr (grasps done /
-    total). figures: figures/ (plots and phase strips; without OpenGL the strips are skipped
-    with a RuntimeWarning). chunk_size: grasps per evaluate_poses call and saved chunk.
+    total). figures: figures/ (plots and, where render, phase strips; without OpenGL the
+    strips are skipped with a RuntimeWarning). chunk_size: grasps per evaluate_poses call and
+    saved chunk.
     """
     out = Path(out)
     grasps = read_grasps(grasps_path, object_root=object_root, fmt=fmt)
@@ -228,10 +229,11 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
         bar = _progress_bar(len(grasps), n_skip) if progress else None
         run_chunks(grasps.take(left), hand, cfg, out, header, session, chunk_size=chunk_size,
                    bar=bar, say=say)
-    return finish_folder(out, grasps, hand, cfg, meta, session, figures=figures, say=say)
+    return finish_folder(out, grasps, hand, cfg, meta, session, figures=figures, render=render,
+                         say=say)
 
 
-def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say) -> None:
+def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say, render: bool) -> None:
     """figures/: the plots, then the phase strips; a failure warns (RuntimeWarning) instead of
     ending the run, as the sweep's pictures do (no OpenGL, above all)."""
     from mjxgrasp.viz import pose_plots  # noqa: PLC0415 (matplotlib, OpenGL)
@@ -241,6 +243,8 @@ def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say) -> None:
     except Exception as e:  # the results folder is complete without them
         warnings.warn(f"mjxgrasp.evaluate: no plots ({type(e).__name__}: {e})", RuntimeWarning,
                       stacklevel=3)
+    if not render:
+        return
     try:
         t = time.perf_counter()
         n = len(pose_plots.write_phase_strips(out / "figures", rows, grasps, hand, cfg))
@@ -253,11 +257,12 @@ def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say) -> None:
 
 def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
                   session: Session | None = None, *, figures: bool = True,
-                  say=_stderr) -> dict:
-    """figures/ (when figures) and, last, DIR/summary.json from DIR/results.csv; returns it."""
+                  render: bool = True, say=_stderr) -> dict:
+    """figures/ (when figures; the phase strips where render too) and, last, DIR/summary.json
+    from DIR/results.csv; returns it."""
     rows = report.read_pose_results(out)
     if figures:
-        _figures(out, rows, grasps, hand, cfg, say)
+        _figures(out, rows, grasps, hand, cfg, say, render)
     if session is not None:
         session.rec["completed"] = True
         session.save()
@@ -307,7 +312,7 @@ def cli(argv=None) -> int:
         summary = evaluate_folder(args.grasps, args.hand, cfg, out,
                                   object_root=args.object_root, fmt=args.format,
                                   resume=args.resume, progress=not args.no_progress,
-                                  figures=not args.no_figures, chunk_size=args.chunk_size)
+                                  render=not args.no_render, chunk_size=args.chunk_size)
     except KeyboardInterrupt:
         print(f"To finish it: {poses_cli.resume_command(argv, out)}", file=sys.stderr)
         return 130

@@ -30,8 +30,8 @@ class CEngine:
     @staticmethod
     def of(cfg) -> "CEngine":
         """The engine of a PoseConfig (impl "c")."""
-        return CEngine(threads=cfg.threads, all_directions=cfg.all_directions,
-                       processes=cfg.processes)
+        return CEngine(threads=cfg.c_threads or None, all_directions=cfg.all_directions,
+                       processes=cfg.c_processes)
 
     def require(self) -> None:
         return None

@@ -310,7 +310,8 @@ class MjxEngine:
     @staticmethod
     def of(cfg) -> "MjxEngine":
         """The engine of a PoseConfig (impl "jax" or "warp")."""
-        return MjxEngine(impl=cfg.impl, batch_size=cfg.batch_size)
+        return MjxEngine(impl=cfg.impl, batch_size=cfg.batch_size,
+                         warp_contacts=cfg.warp_contacts, warp_njmax=cfg.warp_njmax)
 
     def require(self) -> None:
         """BackendError where this backend cannot run here (warp-lang missing)."""

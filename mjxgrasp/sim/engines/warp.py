@@ -173,7 +173,8 @@ class WarpEngine:
     @staticmethod
     def of(cfg) -> "WarpEngine":
         """The engine of a PoseConfig (impl "warp")."""
-        return WarpEngine(batch_size=cfg.batch_size)
+        return WarpEngine(batch_size=cfg.batch_size, contacts=cfg.warp_contacts,
+                          njmax=cfg.warp_njmax)
 
     @staticmethod
     def process_env() -> dict:
