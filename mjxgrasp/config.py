@@ -102,7 +102,7 @@ class GraspConfig:
     # (the paper's with the solver's warm start off: float32 MJX closer to MuJoCo C) or "point"
     # (point contacts with sliding friction only, pyramidal cones, no palm collisions; for
     # grasp_strategy="opposition" only, refused with "thumb_over")
-    # impl="warp" only: MuJoCo Warp keeps the contacts of all worlds in one buffer and the
+    # impl="warp" only: MJX-Warp keeps the contacts of all worlds in one buffer and the
     # constraint rows in a fixed number per world. A world whose contacts or rows did not fit
     # is reported in GraspResult.overflow (and as diverged); raise these then.
     # The defaults hold the peak use of a mixed batch of boxes, frictions and masses with room to
@@ -200,16 +200,16 @@ class GraspConfig:
 
     def _check_choices(self) -> None:
         """The named options and the combinations that cannot run."""
-        _check.choice("protocol", self.protocol, PROTOCOLS)
+        _choice("protocol", self.protocol, PROTOCOLS)
         _choice("impl", self.impl, IMPLS)
-        _check.choice("force_layout", self.force_layout, FORCE_LAYOUTS)
+        _choice("force_layout", self.force_layout, FORCE_LAYOUTS)
         if self.impl == "warp" and self.force_layout == "sequential":
             raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
                               "impl='warp' needs force_layout 'parallel' or 'auto'")
-        _check.choice("physics", self.physics, PHYSICS)
-        _check.choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
-        _check.choice("mass_policy", self.mass_policy, MASS_POLICIES)
-        _check.choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
+        _choice("physics", self.physics, PHYSICS)
+        _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
+        _choice("mass_policy", self.mass_policy, MASS_POLICIES)
+        _choice("grasp_strategy", self.grasp_strategy, GRASP_STRATEGIES)
         if (self.physics, self.grasp_strategy) in PHYSICS_STRATEGY_REFUSED:
             raise ConfigError(
                 f"GraspConfig.physics={self.physics!r} does not hold "
