@@ -84,10 +84,12 @@ _choice = _check.choice
 @dataclasses.dataclass(frozen=True)
 class GraspConfig:
     """Settings of one grasp evaluation. Lengths in m, forces in N, masses in kg, times in steps
-    of the model's timestep (1/240 s). protocol: PROTOCOL_ABOUT's "lift" (the default, the
-    physical verdict; then the perturbation, in the air) or "paper". The engine fields (impl,
-    warp_contacts, warp_njmax, c_threads, c_processes) are PoseConfig's too, with the meanings
-    below (Checks.engine)."""
+    of the model's timestep (1/240 s). protocol (PROTOCOL_ABOUT): "lift" (the default, the
+    physical verdict): gravity on, the object on the table; the hand lifts it 0.1 m and must
+    hold it there, through the perturbation (PoseConfig's "lift" is the same on a floor);
+    "paper": the paper's Algorithms 1 and 2 with the object on the table. The engine fields
+    (impl, warp_contacts, warp_njmax, c_threads, c_processes) are PoseConfig's too, with the
+    meanings below (Checks.engine)."""
 
     # --- protocol and backend
     protocol: str = "lift"

@@ -28,13 +28,11 @@ from mjxgrasp.pose_config import POSE_IMPLS, PoseConfig
 
 PROG = "python -m mjxgrasp.evaluate"
 CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
-# PoseConfig field -> the option that sets it (error messages)
-OPTIONS = {"protocol": "--protocol", "impl": "--impl", "seeds": "--seeds",
-           "object_mass": "--mass", "friction": "--friction",
-           "torsional_friction": "--torsional-friction", "root_offset": "--root-offset",
-           "drop_joints": "--drop-joints", "c_threads": "--c-threads",
-           "batch_size": "--batch-size", "object_density": "--density",
-           "noslip_iterations": "--noslip-iterations", "multiccd": "--multiccd"}
+# PoseConfig fields set by the option of their name (c_threads: --c-threads), and the others'
+# options (error messages name the option)
+SAME_NAME = ("protocol", "impl", "seeds", "friction", "torsional_friction", "noslip_iterations",
+             "c_threads", "c_processes", "batch_size")
+OPTIONS = {"object_mass": "--mass", "object_density": "--density"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,19 +75,18 @@ def pose_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Po
     """The PoseConfig of parsed arguments; parser.error (exit status 2) naming the option for
     a value PoseConfig refuses."""
     try:
-        return PoseConfig(protocol=args.protocol, impl=args.impl, seeds=args.seeds,
+        return PoseConfig(**{f: getattr(args, f) for f in SAME_NAME},
                           object_mass=args.mass, object_density=args.density,
-                          friction=args.friction, torsional_friction=args.torsional_friction,
                           root_offset=tuple(args.root_offset),
-                          drop_joints=tuple(args.drop_joints), c_threads=args.c_threads,
-                          all_directions=not args.first_failure, batch_size=args.batch_size,
-                          noslip_iterations=args.noslip_iterations,
-                          c_processes=args.c_processes,
+                          drop_joints=tuple(args.drop_joints),
+                          all_directions=not args.first_failure,
                           multiccd=None if args.multiccd is None else MULTICCD[args.multiccd])
     except ConfigError as e:
         field = re.match(r"PoseConfig\.(\w+)", str(e))
-        option = OPTIONS.get(field.group(1) if field else "", "")
-        parser.error(f"argument {option}: {e}" if option else str(e))
+        if field is None:
+            parser.error(str(e))
+        name = field.group(1)
+        parser.error(f"argument {OPTIONS.get(name, '--' + name.replace('_', '-'))}: {e}")
 
 
 def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
