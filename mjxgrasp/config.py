@@ -110,8 +110,8 @@ class GraspConfig:
     # The defaults hold the peak use of a mixed batch of boxes, frictions and masses with room to
     # spare (docs/performance.md); GraspResult.peak_contacts / peak_rows report it per rollout.
     # 0: sized by the engine: here the model's full capacity, as impl="jax" allocates (38
-    # contacts and 252 rows for the default scene); PoseConfig's Warp engines size them from the
-    # work (sim/engines: a start size grown to the peak use the approach measured)
+    # contacts and 252 rows for the default scene); PoseConfig's Warp engine sizes them from the
+    # work (sim/engines/warp.py: a start size, regrown where a chunk overflows)
     warp_contacts: int = 16  # contact slots per world (the buffer: warp_contacts x B)
     warp_njmax: int = 112  # constraint rows per world (6 per condim-6 contact, joint limits)
     # impl="c" only: workers (threads, or processes under c_processes) stepping worlds in

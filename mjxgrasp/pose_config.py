@@ -42,10 +42,11 @@ class PoseConfig:
     The engine part, GraspConfig's names and meanings (config.Checks.engine): c_threads, the
     MuJoCo C workers (0: every CPU); c_processes, the workers are processes (each its own GIL;
     they import MuJoCo and numpy, not JAX); warp_contacts, warp_njmax: impl "warp"'s contact
-    slots and constraint rows per world of the approach (0, the default: sized from the work,
-    a start size grown to the use measured; sim/engines). None of them changes a result but a
-    Warp world that overflows (diverged). batch_size: most worlds per MJX / Warp call (impl
-    "c" steps every world of a call on one pool)."""
+    slots and constraint rows per world of the approach (0, the default: sized from the work:
+    64 contacts and the rows they can need, the hold's from the approach's use, a chunk that
+    overflows rerun with doubled buffers; sim/engines/warp.py). None of them changes a result
+    but a Warp world that still overflows (diverged). batch_size: most worlds per MJX / Warp
+    call (impl "c" steps every world of a call on one pool)."""
 
     protocol: str = "fc"
     impl: str = "c"
