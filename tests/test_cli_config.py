@@ -56,3 +56,32 @@ def test_out_of_range_physics_is_an_argparse_error(main, argv, word, seen, capsy
         main(argv)
     assert e.value.code == 2 and word in capsys.readouterr().err
     assert not seen
+
+
+def test_the_sweep_and_evaluate_say_a_setting_in_the_same_words(monkeypatch):
+    import argparse
+
+    from mjxgrasp.config import PROTOCOL_ABOUT
+    from mjxgrasp.model.options import HAND_ABOUT, IMPL_ABOUT
+    from mjxgrasp.study import cli, poses_cli
+
+    helps, real = {}, argparse.ArgumentParser.add_argument
+
+    def record(self, *names, **kw):
+        helps.setdefault(self.prog, {})[names[0]] = kw.get("help", "")
+        return real(self, *names, **kw)
+
+    monkeypatch.setattr(argparse.ArgumentParser, "add_argument", record)
+    sweep, evaluate = (helps[p.prog] for p in (cli.build_parser(), poses_cli.build_parser()))
+    assert {"--hand", "--protocol", "--impl", "--seeds", "--friction", "--torsional-friction",
+            "--mass", "--c-threads", "--c-processes", "--batch-size", "--out", "--resume",
+            "--no-render", "--no-progress"} <= sweep.keys() & evaluate.keys()
+    for o in ("--c-threads", "--c-processes", "--no-progress"):
+        assert sweep[o] == evaluate[o], o
+    for o in ("--friction", "--torsional-friction", "--mass", "--batch-size", "--no-render"):
+        assert sweep[o].split("(")[0] == evaluate[o].split("(")[0], o  # the defaults differ
+    assert "one per seed" in sweep["--seeds"] and "one per seed" in evaluate["--seeds"]
+    for o, words in (("--protocol", [PROTOCOL_ABOUT["lift"]]),
+                     ("--impl", [IMPL_ABOUT[k] for k in ("c", "jax", "warp")]),
+                     ("--hand", [HAND_ABOUT[k] for k in ("dexhand", "fourfinger")])):
+        assert all(w in sweep[o] and w in evaluate[o] for w in words), o
