@@ -27,14 +27,16 @@ AXIS_COLORS = ("#4c72b0", "#dd8452", "#55a868")
 AXIS_LABELS = ("x (grasp axis)", "y (width)", "z (height)")
 
 
-def _save(fig: Figure, path) -> Path:
+def save_figure(fig: Figure, path) -> Path:
+    """fig written to path (PNG at DPI, its folder made); returns path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
     return path
 
 
-def _no_data(ax, what: str) -> None:
+def no_data(ax, what: str) -> None:
+    """ax left blank but for the text 'no <what>'."""
     ax.text(0.5, 0.5, f"no {what}", ha="center", va="center", transform=ax.transAxes, color="0.4")
     ax.set_xticks([])
     ax.set_yticks([])
@@ -80,7 +82,7 @@ def plot_per_finger_metrics(rows: Mapping, path) -> Path:
             ax.set_ylim(0, 110)
     axes[0].legend(fontsize=8, loc="upper right")
     fig.suptitle(f"Per-finger metrics ({n_rows(rows)} rollouts; hatched: paper's Table I)", fontsize=11)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_trajectories(traj: Mapping, path, n_examples: int = 3) -> Path:
@@ -109,7 +111,7 @@ def plot_trajectories(traj: Mapping, path, n_examples: int = 3) -> Path:
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Fingertip trajectories: mean of {m} rollouts (thick), "
                  f"{min(n_examples, m)} examples (thin)", fontsize=11)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_errors(rows: Mapping, path) -> Path:
@@ -139,7 +141,7 @@ def plot_errors(rows: Mapping, path) -> Path:
         ax1.set_ylabel("error p_final - p_target (mm)")
         ax1.legend(title="axis", fontsize=8)
     else:
-        _no_data(ax1, "per-axis errors (fingertip_error_xyz)")
+        no_data(ax1, "per-axis errors (fingertip_error_xyz)")
     ax1.set_title("per-axis fingertip error", fontsize=10)
     dist = finger_array(rows, "fingertip_error")
     if dist is not None and dist.shape[0]:
@@ -150,9 +152,9 @@ def plot_errors(rows: Mapping, path) -> Path:
         ax2.set_xticks(np.arange(n), fingers)
         ax2.set_ylabel("distance to target (mm)")
     else:
-        _no_data(ax2, "distances (fingertip_error)")
+        no_data(ax2, "distances (fingertip_error)")
     ax2.set_title("distance to target, mean ± std", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _plot_axes(rows: Mapping) -> tuple[list[str], list[tuple[str, float, str]]]:
@@ -193,8 +195,8 @@ def plot_success_vs_size(rows: Mapping, path, map_path=None) -> list[Path]:
     ax = fig.subplots()
     written = []
     if "success" not in rows or n_rows(rows) == 0:
-        _no_data(ax, "success data")
-        return [_save(fig, path)]
+        no_data(ax, "success data")
+        return [save_figure(fig, path)]
     cols, axes = _plot_axes(rows)
     unique, n, rate, low, high = _size_stats(rows, cols)
     varying = [i for i in range(len(cols)) if len(np.unique(unique[:, i])) > 1]
@@ -232,7 +234,7 @@ def plot_success_vs_size(rows: Mapping, path, map_path=None) -> list[Path]:
     what = "object size" if cols == list(SIZE_COLUMNS) else " and ".join(a[0] for a in axes)
     ax.set_title(f"Success rate vs {what} ({int(n.sum())} rollouts, 95% Wilson intervals)",
                  fontsize=10)
-    written.append(_save(fig, path))
+    written.append(save_figure(fig, path))
     if len(varying) == 2 and map_path is not None:
         written.append(_plot_success_map(unique, rate, n, [axes[i] for i in varying], varying,
                                          map_path))
@@ -261,7 +263,7 @@ def _plot_success_map(unique, rate, n, axes, varying, path) -> Path:
                             color="white" if grid[i, j] < 0.6 else "black")
     per_size = f"{int(n.min())}" if n.min() == n.max() else f"{int(n.min())}-{int(n.max())}"
     ax.set_title(f"Success rate (%), {per_size} rollouts per size", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def make_all(out_dir, *, strict: bool = False) -> list[Path]:

@@ -14,6 +14,7 @@ imported, which an application importing mjxgrasp has usually done already.
 from __future__ import annotations
 
 import ctypes.util
+import dataclasses
 import os
 
 import mujoco
@@ -78,29 +79,46 @@ def _check_size(model: mujoco.MjModel, width: int, height: int) -> None:
                              f"offscreen buffer, <visual><global off{name}>), got {v!r}")
 
 
+@dataclasses.dataclass(frozen=True)
+class FreeCamera:
+    """A camera looking at `lookat` (3,) m from `distance` m, azimuth and elevation in degrees
+    (MuJoCo's free camera), for a model without a camera of its own."""
+
+    lookat: tuple
+    distance: float
+    azimuth: float = 135.0
+    elevation: float = -25.0
+
+
 class Offscreen:
     """Frames of `camera` at width x height pixels, rendered by MuJoCo into an offscreen buffer.
 
-    One OpenGL and MuJoCo render context serves every model compiled from the same MJCF (the
-    object's size may differ: geometry is taken from each frame's model). Use as a context
-    manager, or call close().
+    camera: the name of one of the model's cameras, or a FreeCamera. One OpenGL and MuJoCo
+    render context serves every model compiled from the same MJCF (the object's size may
+    differ: geometry is taken from each frame's model). Use as a context manager, or call
+    close().
     """
 
     def __init__(self, model: mujoco.MjModel, width: int = 320, height: int = 240,
-                 camera: str = "grasp"):
+                 camera: str | FreeCamera = "grasp"):
         _check_size(model, width, height)
-        cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-        if cam_id < 0:
-            names = [model.camera(i).name for i in range(model.ncam)]
-            raise ValueError(f"camera {camera!r} is not in the model; it has {names}")
+        self._cam = mujoco.MjvCamera()
+        if isinstance(camera, FreeCamera):
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            self._cam.lookat[:] = camera.lookat
+            self._cam.distance, self._cam.azimuth = camera.distance, camera.azimuth
+            self._cam.elevation = camera.elevation
+        else:
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if self._cam.fixedcamid < 0:
+                names = [model.camera(i).name for i in range(model.ncam)]
+                raise ValueError(f"camera {camera!r} is not in the model; it has {names}")
         self.width, self.height = int(width), int(height)
         self._gl = gl_context(self.width, self.height)
         self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
-        self._cam = mujoco.MjvCamera()
-        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._cam.fixedcamid = cam_id
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[HAND_GROUP] = 1
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
@@ -142,6 +160,13 @@ class Offscreen:
         """
         self._update(m, d, contacts)
         return self._read()
+
+    def rgb_at(self, m: mujoco.MjModel, qpos, contacts=None) -> np.ndarray:
+        """rgb of configuration qpos (nq,) of m at rest (its kinematics by mj_forward)."""
+        d = mujoco.MjData(m)
+        d.qpos[:] = qpos
+        mujoco.mj_forward(m, d)
+        return self.rgb(m, d, contacts)
 
     def segmentation(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
         """Which geom each pixel shows: (H, W) int32 geom ids, -1 for background."""

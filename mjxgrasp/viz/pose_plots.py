@@ -7,7 +7,7 @@
   phases_held.png          phase strips of one held and one dropped grasp: the pregrasp, the
   phases_dropped.png       grasp, the squeeze (lifted, under protocol lift) and the end of the
                            hold in the first failed direction (+x for a held grasp), replayed
-                           in MuJoCo C with sim/engines/c.py's reset, approach and hold and
+                           in MuJoCo C as the C engine runs it (batch/figure_states.py) and
                            rendered headless (viz/offscreen.py: EGL or OSMesa)
 
 Plots use matplotlib's object-oriented API (report/plots.py's helpers); `rows` is results.csv
@@ -24,16 +24,14 @@ import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
+from mjxgrasp.batch.figure_states import replay_phases
 from mjxgrasp.batch.poses import scene_of  # the scene evaluate_poses simulates
-from mjxgrasp.batch.poses import prepare
 from mjxgrasp.grasp import schedule
-from mjxgrasp.metrics import fc
-from mjxgrasp.report.plots import _no_data, _save
+from mjxgrasp.report.plots import no_data, save_figure
 from mjxgrasp.report.poses import direction_label, directions_of
 from mjxgrasp.report.stats import wilson_interval
-from mjxgrasp.sim import c_worlds
-from mjxgrasp.viz import offscreen
-from mjxgrasp.viz.strip import phase_strip
+from mjxgrasp.viz.offscreen import FreeCamera, Offscreen
+from mjxgrasp.viz.strip import phase_strip, pick_examples
 
 WIDTH, HEIGHT = 320, 240  # px per strip panel
 HAND_RGBA = (0.72, 0.76, 0.82, 1.0)
@@ -50,8 +48,8 @@ def plot_success_per_object(rows: Mapping, path) -> Path:
     fig = Figure(figsize=(max(5.0, 0.6 * len(keys) + 2.5), 4.2), layout="constrained")
     ax = fig.subplots()
     if not keys:
-        _no_data(ax, "grasps")
-        return _save(fig, path)
+        no_data(ax, "grasps")
+        return save_figure(fig, path)
     n = np.array([np.sum((paths == p) & (scales == s)) for p, s in keys])
     k = np.array([np.sum(ok & (paths == p) & (scales == s)) for p, s in keys])
     lo, hi = wilson_interval(k, n)
@@ -71,7 +69,7 @@ def plot_success_per_object(rows: Mapping, path) -> Path:
     ax.grid(alpha=0.3)
     ax.set_title(f"Success per object and scale\n{int(n.sum())} grasps, seed 0, 95% Wilson "
                  "intervals", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_motion_histograms(rows: Mapping, path, max_translation: float,
@@ -90,7 +88,7 @@ def plot_motion_histograms(rows: Mapping, path, max_translation: float,
         v = np.concatenate(data) * scale if data else np.zeros(0)
         v = v[np.isfinite(v)]
         if not v.size:
-            _no_data(ax, f"{field} (no simulated grasp)")
+            no_data(ax, f"{field} (no simulated grasp)")
             continue
         top = HIST_RANGE * limit
         ax.hist(np.clip(v, 0.0, top), bins=30, range=(0.0, top), color="#4c72b0")
@@ -101,72 +99,7 @@ def plot_motion_histograms(rows: Mapping, path, max_translation: float,
         ax.grid(alpha=0.3)
     fig.suptitle(f"Object motion in the hold, seed 0, {int(sim.sum())} simulated grasps x "
                  f"{len(labels)} direction(s) pooled", fontsize=11)
-    return _save(fig, path)
-
-
-class _FreeView(offscreen.Offscreen):
-    """offscreen.Offscreen with a free camera looking at `lookat` (3,) m from `distance` m: a
-    PoseScene has no cameras of its own."""
-
-    def __init__(self, model: mujoco.MjModel, lookat, distance: float, width: int = WIDTH,
-                 height: int = HEIGHT, azimuth: float = 135.0, elevation: float = -25.0):
-        self.width, self.height = int(width), int(height)
-        self._gl = offscreen.gl_context(self.width, self.height)
-        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
-        self._scene = mujoco.MjvScene(model, maxgeom=2000)
-        self._cam = mujoco.MjvCamera()
-        self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self._cam.lookat[:] = lookat
-        self._cam.distance, self._cam.azimuth, self._cam.elevation = distance, azimuth, elevation
-        self._opt = mujoco.MjvOption()
-        self._opt.geomgroup[offscreen.HAND_GROUP] = 1
-        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
-
-
-def replay_phases(scene, grasp, cfg, direction: int) -> list[tuple[str, np.ndarray]]:
-    """[(phase label, qpos (nq,))] of one grasp (a GraspSet of one row, seed 0) on PoseScene
-    `scene` under PoseConfig `cfg`, replayed in MuJoCo C as the C engine runs it: the reset
-    (pregrasp), each approach stage's end (grasp, squeeze, and lifted under protocol lift),
-    and the end of the hold of direction index `direction` (its first failed check)."""
-    g = prepare(grasp, scene)
-    s = schedule.build(scene, g, np.array([0]), root_offset=np.asarray(cfg.root_offset),
-                       noise_pos=cfg.noise_pos, noise_deg=cfg.noise_deg)
-    m = scene.mj_model
-    d = mujoco.MjData(m)
-    x = c_worlds.world_inputs(s, 0)
-    c_worlds.reset(m, d, x)
-    states = [("pregrasp", d.qpos.copy())]
-    u = schedule.UPDATES
-    stages = ("grasp", "squeeze", "lifted")[:s.ctrl.shape[1] // u]
-    for k, name in enumerate(stages):
-        part = {**x, **{f: x[f][k * u:(k + 1) * u] for f in ("ctrl", "hand_pos", "hand_quat")}}
-        c_worlds.approach(m, d, part, s.inner, scene.hand_mocap)
-        states.append((name, d.qpos.copy()))
-    sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
-    ref = s.qpos[0, sl] + np.r_[s.ref_offset, 0, 0, 0, 0]
-    checks = np.zeros((s.n_checks, 7))
-    c_worlds.hold(m, d, x["force"][direction], c_worlds.group_constants(scene, s, True), ref,
-                  lambda r, p: bool(fc.holds(r, p, cfg.max_translation, cfg.max_rotation)),
-                  checks)
-    name = schedule.DIRECTION_NAMES[direction] if s.force.shape[1] == 6 else "lift"
-    states.append((f"end of hold ({name})", d.qpos.copy()))
-    return states
-
-
-def pick_examples(rows: Mapping) -> dict[str, int]:
-    """Rows of results.csv to draw: {"held": the first held grasp, "dropped": the first failed
-    one that was simulated (else the first failed one)}, where there is one."""
-    ok = np.asarray(rows.get("success", []), bool)
-    cause = np.asarray(rows.get("cause", []), str)
-    out = {}
-    if ok.any():
-        out["held"] = int(np.argmax(ok))
-    failed = np.flatnonzero(~ok)
-    if failed.size:
-        sim = [i for i in failed if cause[i] != "penetration"]
-        out["dropped"] = int(sim[0] if sim else failed[0])
-    return out
+    return save_figure(fig, path)
 
 
 def _direction(rows: Mapping, i: int) -> int:
@@ -199,24 +132,21 @@ def _frames(scene, states) -> list[np.ndarray]:
     centre = d.xipos[scene.obj_body].copy()
     reach = np.linalg.norm(d.geom_xpos[scene.hand_geoms] - centre, axis=1).max(initial=0.0)
     distance = 2.5 * max(reach + float(scene.radius), 0.05)
-    frames = []
-    with _FreeView(m, centre, distance) as cam:
-        for _, q in states:
-            d.qpos[:] = q
-            mujoco.mj_forward(m, d)
-            frames.append(cam.rgb(m, d))
-    return frames
+    with Offscreen(m, WIDTH, HEIGHT, FreeCamera(centre, distance)) as cam:
+        return [cam.rgb_at(m, q) for _, q in states]
 
 
 def write_phase_strips(out_dir, rows: Mapping, grasps, hand, cfg) -> list[Path]:
-    """out_dir/phases_held.png and phases_dropped.png of pick_examples(rows); grasps: the
+    """out_dir/phases_held.png and phases_dropped.png: the first held grasp of `rows` and the
+    first failed one that was simulated (else the first failed one); grasps: the
     GraspSet the rows came from (matched by source and index), hand: the MJCF path, cfg: the
     PoseConfig. Raises offscreen.RenderError without OpenGL. Returns the paths written."""
     where = {(str(s), int(i)): k for k, (s, i) in enumerate(zip(grasps.source, grasps.index))}
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for tag, i in pick_examples(rows).items():
+    simulated = np.asarray(rows.get("cause", []), str) != "penetration"
+    for i, held in pick_examples(rows.get("success", []), prefer=simulated):
         k = where.get((str(rows["source"][i]), int(rows["index"][i])))
         if k is None:
             continue
@@ -232,7 +162,7 @@ def write_phase_strips(out_dir, rows: Mapping, grasps, hand, cfg) -> list[Path]:
                  f"{verdict}")
         img = phase_strip(_frames(scene, states), [n for n, _ in states], title,
                           bool(rows["success"][i]))
-        path = out_dir / f"phases_{tag}.png"
+        path = out_dir / f"phases_{'held' if held else 'dropped'}.png"
         img.save(path, optimize=True)
         written.append(path)
     return written
@@ -246,5 +176,5 @@ def write_figures(out_dir, rows: Mapping, cfg) -> list[Path]:
                                    cfg.max_translation, cfg.max_rotation)]
 
 
-__all__: Sequence[str] = ("plot_success_per_object", "plot_motion_histograms", "replay_phases",
-                          "pick_examples", "write_phase_strips", "write_figures")
+__all__: Sequence[str] = ("plot_success_per_object", "plot_motion_histograms",
+                          "write_phase_strips", "write_figures")

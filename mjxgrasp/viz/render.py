@@ -8,7 +8,7 @@ size, mass and friction (crosscheck.replay), and the C trajectory is rendered of
 scene's `grasp` camera (offscreen.py: EGL or OSMesa, no display). The replay's verdict is
 recomputed from the C trajectory (crosscheck.c_verdicts) and shown beside MJX's when they differ.
 
-A phase strip is one PNG of the states after these steps (rollout.Timeline):
+A phase strip is one PNG of the states after these steps (batch/figure_states.phase_steps):
   pre-grasp           close0: fingers at the pre-grasp pose, the wrist in place
   contact             the end of the fingertips' straight paths to their targets
   grasp held          the state the grasp is judged on (end of the settle phase)
@@ -26,6 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mjxgrasp.batch.figure_states import phase_at, phase_steps
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.failures import cause_names, cause_text
@@ -39,26 +40,12 @@ from mjxgrasp.model.options import (
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.replay.crosscheck import c_contacts, c_verdicts, replay_states
-from mjxgrasp.sim.rollout import Timeline
 from mjxgrasp.viz.offscreen import Offscreen
-from mjxgrasp.viz.strip import caption, phase_strip, write_gif
+from mjxgrasp.viz.strip import caption, phase_strip, pick_examples, write_gif
 
 MAX_WORLDS = 8  # worlds per MJX recording: every batch <= 8 shares one compiled function
 GIF_STRIDE = 8  # simulation steps (1/240 s) per GIF frame
 GIF_FPS = 20.0  # 8 steps per frame at 20 fps plays at 2/3 real time
-
-
-def phase_steps(cfg: GraspConfig) -> dict[str, int]:
-    """{phase name: index into a replayed trajectory (T + 1 states)}, in time order."""
-    tl = Timeline.of(cfg)
-    steps = {"pre-grasp": tl.close0,
-             "contact": tl.overshoot0,
-             "grasp held": tl.judge - 1,  # MJX judges the state its judge step starts from
-             "lifted": tl.pert0 - 1,
-             "after perturbation": tl.total}
-    if cfg.protocol != "lift":  # nothing is lifted: the perturbation follows the judged grasp
-        del steps["lifted"]
-    return steps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,13 +152,6 @@ def verdict_text(rp: Replay, i: int) -> str:
     return out
 
 
-def _state(m: mujoco.MjModel, qpos) -> mujoco.MjData:
-    d = mujoco.MjData(m)
-    d.qpos[:] = qpos
-    mujoco.mj_forward(m, d)
-    return d
-
-
 def _marks(scene: Scene, m: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(pos (N, 3), normal (N, 3)): the hand-object contacts drawn at configuration q."""
     c = c_contacts(scene, m, q)
@@ -186,18 +166,10 @@ def render_phases(scene: Scene, rp: Replay, i: int, cam: Offscreen,
     for name, t in phase_steps(rp.cfg).items():
         q = rp.qpos[i, t]
         marks = _marks(scene, m, q) if contacts else None
-        frames.append(cam.rgb(m, _state(m, q), marks))
+        frames.append(cam.rgb_at(m, q, marks))
         n = 0 if marks is None else len(marks[0])
         labels.append(f"{name} ({n} contact{'' if n == 1 else 's'})" if contacts else name)
     return frames, labels
-
-
-def phase_at(cfg: GraspConfig, t: int) -> str:
-    """Name of the phase that step t (0-based) belongs to (rollout.py's phases)."""
-    tl = Timeline.of(cfg)
-    ends = (("approach", tl.close0), ("close", tl.close0 + cfg.close_steps), ("settle", tl.judge),
-            ("lift", tl.lift1), ("hold", tl.pert0), ("perturbation", tl.total))
-    return next((name for name, end in ends if t < end), "done")
 
 
 def render_video(scene: Scene, rp: Replay, i: int, cam: Offscreen, contacts: bool = False,
@@ -207,7 +179,7 @@ def render_video(scene: Scene, rp: Replay, i: int, cam: Offscreen, contacts: boo
     for t in range(0, rp.qpos.shape[1], stride):
         q = rp.qpos[i, t]
         marks = _marks(scene, m, q) if contacts else None
-        frames.append(caption(cam.rgb(m, _state(m, q), marks),
+        frames.append(caption(cam.rgb_at(m, q, marks),
                               f"{t * m.opt.timestep:.2f} s  {phase_at(rp.cfg, t)}"))
     return frames
 
@@ -263,16 +235,8 @@ def study_picks(rows: dict) -> list[tuple[np.ndarray, int, str]]:
     lowest seed that succeeded and the lowest that failed, where any: [(size (3,), seed,
     'success' | 'failure')]."""
     size = np.stack([rows["size_x"], rows["size_y"], rows["size_z"]], axis=1)
-    keys = np.round(size, 9)
-    _, first = np.unique(keys, axis=0, return_index=True)
-    picks = []
-    for j in np.sort(first):
-        same = np.all(keys == keys[j], axis=1)
-        for outcome, want in (("success", True), ("failure", False)):
-            sel = same & (rows["success"].astype(bool) == want)
-            if sel.any():
-                picks.append((size[j], int(rows["seed"][sel].min()), outcome))
-    return picks
+    return [(size[i], int(rows["seed"][i]), "success" if ok else "failure")
+            for i, ok in pick_examples(rows["success"], np.round(size, 9), rows["seed"])]
 
 
 def study_sample(rows: dict) -> tuple[np.ndarray, np.ndarray, int]:

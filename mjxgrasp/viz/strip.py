@@ -1,4 +1,5 @@
-"""Pictures from rendered frames: a labelled phase strip (one PNG) and an animated GIF (Pillow)."""
+"""Pictures from rendered frames: a labelled phase strip (one PNG) and an animated GIF (Pillow),
+and which rows of a results table get a strip (pick_examples)."""
 
 from __future__ import annotations
 
@@ -80,3 +81,25 @@ def write_gif(frames: Sequence[np.ndarray], path, fps: float = 15.0) -> Path:
     imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=round(1000 / fps), loop=0,
                  optimize=False)
     return path
+
+
+def pick_examples(success, group=None, order=None, prefer=None) -> list[tuple[int, bool]]:
+    """Rows of a results table to draw: per group, in order of first appearance, the first row
+    by `order` that succeeded and the first that failed, where there is one; among the rows
+    where `prefer` holds if any of that outcome do. success (n,) bool; group (n, ...) keys
+    (default one group); order (n,) (default the row order); prefer (n,) bool (default all).
+    Returns [(row, succeeded)], each group's success first."""
+    ok = np.asarray(success, bool)
+    n = len(ok)
+    keys = np.zeros((n, 1)) if group is None else np.asarray(group).reshape(n, -1)
+    order = np.arange(n) if order is None else np.asarray(order)
+    prefer = np.ones(n, bool) if prefer is None else np.asarray(prefer, bool)
+    _, first, which = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    picks = []
+    for j in np.argsort(first):
+        for want in (True, False):
+            sel = (which.reshape(-1) == j) & (ok == want)
+            rows = np.flatnonzero(sel & prefer if (sel & prefer).any() else sel)
+            if rows.size:
+                picks.append((int(rows[np.argmin(order[rows])]), want))
+    return picks
