@@ -5,9 +5,10 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
+  chunks       a batch cut into calls of a fixed size, the last padded (Q1_CHUNK: sim/touch.q1)
 
-evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py and the
-study (study/run.py, its batches of batch_size) all read these.
+evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
+study (study/run.py, its batches of batch_size) and the pose path's Q1 all read these.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ LARGE_BUCKET = 4096  # per device: above it batches grow in steps of this, not p
 CPU_CHUNK_ENV = "MJXGRASP_CPU_CHUNK"
 CPU_CHUNK = 8  # default of cpu_chunk()
 CPU_PLAN_CHUNK = 8  # planning stage, CPU backend (LARGE_BUCKET elsewhere)
+Q1_CHUNK = 64  # poses per Q1 call of the pose path (sim/touch.q1): one compile per hand
 
 
 def round_up(n: int, multiple: int) -> int:
@@ -51,6 +53,14 @@ def pad_index(b: int, n: int) -> np.ndarray:
     if b < 1 or n < b:
         raise ValueError(f"need n >= b >= 1, got b={b}, n={n}")
     return np.arange(n) % b
+
+
+def chunks(b: int, n: int):
+    """(index (n,) into a batch of b rows, how many of them are real) of each call of n rows,
+    in order; the last call's padding repeats its real rows (pad_index)."""
+    for a in range(0, b, n):
+        real = min(n, b - a)
+        yield a + pad_index(real, n), real
 
 
 def cpu_chunk() -> int:

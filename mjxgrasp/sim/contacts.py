@@ -4,8 +4,9 @@ normal points.
 
 Readers: hand_contacts here (MJX-JAX and MJX-Warp Data), sim/c_world.py (MuJoCo C's contact
 sensors of each finger and the palm, whose normal MuJoCo already orients from the hand to the
-object) and replay/crosscheck.c_contacts (MuJoCo C's contacts at a configuration);
-sim/warp_backend.py gathers MJX-Warp's slots with pair_finger and active."""
+object), replay/crosscheck.c_contacts (MuJoCo C's contacts at a configuration) and sim/touch.py
+(a pose's contacts per hand body); sim/warp_backend.py gathers MJX-Warp's slots with
+pair_finger and active."""
 
 from __future__ import annotations
 
@@ -32,13 +33,20 @@ class HandContacts(NamedTuple):
     force: jax.Array  # (N,) normal force, N (0 where masked; NaN where the reader has none)
 
 
-def pair_finger(geom_finger, obj: int, g1, g2, xp=jnp):
-    """(N,) the finger (scene.geom_finger: 0..F-1, F the palm) of the hand geom of each geom
-    pair (g1, g2) (N,) with the object geom obj; -1 where the pair is not a hand geom and the
-    object. xp: the array module (numpy for MuJoCo C)."""
-    hand_geom = xp.where(g1 == obj, g2, g1)
-    is_pair = (g1 == obj) | (g2 == obj)
-    return xp.where(is_pair, xp.asarray(geom_finger)[xp.maximum(hand_geom, 0)], -1)
+def is_object(g, obj, xp=jnp):
+    """(N,) bool: geom g (N,) is the object's. obj: the object's geom id, or an (ngeom,) bool
+    mask of its geoms (an object of several convex pieces, model/floating.PoseScene)."""
+    return g == obj if np.ndim(obj) == 0 else xp.asarray(obj)[g]
+
+
+def pair_finger(geom_finger, obj, g1, g2, xp=jnp):
+    """(N,) the label (scene.geom_finger: 0..F-1 a finger, F the palm; or any label >= 0 of a
+    hand geom, -1 elsewhere) of the hand geom of each geom pair (g1, g2) (N,) with the object
+    (obj: is_object's); -1 where the pair is not a hand geom and the object. xp: the array
+    module (numpy for MuJoCo C)."""
+    o1, o2 = is_object(g1, obj, xp), is_object(g2, obj, xp)
+    hand_geom = xp.where(o1, g2, g1)
+    return xp.where(o1 | o2, xp.asarray(geom_finger)[xp.maximum(hand_geom, 0)], -1)
 
 
 def active(finger, dist):
@@ -46,10 +54,11 @@ def active(finger, dist):
     return (finger >= 0) & (dist < 0)
 
 
-def into_object(frame_normal, g2, obj: int, xp=jnp):
+def into_object(frame_normal, g2, obj, xp=jnp):
     """(N, 3) contact normals pointing into the object: MuJoCo's frame[0] (frame_normal (N, 3))
-    points from geom1 to geom2, into the object when the object is geom2 (g2 (N,))."""
-    return xp.where((g2 == obj)[:, None], frame_normal, -frame_normal)
+    points from geom1 to geom2, into the object when the object (obj: is_object's) is geom2
+    (g2 (N,))."""
+    return xp.where(is_object(g2, obj, xp)[:, None], frame_normal, -frame_normal)
 
 
 def _normal_force(efc_force: jax.Array, adr, dim, pyramidal: bool) -> jax.Array:

@@ -3,7 +3,8 @@ pre-check before simulating and the per-grasp contact metrics, the same for ever
 
 As the field's evaluator reads them (DexGraspBench's MjHO.get_contact_info): the object's
 geoms get margin = gap = `margin` (contacts are found up to that distance, none acts), a
-contact's distance is negative inside. Normals point into the object (hand -> object).
+contact's distance is negative inside. Which pairs are the hand's and the object's and which
+way a normal points (into the object) are sim/contacts.py's rules, per hand body here.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ import mujoco
 import numpy as np
 
 from mjxgrasp import xla
+from mjxgrasp.batching import Q1_CHUNK, chunks
 from mjxgrasp.metrics.quality import ferrari_canny
+from mjxgrasp.sim.contacts import into_object, pair_finger
 
 LINK_CONTACT = 0.002  # m: a hand body within this of the object counts as touching it
 Q1_RANGE = 0.005  # m: contacts within this enter Q1 (the field's analytic metrics)
@@ -51,8 +54,9 @@ def read(scene, qpos: np.ndarray, margin: float = 0.01) -> Touch:
     m = _margin_model(scene, margin)
     d = mujoco.MjData(m)
     W, H = len(qpos), len(scene.hand_bodies)
-    slot = {int(b): i for i, b in enumerate(scene.hand_bodies)}
-    hand = np.isin(m.geom_bodyid, scene.hand_bodies)
+    slot = np.full(m.nbody, -1)
+    slot[scene.hand_bodies] = np.arange(H)
+    body = slot[m.geom_bodyid]  # (ngeom,) the hand body slot of each geom, -1 not the hand's
     obj = m.geom_bodyid == scene.obj_body
     out = dict(ho_penetration=np.zeros(W), hh_penetration=np.zeros(W),
                ho_distance=np.full(W, margin), links=np.zeros(W, int),
@@ -60,39 +64,30 @@ def read(scene, qpos: np.ndarray, margin: float = 0.01) -> Touch:
     for w in range(W):
         d.qpos[:] = qpos[w]
         mujoco.mj_fwdPosition(m, d)
-        _one(m, d, w, slot, hand, obj, out)
+        _fold(d.contact, w, body, obj, out)
     n = np.linalg.norm(out["normal"], axis=-1, keepdims=True)
     out["normal"] = np.where(n > 0, out["normal"] / np.maximum(n, 1e-12), 0.0)
     return Touch(**out)
 
 
-def _one(m, d, w, slot, hand, obj, out) -> None:
-    """Fold the contacts of world w (d after collision) into out."""
-    sums = {}
-    touching = set()
-    for c in d.contact[:d.ncon]:
-        g1, g2 = int(c.geom1), int(c.geom2)
-        dist = float(c.dist)
-        if hand[g1] and hand[g2]:
-            out["hh_penetration"][w] = max(out["hh_penetration"][w], -dist)
-            continue
-        if not ((hand[g1] and obj[g2]) or (obj[g1] and hand[g2])):
-            continue
-        out["ho_penetration"][w] = max(out["ho_penetration"][w], -dist)
-        out["ho_distance"][w] = min(out["ho_distance"][w], dist)
-        b = slot[int(m.geom_bodyid[g1 if hand[g1] else g2])]
-        if dist < LINK_CONTACT:
-            touching.add(b)
-        if dist < Q1_RANGE:
-            n = np.array(c.frame[:3]) * (1.0 if obj[g2] else -1.0)
-            p, k, s = sums.get(b, (np.zeros(3), 0, np.zeros(3)))
-            sums[b] = (p + c.pos, k + 1, s + n)
-    out["links"][w] = len(touching)
-    for b, (p, k, s) in sums.items():
-        out["pos"][w, b], out["normal"][w, b], out["mask"][w, b] = p / k, s / k, True
-
-
-Q1_CHUNK = 64  # poses per Q1 call (the last padded): one compile per hand
+def _fold(con, w, body, obj, out) -> None:
+    """Fold the contacts con (MjData.contact after collision) of world w into out."""
+    g = np.reshape(con.geom, (-1, 2))
+    dist = np.asarray(con.dist)
+    out["hh_penetration"][w] = np.max(-dist[(body[g[:, 0]] >= 0) & (body[g[:, 1]] >= 0)],
+                                      initial=0.0)
+    b = pair_finger(body, obj, g[:, 0], g[:, 1], np)
+    ho = b >= 0
+    out["ho_penetration"][w] = np.max(-dist[ho], initial=0.0)
+    out["ho_distance"][w] = np.min(dist[ho], initial=out["ho_distance"][w])
+    out["links"][w] = len(np.unique(b[ho & (dist < LINK_CONTACT)]))
+    q = ho & (dist < Q1_RANGE)
+    normal = into_object(np.reshape(con.frame, (-1, 9))[:, :3], g[:, 1], obj, np)
+    k = np.bincount(b[q], minlength=len(out["mask"][w]))
+    for field, v in (("pos", np.reshape(con.pos, (-1, 3))), ("normal", normal)):
+        np.add.at(out[field][w], b[q], v[q])
+        out[field][w] /= np.maximum(k, 1)[:, None]
+    out["mask"][w] = k > 0
 
 
 def _contacts_q1(pos, normal, mask, friction, center, radius):
@@ -116,12 +111,9 @@ def q1(scene, t: Touch, qpos: np.ndarray, friction: float) -> np.ndarray:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         centers[w] = d.xipos[scene.obj_body]
-    W = len(qpos)
-    pad = -W % Q1_CHUNK
-    args = [np.concatenate([a, np.repeat(a[:1], pad, 0)]) for a in (t.pos, t.normal, t.mask,
-                                                                    centers)]
-    q = np.concatenate([np.asarray(jax.device_get(_q1_program()(
-        *(a[i:i + Q1_CHUNK] for a in args[:3]), np.float32(friction * Q1_FRICTION_SCALE),
-        args[3][i:i + Q1_CHUNK], np.float32(scene.radius))), np.float64)
-        for i in range(0, W + pad, Q1_CHUNK)])[:W]
+    q = np.zeros(len(qpos))
+    for idx, real in chunks(len(qpos), Q1_CHUNK):
+        q[idx[:real]] = np.asarray(jax.device_get(_q1_program()(
+            t.pos[idx], t.normal[idx], t.mask[idx], np.float32(friction * Q1_FRICTION_SCALE),
+            centers[idx], np.float32(scene.radius))), np.float64)[:real]
     return np.where(t.mask.sum(axis=1) >= 2, q, 0.0)
