@@ -13,11 +13,11 @@ import pytest
 from PIL import Image
 
 import mjxgrasp as mg
+from mjxgrasp.batch.figure_states import phase_at, phase_steps
 from mjxgrasp.model.c_model import c_model
 from mjxgrasp.viz.offscreen import Offscreen, gl_backend
 from mjxgrasp.viz.render import (
-    phase_at, phase_steps, replay_recorded, replay_rollouts, size_tag, study_picks,
-    write_pictures,
+    replay_recorded, replay_rollouts, size_tag, study_picks, write_pictures,
 )
 from mjxgrasp.viz.strip import GAP
 

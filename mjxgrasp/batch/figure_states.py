@@ -1,10 +1,7 @@
-"""The states a phase strip draws, one per phase, for viz/ (which imports no sim module):
-
-  phase_steps, phase_at  the phases of a planned rollout (sim/phases.Timeline): which step of a
-                         replayed trajectory each strip panel shows, which phase a step is in
-  replay_phases          a brought grasp's states at each phase's end, replayed in MuJoCo C as
-                         the C engine runs it (sim/c_worlds.py: reset, approach, hold)
-"""
+"""The states a phase strip draws, for viz/ (which imports no sim module): phase_steps and
+phase_at, a planned rollout's phases (sim/phases.Timeline) as steps of its replayed trajectory;
+replay_phases, a brought grasp's states at each phase's end replayed in MuJoCo C as the C engine
+runs it (sim/c_worlds.py's reset, approach and hold)."""
 
 from __future__ import annotations
 
