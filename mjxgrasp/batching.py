@@ -5,9 +5,10 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
+  chunk_rows   a study's rows in saved chunks of at most its batch size
 
 evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py and the
-study (study/run.py, its batches of batch_size) all read these.
+studies (study/run.py, its batches of batch_size; study/poses.py, its chunks) all read these.
 """
 
 from __future__ import annotations
@@ -51,6 +52,12 @@ def pad_index(b: int, n: int) -> np.ndarray:
     if b < 1 or n < b:
         raise ValueError(f"need n >= b >= 1, got b={b}, n={n}")
     return np.arange(n) % b
+
+
+def chunk_rows(rows, size: int) -> list[np.ndarray]:
+    """The 1-D index array `rows` in order, cut into consecutive chunks of at most `size`."""
+    rows = np.asarray(rows)
+    return [rows[i:i + size] for i in range(0, len(rows), size)]
 
 
 def cpu_chunk() -> int:

@@ -1,6 +1,7 @@
 """python -m mjxgrasp.evaluate, run in-process (main([...])) on a two-finger gripper, cube folders
 and DexGraspBench .npy files the tests write: results.csv's rows, summary.json, figures/, the
-summary table, --resume (deleted rows and a line cut short filled in, the others untouched; a
+summary table, --resume (a chunk's deleted rows filled in, the others untouched; a folder of
+the former layout, config.json and an appended results.csv with a line cut short, taken over; a
 changed config refused), Ctrl-C keeping the saved chunks, and bad arguments as argparse errors.
 
 MuJoCo C only (--impl c): the one JAX program is evaluate_poses's Q1, compiled once per session
@@ -196,7 +197,7 @@ def test_strips_are_skipped_with_a_warning_without_opengl(run, world, tmp_path, 
         raise offscreen.RenderError("no OpenGL context (test)")
 
     monkeypatch.setattr(offscreen, "gl_context", no_gl)
-    meta = json.loads((out / "config.json").read_text())
+    meta = json.loads((out / "chunks" / "meta.json").read_text())
     grasps = read_grasps(world["grasps"], object_root=world["root"])
     with pytest.warns(RuntimeWarning, match="no phase pictures.*no OpenGL"):
         summary = study_poses.finish_folder(out, grasps, world["hand"],
@@ -208,10 +209,12 @@ def test_strips_are_skipped_with_a_warning_without_opengl(run, world, tmp_path, 
 
 def test_resume_fills_in_deleted_rows_and_leaves_the_others(run, world, tmp_path):
     out = _copy(run, tmp_path)
-    lines = (out / "results.csv").read_text().splitlines(keepends=True)
-    # rows 3 and 4 (the cube at scale 0.04: one chunk) go; the rest stays as it was
+    chunk = out / "chunks" / "chunk_00000.csv"  # the one chunk: every grasp, as results.csv
+    lines = chunk.read_text().splitlines(keepends=True)
+    assert lines == (out / "results.csv").read_text().splitlines(keepends=True)
+    # rows 3 and 4 (the cube at scale 0.04) go; the rest stays as it was
     kept, gone = lines[:3] + lines[5:], lines[3:5]
-    (out / "results.csv").write_text("".join(kept))
+    chunk.write_text("".join(kept))
     code, _, stderr, _ = _main(_argv(world, out, "--seeds", "2", "--resume", "--no-figures"))
     assert code == 0, stderr
     assert "4 already saved, 2 to evaluate" in stderr
@@ -225,6 +228,9 @@ def test_resume_fills_in_deleted_rows_and_leaves_the_others(run, world, tmp_path
 
 def test_resume_drops_a_line_cut_short(run, world, tmp_path):
     out = _copy(run, tmp_path)
+    # the former layout: the fingerprint in config.json, results.csv appended to, no chunks
+    (out / "chunks" / "meta.json").rename(out / "config.json")
+    shutil.rmtree(out / "chunks")
     text = (out / "results.csv").read_text()
     lines = text.splitlines(keepends=True)
     # the cube at 0.05: its first row gone, the second cut mid-line as a crash would leave it

@@ -83,19 +83,16 @@ def csv_rows(cols: Mapping[str, np.ndarray], header: Sequence[str]) -> list[list
     return [list(r) for r in zip(*texts)]
 
 
-def csv_text(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None) -> str:
-    """CSV text of text rows (and the header line first, when given)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    if header is not None:
-        w.writerow(header)
-    w.writerows(rows)
-    return buf.getvalue()
+def row_keys(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[tuple[str, int]]:
+    """Each text row's identity in a results folder (KEY: its grasp file and row there)."""
+    i, j = (list(header).index(c) for c in KEY)
+    return [(r[i], int(r[j])) for r in rows]
 
 
 def read_csv_rows(path) -> tuple[list[str], list[list[str]], bool]:
-    """(header, complete text rows, clean) of a results.csv: rows with another number of cells
-    than the header (a line cut short by a crash mid-append) are dropped and clean is False."""
+    """(header, complete text rows, clean) of a results.csv, also one that evaluate appended
+    to before it saved chunks: rows with another number of cells than the header (a line cut
+    short by a crash mid-append) are dropped and clean is False."""
     text = Path(path).read_text()
     lines = list(csv.reader(io.StringIO(text)))
     if not lines:

@@ -89,54 +89,57 @@ class ResultsWriter:
     """Append batches of results to DIR/chunks crash-safely; merge them with finalize().
 
     resume=False refuses a folder that already holds chunks (FileExistsError); resume=True picks
-    them up: `done_pairs()` / `is_done()` tell which (size, seed) rollouts need not run again.
+    them up: `done_pairs()` / `is_done()` tell which rows need not run again.
     meta: optional JSON-able settings (e.g. the config dict); saved on the first run and, when
-    resuming, compared with the saved one (ValueError if they differ).
+    resuming, compared with the saved one (ResumeError naming the differing fields; `defaults`:
+    check_meta's).
     fingers: the finger names of the hand that ran (scene.hand.fingers): the per-finger
-    columns' names; needed to write chunks, not to resume or finalize.
+    columns' names; needed to write_chunk, not to resume or finalize.
     failure_names: failure code -> cause name (metrics.failures.cause_names(cfg)): the `failure`
     column is written as the cause's name ("success", "lift_slip", ...); None: the code.
+    keys: keys(header, text rows) -> each row's identity; the default, a rollout's
+    (size rounded to 1e-9 m, seed) (pair_keys). sort: results.csv sorted by key (the default),
+    or in the order the rows were saved.
     """
 
     def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None,
                  fingers: tuple[str, ...] | None = None,
-                 failure_names: tuple[str, ...] | None = None):
+                 failure_names: tuple[str, ...] | None = None, keys=None, sort: bool = True,
+                 defaults: Mapping | None = None):
         self.out_dir = Path(out_dir)
         self.fingers = None if fingers is None else tuple(fingers)
         self.failure_names = None if failure_names is None else tuple(failure_names)
+        self.keys, self.sort = keys or _rows_keys, sort
         self.chunk_dir = self.out_dir / "chunks"
         self.chunk_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
             stale.unlink(missing_ok=True)
-        chunks = self._chunk_files()
+        chunks = _chunk_files(self.chunk_dir)
         if chunks and not resume:
             raise FileExistsError(
                 f"{self.chunk_dir} already holds {len(chunks)} result chunk(s); "
                 "resume them (--resume) or choose another output folder")
-        self._next = max((self._index(p) for p in chunks), default=-1) + 1
-        self._done: set[Key] = set()
+        self._next = max((_chunk_index(p) for p in chunks), default=-1) + 1
+        self._done: set = set()
+        self.header: list[str] | None = None  # the columns of the last chunk saved
         for p in chunks:
-            self._done.update(_rows_keys(*_read_csv(p)))
-        if meta is not None:
-            self._check_meta(meta)
+            self.header, rows = _read_csv(p)
+            self._done.update(self.keys(self.header, rows))
+        self._had_meta = (self.chunk_dir / "meta.json").exists()
+        if meta is not None and resume and self._had_meta:
+            check_meta(self.chunk_dir / "meta.json", meta, self.out_dir, defaults)
+        elif meta is not None:  # a new run (its folder holds no chunk) or the first resumed
+            write_json(self.chunk_dir / "meta.json", to_jsonable(meta))
 
-    @staticmethod
-    def _index(path: Path) -> int:
-        return int(_CHUNK_RE.match(path.name).group(1))
+    def abandon(self) -> None:
+        """After a failed run: remove the fingerprint this writer saved if the folder held none
+        and no result is saved, so that it takes other settings again."""
+        if not self._had_meta and not self._done:
+            (self.chunk_dir / "meta.json").unlink(missing_ok=True)
 
-    def _chunk_files(self) -> list[Path]:
-        files = [p for p in self.chunk_dir.iterdir() if _CHUNK_RE.match(p.name)]
-        return sorted(files, key=self._index)
-
-    def _check_meta(self, meta: Mapping) -> None:
-        path = self.chunk_dir / "meta.json"
-        if path.exists():
-            check_meta(path, meta, self.out_dir)
-        else:
-            write_json(path, to_jsonable(meta))
-
-    def done_pairs(self) -> set[Key]:
-        """(x, y, z, seed) of every rollout already saved, sizes rounded to 1e-9 m."""
+    def done_pairs(self) -> set:
+        """The identity (keys) of every row already saved; (x, y, z, seed), sizes rounded to
+        1e-9 m, by default."""
         return set(self._done)
 
     def is_done(self, sizes, seeds) -> np.ndarray:
@@ -160,65 +163,85 @@ class ResultsWriter:
             return None
         if self.failure_names is not None and "failure" in cols:
             cols["failure"] = np.asarray(self.failure_names)[cols["failure"].astype(np.int64)]
-        idx = self._next
-        self._next += 1
         if "trajectory" in arrays:  # written first: a chunk CSV implies its trajectories exist
-            _atomic_savez(self.chunk_dir / f"traj_{idx:05d}.npz",
+            _atomic_savez(self.chunk_dir / f"traj_{self._next:05d}.npz",
                           trajectory=np.asarray(arrays["trajectory"], dtype=np.float32),
                           size=np.stack([cols["size_x"], cols["size_y"], cols["size_z"]], axis=1),
                           seed=cols["seed"])
         header = list(cols)
         texts = [format_column(cols[c]) for c in header]
-        path = atomic_write(self.chunk_dir / f"chunk_{idx:05d}.csv",
-                            _csv_text(header, [list(r) for r in zip(*texts)]))
-        self._done.update(pair_keys(np.stack([cols[c] for c in KEY_COLUMNS[:3]], axis=1),
-                                    cols["seed"]))
+        return self.write_rows(header, [list(r) for r in zip(*texts)])
+
+    def write_rows(self, header: list[str], rows: list[list[str]]) -> Path | None:
+        """Save CSV text rows (one per result, cells in `header`'s order) as the next chunk file
+        (atomic); None for no rows."""
+        if not rows:
+            return None
+        path = atomic_write(self.chunk_dir / f"chunk_{self._next:05d}.csv",
+                            _csv_text(header, rows))
+        self._next, self.header = self._next + 1, list(header)
+        self._done.update(self.keys(header, rows))
         return path
 
     def finalize(self, max_trajectories_per_size: int | None = None) -> Path:
-        """Merge every chunk into DIR/results.csv (sorted by size then seed, one row per rollout;
-        the first saved copy wins) and trajectories into DIR/trajectories.npz. Chunks are kept,
-        so finalize can run again. Returns the results.csv path."""
-        return _merge(self.out_dir, [self.chunk_dir], max_trajectories_per_size)
+        """Merge every chunk into DIR/results.csv (one row per key, the first saved copy wins;
+        sorted by key, or in the order saved) and trajectories into DIR/trajectories.npz.
+        Chunks are kept, so finalize can run again. Returns the results.csv path."""
+        return _merge(self.out_dir, [self.chunk_dir], max_trajectories_per_size, self.keys,
+                      self.sort)
 
 
 # ----------------------------------------------------------------------------- folders and parts
-def _comparable(old: dict, new: dict) -> tuple[dict, dict]:
-    """The two fingerprints as compared on resume: a GraspConfig field that the saved config
-    lacks (written before the field existed) counts as equal where the new value is the
-    field's default (the behaviour the old version had), the warp-only buffer sizes do not
-    count where both ran impl "jax", and impl c's thread count (results do not depend on it)
-    never counts."""
-    import dataclasses  # noqa: PLC0415
+# fields of a fingerprint's "config" that say how worlds are stepped, not what they give:
+# MuJoCo C's workers (threads or processes; today's names and the pose path's former ones) and
+# the pose path's worlds per MJX call
+NOT_COMPARED = ("c_threads", "c_processes", "threads", "processes", "batch_size")
 
-    from mjxgrasp.config import GraspConfig  # noqa: PLC0415
 
+def _comparable(old: dict, new: dict, defaults: Mapping | None) -> tuple[dict, dict]:
+    """The two fingerprints as compared on resume: a config field that the saved config lacks
+    (written before the field existed) counts as equal where the new value is the field's
+    default (`defaults`, GraspConfig's if None: the behaviour the old version had), the
+    warp-only buffer sizes do not count where both ran impl "jax", and NOT_COMPARED never
+    counts."""
     oc, nc = old.get("config"), new.get("config")
     if not (isinstance(oc, dict) and isinstance(nc, dict)):
         return old, new
-    defaults = {f.name: f.default for f in dataclasses.fields(GraspConfig)}
+    if defaults is None:
+        import dataclasses  # noqa: PLC0415
+
+        from mjxgrasp.config import GraspConfig  # noqa: PLC0415
+
+        defaults = {f.name: f.default for f in dataclasses.fields(GraspConfig)}
     oc, nc = dict(oc), dict(nc)
     for k in [k for k in nc if k not in oc and k in defaults]:
         if nc[k] == defaults[k]:
             del nc[k]
-    if oc.get("impl") == nc.get("impl") == "jax":
-        for c in (oc, nc):
-            for k in [k for k in c if k.startswith("warp_")]:
-                del c[k]
-    for c in (oc, nc):  # how impl c's worlds are stepped changes no result
-        c.pop("c_threads", None)
-        c.pop("c_processes", None)
+    both_jax = oc.get("impl") == nc.get("impl") == "jax"
+    for c in (oc, nc):
+        for k in [k for k in c if k in NOT_COMPARED or (both_jax and k.startswith("warp_"))]:
+            del c[k]
     return dict(old, config=oc), dict(new, config=nc)
 
 
-def check_meta(path: Path, meta: Mapping, out_dir) -> None:
-    """ValueError naming the differing keys if the settings saved at `path` are not `meta`."""
+def check_meta(path: Path, meta: Mapping, out_dir, defaults: Mapping | None = None) -> None:
+    """ResumeError naming every differing setting ("config.<field>", or a top-level key) with
+    its saved and its new value, unless the settings saved at `path` are `meta` (as
+    _comparable compares them; defaults: the config's field defaults, GraspConfig's if None)."""
     new = json.loads(json.dumps(to_jsonable(meta)))
-    old = json.loads(Path(path).read_text())
-    old, new = _comparable(old, new)
-    if old != new:
-        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        raise ResumeError(f"cannot resume {out_dir}: settings differ from the saved run in {diff}")
+    old, new = _comparable(json.loads(Path(path).read_text()), new, defaults)
+    diff = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if k == "config" and isinstance(a, dict) and isinstance(b, dict):
+            diff += [(f"config.{f}", a.get(f), b.get(f)) for f in sorted(set(a) | set(b))
+                     if a.get(f) != b.get(f)]
+        elif a != b:
+            diff.append((k, a, b))
+    if diff:
+        what = "; ".join(f"{k}: saved {a!r}, now {b!r}" for k, a, b in diff)
+        raise ResumeError(f"cannot resume {out_dir}: settings differ from the saved run in "
+                          f"{[k for k, _, _ in diff]} ({what})")
 
 
 def part_dir(out_dir, process_index: int) -> Path:
@@ -236,9 +259,12 @@ def chunk_dirs(out_dir) -> list[Path]:
     return [d for d in [out_dir / "chunks", *(p / "chunks" for p in found)] if d.is_dir()]
 
 
+def _chunk_index(path: Path) -> int:
+    return int(_CHUNK_RE.match(path.name).group(1))
+
+
 def _chunk_files(chunk_dir: Path) -> list[Path]:
-    files = [p for p in chunk_dir.iterdir() if _CHUNK_RE.match(p.name)]
-    return sorted(files, key=lambda p: int(_CHUNK_RE.match(p.name).group(1)))
+    return sorted((p for p in chunk_dir.iterdir() if _CHUNK_RE.match(p.name)), key=_chunk_index)
 
 
 def saved_pairs(out_dir) -> set[Key]:
@@ -261,22 +287,25 @@ def saved_meta(out_dir) -> list[tuple[Path, dict]]:
             for d in chunk_dirs(out_dir) if (d / "meta.json").exists()]
 
 
-def merge_results(out_dir, max_trajectories_per_size: int | None = None) -> Path:
+def merge_results(out_dir, max_trajectories_per_size: int | None = None, *, keys=None,
+                  sort: bool = True) -> Path:
     """finalize() over every chunk folder of DIR (its own and each process's part): writes
     DIR/results.csv and DIR/trajectories.npz exactly as one process holding all the chunks
-    would. Returns the results.csv path."""
-    return _merge(Path(out_dir), chunk_dirs(out_dir), max_trajectories_per_size)
+    would (keys, sort: ResultsWriter's). Returns the results.csv path."""
+    return _merge(Path(out_dir), chunk_dirs(out_dir), max_trajectories_per_size,
+                  keys or _rows_keys, sort)
 
 
-def _merge(out_dir: Path, dirs: list[Path], per_size: int | None) -> Path:
+def _merge(out_dir: Path, dirs: list[Path], per_size: int | None, keys_of=_rows_keys,
+           sort: bool = True) -> Path:
     header: list[str] = []
-    merged: dict[Key, dict[str, str]] = {}
+    merged: dict = {}
     for p in [f for d in dirs for f in _chunk_files(d)]:
         h, rows = _read_csv(p)
         header += [c for c in h if c not in header]
-        for k, r in zip(_rows_keys(h, rows), rows):
+        for k, r in zip(keys_of(h, rows), rows):
             merged.setdefault(k, dict(zip(h, r)))
-    keys = sorted(merged)
+    keys = sorted(merged) if sort else list(merged)
     out_rows = [[merged[k].get(c, "") for c in header] for k in keys]
     path = atomic_write(out_dir / "results.csv", _csv_text(header or list(KEY_COLUMNS), out_rows))
     _merge_trajectories(out_dir, dirs, keys, per_size, fingers_of(dict.fromkeys(header)))

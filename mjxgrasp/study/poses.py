@@ -6,22 +6,26 @@
 The grasps (grasp.files.read_grasps), ordered by (object, scale) group, are split into chunks of
 at most chunk_size grasps that may span several groups (so impl c's one pool and Warp's union
 model batch a dataset's objects together); every chunk is one batch.poses.evaluate_poses call
-whose rows are appended to DIR/results.csv (flushed and fsync'ed) as soon as it returns, so an
-interrupted run loses at most the chunk in flight. Under --impl warp the command sets
-XLA_PYTHON_CLIENT_PREALLOCATE=false unless it is set (MuJoCo Warp allocates its own GPU
-memory; JAX, for Q1, would otherwise reserve 75% of it first). A resume reads results.csv,
-skips the grasps it holds (by source file and index) and appends the rest; a line cut short by
-a crash is dropped first. At the end: figures/ (viz/pose_plots.py) and, last, summary.json (its
-presence marks a finished run).
+whose rows are saved as a chunk of the results store (report.results.ResultsWriter, the
+sweep's) as soon as it returns, so an interrupted run loses at most the chunk in flight. The
+loop is the sweep's (study.session.run_batches: progress, timing, interrupt). Under --impl warp
+the command sets XLA_PYTHON_CLIENT_PREALLOCATE=false unless it is set (MuJoCo Warp allocates its
+own GPU memory; JAX, for Q1, would otherwise reserve 75% of it first). A resume skips the
+grasps the chunks hold (by source file and index) and evaluates the rest. At the end:
+results.csv (the chunks merged, in the order evaluated), figures/ (viz/pose_plots.py) and, last,
+summary.json (its presence marks a finished run).
 
-Folder layout (the sweep's conventions, mjxgrasp.study.session and mjxgrasp.atomic):
-  DIR/config.json       the settings fingerprint (PoseConfig, hand, grasps, object root,
-                        format): a resume must match it but for threads, processes and
-                        batch_size
-  DIR/results.csv       one row per grasp (report/poses.py names the columns)
+Folder layout (the sweep's conventions, mjxgrasp.report.results and mjxgrasp.study.session):
+  DIR/chunks/chunk_00000.csv, ...  one file per finished chunk, results.csv's columns
+  DIR/chunks/meta.json  the settings fingerprint (PoseConfig, hand, grasps, object root,
+                        format): a resume must match it but for results.NOT_COMPARED
+  DIR/results.csv       one row per grasp (report/poses.py names the columns); written at the
+                        end and when interrupted
   DIR/sweep_runs.json   timing of each session (study.session.Session), summed over resumes
   DIR/summary.json      config, versions, device, timing, rates, causes, pose check
   DIR/figures/*.png     success_per_object, motion_histograms, phases_held, phases_dropped
+A folder of the layout before (DIR/config.json and an appended results.csv) is taken over on
+resume: its complete rows become the first chunk, config.json the fingerprint.
 """
 
 from __future__ import annotations
@@ -36,24 +40,25 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.atomic import atomic_write, to_jsonable, write_json
+from mjxgrasp.atomic import to_jsonable, write_json
 from mjxgrasp.batch.poses import evaluate_poses, groups
+from mjxgrasp.batching import chunk_rows
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.grasp import schedule
 from mjxgrasp.grasp.files import read_grasps
 from mjxgrasp.hands.resolve import POSE_HANDS
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
+from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
 from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
-from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_out_dir,
-                                    study_totals, versions)
+from mjxgrasp.study.session import (RUNS_FILE, Session, default_out_dir, progress_bar,
+                                    run_batches, study_totals, versions)
 
-CONFIG_FILE = "config.json"
+OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
-# how worlds are stepped: no result depends on them
-NOT_COMPARED = ("threads", "batch_size", "processes")
+DEFAULTS = {f.name: f.default for f in dataclasses.fields(PoseConfig)}  # resume: check_meta's
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
@@ -73,7 +78,7 @@ def default_out(root="results") -> Path:
 
 
 def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> dict:
-    """The settings a results folder records (DIR/config.json), as JSON types."""
+    """The settings a results folder records (DIR/chunks/meta.json), as JSON types."""
     absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
     named = isinstance(hand, str) and hand in POSE_HANDS  # a hand by name is recorded by it
     # multiccd as resolved (the protocol's default spelled out): a folder of another contact
@@ -84,89 +89,43 @@ def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> di
                         "format": fmt})
 
 
-def check_fingerprint(out: Path, meta: dict) -> None:
-    """ResumeError naming every differing field ("config.<field>", "hand", ...) with its saved
-    and its new value, unless DIR/config.json records `meta` (NOT_COMPARED aside)."""
-    saved = json.loads((out / CONFIG_FILE).read_text())
-    new = json.loads(json.dumps(meta))
-    diff = []
-    for k in sorted(set(saved) | set(new)):
-        a, b = saved.get(k), new.get(k)
-        if k == "config" and isinstance(a, dict) and isinstance(b, dict):
-            diff += [(f"config.{f}", a.get(f), b.get(f)) for f in sorted(set(a) | set(b))
-                     if f not in NOT_COMPARED and a.get(f) != b.get(f)]
-        elif a != b:
-            diff.append((k, a, b))
-    if diff:
-        what = "; ".join(f"{k}: saved {a!r}, now {b!r}" for k, a, b in diff)
-        raise ResumeError(f"cannot resume {out}: settings differ from the saved run in "
-                          f"{[k for k, _, _ in diff]} ({what})")
-
-
 def holds_results(out: Path) -> bool:
-    """Whether DIR/results.csv holds at least one grasp's row."""
-    path = Path(out) / RESULTS_FILE
-    return path.is_file() and bool(report.read_csv_rows(path)[1])
+    """Whether DIR holds at least one grasp's result: a chunk, or a row of the former layout's
+    results.csv."""
+    out, old = Path(out), Path(out) / RESULTS_FILE
+    if has_chunks(out):
+        return True
+    return (out / OLD_CONFIG).is_file() and old.is_file() and bool(report.read_csv_rows(old)[1])
 
 
-def open_folder(out: Path, meta: dict, header: list[str], resume: bool) -> set:
-    """Make DIR ready to append to and return the (source, index) of the grasps it holds:
-    FileExistsError if it holds results and not resume; ResumeError if resume and its settings
-    or columns differ. A results.csv with a line cut short is rewritten without it."""
-    out.mkdir(parents=True, exist_ok=True)
-    path, cfg_path = out / RESULTS_FILE, out / CONFIG_FILE
-    if not resume and holds_results(out):
-        raise FileExistsError(f"{out} already holds results; resume them (--resume) or choose "
-                              "another output folder")
-    if resume and cfg_path.exists():
-        check_fingerprint(out, meta)
-    else:
-        write_json(cfg_path, meta)
-    if not resume or not path.exists():
-        atomic_write(path, report.csv_text([], header))
-        return set()
-    old, rows, clean = report.read_csv_rows(path)
-    if old != header:
-        raise ResumeError(f"cannot resume {out}: results.csv's columns {old[:8]}... are not "
-                          f"this run's {header[:8]}...")
-    if not clean:
-        atomic_write(path, report.csv_text(rows, header))
-    return {(r[0], int(r[1])) for r in rows}
-
-
-def _append(path: Path, text: str) -> None:
-    with open(path, "a", newline="") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
+def _take_over(out: Path) -> None:
+    """A folder of the former layout (DIR/config.json, DIR/results.csv appended to) as a results
+    store: its complete rows the first chunk, config.json the fingerprint (which the resume
+    then checks, as it checks the columns)."""
+    old, meta = out / OLD_CONFIG, out / "chunks" / "meta.json"
+    if not old.is_file() or meta.exists():
+        return
+    if (out / RESULTS_FILE).is_file():
+        header, rows, _ = report.read_csv_rows(out / RESULTS_FILE)
+        ResultsWriter(out, resume=True, keys=report.row_keys).write_rows(header, rows)
+    write_json(meta, json.loads(old.read_text()))  # after the rows: a crash redoes them
+    old.unlink()
 
 
 def chunks(grasps, size: int) -> list[np.ndarray]:
     """Row indices of grasps in chunks of at most `size` rows, grouped by (object, scale) and
     in order of the groups' first appearance; a chunk may hold several groups."""
     order = np.concatenate(groups(grasps)) if len(grasps) else np.zeros(0, int)
-    return [order[i:i + size] for i in range(0, len(order), size)]
-
-
-def _progress_bar(total: int, initial: int):
-    from tqdm import tqdm  # noqa: PLC0415
-
-    return tqdm(total=total, initial=initial, unit="grasp", file=sys.stderr,
-                dynamic_ncols=True, desc="grasps")
+    return chunk_rows(order, size)
 
 
 def _evaluate_chunk(g, hand, cfg: PoseConfig, session: Session, bar):
-    """evaluate_poses of one chunk, its time and warnings recorded into the session; the
-    warnings are shown again as they came."""
-    t = time.perf_counter()
-    with CompileClock() as clock, warnings.catch_warnings(record=True) as caught:
+    """evaluate_poses of one chunk, its warnings recorded into the session and shown again as
+    they came."""
+    with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res = evaluate_poses(g, hand, cfg, progress=None if bar is None else bar.update)
-    dt, dc = time.perf_counter() - t, clock.seconds()
     rec = session.rec
-    rec["compile_time_s"] += dc
-    rec["sim_time_s"] += max(dt - dc, 0.0)
-    rec["sim_rollouts"] += len(g)
     for w in caught:
         if issubclass(w.category, UserWarning) and str(w.message) not in rec["warnings"]:
             rec["warnings"].append(str(w.message))
@@ -174,29 +133,9 @@ def _evaluate_chunk(g, hand, cfg: PoseConfig, session: Session, bar):
     return res
 
 
-def run_chunks(todo, hand, cfg: PoseConfig, out: Path, header, session: Session, *,
-               chunk_size: int, bar=None, say=_stderr) -> None:
-    """Evaluate the GraspSet `todo` chunk by chunk, appending each chunk's rows to
-    DIR/results.csv and saving the session's timing after it. KeyboardInterrupt keeps every
-    finished chunk and says how many grasps are saved."""
-    directions = list(schedule.DIRECTION_NAMES) if cfg.protocol == "fc" else ["lift"]
-    done = 0
-    try:
-        for idx in chunks(todo, chunk_size):
-            res = _evaluate_chunk(todo.take(idx), hand, cfg, session, bar)
-            cols = report.result_rows(res, directions)
-            _append(out / RESULTS_FILE, report.csv_text(report.csv_rows(cols, header)))
-            session.save()
-            done += len(idx)
-    except KeyboardInterrupt:
-        session.save()
-        say(f"\nmjxgrasp.evaluate: interrupted; {done} of the {len(todo)} grasps of this "
-            f"session are saved in {out / RESULTS_FILE}. Run the same command again with "
-            f"--resume --out {out} to evaluate only the missing ones.")
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
+def _merge(out: Path) -> None:
+    """DIR/results.csv from the chunks, in the order saved."""
+    merge_results(out, keys=report.row_keys, sort=False)
 
 
 def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None, fmt=None,
@@ -209,13 +148,23 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
     ResumeError naming the fields otherwise). progress: a tqdm bar on stderr (grasps done /
     total). figures: figures/ (plots and phase strips; without OpenGL the strips are skipped
     with a RuntimeWarning). chunk_size: grasps per evaluate_poses call and saved chunk.
+    KeyboardInterrupt keeps every saved chunk (results.csv holds them) and propagates.
     """
     out = Path(out)
     grasps = read_grasps(grasps_path, object_root=object_root, fmt=fmt)
     directions = list(schedule.DIRECTION_NAMES) if cfg.protocol == "fc" else ["lift"]
     header = report.result_columns(directions)
     meta = fingerprint(cfg, hand, grasps_path, object_root, fmt)
-    done = open_folder(out, meta, header, resume)
+    if not resume and holds_results(out):
+        raise FileExistsError(f"{out} already holds results; resume them (--resume) or choose "
+                              "another output folder")
+    if resume:
+        _take_over(out)
+    writer = ResultsWriter(out, resume=resume, meta=meta, keys=report.row_keys, defaults=DEFAULTS)
+    if writer.header not in (None, header):
+        raise ResumeError(f"cannot resume {out}: its saved columns {writer.header[:8]}... are "
+                          f"not this run's {header[:8]}...; evaluate into another folder (--out)")
+    done = writer.done_pairs()
     left = np.flatnonzero([(str(s), int(i)) not in done
                            for s, i in zip(grasps.source, grasps.index)])
     n_skip = len(grasps) - len(left)
@@ -225,9 +174,22 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
     session = Session(out, chunk_size)
     session.rec["warnings"] = []
     if len(left):
-        bar = _progress_bar(len(grasps), n_skip) if progress else None
-        run_chunks(grasps.take(left), hand, cfg, out, header, session, chunk_size=chunk_size,
-                   bar=bar, say=say)
+        todo = grasps.take(left)
+        bar = (progress_bar(len(grasps), n_skip, "grasp", "grasps",
+                            "first chunk: jit compile") if progress else None)
+        rows = lambda res: report.csv_rows(report.result_rows(res, directions), header)  # noqa: E731
+        try:
+            run_batches(chunks(todo, chunk_size),
+                        lambda idx: _evaluate_chunk(todo.take(idx), hand, cfg, session, bar),
+                        lambda idx, res: writer.write_rows(header, rows(res)), session,
+                        done=n_skip, total=len(grasps), unit="grasp", out=out,
+                        prefix="mjxgrasp.evaluate: ", verb="evaluate", bar=bar, say=say)
+        except KeyboardInterrupt:
+            _merge(out)
+            raise
+        except BaseException:
+            writer.abandon()
+            raise
     return finish_folder(out, grasps, hand, cfg, meta, session, figures=figures, say=say)
 
 
@@ -254,7 +216,9 @@ def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say) -> None:
 def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
                   session: Session | None = None, *, figures: bool = True,
                   say=_stderr) -> dict:
-    """figures/ (when figures) and, last, DIR/summary.json from DIR/results.csv; returns it."""
+    """DIR/results.csv from the chunks, figures/ (when figures) and, last, DIR/summary.json;
+    returns it."""
+    _merge(out)
     rows = report.read_pose_results(out)
     if figures:
         _figures(out, rows, grasps, hand, cfg, say)

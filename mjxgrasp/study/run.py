@@ -13,13 +13,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-import time
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-from mjxgrasp.batching import pad_index
+from mjxgrasp.batching import chunk_rows, pad_index
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ConfigError, InputError
 from mjxgrasp.hands.dexhand import DEXHAND
@@ -27,7 +26,8 @@ from mjxgrasp.metrics.failures import cause_names
 from mjxgrasp.model.sizespec import AXES, check_extent, unique_rows
 from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
-from mjxgrasp.study.session import CompileClock, Session, seed_array, study_pairs
+from mjxgrasp.study.session import (Session, progress_bar, run_batches, seed_array,
+                                    study_pairs)
 
 def _object_key(scene) -> str:
     """How meta.json names a non-box object: its shape, or mesh:SOURCE@SCALE for a mesh."""
@@ -174,7 +174,6 @@ class _Run(NamedTuple):
     index: int  # this process, of count
     count: int
     writer: object  # ResultsWriter of part
-    had_meta: bool  # part held a settings fingerprint before this call
     all_sizes: np.ndarray  # (P, 3) m: every (size, seed) pair of the study
     all_seeds: np.ndarray  # (P,)
     todo: np.ndarray  # indices into the pairs that this process still runs
@@ -202,7 +201,6 @@ def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, sa
         check_meta(path, meta, out)
     done = saved_pairs(out)
     barrier(_barrier_name("start", out), START_TIMEOUT_S)
-    had_meta = (part / "chunks" / "meta.json").exists()
     # the per-finger columns are named by the hand that ran (a stand-in scene: the default's)
     hand = getattr(scene, "hand", None)
     writer = ResultsWriter(part, resume=resume or count > 1, meta=meta,
@@ -216,97 +214,48 @@ def _resume(out: Path, meta: dict, resume: bool, scene, all_sizes, all_seeds, sa
     if resume and n_skip:
         say(f"mjxgrasp.sweep: {who}resuming {out}: {n_skip} of {n_total} rollouts already saved, "
             f"{len(todo)} to run")
-    return _Run(out, part, index, count, writer, had_meta, all_sizes, all_seeds, todo, n_total,
+    return _Run(out, part, index, count, writer, all_sizes, all_seeds, todo, n_total,
                 n_skip, who)
-
-
-def _progress_bar(st: _Run, started: bool):
-    """tqdm bar on stderr whose rate and ETA count the simulation time only (tqdm's own would
-    count the compile)."""
-    from tqdm import tqdm  # noqa: PLC0415
-
-    bar = tqdm(total=st.n_total, initial=st.n_skip, unit="rollout", file=sys.stderr,
-               dynamic_ncols=True, desc=f"{st.who}rollouts",
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                          "[{elapsed}{postfix}]")
-    bar.set_postfix_str("first batch: jit compile, minutes on a CPU" if started else "done")
-    return bar
 
 
 def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool, render: bool,
              max_chunks, say):
-    """Run this process's pairs in batches of batch_size, saving each batch as it finishes:
-    (Session, the recorded rollouts for the pictures or None). KeyboardInterrupt leaves the
-    saved chunks in place and says how to resume."""
+    """Run this process's pairs in batches of batch_size (session.run_batches), saving each
+    batch as it finishes: (Session, the recorded rollouts for the pictures or None)."""
     shape = study_shape(scene)
     boxed = getattr(scene, "object_shape", "box") == "box"
     session = Session(st.part, batch_size)
-    todo = st.todo
-    batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
-    bar = _progress_bar(st, bool(batches)) if progress else None
-    chunks = 0
     # the process that draws the pictures records its rollouts for them as it runs them
     pictures = _PictureRollouts() if render and st.index == 0 else None
+
+    def evaluate(idx):
+        take = idx[pad_index(len(idx), batch_size)]  # every call one shape: one compile
+        b_sizes, b_seeds = st.all_sizes[take], st.all_seeds[take]
+        if pictures is None:
+            return _evaluate(scene, b_sizes, b_seeds, cfg), b_sizes, b_seeds
+        result, rec = _evaluate_recording(scene, b_sizes, b_seeds, cfg)
+        pictures.add(result, rec, b_sizes, b_seeds, np.arange(batch_size) < len(idx))
+        return result, b_sizes, b_seeds
+
+    def save(idx, out):
+        result, b_sizes, b_seeds = out
+        if not boxed:  # the shape's parameters as columns
+            result = {**result_to_dict(result), **shape.values(b_sizes)}
+        st.writer.write_chunk(result, b_sizes, b_seeds, mask=np.arange(batch_size) < len(idx))
+
+    bar = (progress_bar(st.n_total, st.n_skip, "rollout", f"{st.who}rollouts",
+                        "first batch: jit compile, minutes on a CPU") if progress else None)
     try:
-        for bi, idx in enumerate(batches):
-            take = idx[pad_index(len(idx), batch_size)]  # every call one shape: one compile
-            mask = np.arange(batch_size) < len(idx)
-            b_sizes, b_seeds = st.all_sizes[take], st.all_seeds[take]
-            t = time.perf_counter()
-            with CompileClock() as clock:
-                if pictures is None:
-                    result = _evaluate(scene, b_sizes, b_seeds, cfg)
-                else:
-                    result, rec = _evaluate_recording(scene, b_sizes, b_seeds, cfg)
-                    pictures.add(result, rec, b_sizes, b_seeds, mask)
-            dt, dc = time.perf_counter() - t, clock.seconds()
-            if not boxed:  # the shape's parameters as columns
-                result = {**result_to_dict(result), **shape.values(b_sizes)}
-            st.writer.write_chunk(result, b_sizes, b_seeds, mask=mask)
-            _count(session, dt, dc, len(idx))
-            chunks += 1
-            if bar is not None:
-                _tick(bar, st, session.rec, len(idx))
-            if max_chunks is not None and chunks >= max_chunks and bi + 1 < len(batches):
-                raise KeyboardInterrupt(f"stopped after {chunks} chunk(s) (max_chunks)")
+        run_batches(chunk_rows(st.todo, batch_size), evaluate, save, session, done=st.n_skip,
+                    total=st.n_total, unit="rollout", out=st.out,
+                    prefix=f"mjxgrasp.sweep: {st.who}", verb="run", bar=bar, say=say,
+                    stop_after=max_chunks)
     except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
-        session.save()
-        say(f"\nmjxgrasp.sweep: {st.who}interrupted; {st.n_skip + session.rec['sim_rollouts']} "
-            f"of {st.n_total} rollouts are saved under {st.out}. Run the same study again with "
-            f"resume (--resume --out {st.out}) to run only the missing ones.")
         raise
     except BaseException:
-        if bar is not None:
-            bar.close()
-        if not st.had_meta and st.writer.n_done == 0:  # nothing saved: leave no fingerprint
-            (st.part / "chunks" / "meta.json").unlink(missing_ok=True)
+        st.writer.abandon()  # nothing saved: leave no fingerprint
         raise
-    if bar is not None:
-        bar.close()
     return session, pictures
-
-
-def _count(session: Session, dt: float, dc: float, n: int) -> None:
-    """Add a saved batch of n rollouts that took dt s, dc s of them compiling, to the session's
-    record, and save it."""
-    rec = session.rec
-    if rec["first_call_s"] is None:
-        rec["first_call_s"] = dt
-    rec["compile_time_s"] += dc
-    rec["sim_time_s"] += max(dt - dc, 0.0)
-    rec["sim_rollouts"] += n
-    session.save()
-
-
-def _tick(bar, st: _Run, rec: dict, n: int) -> None:
-    """Advance the progress bar by n rollouts, with the rate and ETA so far."""
-    rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
-    left = st.n_total - st.n_skip - rec["sim_rollouts"]
-    eta = bar.format_interval(left / rate) if rate > 0 else "?"
-    bar.set_postfix_str(f"{rate:.2f} rollouts/s, ETA {eta}", refresh=False)
-    bar.update(n)
 
 
 def _finish_study(st: _Run, cfg, sizes, meta, extra_meta, session, render, scene, say,

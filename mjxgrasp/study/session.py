@@ -1,5 +1,6 @@
 """What a study records of itself: versions, devices, its (size, seed) pairs, the output folder,
-and the timing of each session (sweep_runs.json), summed over resumes and processes."""
+the timing of each session (sweep_runs.json), summed over resumes and processes; and the study
+loop both CLIs run (run_batches: progress bar, timing, interrupt)."""
 
 from __future__ import annotations
 
@@ -116,7 +117,7 @@ class CompileClock:
 
 
 class Session:
-    """Timing of one invocation of run_study, appended to DIR/sweep_runs.json after each chunk
+    """Timing of one invocation of a study (the sweep's or evaluate's), appended to DIR/sweep_runs.json after each chunk
     (DIR is the process's part folder in a multi-process study)."""
 
     def __init__(self, out: Path, batch_size: int):
@@ -133,6 +134,71 @@ class Session:
 
         self.rec["wall_time_s"] = time.perf_counter() - self.t0
         write_json(self.out / RUNS_FILE, self.previous + [self.rec])
+
+    def count(self, dt: float, dc: float, n: int) -> None:
+        """Add a saved batch of n rows that took dt s, dc s of them compiling, and save."""
+        rec = self.rec
+        if rec["first_call_s"] is None:
+            rec["first_call_s"] = dt
+        rec["compile_time_s"] += dc
+        rec["sim_time_s"] += max(dt - dc, 0.0)
+        rec["sim_rollouts"] += n
+        self.save()
+
+
+def progress_bar(total: int, initial: int, unit: str, desc: str, first: str):
+    """tqdm bar on stderr whose rate and ETA count the simulation time only (tqdm's own would
+    count the compile); `first`: its note until the first batch is done."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    bar = tqdm(total=total, initial=initial, unit=unit, file=sys.stderr, dynamic_ncols=True,
+               desc=desc, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                                     "[{elapsed}{postfix}]")
+    bar.set_postfix_str(first if total > initial else "done")
+    return bar
+
+
+def run_batches(batches, evaluate, save, session: Session, *, done: int, total: int,
+                unit: str, out: Path, prefix: str, verb: str, bar=None, say=print,
+                stop_after: int | None = None) -> None:
+    """The study loop: per batch of row indices `idx`, result = evaluate(idx) (timed, its JAX
+    compilation apart: CompileClock), then save(idx, result) (not timed); the session counts
+    the batch and is saved, and the bar (optional) reaches the batch's end with the rate and
+    ETA so far (evaluate may advance it within the batch). done, total: rows of the study saved
+    before this session, and all of them. stop_after: stop as on Ctrl-C after that many
+    batches (tests).
+
+    KeyboardInterrupt keeps every saved batch: the session is saved, `say` is told how many
+    rows are saved under `out` and how to resume ("{prefix}interrupted; ... to {verb} only the
+    missing ones"), and the interrupt propagates. The bar is closed in any case."""
+    try:
+        for i, idx in enumerate(batches):
+            t = time.perf_counter()
+            with CompileClock() as clock:
+                result = evaluate(idx)
+            dt, dc = time.perf_counter() - t, clock.seconds()
+            save(idx, result)
+            session.count(dt, dc, len(idx))
+            if bar is not None:
+                rec = session.rec
+                rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
+                left = total - done - rec["sim_rollouts"]
+                eta = bar.format_interval(left / rate) if rate > 0 else "?"
+                bar.set_postfix_str(f"{rate:.2f} {unit}s/s, ETA {eta}", refresh=False)
+                bar.update(done + rec["sim_rollouts"] - bar.n)
+            if stop_after is not None and i + 1 >= stop_after and i + 1 < len(batches):
+                raise KeyboardInterrupt(f"stopped after {i + 1} chunk(s) (max_chunks)")
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        session.save()
+        say(f"\n{prefix}interrupted; {done + session.rec['sim_rollouts']} of {total} {unit}s "
+            f"are saved under {out}. Run the same command again with --resume --out {out} to "
+            f"{verb} only the missing ones.")
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _sum_runs(runs: list[dict]) -> dict:
