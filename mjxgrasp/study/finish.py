@@ -12,8 +12,11 @@ import numpy as np
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.metrics.failures import cause_names
-from mjxgrasp.study.session import (RATE_NOTE, Session, device_info, study_pairs, study_totals,
-                                    versions)
+from mjxgrasp.study.session import Session, run_summary, study_pairs, study_totals
+
+RATE_NOTE = ("simulation only: saved rollouts (padding excluded) / seconds spent in evaluate_grasp "
+             "calls minus the JAX tracing, lowering and compilation inside them (jax.monitoring "
+             "compile events); excludes compilation, file I/O and figures")
 
 
 def default_scene():
@@ -49,13 +52,12 @@ def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
     if render:
         _render_pictures(out, rows, cfg, scene, say, replayed, recorded)
     if session is not None:
-        session.rec["completed"] = True
-        session.save()
-    tot = study_totals(out)
-    dev = tot["device_info"] or device_info()
+        session.close()
+    common = run_summary(out, lambda d: f"{d['device_kind']} ({d['platform']})",
+                         "rollouts_per_s", RATE_NOTE, "evaluate_grasp")
     n_seeds = meta["seeds"]["n"] if isinstance(meta["seeds"], dict) else len(meta["seeds"])
-    summary = summarize(rows, cfg, versions(), f"{dev['device_kind']} ({dev['platform']})",
-                        tot["wall_time_s"], tot["rollouts_per_s"],
+    summary = summarize(rows, cfg, common["versions"], common["device"],
+                        common["wall_time_s"], common["rollouts_per_s"],
                         failure_names=cause_names(cfg))
     shape = study_shape(scene) or study_shape(default_scene())  # a stand-in scene: the default's
     summary.update(
@@ -63,20 +65,10 @@ def finish(out: Path, cfg: GraspConfig, sizes: np.ndarray, meta: dict,
         hand=getattr(getattr(scene, "hand", None), "name", "dexhand"),
         failure_causes=list(cause_names(cfg)),  # failure code (evaluate_grasp's) -> name
         failure_codes={n: i for i, n in enumerate(cause_names(cfg))},  # results.csv's name -> code
-        device_info=dev,
-        rollouts_per_s_note=RATE_NOTE,
-        wall_time_note="seconds from the start of run_study to the last figure, summed over "
-                       "the sessions of an interrupted and resumed study (processes that ran "
-                       "side by side: the slowest)",
-        compile_time_s=tot["compile_time_s"],
-        compile_time_note="seconds of JAX tracing, lowering and compilation inside the "
-                          "evaluate_grasp calls, summed over sessions",
-        simulation_time_s=tot["simulation_time_s"],
-        sessions=tot["sessions"],
-        processes=tot["processes"],
+        **common,
         fragile=_fragile_count(rows),
         study={"sizes": np.round(sizes, 9).tolist(), "seeds": meta["seeds"],
-               "n_pairs": len(sizes) * n_seeds, "batch_size": tot["batch_size"],
+               "n_pairs": len(sizes) * n_seeds, "batch_size": study_totals(out)["batch_size"],
                "protocol": cfg.protocol, **(extra_meta or {})},
     )
     if check is not None:

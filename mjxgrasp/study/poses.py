@@ -53,8 +53,8 @@ from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
 from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
-from mjxgrasp.study.session import (RUNS_FILE, Session, default_out_dir, progress_bar,
-                                    run_batches, study_totals, versions)
+from mjxgrasp.study.session import (Session, default_out_dir, load_runs, progress_bar,
+                                    run_batches, run_summary)
 
 OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
@@ -223,20 +223,12 @@ def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
     if figures:
         _figures(out, rows, grasps, hand, cfg, say)
     if session is not None:
-        session.rec["completed"] = True
-        session.save()
-    tot = study_totals(out)
-    runs = json.loads((out / RUNS_FILE).read_text()) if (out / RUNS_FILE).exists() else []
-    seen = [w for r in runs for w in r.get("warnings", [])]
+        session.close()
+    seen = [w for r in load_runs(out) for w in r.get("warnings", [])]
     summary = {
         "config": {**meta["config"], "hand": meta["hand"], "grasps": meta["grasps"],
                    "object_root": meta["object_root"], "format": meta["format"]},
-        "versions": versions(), "device": engine_of(cfg).device(tot["device_info"]),
-        "device_info": tot["device_info"], "wall_time_s": tot["wall_time_s"],
-        "wall_time_note": "seconds from the start of each session to its summary, summed "
-                          "over the sessions of an interrupted and resumed run",
-        "grasps_per_s": tot["rollouts_per_s"], "grasps_per_s_note": RATE_NOTE,
-        "compile_time_s": tot["compile_time_s"], "sessions": tot["sessions"],
+        **run_summary(out, engine_of(cfg).device, "grasps_per_s", RATE_NOTE, "evaluate_poses"),
         **report.summarize_poses(rows), "pose_check": report.pose_check(rows, seen)}
     write_json(out / "summary.json", summary)  # last: its presence marks a finished run
     return summary

@@ -20,9 +20,9 @@ from mjxgrasp.errors import InputError
 RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed over resumes)
 
 
-RATE_NOTE = ("simulation only: saved rollouts (padding excluded) / seconds spent in evaluate_grasp "
-             "calls minus the JAX tracing, lowering and compilation inside them (jax.monitoring "
-             "compile events); excludes compilation, file I/O and figures")
+WALL_NOTE = ("seconds from the start of each session to its summary.json, summed over the "
+             "sessions of an interrupted and resumed study (processes that ran side by side: "
+             "the slowest)")
 
 
 def versions() -> dict[str, str]:
@@ -76,7 +76,8 @@ def seed_array(seeds) -> np.ndarray:
     return a.astype(np.int64)
 
 
-def _load_runs(out: Path) -> list[dict]:
+def load_runs(out: Path) -> list[dict]:
+    """DIR/sweep_runs.json: the record of each session so far ([] before the first)."""
     try:
         return json.loads((out / RUNS_FILE).read_text())
     except (FileNotFoundError, ValueError):
@@ -122,7 +123,7 @@ class Session:
 
     def __init__(self, out: Path, batch_size: int):
         self.out = out
-        self.previous = _load_runs(out)
+        self.previous = load_runs(out)
         self.t0 = time.perf_counter()
         self.rec = {"started": datetime.datetime.now().isoformat(timespec="seconds"),
                     "wall_time_s": 0.0, "first_call_s": None, "compile_time_s": 0.0,
@@ -134,6 +135,11 @@ class Session:
 
         self.rec["wall_time_s"] = time.perf_counter() - self.t0
         write_json(self.out / RUNS_FILE, self.previous + [self.rec])
+
+    def close(self) -> None:
+        """Mark the session completed (its results folder is whole) and save."""
+        self.rec["completed"] = True
+        self.save()
 
     def count(self, dt: float, dc: float, n: int) -> None:
         """Add a saved batch of n rows that took dt s, dc s of them compiling, and save."""
@@ -213,8 +219,8 @@ def study_totals(out: Path) -> dict:
     rollouts_per_s is then the aggregate rate of all processes."""
     from mjxgrasp.report.results import chunk_dirs
 
-    top = _load_runs(out)
-    parts = [_load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
+    top = load_runs(out)
+    parts = [load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
     sums = [_sum_runs(top), *(_sum_runs(p) for p in parts)]
     tot = {k: sums[0][k] + max((s[k] for s in sums[1:]), default=0.0)
            for k in ("wall_time_s", "compile_time_s", "simulation_time_s")}
@@ -227,3 +233,20 @@ def study_totals(out: Path) -> dict:
                                 None),
             "batch_size": next((r["batch_size"] for r in reversed(runs) if "batch_size" in r),
                                None)}
+
+
+def run_summary(out: Path, device, rate: str, rate_note: str, call: str) -> dict:
+    """summary.json's common part of the results folder DIR: versions, device (the text of
+    device(device_info)), device_info, and the timing over its sessions (study_totals):
+    wall_time_s, `rate` (rows / simulation seconds) with its note `rate_note`,
+    compile_time_s (inside the `call` calls), simulation_time_s, sessions, processes."""
+    tot = study_totals(out)
+    dev = tot["device_info"] or device_info()
+    return {"versions": versions(), "device": device(dev), "device_info": dev,
+            "wall_time_s": tot["wall_time_s"], "wall_time_note": WALL_NOTE,
+            rate: tot["rollouts_per_s"], f"{rate}_note": rate_note,
+            "compile_time_s": tot["compile_time_s"],
+            "compile_time_note": f"seconds of JAX tracing, lowering and compilation inside the "
+                                 f"{call} calls, summed over sessions",
+            "simulation_time_s": tot["simulation_time_s"], "sessions": tot["sessions"],
+            "processes": tot["processes"]}
