@@ -8,8 +8,8 @@ DexGraspNet files) on a floating hand with the field's force-closure test, into 
 The folder gets results.csv (one row per grasp; columns in mjxgrasp/report/poses.py),
 summary.json (config, versions, device, timing, success per object and scale with 95% Wilson
 intervals, failure causes, pose check) and figures/ (mjxgrasp/viz/pose_plots.py). Grasps are
-evaluated in chunks of one object and scale, each appended to results.csv as it finishes;
---resume evaluates only the grasps missing from it. The options: mjxgrasp/study/poses_cli.py;
+evaluated in chunks, each saved in DIR/chunks/ as it finishes (the sweep's results store);
+--resume evaluates only the grasps missing from them. The options: mjxgrasp/study/poses_cli.py;
 the loop: mjxgrasp/study/poses.py (evaluate_folder, for library use); one call of the core:
 mjxgrasp.batch.poses.evaluate_poses.
 """

@@ -241,6 +241,18 @@ def test_resume_drops_a_line_cut_short(run, world, tmp_path):
     assert (out / "results.csv").read_text() == text  # whole again, in the same order
 
 
+def test_a_former_folder_of_other_columns_is_refused_saying_what_to_do(run, world, tmp_path,
+                                                                       capsys):
+    out = _copy(run, tmp_path)
+    (out / "chunks" / "meta.json").rename(out / "config.json")
+    shutil.rmtree(out / "chunks")
+    text = (out / "results.csv").read_text()
+    (out / "results.csv").write_text(text.replace("passed_nx", "passed_-x", 1))
+    code = main(_argv(world, out, "--seeds", "2", "--resume", "--no-figures"))
+    err = capsys.readouterr().err
+    assert code == 2 and "columns" in err and "another folder (--out)" in err, err
+
+
 def test_resume_with_another_config_is_refused(run, world, tmp_path, capsys):
     out = _copy(run, tmp_path)
     before = (out / "results.csv").read_text()

@@ -52,8 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
             "and scale with 95% Wilson intervals, failure causes, pose check) and figures/.",
             78),
         epilog=textwrap.fill(
-            "Grasps are evaluated in chunks of one object and scale, each appended to "
-            "results.csv when done; an interrupted run (Ctrl-C, kill) keeps every finished "
+            "Grasps are evaluated in chunks (--chunk-size), each saved in DIR/chunks/ "
+            "when done; an interrupted run (Ctrl-C, kill) keeps every finished "
             "chunk: run the same command again with --out DIR --resume to evaluate only the "
             "grasps missing from it.", 78))
     p.add_argument("grasps", metavar="GRASPS", type=Path,
