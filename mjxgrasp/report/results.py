@@ -98,18 +98,17 @@ class ResultsWriter:
     failure_names: failure code -> cause name (metrics.failures.cause_names(cfg)): the `failure`
     column is written as the cause's name ("success", "lift_slip", ...); None: the code.
     keys: keys(header, text rows) -> each row's identity; the default, a rollout's
-    (size rounded to 1e-9 m, seed) (pair_keys). sort: results.csv sorted by key (the default),
-    or in the order the rows were saved.
+    (size rounded to 1e-9 m, seed) (pair_keys).
     """
 
     def __init__(self, out_dir, *, resume: bool = False, meta: Mapping | None = None,
                  fingers: tuple[str, ...] | None = None,
-                 failure_names: tuple[str, ...] | None = None, keys=None, sort: bool = True,
+                 failure_names: tuple[str, ...] | None = None, keys=None,
                  defaults: Mapping | None = None):
         self.out_dir = Path(out_dir)
         self.fingers = None if fingers is None else tuple(fingers)
         self.failure_names = None if failure_names is None else tuple(failure_names)
-        self.keys, self.sort = keys or _rows_keys, sort
+        self.keys = keys or _rows_keys
         self.chunk_dir = self.out_dir / "chunks"
         self.chunk_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.chunk_dir.glob(".*.tmp"):  # left by a crash mid-write
@@ -184,11 +183,10 @@ class ResultsWriter:
         return path
 
     def finalize(self, max_trajectories_per_size: int | None = None) -> Path:
-        """Merge every chunk into DIR/results.csv (one row per key, the first saved copy wins;
-        sorted by key, or in the order saved) and trajectories into DIR/trajectories.npz.
-        Chunks are kept, so finalize can run again. Returns the results.csv path."""
-        return _merge(self.out_dir, [self.chunk_dir], max_trajectories_per_size, self.keys,
-                      self.sort)
+        """Merge every chunk into DIR/results.csv (sorted by key, one row per key; the first
+        saved copy wins) and trajectories into DIR/trajectories.npz. Chunks are kept, so
+        finalize can run again. Returns the results.csv path."""
+        return _merge(self.out_dir, [self.chunk_dir], max_trajectories_per_size, self.keys)
 
 
 # ----------------------------------------------------------------------------- folders and parts
@@ -291,7 +289,8 @@ def merge_results(out_dir, max_trajectories_per_size: int | None = None, *, keys
                   sort: bool = True) -> Path:
     """finalize() over every chunk folder of DIR (its own and each process's part): writes
     DIR/results.csv and DIR/trajectories.npz exactly as one process holding all the chunks
-    would (keys, sort: ResultsWriter's). Returns the results.csv path."""
+    would (keys: ResultsWriter's; sort=False: in the order saved). Returns the results.csv
+    path."""
     return _merge(Path(out_dir), chunk_dirs(out_dir), max_trajectories_per_size,
                   keys or _rows_keys, sort)
 

@@ -53,8 +53,8 @@ from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
 from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
-from mjxgrasp.study.session import (Session, default_out_dir, load_runs, progress_bar,
-                                    run_batches, run_summary)
+from mjxgrasp.study.session import (Session, default_out_dir, load_runs, run_batches,
+                                    run_summary)
 
 OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
@@ -66,15 +66,6 @@ RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the
 
 def _stderr(*a) -> None:
     print(*a, file=sys.stderr, flush=True)
-
-
-def default_out(root="results") -> Path:
-    """results/evaluate-<YYYYmmdd-HHMMSS> (the sweep's timestamp; a suffix if it exists)."""
-    stamp = default_out_dir(root)
-    path, i = stamp.with_name(f"evaluate-{stamp.name}"), 1
-    while path.exists():
-        path, i = stamp.with_name(f"evaluate-{stamp.name}-{i}"), i + 1
-    return path
 
 
 def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> dict:
@@ -119,12 +110,12 @@ def chunks(grasps, size: int) -> list[np.ndarray]:
     return chunk_rows(order, size)
 
 
-def _evaluate_chunk(g, hand, cfg: PoseConfig, session: Session, bar):
-    """evaluate_poses of one chunk, its warnings recorded into the session and shown again as
-    they came."""
+def _evaluate_chunk(g, hand, cfg: PoseConfig, session: Session, advance):
+    """evaluate_poses of one chunk (advance(n): n more grasps done), its warnings recorded
+    into the session and shown again as they came."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = evaluate_poses(g, hand, cfg, progress=None if bar is None else bar.update)
+        res = evaluate_poses(g, hand, cfg, progress=advance)
     rec = session.rec
     for w in caught:
         if issubclass(w.category, UserWarning) and str(w.message) not in rec["warnings"]:
@@ -175,15 +166,15 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
     session.rec["warnings"] = []
     if len(left):
         todo = grasps.take(left)
-        bar = (progress_bar(len(grasps), n_skip, "grasp", "grasps",
-                            "first chunk: jit compile") if progress else None)
         rows = lambda res: report.csv_rows(report.result_rows(res, directions), header)  # noqa: E731
         try:
             run_batches(chunks(todo, chunk_size),
-                        lambda idx: _evaluate_chunk(todo.take(idx), hand, cfg, session, bar),
+                        lambda idx, advance: _evaluate_chunk(todo.take(idx), hand, cfg, session,
+                                                             advance),
                         lambda idx, res: writer.write_rows(header, rows(res)), session,
-                        done=n_skip, total=len(grasps), unit="grasp", out=out,
-                        prefix="mjxgrasp.evaluate: ", verb="evaluate", bar=bar, say=say)
+                        done=n_skip, total=len(grasps), out=out, prog="mjxgrasp.evaluate",
+                        unit="grasp", verb="evaluate", progress=progress,
+                        first="first chunk: jit compile", say=say)
         except KeyboardInterrupt:
             _merge(out)
             raise
@@ -254,7 +245,7 @@ def cli(argv=None) -> int:
         eng.require()
     except MjxgraspError as e:
         parser.error(f"argument --impl: {e}")
-    out = args.out if args.out is not None else default_out()
+    out = args.out if args.out is not None else default_out_dir(prefix="evaluate-")
     if not args.resume and holds_results(out):
         parser.error(f"argument --out: {out} already holds results; add --resume to continue "
                      "that run, or choose another folder")

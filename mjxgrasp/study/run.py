@@ -26,8 +26,7 @@ from mjxgrasp.metrics.failures import cause_names
 from mjxgrasp.model.sizespec import AXES, check_extent, unique_rows
 from mjxgrasp.report.columns import result_to_dict
 from mjxgrasp.study.finish import default_scene, finish, study_shape
-from mjxgrasp.study.session import (Session, progress_bar, run_batches, seed_array,
-                                    study_pairs)
+from mjxgrasp.study.session import Session, run_batches, seed_array, study_pairs
 
 def _object_key(scene) -> str:
     """How meta.json names a non-box object: its shape, or mesh:SOURCE@SCALE for a mesh."""
@@ -228,7 +227,7 @@ def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool,
     # the process that draws the pictures records its rollouts for them as it runs them
     pictures = _PictureRollouts() if render and st.index == 0 else None
 
-    def evaluate(idx):
+    def evaluate(idx, _advance):
         take = idx[pad_index(len(idx), batch_size)]  # every call one shape: one compile
         b_sizes, b_seeds = st.all_sizes[take], st.all_seeds[take]
         if pictures is None:
@@ -243,13 +242,10 @@ def _execute(st: _Run, scene, cfg: GraspConfig, batch_size: int, progress: bool,
             result = {**result_to_dict(result), **shape.values(b_sizes)}
         st.writer.write_chunk(result, b_sizes, b_seeds, mask=np.arange(batch_size) < len(idx))
 
-    bar = (progress_bar(st.n_total, st.n_skip, "rollout", f"{st.who}rollouts",
-                        "first batch: jit compile, minutes on a CPU") if progress else None)
     try:
         run_batches(chunk_rows(st.todo, batch_size), evaluate, save, session, done=st.n_skip,
-                    total=st.n_total, unit="rollout", out=st.out,
-                    prefix=f"mjxgrasp.sweep: {st.who}", verb="run", bar=bar, say=say,
-                    stop_after=max_chunks)
+                    total=st.n_total, out=st.out, prog="mjxgrasp.sweep", unit="rollout",
+                    verb="run", who=st.who, progress=progress, say=say, stop_after=max_chunks)
     except KeyboardInterrupt:
         raise
     except BaseException:

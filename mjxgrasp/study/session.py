@@ -47,9 +47,9 @@ def device_info() -> dict:
             "local_count": jax.local_device_count(), "processes": jax.process_count()}
 
 
-def default_out_dir(root="results") -> Path:
-    """results/<YYYYmmdd-HHMMSS> (with a suffix if that folder exists)."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+def default_out_dir(root="results", prefix: str = "") -> Path:
+    """results/<prefix><YYYYmmdd-HHMMSS> (with a suffix if that folder exists)."""
+    stamp = prefix + datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     path, i = Path(root) / stamp, 1
     while path.exists():
         path, i = Path(root) / f"{stamp}-{i}", i + 1
@@ -152,7 +152,7 @@ class Session:
         self.save()
 
 
-def progress_bar(total: int, initial: int, unit: str, desc: str, first: str):
+def _progress_bar(total: int, initial: int, unit: str, desc: str, first: str):
     """tqdm bar on stderr whose rate and ETA count the simulation time only (tqdm's own would
     count the compile); `first`: its note until the first batch is done."""
     from tqdm import tqdm  # noqa: PLC0415
@@ -164,24 +164,27 @@ def progress_bar(total: int, initial: int, unit: str, desc: str, first: str):
     return bar
 
 
-def run_batches(batches, evaluate, save, session: Session, *, done: int, total: int,
-                unit: str, out: Path, prefix: str, verb: str, bar=None, say=print,
+def run_batches(batches, evaluate, save, session: Session, *, done: int, total: int, out: Path,
+                prog: str, unit: str, verb: str, who: str = "", progress: bool = True,
+                first: str = "first batch: jit compile, minutes on a CPU", say=print,
                 stop_after: int | None = None) -> None:
-    """The study loop: per batch of row indices `idx`, result = evaluate(idx) (timed, its JAX
-    compilation apart: CompileClock), then save(idx, result) (not timed); the session counts
-    the batch and is saved, and the bar (optional) reaches the batch's end with the rate and
-    ETA so far (evaluate may advance it within the batch). done, total: rows of the study saved
-    before this session, and all of them. stop_after: stop as on Ctrl-C after that many
-    batches (tests).
+    """The study loop of both CLIs: per batch of row indices `idx`, result = evaluate(idx,
+    advance) (timed, its JAX compilation apart: CompileClock; advance(n) moves the bar within
+    the batch), then save(idx, result) (not timed); the session counts the batch and is saved.
+    done, total: rows of the study saved before this session, and all of them. progress: a
+    bar on stderr ("{who}{unit}s"; `first` its note until a batch is done) with the rate and
+    ETA so far. stop_after: stop as on Ctrl-C after that many batches (tests).
 
     KeyboardInterrupt keeps every saved batch: the session is saved, `say` is told how many
-    rows are saved under `out` and how to resume ("{prefix}interrupted; ... to {verb} only the
-    missing ones"), and the interrupt propagates. The bar is closed in any case."""
+    rows are saved under `out` and how to resume ("{prog}: {who}interrupted; ... to {verb}
+    only the missing ones"), and the interrupt propagates."""
+    bar = _progress_bar(total, done, unit, f"{who}{unit}s", first) if progress else None
+    advance = (lambda n: None) if bar is None else bar.update
     try:
         for i, idx in enumerate(batches):
             t = time.perf_counter()
             with CompileClock() as clock:
-                result = evaluate(idx)
+                result = evaluate(idx, advance)
             dt, dc = time.perf_counter() - t, clock.seconds()
             save(idx, result)
             session.count(dt, dc, len(idx))
@@ -198,7 +201,7 @@ def run_batches(batches, evaluate, save, session: Session, *, done: int, total: 
         if bar is not None:
             bar.close()
         session.save()
-        say(f"\n{prefix}interrupted; {done + session.rec['sim_rollouts']} of {total} {unit}s "
+        say(f"\n{prog}: {who}interrupted; {done + session.rec['sim_rollouts']} of {total} {unit}s "
             f"are saved under {out}. Run the same command again with --resume --out {out} to "
             f"{verb} only the missing ones.")
         raise
