@@ -58,7 +58,8 @@ from mjxgrasp.study.session import (Session, default_out_dir, load_runs, run_bat
 
 OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
-DEFAULTS = {f.name: f.default for f in dataclasses.fields(PoseConfig)}  # resume: check_meta's
+# resume: a field a saved fingerprint lacks counts as equal where the new value is its default
+DEFAULTS = to_jsonable({f.name: f.default for f in dataclasses.fields(PoseConfig)})
 RATE_NOTE = ("grasps evaluated / seconds spent in evaluate_poses calls minus the JAX "
              "compilation inside them (Q1's program; MJX's rollout), summed over sessions; "
              "excludes file I/O and figures")
@@ -83,10 +84,9 @@ def fingerprint(cfg: PoseConfig, hand, grasps, object_root=None, fmt=None) -> di
 def holds_results(out: Path) -> bool:
     """Whether DIR holds at least one grasp's result: a chunk, or a row of the former layout's
     results.csv."""
-    out, old = Path(out), Path(out) / RESULTS_FILE
-    if has_chunks(out):
-        return True
-    return (out / OLD_CONFIG).is_file() and old.is_file() and bool(report.read_csv_rows(old)[1])
+    old = Path(out) / RESULTS_FILE
+    return has_chunks(out) or ((Path(out) / OLD_CONFIG).is_file() and old.is_file()
+                               and bool(report.read_csv_rows(old)[1]))
 
 
 def _take_over(out: Path) -> None:
