@@ -239,7 +239,8 @@ def check_meta(path: Path, meta: Mapping, out_dir, defaults: Mapping | None = No
     if diff:
         what = "; ".join(f"{k}: saved {a!r}, now {b!r}" for k, a, b in diff)
         raise ResumeError(f"cannot resume {out_dir}: settings differ from the saved run in "
-                          f"{[k for k, _, _ in diff]} ({what})")
+                          f"{[k for k, _, _ in diff]} ({what}); resume with the saved "
+                          "settings, or start in another folder (--out)")
 
 
 def part_dir(out_dir, process_index: int) -> Path:
