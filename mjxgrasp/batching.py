@@ -6,9 +6,11 @@
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
   chunks       a batch cut into calls of a fixed size, the last padded (Q1_CHUNK: sim/touch.q1)
+  chunk_rows   a study's rows in saved chunks of at most its batch size (chunks, unpadded)
 
 evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
-study (study/run.py, its batches of batch_size) and the pose path's Q1 all read these.
+studies (study/run.py, its batches of batch_size; study/poses.py, its chunks) and the pose
+path's Q1 all read these.
 """
 
 from __future__ import annotations
@@ -61,6 +63,13 @@ def chunks(b: int, n: int):
     for a in range(0, b, n):
         real = min(n, b - a)
         yield a + pad_index(real, n), real
+
+
+def chunk_rows(rows, size: int) -> list[np.ndarray]:
+    """The 1-D index array `rows` in order, cut into consecutive chunks of at most `size`
+    (chunks without the padding)."""
+    rows = np.asarray(rows)
+    return [rows[idx[:real]] for idx, real in chunks(len(rows), size)]
 
 
 def cpu_chunk() -> int:

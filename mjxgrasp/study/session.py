@@ -1,5 +1,6 @@
 """What a study records of itself: versions, devices, its (size, seed) pairs, the output folder,
-and the timing of each session (sweep_runs.json), summed over resumes and processes."""
+the timing of each session (sweep_runs.json), summed over resumes and processes; and the study
+loop both CLIs run (run_batches: progress bar, timing, interrupt)."""
 
 from __future__ import annotations
 
@@ -19,9 +20,9 @@ from mjxgrasp.errors import InputError
 RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed over resumes)
 
 
-RATE_NOTE = ("simulation only: saved rollouts (padding excluded) / seconds spent in evaluate_grasp "
-             "calls minus the JAX tracing, lowering and compilation inside them (jax.monitoring "
-             "compile events); excludes compilation, file I/O and figures")
+WALL_NOTE = ("seconds from the start of each session to its summary.json, summed over the "
+             "sessions of an interrupted and resumed study (processes that ran side by side: "
+             "the slowest)")
 
 
 def versions() -> dict[str, str]:
@@ -46,9 +47,9 @@ def device_info() -> dict:
             "local_count": jax.local_device_count(), "processes": jax.process_count()}
 
 
-def default_out_dir(root="results") -> Path:
-    """results/<YYYYmmdd-HHMMSS> (with a suffix if that folder exists)."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+def default_out_dir(root="results", prefix: str = "") -> Path:
+    """results/<prefix><YYYYmmdd-HHMMSS> (with a suffix if that folder exists)."""
+    stamp = prefix + datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     path, i = Path(root) / stamp, 1
     while path.exists():
         path, i = Path(root) / f"{stamp}-{i}", i + 1
@@ -75,7 +76,8 @@ def seed_array(seeds) -> np.ndarray:
     return a.astype(np.int64)
 
 
-def _load_runs(out: Path) -> list[dict]:
+def load_runs(out: Path) -> list[dict]:
+    """DIR/sweep_runs.json: the record of each session so far ([] before the first)."""
     try:
         return json.loads((out / RUNS_FILE).read_text())
     except (FileNotFoundError, ValueError):
@@ -116,12 +118,12 @@ class CompileClock:
 
 
 class Session:
-    """Timing of one invocation of run_study, appended to DIR/sweep_runs.json after each chunk
+    """Timing of one invocation of a study (the sweep's or evaluate's), appended to DIR/sweep_runs.json after each chunk
     (DIR is the process's part folder in a multi-process study)."""
 
     def __init__(self, out: Path, batch_size: int):
         self.out = out
-        self.previous = _load_runs(out)
+        self.previous = load_runs(out)
         self.t0 = time.perf_counter()
         self.rec = {"started": datetime.datetime.now().isoformat(timespec="seconds"),
                     "wall_time_s": 0.0, "first_call_s": None, "compile_time_s": 0.0,
@@ -133,6 +135,79 @@ class Session:
 
         self.rec["wall_time_s"] = time.perf_counter() - self.t0
         write_json(self.out / RUNS_FILE, self.previous + [self.rec])
+
+    def close(self) -> None:
+        """Mark the session completed (its results folder is whole) and save."""
+        self.rec["completed"] = True
+        self.save()
+
+    def count(self, dt: float, dc: float, n: int) -> None:
+        """Add a saved batch of n rows that took dt s, dc s of them compiling, and save."""
+        rec = self.rec
+        if rec["first_call_s"] is None:
+            rec["first_call_s"] = dt
+        rec["compile_time_s"] += dc
+        rec["sim_time_s"] += max(dt - dc, 0.0)
+        rec["sim_rollouts"] += n
+        self.save()
+
+
+def _progress_bar(total: int, initial: int, unit: str, desc: str, first: str):
+    """tqdm bar on stderr whose rate and ETA count the simulation time only (tqdm's own would
+    count the compile); `first`: its note until the first batch is done."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    bar = tqdm(total=total, initial=initial, unit=unit, file=sys.stderr, dynamic_ncols=True,
+               desc=desc, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                                     "[{elapsed}{postfix}]")
+    bar.set_postfix_str(first if total > initial else "done")
+    return bar
+
+
+def run_batches(batches, evaluate, save, session: Session, *, done: int, total: int, out: Path,
+                prog: str, unit: str, verb: str, who: str = "", progress: bool = True,
+                first: str = "first batch: jit compile, minutes on a CPU", say=print,
+                stop_after: int | None = None) -> None:
+    """The study loop of both CLIs: per batch of row indices `idx`, result = evaluate(idx,
+    advance) (timed, its JAX compilation apart: CompileClock; advance(n) moves the bar within
+    the batch), then save(idx, result) (not timed); the session counts the batch and is saved.
+    done, total: rows of the study saved before this session, and all of them. progress: a
+    bar on stderr ("{who}{unit}s"; `first` its note until a batch is done) with the rate and
+    ETA so far. stop_after: stop as on Ctrl-C after that many batches (tests).
+
+    KeyboardInterrupt keeps every saved batch: the session is saved, `say` is told how many
+    rows are saved under `out` and how to resume ("{prog}: {who}interrupted; ... to {verb}
+    only the missing ones"), and the interrupt propagates."""
+    bar = _progress_bar(total, done, unit, f"{who}{unit}s", first) if progress else None
+    advance = (lambda n: None) if bar is None else bar.update
+    try:
+        for i, idx in enumerate(batches):
+            t = time.perf_counter()
+            with CompileClock() as clock:
+                result = evaluate(idx, advance)
+            dt, dc = time.perf_counter() - t, clock.seconds()
+            save(idx, result)
+            session.count(dt, dc, len(idx))
+            if bar is not None:
+                rec = session.rec
+                rate = rec["sim_rollouts"] / rec["sim_time_s"] if rec["sim_time_s"] > 0 else 0.0
+                left = total - done - rec["sim_rollouts"]
+                eta = bar.format_interval(left / rate) if rate > 0 else "?"
+                bar.set_postfix_str(f"{rate:.2f} {unit}s/s, ETA {eta}", refresh=False)
+                bar.update(done + rec["sim_rollouts"] - bar.n)
+            if stop_after is not None and i + 1 >= stop_after and i + 1 < len(batches):
+                raise KeyboardInterrupt(f"stopped after {i + 1} chunk(s) (max_chunks)")
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        session.save()
+        say(f"\n{prog}: {who}interrupted; {done + session.rec['sim_rollouts']} of {total} {unit}s "
+            f"are saved under {out}. Run the same command again with --resume --out {out} to "
+            f"{verb} only the missing ones.")
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _sum_runs(runs: list[dict]) -> dict:
@@ -147,8 +222,8 @@ def study_totals(out: Path) -> dict:
     rollouts_per_s is then the aggregate rate of all processes."""
     from mjxgrasp.report.results import chunk_dirs
 
-    top = _load_runs(out)
-    parts = [_load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
+    top = load_runs(out)
+    parts = [load_runs(d.parent) for d in chunk_dirs(out) if d.parent != out]
     sums = [_sum_runs(top), *(_sum_runs(p) for p in parts)]
     tot = {k: sums[0][k] + max((s[k] for s in sums[1:]), default=0.0)
            for k in ("wall_time_s", "compile_time_s", "simulation_time_s")}
@@ -161,3 +236,20 @@ def study_totals(out: Path) -> dict:
                                 None),
             "batch_size": next((r["batch_size"] for r in reversed(runs) if "batch_size" in r),
                                None)}
+
+
+def run_summary(out: Path, device, rate: str, rate_note: str, call: str) -> dict:
+    """summary.json's common part of the results folder DIR: versions, device (the text of
+    device(device_info)), device_info, and the timing over its sessions (study_totals):
+    wall_time_s, `rate` (rows / simulation seconds) with its note `rate_note`,
+    compile_time_s (inside the `call` calls), simulation_time_s, sessions, processes."""
+    tot = study_totals(out)
+    dev = tot["device_info"] or device_info()
+    return {"versions": versions(), "device": device(dev), "device_info": dev,
+            "wall_time_s": tot["wall_time_s"], "wall_time_note": WALL_NOTE,
+            rate: tot["rollouts_per_s"], f"{rate}_note": rate_note,
+            "compile_time_s": tot["compile_time_s"],
+            "compile_time_note": f"seconds of JAX tracing, lowering and compilation inside the "
+                                 f"{call} calls, summed over sessions",
+            "simulation_time_s": tot["simulation_time_s"], "sessions": tot["sessions"],
+            "processes": tot["processes"]}
