@@ -136,6 +136,9 @@ def main(argv=None):
     from mjxgrasp.batch import poses as bp  # noqa: PLC0415
     from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
 
+    if os.environ.get("WARP_CUDA_OUTPUT"):  # "cubin" / "ptx": Warp's CUDA output
+        wp, _ = mjx_compat.mujoco_warp()
+        wp.config.cuda_output = os.environ["WARP_CUDA_OUTPUT"]
     out = pathlib.Path(a.out)
     g = mg.read_grasps(a.grasps, object_root=a.object_root)
     if a.limit:
@@ -150,8 +153,7 @@ def main(argv=None):
         name = f"{i:02d}_{row}" + (f"_b{batch}" if bs else "")
         if row.startswith("warp_s"):
             seeds = int(row[6:])
-            lw = os.environ.get("WARP_LOAD_WORKERS")  # 0: Warp's own loading (sim/warp_load.py)
-            eng = WarpEngine(batch_size=batch, load_workers=None if lw is None else int(lw))
+            eng = WarpEngine(batch_size=batch)
             cfg = mg.PoseConfig(impl="warp", seeds=seeds, batch_size=batch)
             r, dt = _evaluate(mg, bp, g, a.hand, cfg, eng)
             wp, _ = mjx_compat.mujoco_warp()

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import mujoco
 import numpy as np
@@ -34,7 +35,7 @@ from mjxgrasp import mjx_compat
 from mjxgrasp.errors import ConfigError, SceneError
 from mjxgrasp.metrics import fc
 from mjxgrasp.metrics.thresholds import states_ok
-from mjxgrasp.sim import warp_load, warp_union
+from mjxgrasp.sim import warp_union
 from mjxgrasp.sim.engines.base import Trace, cut_at_stop, cut_first
 
 START_CONTACTS = 64  # contact slots per world of the approach (a grasp makes far fewer)
@@ -85,8 +86,7 @@ def _nbytes(x, seen=None) -> int:
 class _Batch:
     """A union's model with `n` world rows and Data of n worlds with given buffers; steps."""
 
-    def __init__(self, u: warp_union.Union, n: int, contacts: int, njmax: int,
-                 load_workers: int | None = None):
+    def __init__(self, u: warp_union.Union, n: int, contacts: int, njmax: int):
         wp, mjw = _libs()
         self.wp, self.mjw, self.u, self.n = wp, mjw, u, n
         self.contacts, self.njmax = contacts, njmax
@@ -99,8 +99,10 @@ class _Batch:
         self.d = mjx_compat.warp_world_data(u.mj_model, n, contacts, njmax)
         self.graphs = {}
         self.cuda = bool(wp.get_device().is_cuda)
-        # every kernel loaded before a graph capture (which cannot load one)
-        self.load = warp_load.load_step(wp, mjw, self.m, self.d, load_workers)
+        t = time.perf_counter()
+        mjw.step(self.m, self.d)  # loads every kernel (a graph capture cannot)
+        wp.synchronize()
+        self.load_s = time.perf_counter() - t  # a new model's kernels: compiled or cached
 
     @property
     def bytes_per_world(self) -> float:
@@ -155,13 +157,11 @@ class _Batch:
 class WarpEngine:
     """batch_size: worlds per launch; contacts, njmax: the approach's contact slots and
     constraint rows per world (0: START_CONTACTS and rows_needed); the hold's follow the
-    approach's use (module doc). load_workers: threads compiling a new model's kernels
-    (sim/warp_load.py; None: the CPUs, at most 16; 0: Warp's own, one module at a time)."""
+    approach's use (module doc)."""
 
     batch_size: int = 4096
     contacts: int = 0
     njmax: int = 0
-    load_workers: int | None = None
     name: str = "warp"
 
     def __post_init__(self):
@@ -170,11 +170,6 @@ class WarpEngine:
             if isinstance(v, bool) or not isinstance(v, int) or v < (f == "batch_size"):
                 raise ConfigError(f"WarpEngine.{f} must be an integer >= "
                                   f"{int(f == 'batch_size')}, got {v!r}")
-        if self.load_workers is not None and (isinstance(self.load_workers, bool) or not
-                                              isinstance(self.load_workers, int)
-                                              or self.load_workers < 0):
-            raise ConfigError(f"WarpEngine.load_workers must be None or an integer >= 0, "
-                              f"got {self.load_workers!r}")
         self.usage: dict = {}
         self._batches: dict = {}
 
@@ -218,8 +213,8 @@ class WarpEngine:
         b = self._batches.get(n)
         if b is None or b.u is not u or (b.contacts, b.njmax) != (contacts, njmax):
             self._batches = {k: v for k, v in self._batches.items() if v.u is u and k != n}
-            b = self._batches[n] = _Batch(u, n, contacts, njmax, self.load_workers)
-            self.usage["load_s"] = self.usage.get("load_s", 0.0) + b.load["load_s"]
+            b = self._batches[n] = _Batch(u, n, contacts, njmax)
+            self.usage["load_s"] = self.usage.get("load_s", 0.0) + b.load_s
         return b
 
     def _chunked(self, u, n, buffers, gidx, starts, forces, phase):
