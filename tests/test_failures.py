@@ -168,3 +168,70 @@ def test_let_go_is_optional_and_fails_a_held_grasp_that_lost_every_contact():
     with pytest.raises(ConfigError, match="let_go_steps"):
         mg.GraspConfig(let_go_steps=0)
     assert "let" in cause_text(cfg)["let_go"]
+
+
+# ------------------------------------------------------ the pose path's checks (failures.py)
+from mjxgrasp.grasp.schedule import DIRECTION_NAMES, direction_names  # noqa: E402
+from mjxgrasp.metrics.failures import check_margin, judge_poses, pose_checks  # noqa: E402
+
+
+def ladder(pen, diverged, passed, squeeze_links):
+    """The pose path's causes as batch/poses.py wrote them before the registry, one world at a
+    time: penetration, diverged, no contact after the approach, the first failed direction."""
+    out = []
+    for w in range(len(pen)):
+        if pen[w]:
+            out.append("penetration")
+        elif diverged[w].any():
+            out.append("diverged")
+        elif not passed[w].all():
+            out.append("no_contact" if squeeze_links[w] == 0 else
+                       "slip " + DIRECTION_NAMES[int(np.argmin(passed[w]))]
+                       if passed.shape[1] == 6 else "slip")
+        else:
+            out.append("")
+    return out
+
+
+@pytest.mark.parametrize("protocol", ["fc", "lift"])
+def test_the_pose_checks_give_the_ladders_causes_and_codes(protocol):
+    cfg = mg.PoseConfig(protocol=protocol)
+    dirs = direction_names(protocol)
+    rng = np.random.default_rng(0)
+    W, D = 4000, len(dirs)
+    depth = rng.choice([0.0, 0.005, cfg.max_penetration, 0.02], W)
+    diverged = rng.uniform(size=(W, D)) < 0.05
+    displacement = rng.choice([0.0, 0.02, cfg.max_translation, 0.08, np.nan], (W, D),
+                              p=[0.3, 0.3, 0.1, 0.2, 0.1])
+    rotation = rng.choice([0.0, 5.0, cfg.max_rotation, 30.0], (W, D), p=[0.4, 0.4, 0.1, 0.1])
+    pen = depth > cfg.max_penetration
+    passed = (displacement < cfg.max_translation) & (rotation < cfg.max_rotation) & ~diverged \
+        & ~pen[:, None]
+    links = rng.choice([0, 1, 3], W)
+    q = dict(start_penetration=depth, diverged=diverged.any(axis=1), squeeze_links=links,
+             passed=passed, displacement=displacement, rotation=rotation)
+    success, code, cause = judge_poses(q, cfg, dirs)
+    want = ladder(pen, diverged, passed, links)
+    assert cause.tolist() == want
+    assert len(set(want)) == 4 + D  # every cause occurs, held ("") included
+    np.testing.assert_array_equal(success, passed.all(axis=1))
+    names = ["", *(c for c, _ in pose_checks(dirs))]
+    assert [names[c] for c in code] == want and np.all((code == 0) == success)
+    for _, check in pose_checks(dirs):  # the margins never contradict the verdicts
+        m = check_margin(check, q, cfg)
+        np.testing.assert_array_equal(m < 0, check.failed(q, cfg), err_msg=check.name)
+        assert np.all((m >= -1) & (m <= 1)), check.name
+
+
+def test_the_pose_margins_are_the_distances_from_the_limits():
+    cfg = mg.PoseConfig()
+    checks = dict(pose_checks(DIRECTION_NAMES))
+    q = dict(start_penetration=np.array([0.0, 0.005, 0.015]))
+    np.testing.assert_allclose(check_margin(checks["penetration"], q, cfg), [1.0, 0.5, -0.5])
+    d = np.zeros((3, 6))
+    d[:, 1] = [0.0, 0.04, 0.06]
+    a = np.zeros((3, 6))
+    a[0, 1] = 7.5
+    q = dict(displacement=d, rotation=a, passed=(d < 0.05) & (a < 15.0))
+    np.testing.assert_allclose(check_margin(checks["slip +x"], q, cfg), [0.5, 0.2, -0.2],
+                               rtol=1e-6)

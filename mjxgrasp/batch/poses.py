@@ -23,7 +23,7 @@ import numpy as np
 from mjxgrasp.grasp import files, schedule
 from mjxgrasp.grasp.poses import GraspSet, derive_poses
 from mjxgrasp.hands.resolve import pose_hand_mjcf
-from mjxgrasp.metrics import fc
+from mjxgrasp.metrics import fc, failures
 from mjxgrasp.model import floating
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report.stats import wilson_interval
@@ -42,9 +42,10 @@ class PoseResult:
     start_self_penetration m: seed 0's pregrasp overlaps. grasp_penetration, grasp_distance m,
     links: at the grasp pose (nearest distance within 1 cm; hand bodies within 2 mm). q1: at
     the squeeze pose. squeeze_links: bodies touching after the simulated approach. diverged.
-    cause: "" (held), "penetration", "diverged", "no_contact" or "slip <dir>" (its first
-    failed direction). derived: pregrasp and squeeze were derived. source, index, obj_path,
-    obj_scale: where each grasp came from."""
+    cause: seed 0's first failed check (metrics.failures.pose_checks): "" (held),
+    "penetration", "diverged", "no_contact" or "slip <dir>" (its first failed direction);
+    failure: its code (info["causes"][failure] is cause). derived: pregrasp and squeeze were
+    derived. source, index, obj_path, obj_scale: where each grasp came from."""
 
     success: np.ndarray
     passed: np.ndarray
@@ -63,6 +64,7 @@ class PoseResult:
     squeeze_links: np.ndarray
     diverged: np.ndarray
     cause: np.ndarray
+    failure: np.ndarray
     derived: np.ndarray
     source: np.ndarray
     index: np.ndarray
@@ -105,20 +107,6 @@ def groups(grasps: GraspSet) -> list[np.ndarray]:
     return [np.array(v) for v in first.values()]
 
 
-def _cause(verdict: fc.Verdict, pen: np.ndarray, squeeze_links: np.ndarray) -> np.ndarray:
-    out = np.full(len(pen), "", dtype=object)
-    for w in range(len(pen)):
-        if pen[w]:
-            out[w] = "penetration"
-        elif verdict.diverged[w].any():
-            out[w] = "diverged"
-        elif not verdict.passed[w].all():
-            out[w] = "no_contact" if squeeze_links[w] == 0 else \
-                "slip " + schedule.DIRECTION_NAMES[int(np.argmin(verdict.passed[w]))] \
-                if verdict.passed.shape[1] == 6 else "slip"
-    return out
-
-
 def _start_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig) -> dict:
     """One (object, scale) group of prepared grasps g on its scene before simulating: its
     schedule of W = len(g) x seeds worlds, the pre-check, and the sub-schedule of the worlds
@@ -127,12 +115,13 @@ def _start_group(scene: floating.PoseScene, g: GraspSet, cfg: PoseConfig) -> dic
     s = schedule.build(scene, g, seeds, root_offset=np.asarray(cfg.root_offset),
                        noise_pos=cfg.noise_pos, noise_deg=cfg.noise_deg)
     start = touch.read(scene, s.qpos)
-    pen = np.maximum(start.ho_penetration, start.hh_penetration) > cfg.max_penetration
+    depth = np.maximum(start.ho_penetration, start.hh_penetration)
+    pen = failures.PENETRATION.failed({"start_penetration": depth}, cfg)
     run = np.flatnonzero(~pen)
     sub = dataclasses.replace(s, **{k: getattr(s, k)[run] for k in (
         "qpos", "ctrl0", "mocap_pos0", "mocap_quat0", "ctrl", "hand_pos", "hand_quat",
         "force")})
-    return dict(scene=scene, g=g, s=s, start=start, pen=pen, run=run, sub=sub)
+    return dict(scene=scene, g=g, s=s, start=start, depth=depth, pen=pen, run=run, sub=sub)
 
 
 def _finish_group(r: dict, tr, cfg: PoseConfig) -> dict:
@@ -155,8 +144,12 @@ def _finish_group(r: dict, tr, cfg: PoseConfig) -> dict:
     v = fc.judge(ref, checks, diverged, cfg.max_translation, cfg.max_rotation, ran)
     v = dataclasses.replace(v, passed=v.passed & ~pen[:, None])
     squeeze_links = touch.read(scene, aq).links
-    return dict(r, verdict=v, steps=steps, squeeze_links=squeeze_links,
-                cause=_cause(v, pen, squeeze_links))
+    q = dict(start_penetration=r["depth"], diverged=v.diverged.any(axis=1),
+             squeeze_links=squeeze_links, passed=v.passed, displacement=v.displacement,
+             rotation=v.rotation)
+    _, failure, cause = failures.judge_poses(q, cfg, schedule.direction_names(cfg.protocol))
+    return dict(r, verdict=v, steps=steps, squeeze_links=squeeze_links, failure=failure,
+                cause=cause)
 
 
 def _simulate(eng, started: list[dict], cfg: PoseConfig) -> list:
@@ -195,6 +188,7 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
     Menagerie's Shadow Hand as the mujoco-mjx wheel ships it; HandFileError if that copy is
     absent or changed), "dexhand", "fourfinger" (the shipped hands' MJCFs in models/)."""
     eng = engine_of(cfg)
+    dirs = schedule.direction_names(cfg.protocol)
     t0 = time.perf_counter()
     parts = groups(grasps)
     prepared, metrics = [], []  # the grasp and squeeze poses' contacts, before simulating
@@ -216,14 +210,14 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
     res = _assemble(grasps, rows, cfg)
     info = dict(impl=cfg.impl, steps=steps, wall_time_s=time.perf_counter() - t0,
                 multiccd=cfg.multiccd_on,
-                seeds=cfg.seeds, directions=list(schedule.DIRECTION_NAMES)
-                if cfg.protocol == "fc" else ["lift"])
+                seeds=cfg.seeds, directions=list(dirs),
+                causes=["", *(c for c, _ in failures.pose_checks(dirs))])
     return dataclasses.replace(res, info=info)
 
 
 def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
     B, S = len(grasps), cfg.seeds
-    D = 6 if cfg.protocol == "fc" else 1
+    D = len(schedule.direction_names(cfg.protocol))
     f = {k: np.zeros((B, D)) for k in ("displacement", "rotation")}
     f["passed"] = np.zeros((B, D), bool)
     one = {k: np.zeros(B) for k in ("start_penetration", "start_self_penetration",
@@ -232,6 +226,7 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
     seed_success = np.zeros((B, S), bool)
     diverged = np.zeros(B, bool)
     cause = np.full(B, "", dtype=object)
+    failure = np.zeros(B, np.int32)
     for idx, r, pm in rows:
         v, s0 = r["verdict"], slice(0, None, S)  # seed 0 of each grasp
         seed_success[idx] = v.passed.all(axis=1).reshape(len(idx), S)
@@ -247,12 +242,13 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
         one["q1"][idx] = touch.q1(r["scene"], ts, qs, cfg.friction[0])
         ints["squeeze_links"][idx] = r["squeeze_links"][s0]
         diverged[idx] = v.diverged[s0].any(axis=1)
-        cause[idx] = r["cause"][s0]
+        cause[idx], failure[idx] = r["cause"][s0], r["failure"][s0]
     k = seed_success.sum(axis=1)
     lo, hi = wilson_interval(k, np.full(B, S))
     return PoseResult(success=seed_success[:, 0], seed_success=seed_success, robust_rate=k / S,
                       robust_low=np.asarray(lo), robust_high=np.asarray(hi), diverged=diverged,
-                      cause=cause.astype(str), derived=grasps.derived, source=grasps.source,
+                      cause=cause.astype(str), failure=failure, derived=grasps.derived,
+                      source=grasps.source,
                       index=grasps.index, obj_path=grasps.obj_path, obj_scale=grasps.obj_scale,
                       **f, **one, **ints)
 

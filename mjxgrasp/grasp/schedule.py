@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from mjxgrasp import directions
 from mjxgrasp.grasp.poses import POSES, ROOT, GraspSet
 
 UPDATES = 10
@@ -32,9 +33,10 @@ HOLD_STEPS = 500
 CHECK_EVERY = 50
 FORCE_SCALE = 10.0
 LIFT_HEIGHT = 0.1
-# -x, +x, -y, +y, -z, +z: the order of the field's evaluator (results' per-direction columns)
-DIRECTIONS = np.array([[-1.0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
+# protocol "fc"'s directions (directions.py's table) in the field's evaluator's order: results'
+# per-direction columns, and a grasp's first failed direction names its slip
 DIRECTION_NAMES = ("-x", "+x", "-y", "+y", "-z", "+z")
+DIRECTIONS = directions.vectors(DIRECTION_NAMES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,6 +191,12 @@ def build(scene, grasps: GraspSet, seeds: np.ndarray, *, root_offset=None, noise
         ctrl=np.concatenate(ctrl, axis=1), hand_pos=np.concatenate(hp, axis=1),
         hand_quat=np.concatenate(hq, axis=1), force=_forces(scene, frot, wseeds),
         ref_offset=(0.0, 0.0, LIFT_HEIGHT if scene.protocol == "lift" else 0.0))
+
+
+def direction_names(protocol: str) -> tuple[str, ...]:
+    """The directions a world of `protocol` is judged in, in order: DIRECTION_NAMES under
+    "fc", the one hold after the lift ("lift",) under "lift"."""
+    return ("lift",) if protocol == "lift" else DIRECTION_NAMES
 
 
 def _forces(scene, frot: Rotation, seeds: np.ndarray) -> np.ndarray:

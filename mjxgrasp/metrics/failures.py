@@ -1,5 +1,6 @@
-"""The protocol's checks, in one ordered registry: the source of `success`, the failure codes,
-the C replay's verdicts, the failure counts and the picture captions.
+"""The protocols' checks, in one ordered registry: the source of `success`, the failure codes,
+the C replay's verdicts, the failure counts and the picture captions, for planned grasps
+(evaluate_grasp) and for the grasps people bring (evaluate_poses: pose_checks, judge_poses).
 
 A check reads the quantities of one or more rollouts ({GraspResult field: array}, the fields
 every rollout computes before it is judged: diverged, plan_usable, ik_converged, contact_count,
@@ -17,20 +18,29 @@ Adding a check is one call: define it, `register_check` it, and name it in
 
 The functions use only operators (~ | & < ==) and so run on jax arrays inside the compiled
 rollout and on numpy arrays in the MuJoCo C replay (crosscheck.c_verdicts) alike.
+
+The grasps people bring are judged by the same rule (the first failing check names the cause)
+with their own checks (pose_checks), in numpy: the start's penetration, divergence, no contact
+after the approach, then a slip per force direction in the order the protocol pushes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+import functools
+from collections.abc import Callable, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjxgrasp import directions as dirs
 from mjxgrasp.config import PROTOCOLS, GraspConfig
 from mjxgrasp.errors import ConfigError
-from mjxgrasp.metrics import thresholds
+from mjxgrasp.metrics import fc, thresholds
+from mjxgrasp.pose_config import POSE_PROTOCOLS, PoseConfig
+
+ALL_PROTOCOLS = tuple(dict.fromkeys(PROTOCOLS + POSE_PROTOCOLS))  # a Check's protocols, of either
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,8 +49,9 @@ class Check:
 
     name: the failure cause it names (a key of the failure counts, summary.json's failures).
     text: what its failure means, in words (picture titles).
-    protocols: the protocols ("lift", "paper") it applies under.
-    failed: (quantities, cfg) -> bool array (...): where the check fails the grasp.
+    protocols: the protocols it applies under (GraspConfig's "lift", "paper"; PoseConfig's).
+    failed: (quantities, cfg) -> bool array (...): where the check fails the grasp (cfg: a
+        GraspConfig, or a PoseConfig for the pose checks).
     suspect: optional (quantities, cfg) -> bool array: where this check is named the cause of a
         grasp that failed anyway, without failing a grasp that held (the IK's tolerance under
         "lift": a held grasp whose IK missed 1e-5 m is a success).
@@ -53,18 +64,18 @@ class Check:
     name: str
     text: str
     protocols: tuple[str, ...]
-    failed: Callable[[Mapping, GraspConfig], object]
-    suspect: Callable[[Mapping, GraspConfig], object] | None = None
-    margin: Callable[[Mapping, GraspConfig], object] | None = None
+    failed: Callable[[Mapping, GraspConfig | PoseConfig], object]
+    suspect: Callable[[Mapping, GraspConfig | PoseConfig], object] | None = None
+    margin: Callable[[Mapping, GraspConfig | PoseConfig], object] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier() or self.name == "success":
             raise ConfigError(f"Check.name must be an identifier other than 'success', got "
                               f"{self.name!r}")
-        bad = [p for p in self.protocols if p not in PROTOCOLS]
+        bad = [p for p in self.protocols if p not in ALL_PROTOCOLS]
         if not self.protocols or bad:
-            raise ConfigError(f"Check.protocols must be a non-empty subset of {PROTOCOLS}, got "
-                              f"{self.protocols!r}")
+            raise ConfigError(f"Check.protocols must be a non-empty subset of {ALL_PROTOCOLS}, "
+                              f"got {self.protocols!r}")
         if not callable(self.failed) or not all(f is None or callable(f)
                                                  for f in (self.suspect, self.margin)):
             raise ConfigError(f"Check {self.name!r}: failed (and suspect, margin) must be "
@@ -80,11 +91,12 @@ def _f(q, key):
 
 
 BOTH = ("lift", "paper")
+# nothing else about a rollout is trusted: the first check of both paths
+DIVERGED = Check("diverged", "the simulation diverged", ALL_PROTOCOLS, lambda q, cfg: q["diverged"])
 # Under "lift" Algorithm 1 is reported, not required; under "paper" the verdict is Algorithm 1
 # and Algorithm 2 only (no ik, no lift).
 _DEFAULT = (
-    Check("diverged", "the simulation diverged", BOTH,
-          lambda q, cfg: q["diverged"]),  # nothing else about the rollout is trusted
+    DIVERGED,
     # the plan is unusable (a contact target beyond a pad radius of where the IK put the tip),
     # or the IK missed ik_tolerance and the grasp failed too
     Check("ik", "the grasp plan is out of the hand's reach", ("lift",),
@@ -185,7 +197,13 @@ def judge(quantities: Mapping, cfg: GraspConfig):
     """(success, failure) of rollouts from their quantities (see the module docstring): bool and
     int32 arrays of the quantities' shape, jax arrays if any check returns one, else numpy."""
     active = [(code, c) for code, c in enumerate(checks_of(cfg), 1) if cfg.protocol in c.protocols]
-    failed = [(code, c.failed(quantities, cfg), c) for code, c in active]
+    return _first_failure(active, quantities, cfg)
+
+
+def _first_failure(coded, quantities: Mapping, cfg):
+    """judge's rule on the (code, Check) pairs `coded`: (success, code of the first failing
+    check or 0)."""
+    failed = [(code, c.failed(quantities, cfg), c) for code, c in coded]
     is_jax = any(isinstance(f, jax.Array) for _, f, _ in failed)
     xp = jnp if is_jax else np
     shape = np.shape(quantities["diverged"])
@@ -211,3 +229,56 @@ def failure_code(protocol: str, *, diverged, ik_converged, plan_usable, count, m
              normal_sum_norm=np.where(normal_ok, 0.0, np.inf),
              lift_passed=lift_passed, perturbation_passed=perturbation_passed)
     return judge({k: np.asarray(v) for k, v in q.items()}, cfg)[1]
+
+
+# The pose path's checks (evaluate_poses), on numpy quantities of W worlds: start_penetration
+# (W,) m, the deeper of the start's hand-object and hand-hand overlaps; diverged (W,), in any
+# direction; squeeze_links (W,), hand bodies touching the object after the approach; passed,
+# displacement m and rotation degrees (W, D) per direction, at the check it stopped at
+# (metrics/fc.py's Verdict; a direction not run is not passed, its displacement NaN).
+PENETRATION = Check(
+    "penetration", "the start penetrates deeper than max_penetration (not simulated)",
+    POSE_PROTOCOLS, lambda q, cfg: q["start_penetration"] > cfg.max_penetration,
+    margin=lambda q, cfg: ((cfg.max_penetration - _f(q, "start_penetration"))
+                           / fc.MAX_PENETRATION))
+# named the cause of a grasp that failed anyway (a grasp held without contact is held)
+NO_SQUEEZE_CONTACT = Check(
+    "no_contact", "no hand body touches the object after the approach", POSE_PROTOCOLS,
+    lambda q, cfg: np.zeros(np.shape(q["squeeze_links"]), bool),
+    suspect=lambda q, cfg: np.asarray(q["squeeze_links"]) == 0)
+
+
+def _slip(j: int, direction: str, name: str) -> Check:
+    """Check `name` of direction j: the object held within max_translation m and max_rotation
+    degrees at every check; margin: the nearer limit at its stop, a direction not run -1."""
+    def margin(q, cfg):
+        m = np.minimum((cfg.max_translation - _f(q, "displacement")[..., j]) / cfg.max_translation,
+                       (cfg.max_rotation - _f(q, "rotation")[..., j]) / cfg.max_rotation)
+        return np.nan_to_num(m, nan=-1.0)
+
+    return Check(name, f"the object slipped out along {direction}",
+                 POSE_PROTOCOLS, lambda q, cfg: ~np.asarray(q["passed"], bool)[..., j],
+                 margin=margin)
+
+
+@functools.cache
+def pose_checks(directions: tuple[str, ...]) -> tuple[tuple[str, Check], ...]:
+    """The pose path's checks in order for worlds judged in `directions` (names of
+    directions.py's table in the protocol's order, or the one ("lift",)), each with its cause
+    as results.csv names it: penetration, diverged, no_contact, then per direction
+    "slip <name>" ("slip" for a single direction). Failure code: 1 + the index here."""
+    one = len(directions) == 1
+    slips = [(("slip" if one else f"slip {d}"), _slip(j, d, "slip" if one else
+                                                       f"slip_{dirs.label(d)}"))
+             for j, d in enumerate(directions)]
+    return (("penetration", PENETRATION), ("diverged", DIVERGED),
+            ("no_contact", NO_SQUEEZE_CONTACT), *slips)
+
+
+def judge_poses(quantities: Mapping, cfg: PoseConfig, directions: Sequence[str]):
+    """(success (W,) bool, failure code (W,) int32, cause (W,) object: "" where held, else the
+    first failing check's cause) of W worlds from their quantities (pose_checks)."""
+    checks = pose_checks(tuple(directions))
+    success, code = _first_failure([(k, c) for k, (_, c) in enumerate(checks, 1)],
+                                   quantities, cfg)
+    return success, code, np.array(["", *(name for name, _ in checks)], dtype=object)[code]

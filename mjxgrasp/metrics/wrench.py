@@ -20,11 +20,12 @@ the margin.
 from __future__ import annotations
 
 import jax.numpy as jnp
-import numpy as np
 
-FORCE_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
-DIRECTION_VECTORS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
-                             dtype=np.float64)
+from mjxgrasp import directions
+
+# the sweep's order: directions.py's table (its force_margin_<label> columns)
+FORCE_DIRECTIONS = directions.NAMES
+DIRECTION_VECTORS = directions.vectors(FORCE_DIRECTIONS)
 
 
 def phase_steps(steps: int) -> tuple[int, int, int]:

@@ -4,8 +4,8 @@ Column names (results.csv, docs/usage.md):
   size_x, size_y, size_z (m), seed, then every scalar field (B,) as `<field>`, per-finger fields
   (B, 5) as `<field>_<finger>`, per-finger vectors (B, 5, 3) as `<field>_<finger>_<axis>`
   (axis x/y/z), the force margins (B, 6) as `force_margin_<px|nx|py|ny|pz|nz>` (N, pushing along
-  +x, -x, ... : wrench.FORCE_DIRECTIONS), other (B, k) fields as `<field>_<i>`. Fields with more dimensions (the
-  trajectory (B, T, 5, 3)) are not columns; they are returned separately.
+  +x, -x, ... : directions.py's table), other (B, k) fields as `<field>_<i>`. Fields with more
+  dimensions (the trajectory (B, T, 5, 3)) are not columns; they are returned separately.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from mjxgrasp import directions
 from mjxgrasp.constants import AXES
 from mjxgrasp.report.stats import round_sizes
 
@@ -38,7 +39,7 @@ SCALAR_ORDER = (
 )
 FINGER_ORDER = ("reach_success", "fingertip_error", "total_movement", "movement_efficiency")
 FINGER_AXIS_ORDER = ("fingertip_error_xyz",)
-DIRECTION_LABELS = ("px", "nx", "py", "ny", "pz", "nz")  # wrench.FORCE_DIRECTIONS in column names
+DIRECTION_LABELS = directions.LABELS  # the sweep's force directions (directions.NAMES) in columns
 NOT_COLUMNS = ("trajectory",)  # always kept out of the CSV, whatever its shape
 
 

@@ -12,7 +12,7 @@ results.csv, one row per grasp, columns in this order:
                     "no_contact" or "slip <dir>" (its first failed direction)
   passed_<d>, displacement_<d> (m), rotation_<d> (degrees)   seed 0 per direction d, at the
                     check it stopped at; d is the direction's name made csv-safe by
-                    direction_label: '-x' -> 'nx', '+x' -> 'px', ... (the sweep's
+                    directions.label: '-x' -> 'nx', '+x' -> 'px', ... (the sweep's
                     force_margin_<d> names), 'lift' under protocol lift
   robust_rate, robust_low, robust_high   share of the seeds held and its 95% Wilson interval
   start_penetration, start_self_penetration (m)   the pregrasp's hand-object and hand-hand
@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxgrasp.directions import label as direction_label
 from mjxgrasp.report.columns import format_column, parse_column
 from mjxgrasp.report.stats import rate_summary
 
@@ -45,11 +46,6 @@ TAIL = ("robust_rate", "robust_low", "robust_high", "start_penetration",
         "squeeze_links", "diverged", "derived")
 MISS_PENETRATION = 0.01  # m: a grasp pose deeper in the object than this misses it
 MISS_DISTANCE = 0.01  # m: a grasp pose touching nothing within this misses it
-
-
-def direction_label(name: str) -> str:
-    """The csv-safe label of a direction name: '-x' -> 'nx', '+x' -> 'px', 'lift' -> 'lift'."""
-    return name.replace("-", "n").replace("+", "p")
 
 
 def result_columns(directions: Sequence[str]) -> list[str]:
