@@ -210,7 +210,8 @@ def test_the_pose_checks_give_the_ladders_causes_and_codes(protocol):
     links = rng.choice([0, 1, 3], W)
     q = dict(start_penetration=depth, diverged=diverged.any(axis=1), squeeze_links=links,
              passed=passed, displacement=displacement, rotation=rotation)
-    success, code, cause = judge_poses(q, cfg, dirs)
+    success, code, cause, margin = judge_poses(q, cfg, dirs)
+    np.testing.assert_array_equal(margin >= 0, success)
     want = ladder(pen, diverged, passed, links)
     assert cause.tolist() == want
     assert len(set(want)) == 4 + D  # every cause occurs, held ("") included

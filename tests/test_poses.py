@@ -94,6 +94,10 @@ def test_causes_of_held_away_and_penetrating(three):
     assert r.q1[1] == 0 and r.robust_rate[2] == 0
     assert (r.robust_low <= r.robust_rate).all() and (r.robust_rate <= r.robust_high).all()
     assert r.info["steps"] > 0
+    # the registry's codes and margins (metrics/failures.py pose_checks)
+    assert [r.info["causes"][c] for c in r.failure] == r.cause.tolist()
+    np.testing.assert_array_equal(r.verdict_margin >= 0, r.success)
+    assert r.verdict_margin[2] == pytest.approx(-1.0)  # 2 cm deep: 1 cm past the limit
 
 
 def test_seed_zero_is_the_files_grasp(world, three):

@@ -44,8 +44,9 @@ class PoseResult:
     the squeeze pose. squeeze_links: bodies touching after the simulated approach. diverged.
     cause: seed 0's first failed check (metrics.failures.pose_checks): "" (held),
     "penetration", "diverged", "no_contact" or "slip <dir>" (its first failed direction);
-    failure: its code (info["causes"][failure] is cause). derived: pregrasp and squeeze were
-    derived. source, index, obj_path, obj_scale: where each grasp came from."""
+    failure: its code (info["causes"][failure] is cause); verdict_margin: its checks' smallest
+    margin (metrics.failures.check_margin), >= 0 exactly where held. derived: pregrasp and
+    squeeze were derived. source, index, obj_path, obj_scale: where each grasp came from."""
 
     success: np.ndarray
     passed: np.ndarray
@@ -65,6 +66,7 @@ class PoseResult:
     diverged: np.ndarray
     cause: np.ndarray
     failure: np.ndarray
+    verdict_margin: np.ndarray
     derived: np.ndarray
     source: np.ndarray
     index: np.ndarray
@@ -147,9 +149,10 @@ def _finish_group(r: dict, tr, cfg: PoseConfig) -> dict:
     q = dict(start_penetration=r["depth"], diverged=v.diverged.any(axis=1),
              squeeze_links=squeeze_links, passed=v.passed, displacement=v.displacement,
              rotation=v.rotation)
-    _, failure, cause = failures.judge_poses(q, cfg, schedule.direction_names(cfg.protocol))
+    _, failure, cause, margin = failures.judge_poses(q, cfg,
+                                                     schedule.direction_names(cfg.protocol))
     return dict(r, verdict=v, steps=steps, squeeze_links=squeeze_links, failure=failure,
-                cause=cause)
+                cause=cause, verdict_margin=margin)
 
 
 def _simulate(eng, started: list[dict], cfg: PoseConfig) -> list:
@@ -227,6 +230,7 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
     diverged = np.zeros(B, bool)
     cause = np.full(B, "", dtype=object)
     failure = np.zeros(B, np.int32)
+    margin = np.zeros(B, np.float32)
     for idx, r, pm in rows:
         v, s0 = r["verdict"], slice(0, None, S)  # seed 0 of each grasp
         seed_success[idx] = v.passed.all(axis=1).reshape(len(idx), S)
@@ -242,13 +246,14 @@ def _assemble(grasps: GraspSet, rows, cfg: PoseConfig) -> PoseResult:
         one["q1"][idx] = touch.q1(r["scene"], ts, qs, cfg.friction[0])
         ints["squeeze_links"][idx] = r["squeeze_links"][s0]
         diverged[idx] = v.diverged[s0].any(axis=1)
-        cause[idx], failure[idx] = r["cause"][s0], r["failure"][s0]
+        cause[idx], failure[idx], margin[idx] = r["cause"][s0], r["failure"][s0], \
+            r["verdict_margin"][s0]
     k = seed_success.sum(axis=1)
     lo, hi = wilson_interval(k, np.full(B, S))
     return PoseResult(success=seed_success[:, 0], seed_success=seed_success, robust_rate=k / S,
                       robust_low=np.asarray(lo), robust_high=np.asarray(hi), diverged=diverged,
-                      cause=cause.astype(str), failure=failure, derived=grasps.derived,
-                      source=grasps.source,
+                      cause=cause.astype(str), failure=failure, verdict_margin=margin,
+                      derived=grasps.derived, source=grasps.source,
                       index=grasps.index, obj_path=grasps.obj_path, obj_scale=grasps.obj_scale,
                       **f, **one, **ints)
 

@@ -277,8 +277,11 @@ def pose_checks(directions: tuple[str, ...]) -> tuple[tuple[str, Check], ...]:
 
 def judge_poses(quantities: Mapping, cfg: PoseConfig, directions: Sequence[str]):
     """(success (W,) bool, failure code (W,) int32, cause (W,) object: "" where held, else the
-    first failing check's cause) of W worlds from their quantities (pose_checks)."""
+    first failing check's cause, verdict margin (W,) float32: the smallest check_margin, >= 0
+    exactly where held) of W worlds from their quantities (pose_checks)."""
     checks = pose_checks(tuple(directions))
     success, code = _first_failure([(k, c) for k, (_, c) in enumerate(checks, 1)],
                                    quantities, cfg)
-    return success, code, np.array(["", *(name for name, _ in checks)], dtype=object)[code]
+    margin = np.minimum.reduce([check_margin(c, quantities, cfg) for _, c in checks])
+    cause = np.array(["", *(name for name, _ in checks)], dtype=object)[code]
+    return success, code, cause, margin
