@@ -267,10 +267,8 @@ def pose_checks(directions: tuple[str, ...]) -> tuple[tuple[str, Check], ...]:
     directions.py's table in the protocol's order, or the one ("lift",)), each with its cause
     as results.csv names it: penetration, diverged, no_contact, then per direction
     "slip <name>" ("slip" for a single direction). Failure code: 1 + the index here."""
-    one = len(directions) == 1
-    slips = [(("slip" if one else f"slip {d}"), _slip(j, d, "slip" if one else
-                                                       f"slip_{dirs.label(d)}"))
-             for j, d in enumerate(directions)]
+    slips = [("slip", _slip(0, directions[0], "slip"))] if len(directions) == 1 else [
+        (f"slip {d}", _slip(j, d, f"slip_{dirs.label(d)}")) for j, d in enumerate(directions)]
     return (("penetration", PENETRATION), ("diverged", DIVERGED),
             ("no_contact", NO_SQUEEZE_CONTACT), *slips)
 
