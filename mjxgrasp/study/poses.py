@@ -144,7 +144,7 @@ def evaluate_folder(grasps_path, hand, cfg: PoseConfig, out, *, object_root=None
     """
     out = Path(out)
     grasps = read_grasps(grasps_path, object_root=object_root, fmt=fmt)
-    directions = list(schedule.DIRECTION_NAMES) if cfg.protocol == "fc" else ["lift"]
+    directions = list(schedule.direction_names(cfg.protocol))
     header = report.result_columns(directions)
     meta = fingerprint(cfg, hand, grasps_path, object_root, fmt)
     if not resume and holds_results(out):
