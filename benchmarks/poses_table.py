@@ -53,15 +53,15 @@ def _write(out: pathlib.Path, name: str, row: dict) -> None:
 
 def _evaluate(mg, bp, grasps, hand, cfg, engine=None):
     """evaluate_poses with `engine` (None: cfg's) and its wall time."""
-    real = bp.engine_of
+    real = bp.engines.of
     if engine is not None:
-        bp.engine_of = lambda c: engine
+        bp.engines.of = lambda c: engine
     try:
         t0 = time.perf_counter()
         r = mg.evaluate_poses(grasps, hand, cfg)
         return r, time.perf_counter() - t0
     finally:
-        bp.engine_of = real
+        bp.engines.of = real
 
 
 def _rates(r, dt: float, n_grasp_seeds: int) -> dict:
@@ -134,7 +134,7 @@ def main(argv=None):
     import mjxgrasp as mg  # noqa: PLC0415
     from mjxgrasp import mjx_compat  # noqa: PLC0415
     from mjxgrasp.batch import poses as bp  # noqa: PLC0415
-    from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
+    from mjxgrasp.batch.engines.mjx import WarpEngine  # noqa: PLC0415
 
     out = pathlib.Path(a.out)
     g = mg.read_grasps(a.grasps, object_root=a.object_root)

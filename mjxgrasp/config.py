@@ -10,10 +10,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from mjxgrasp.engine_names import IMPLS, check_force_layout, check_impl
 from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")
-IMPLS = ("auto", "jax", "warp", "c")
 FORCE_LAYOUTS = ("auto", "sequential", "parallel")
 PHYSICS = ("paper", "fast", "cold", "point")  # their settings: mjxgrasp.model.physics.PROFILES
 # physics profiles that cannot hold a strategy's grasp (physics.REFUSED_STRATEGIES)
@@ -163,11 +163,9 @@ class GraspConfig:
     def _check_choices(self) -> None:
         """The named options and the combinations that cannot run."""
         _choice("protocol", self.protocol, PROTOCOLS)
-        _choice("impl", self.impl, IMPLS)
+        check_impl("GraspConfig.impl", self.impl)
         _choice("force_layout", self.force_layout, FORCE_LAYOUTS)
-        if self.impl == "warp" and self.force_layout == "sequential":
-            raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "
-                              "impl='warp' needs force_layout 'parallel' or 'auto'")
+        check_force_layout(self.impl, self.force_layout)
         _choice("physics", self.physics, PHYSICS)
         _choice("normal_weighting", self.normal_weighting, NORMAL_WEIGHTINGS)
         _choice("mass_policy", self.mass_policy, MASS_POLICIES)

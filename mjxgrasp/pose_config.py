@@ -8,10 +8,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from mjxgrasp.engine_names import check_impl
 from mjxgrasp.errors import ConfigError
 
 POSE_PROTOCOLS = ("fc", "lift")
-POSE_IMPLS = ("c", "jax", "warp")
 
 
 def _finite(name, value, lo=None, hi=None, *, open_lo=False):
@@ -75,8 +75,7 @@ class PoseConfig:
         if self.protocol not in POSE_PROTOCOLS:
             raise ConfigError(f"PoseConfig.protocol must be one of {POSE_PROTOCOLS}, "
                               f"got {self.protocol!r}")
-        if self.impl not in POSE_IMPLS:
-            raise ConfigError(f"PoseConfig.impl must be one of {POSE_IMPLS}, got {self.impl!r}")
+        check_impl("PoseConfig.impl", self.impl, auto=False)
         for name, lo, hi in (("seeds", 1, 100000), ("noslip_iterations", 0, 100),
                              ("batch_size", 1, 1 << 20)):
             v = getattr(self, name)

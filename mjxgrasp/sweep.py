@@ -188,15 +188,14 @@ def _backend_for(study: dict, scene) -> str | None:
     """Under a preset of several objects: an object MJX-JAX cannot collide (the cylinder) runs
     on MuJoCo Warp where warp-lang is installed (study's cfg changed); else why it is skipped."""
     from mjxgrasp.batch import engines  # noqa: PLC0415
-    from mjxgrasp.sim.warp_backend import warp_available  # noqa: PLC0415
 
     cfg = engines.resolve_impl(study["cfg"])
     try:
-        engines.grasp_engine(cfg.impl).check(scene, cfg)
+        engines.engine(cfg.impl).check(scene, cfg)
         return None
     except MjxgraspError:
         pass
-    if not warp_available():
+    if not engines.available("warp"):
         return (f"MJX-JAX has no collision of a {scene.object_shape} with the hand's box palm; "
                 "install warp-lang (the `warp` extra) to run it on MuJoCo Warp")
     study["cfg"] = cfg.replace(impl="warp")

@@ -1,6 +1,6 @@
 """impl c's one pool on the pose path (sim/c_pose_pool.py): every world of every (object, scale)
 group on one pool of threads or of worker processes gives the same bits as the groups run one
-by one (CEngine.run each), and a worker imports MuJoCo and numpy, not JAX. Two cube objects
+by one (CEngine.run_poses each), and a worker imports MuJoCo and numpy, not JAX. Two cube objects
 (one at two scales: three groups), held, marginal and missing grasps of the test gripper.
 MuJoCo C only, no JAX."""
 
@@ -16,7 +16,7 @@ from mjxgrasp.batch.poses import _start_group, prepare, scene_of
 from mjxgrasp.grasp.poses import concat
 from mjxgrasp.metrics import fc
 from mjxgrasp.sim import c_pose_pool
-from mjxgrasp.sim.engines.c import CEngine
+from mjxgrasp.batch.engines.c import CEngine
 
 CFG = mg.PoseConfig(seeds=2, multiccd=True)  # the pads' face contacts (test_poses.py)
 FIELDS = ("checks", "diverged", "ran", "approach_qpos", "approach_qvel")
@@ -56,7 +56,7 @@ def test_one_pool_gives_the_per_group_bits(started, processes):
     holds = lambda r, p: bool(fc.holds(r, p, *limits))  # noqa: E731
     for all_directions in (True, False):
         one = CEngine(threads=1, all_directions=all_directions)
-        alone = [one.run(r["scene"], r["sub"], holds) for r in started]
+        alone = [one.run_poses(r["scene"], r["sub"], holds) for r in started]
         pool = CEngine(threads=2, all_directions=all_directions, processes=processes)
         together = pool.run_groups([(r["scene"], r["sub"]) for r in started], limits)
         for a, b in zip(alone, together):

@@ -113,10 +113,9 @@ def test_functions_small():
     assert long == {}
 
 
-# Where the engine may be named: the configs' validation and the engine registries. Everything
-# else asks the engine (batch/engines, sim/engines) what it does.
-IMPL_BRANCHES = {"mjxgrasp.config", "mjxgrasp.pose_config", "mjxgrasp.batch.engines",
-                 "mjxgrasp.sim.engines"}
+# Where the engine may be named: its names (engine_names: the configs' validation) and the
+# registry (batch/engines: "auto"). Everything else asks the engine what it does.
+IMPL_BRANCHES = {"mjxgrasp.engine_names", "mjxgrasp.batch.engines"}
 _IMPL_TEST = re.compile(r"\bimpl\s*(==|!=|in\b|not in\b)")
 
 

@@ -36,9 +36,12 @@ from mjxgrasp.grasp.poses import GraspSet
 from mjxgrasp.metrics import fc
 from mjxgrasp.model import floating, pieces
 from mjxgrasp.sim import warp_backend
-from mjxgrasp.sim.engines import engine
+from mjxgrasp.batch.engines import engine
+from mjxgrasp.batch.engines.c import CEngine
+from mjxgrasp.batch.engines.mjx import WarpEngine
+from mjxgrasp.engine_names import ENGINES
+from mjxgrasp.sim.engines import base
 from mjxgrasp.sim.engines import mjx as mjx_engine
-from mjxgrasp.sim.engines.c import CEngine
 
 pytestmark = pytest.mark.xdist_group("pose_mjx")
 
@@ -109,10 +112,10 @@ def jax_runs(files):
     for scale in SCALES:
         scene = make_scene(files, scale)
         s = make_schedule(scene, files, scale)
-        eng.check(scene)
-        tj = eng.run(scene, s, holds)
-        size = mjx_engine.program(eng.statics(scene))._cache_size()
-        out[scale] = (s, CEngine().run(scene, s, holds), tj, size)
+        eng.check_poses(scene)
+        tj = eng.run_poses(scene, s, holds)
+        size = mjx_engine.program(mjx_engine.statics(scene, mjx_engine.JAX))._cache_size()
+        out[scale] = (s, CEngine().run_poses(scene, s, holds), tj, size)
     return out
 
 
@@ -150,9 +153,9 @@ def test_warp_agrees_with_c(files):
     # a short hold: 2 checks (MJX-Warp on the CPU steps slowly)
     s = dataclasses.replace(make_schedule(scene, files, SCALES[0]), hold_steps=100)
     eng = engine("warp", batch_size=32)
-    eng.check(scene)
-    tw = eng.run(scene, s, holds)
-    tc = CEngine().run(scene, s, holds)
+    eng.check_poses(scene)
+    tw = eng.run_poses(scene, s, holds)
+    tc = CEngine().run_poses(scene, s, holds)
     vc, vw = verdict(tc, s), verdict(tw, s)
     np.testing.assert_array_equal(vw.passed, vc.passed)
     np.testing.assert_array_equal(vw.diverged, vc.diverged)
@@ -164,25 +167,25 @@ def test_warp_agrees_with_c(files):
     one = dataclasses.replace(s, **{k: getattr(s, k)[:1] for k in (
         "qpos", "ctrl0", "mocap_pos0", "mocap_quat0", "ctrl", "hand_pos", "hand_quat")},
         force=s.force[:1, :1], hold_steps=50)
-    over = mjx_engine.MjxEngine(impl="warp", batch_size=1, warp_contacts=2).run(scene, one,
-                                                                               holds)
+    over = WarpEngine(batch_size=1, contacts=2, per_group=True).run_poses(scene, one, holds)
     assert over.diverged.all()
 
 
 def test_check_refuses_and_cut_at_stop(files, monkeypatch):
     """No compile: check()'s errors, and CEngine's stop rule applied to a full record."""
+    assert [engine(n).name for n in ENGINES] == list(ENGINES)  # one class per name
     with pytest.raises(ConfigError, match="impl"):
-        mjx_engine.MjxEngine(impl="cpp")
+        engine("cpp")
     with pytest.raises(ConfigError, match="batch_size"):
         engine("jax", batch_size=0)
     scene = make_scene(files, SCALES[0])
-    engine("jax").check(scene)
+    engine("jax").check_poses(scene)
     with pytest.raises(SceneError, match="condim"):
-        engine("jax").check(make_scene(files, SCALES[0],
-                                       physics=floating.FcPhysics(condim=1, multiccd=True)))
+        engine("jax").check_poses(make_scene(
+            files, SCALES[0], physics=floating.FcPhysics(condim=1, multiccd=True)))
     monkeypatch.setattr(warp_backend, "warp_available", lambda: False)
     with pytest.raises(BackendError, match="warp"):
-        engine("warp").check(make_scene(files, SCALES[1]))
+        engine("warp").check_poses(make_scene(files, SCALES[1]))
     # one world, two directions, three checks: direction 0 slips at check 1, direction 1 holds
     # but its state is untrusted after check 1 (the object flew off, say)
     ref = np.array([[0, 0, 0, 1, 0, 0, 0.0]])
@@ -191,11 +194,11 @@ def test_check_refuses_and_cut_at_stop(files, monkeypatch):
     bad = np.zeros((1, 2, 3), bool)
     bad[0, 0, 2] = True  # after the slip: not a divergence
     bad[0, 1, 2] = True
-    cut, diverged = mjx_engine.cut_at_stop(ref, checks, bad, holds)
+    cut, diverged = base.cut_at_stop(ref, checks, bad, holds)
     np.testing.assert_array_equal(cut[0, 0, 2], checks[0, 0, 1])  # holds the stop's pose
     np.testing.assert_array_equal(diverged, [[False, True]])
     v = fc.judge(ref, cut, diverged)
     np.testing.assert_array_equal(v.passed, [[False, False]])
     np.testing.assert_array_equal(v.stop, [[1, 2]])
-    _, any_bad = mjx_engine.cut_at_stop(ref, checks, bad, None)
+    _, any_bad = base.cut_at_stop(ref, checks, bad, None)
     np.testing.assert_array_equal(any_bad, [[True, True]])

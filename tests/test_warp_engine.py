@@ -11,7 +11,8 @@ import pytest
 
 import mjxgrasp as mg
 from mjxgrasp.batch import poses as bp
-from mjxgrasp.sim.engines.warp import WarpEngine
+from mjxgrasp.batch import engines
+from mjxgrasp.batch.engines.mjx import WarpEngine
 from mjxgrasp.sim import warp_backend
 from pose_fixtures import EXAMPLE_CFG, example_groups
 
@@ -31,7 +32,7 @@ def c_result(grasps):
 
 
 def _with_engine(monkeypatch, eng):
-    monkeypatch.setattr(bp, "engine_of", lambda cfg: eng)
+    monkeypatch.setattr(engines, "of", lambda cfg: eng)
 
 
 def test_one_union_run_gives_the_per_group_and_c_verdicts(grasps, c_result, monkeypatch):

@@ -2,7 +2,7 @@
 written into a copy of the union that MuJoCo C steps (unused slots switched off there, as
 geom_dataid -1 switches them off in MuJoCo Warp), give each group's own scene: the same checks
 through the whole fc schedule (to round-off). And sim/engines/base.cut_first is the
-per-check stop rule of engines/mjx.cut_at_stop, vectorised."""
+per-check stop rule of engines/base.cut_at_stop, vectorised."""
 
 import copy
 import dataclasses
@@ -19,8 +19,7 @@ from mjxgrasp.errors import SceneError
 from mjxgrasp.grasp import schedule
 from mjxgrasp.metrics import fc
 from mjxgrasp.sim import c_worlds, warp_union
-from mjxgrasp.sim.engines.base import cut_first
-from mjxgrasp.sim.engines.mjx import cut_at_stop
+from mjxgrasp.sim.engines.base import cut_at_stop, cut_first
 
 pytestmark = pytest.mark.xdist_group("poses")
 

@@ -7,9 +7,9 @@
 The data flow: joints put in the hand's order, derived poses filled in; grasps grouped by
 (object, scale), one compiled scene each (model/floating.py); every (grasp, seed) world gets its
 schedule (grasp/schedule.py); the kinematic pre-check (sim/touch.py) fails a start that
-penetrates deeper than max_penetration unsimulated; the engine (sim/engines) steps the rest
-(impl c: every group's worlds on one pool, CEngine.run_groups); metrics/fc.py judges them. On
-MJX one object's scales share one compile (same structure).
+penetrates deeper than max_penetration unsimulated; the engine (batch/engines) steps the rest
+(its run_groups: impl c every group's worlds on one pool, warp on one union model);
+metrics/fc.py judges them. On MJX one object's scales share one compile (same structure).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import warnings
 
 import numpy as np
 
+from mjxgrasp.batch import engines
 from mjxgrasp.grasp import files, schedule
 from mjxgrasp.grasp.poses import GraspSet, derive_poses
 from mjxgrasp.hands.resolve import pose_hand_mjcf
@@ -28,7 +29,6 @@ from mjxgrasp.model import floating
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report.stats import wilson_interval
 from mjxgrasp.sim import touch
-from mjxgrasp.sim.engines import engine_of
 
 MISS_SHARE = 0.5  # the pre-check warns when more of the grasps than this miss the object
 
@@ -161,14 +161,10 @@ def _finish_group(r: dict, tr, cfg: PoseConfig) -> dict:
 
 def _simulate(eng, started: list[dict], cfg: PoseConfig) -> list:
     """The Trace of each started group's simulated worlds (None where there are none): all of
-    them on one pool where the engine can (impl c's run_groups), else group by group."""
+    them in one call of the engine's run_groups (one pool or union where it has one)."""
     todo = [r for r in started if len(r["run"])]
-    limits = (cfg.max_translation, cfg.max_rotation)
-    if hasattr(eng, "run_groups"):
-        traces = eng.run_groups([(r["scene"], r["sub"]) for r in todo], limits)
-    else:
-        holds = lambda ref, p: bool(fc.holds(ref, p, *limits))  # noqa: E731
-        traces = [eng.run(r["scene"], r["sub"], holds) for r in todo]
+    traces = eng.run_groups([(r["scene"], r["sub"]) for r in todo],
+                            (cfg.max_translation, cfg.max_rotation))
     it = iter(traces)
     return [next(it) if len(r["run"]) else None for r in started]
 
@@ -194,7 +190,7 @@ def evaluate_poses(grasps: GraspSet, hand, cfg: PoseConfig = PoseConfig(), *,
     hand: a hand MJCF's path, or a name of hands.resolve.POSE_HANDS: "shadow" (MuJoCo
     Menagerie's Shadow Hand as the mujoco-mjx wheel ships it; HandFileError if that copy is
     absent or changed), "dexhand", "fourfinger" (the shipped hands' MJCFs in models/)."""
-    eng = engine_of(cfg)
+    eng = engines.of(cfg)
     t0 = time.perf_counter()
     parts = groups(grasps)
     prepared, metrics = [], []  # the grasp and squeeze poses' contacts, before simulating

@@ -64,7 +64,7 @@ class Batch:
     @staticmethod
     def of(scene: Scene, object_size, seeds, cfg: GraspConfig, params=None) -> "Batch":
         """The batch of evaluate_grasp's arguments, cfg already resolved by its engine
-        (engines.GraspEngine.resolve). InputError naming a bad argument."""
+        (engines.Engine.resolve). InputError naming a bad argument."""
         size = validate_sizes(object_size, shape=scene.shape)
         seed = validate_seeds(seeds, size.shape[0])
         params = validate_params(params, size.shape[0])

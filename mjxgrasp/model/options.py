@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mjxgrasp.config import GRASP_STRATEGIES, IMPLS, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.config import GRASP_STRATEGIES, PHYSICS, PROTOCOLS, GraspConfig
+from mjxgrasp.engine_names import IMPLS
 from mjxgrasp.hands.resolve import HANDS, resolve_hand
 from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import parse_float, parse_size_token

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write, to_jsonable, write_json
+from mjxgrasp.batch import engines
 from mjxgrasp.batch.poses import evaluate_poses, groups
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.grasp import schedule
@@ -44,7 +45,6 @@ from mjxgrasp.grasp.files import read_grasps
 from mjxgrasp.hands.resolve import POSE_HANDS
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
-from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
 from mjxgrasp.study.session import (RUNS_FILE, CompileClock, Session, default_out_dir,
@@ -267,7 +267,7 @@ def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
     summary = {
         "config": {**meta["config"], "hand": meta["hand"], "grasps": meta["grasps"],
                    "object_root": meta["object_root"], "format": meta["format"]},
-        "versions": versions(), "device": engine_of(cfg).device(tot["device_info"]),
+        "versions": versions(), "device": engines.of(cfg).device(tot["device_info"]),
         "device_info": tot["device_info"], "wall_time_s": tot["wall_time_s"],
         "wall_time_note": "seconds from the start of each session to its summary, summed "
                           "over the sessions of an interrupted and resumed run",
@@ -289,13 +289,13 @@ def cli(argv=None) -> int:
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
     # what the engine needs of the process before JAX starts (MuJoCo Warp: its GPU memory)
-    eng = engine_of(cfg)
-    for k, v in getattr(eng, "process_env", dict)().items():
+    eng = engines.of(cfg)
+    for k, v in eng.process_env().items():
         os.environ.setdefault(k, v)
     from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
     try:
-        eng.require()
+        eng.require("impl")
     except MjxgraspError as e:
         parser.error(f"argument --impl: {e}")
     out = args.out if args.out is not None else default_out()

@@ -12,11 +12,12 @@ import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
+from mjxgrasp.engine_names import ENGINES
 from mjxgrasp.errors import ConfigError, MjxgraspError
 from mjxgrasp.grasp.files import FORMATS
 from mjxgrasp.hands.resolve import HAND_FILES, POSE_HANDS, hand_mjcf, pose_hand_mjcf, resolve_hand
 from mjxgrasp.model.options import add_output_options
-from mjxgrasp.pose_config import POSE_IMPLS, POSE_PROTOCOLS, PoseConfig
+from mjxgrasp.pose_config import POSE_PROTOCOLS, PoseConfig
 
 PROG = "python -m mjxgrasp.evaluate"
 CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
@@ -67,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol", choices=POSE_PROTOCOLS, default="fc",
                    help="fc: gravity off, a force along each of +-x, +-y, +-z; lift: gravity "
                         "on, a floor, the hand lifts the object 0.1 m (default fc)")
-    p.add_argument("--impl", choices=POSE_IMPLS, default="c",
+    p.add_argument("--impl", choices=ENGINES, default="c",
                    help="c: MuJoCo C on CPU threads (the default); jax: MJX; warp: MJX-Warp "
                         "(warp-lang)")
     p.add_argument("--seeds", type=int, default=1, metavar="N",

@@ -106,11 +106,11 @@ def run_study(sizes, seeds, cfg: GraspConfig, out, batch_size: int, resume: bool
     how many rollouts are saved, and propagates; run again with resume=True to finish.
     """
     sizes, seeds, cfg, batch_size = _validated(sizes, seeds, cfg, batch_size)
-    from mjxgrasp.batch.engines import grasp_engine  # noqa: PLC0415 (imports jax)
+    from mjxgrasp.batch.engines import engine  # noqa: PLC0415 (imports jax)
 
     out = Path(out)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    note = grasp_engine(cfg.impl).note()
+    note = engine(cfg.impl).note()
     if note:
         say(note)
     scene = default_scene() if scene is None else scene

@@ -1,53 +1,75 @@
-"""The engines of evaluate_grasp behind one door: `grasp_engine(impl)` is the registry, and
-`resolve(cfg)` the one place where impl "auto" and the engine-dependent config fields are
-decided. Every engine takes a batch.worlds.Batch and returns a GraspResult (base.GraspEngine).
+"""The one engine door of evaluate_grasp and evaluate_poses: `engine(impl)` maps the names of
+mjxgrasp/engine_names.py to the engines, `resolve_impl` is the one place "auto" is decided and
+`resolve(cfg)` the engine-dependent GraspConfig fields; `of(cfg)` is a PoseConfig's engine.
 
-  "jax"   MJX-JAX (engines/mjx.py)       every world its own Data; float32
-  "warp"  MJX-Warp (engines/mjx.py)      the worlds of a device in one call; needs warp-lang
-  "c"     MuJoCo C threads (engines/c.py)  float64, the closed loop of sim/c_rollout.py
+  "jax"   MJX-JAX (engines/mjx.py)         every world its own Data; float32
+  "warp"  MJX-Warp (engines/mjx.py)        the worlds of a device in one call; needs warp-lang
+  "c"     MuJoCo C (engines/c.py)          float64, threads or worker processes
+
+Each is one class (base.Engine) serving both paths; their steps are sim/ modules.
 """
 
 from __future__ import annotations
 
-import jax
-
-from mjxgrasp.batch.engines.base import GraspEngine
+from mjxgrasp.batch.engines.base import Engine
 from mjxgrasp.config import GraspConfig
-from mjxgrasp.errors import ConfigError
-from mjxgrasp.sim import warp_backend
+from mjxgrasp.engine_names import AUTO, check_impl
+from mjxgrasp.errors import BackendError
 
 
-def resolve_impl(cfg: GraspConfig) -> GraspConfig:
+def _classes() -> dict:
+    from mjxgrasp.batch.engines.c import CEngine  # noqa: PLC0415
+    from mjxgrasp.batch.engines.mjx import JaxEngine, WarpEngine  # noqa: PLC0415
+
+    return {cls.name: cls for cls in (JaxEngine, WarpEngine, CEngine)}
+
+
+def resolve_impl(cfg):
     """cfg with impl "auto" replaced by the engine that runs: "warp" where JAX's default backend
     is a GPU and warp-lang is installed, else "jax"."""
-    if cfg.impl != "auto":
+    if cfg.impl != AUTO:
         return cfg
+    import jax  # noqa: PLC0415
+
+    from mjxgrasp.sim import warp_backend  # noqa: PLC0415
+
     fast = jax.default_backend() == "gpu" and warp_backend.warp_available()
     return cfg.replace(impl="warp" if fast else "jax")
 
 
-def grasp_engine(impl: str) -> GraspEngine:
-    """The engine of `impl` ("jax", "warp" or "c"; resolve "auto" first: resolve_impl)."""
-    from mjxgrasp.batch.engines.c import CEngine  # noqa: PLC0415
-    from mjxgrasp.batch.engines.mjx import JaxEngine, WarpEngine  # noqa: PLC0415
+def engine(impl: str, **options) -> Engine:
+    """The engine of `impl` ("jax", "warp" or "c"; resolve "auto" first: resolve_impl) with
+    its options (the engine class's fields)."""
+    check_impl("impl", impl, auto=False)
+    return _classes()[impl](**options)
 
-    engines = {"jax": JaxEngine, "warp": WarpEngine, "c": CEngine}
-    if impl not in engines:
-        raise ConfigError(f"impl must be one of {tuple(engines)} (or 'auto'), got {impl!r}")
-    return engines[impl]()
+
+def of(cfg) -> Engine:
+    """The engine a PoseConfig names (cfg.impl) with its options (threads, batch size ...)."""
+    check_impl("impl", cfg.impl, auto=False)
+    return _classes()[cfg.impl].of(cfg)
+
+
+def available(impl: str) -> bool:
+    """Whether engine `impl` can run here (its require passes)."""
+    try:
+        engine(impl).require()
+    except BackendError:
+        return False
+    return True
 
 
 def require(impl: str, name: str = "GraspConfig.impl") -> None:
     """BackendError (naming `name`) if engine `impl` cannot run here; "auto" always can."""
-    if impl != "auto":
-        grasp_engine(impl).require(name)
+    if impl != AUTO:
+        engine(impl).require(name)
 
 
-def resolve(cfg: GraspConfig) -> tuple[GraspEngine, GraspConfig]:
+def resolve(cfg: GraspConfig) -> tuple[Engine, GraspConfig]:
     """(the engine that runs cfg, cfg with impl and force_layout resolved)."""
     cfg = resolve_impl(cfg)
-    eng = grasp_engine(cfg.impl)
+    eng = engine(cfg.impl)
     return eng, eng.resolve(cfg)
 
 
-__all__ = ["GraspEngine", "grasp_engine", "require", "resolve", "resolve_impl"]
+__all__ = ["Engine", "available", "engine", "of", "require", "resolve", "resolve_impl"]

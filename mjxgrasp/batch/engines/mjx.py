@@ -1,24 +1,29 @@
-"""The MJX engines of evaluate_grasp: MJX-JAX (impl "jax") and MJX-Warp (impl "warp").
+"""The MJX engines: MJX-JAX (impl "jax") and MJX-Warp (impl "warp").
 
-A batch runs as compiled calls of the simulation stage (batch/stages.py: approach, close,
-lift, perturbation; under force_layout "sequential" the force test as steps of the same loop)
-and, under "parallel", of the force test stage from the final states. On the CPU backend a
-batch larger than batching.cpu_chunk() worlds per device runs as calls of that many, the last
-padded with repeats of real rows; each call takes its worlds' plans from the Batch. The two
-engines differ in the worlds they step (sim.world.JaxWorlds or WarpWorlds), the force layouts
-they run and what they refuse.
+evaluate_grasp: a batch runs as compiled calls of the simulation stage (batch/stages.py:
+approach, close, lift, perturbation; under force_layout "sequential" the force test as steps of
+the same loop) and, under "parallel", of the force test stage from the final states. On the CPU
+backend a batch larger than batching.cpu_chunk() worlds per device runs as calls of that many,
+the last padded with repeats of real rows; each call takes its worlds' plans from the Batch.
+The two engines differ in the worlds they step (sim.world.JaxWorlds or WarpWorlds), the force
+layouts they run and what they refuse.
+
+evaluate_poses: MJX-JAX steps each (object, scale) group's schedules compiled
+(sim/engines/mjx.py); impl "warp" steps every group of a call on one union model with MuJoCo
+Warp (sim/engines/warp.py), or, per_group, each group through MJX-Warp (the reference).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import warnings
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxgrasp.batch.engines.base import GraspEngine
+from mjxgrasp.batch.engines.base import Engine
 from mjxgrasp.batch.result import GraspResult
 from mjxgrasp.batch.sharding import mesh_size, place
 from mjxgrasp.batch.stages import Ahead, compile_ahead, compiled_force_test, compiled_simulation
@@ -26,20 +31,31 @@ from mjxgrasp.batch.worlds import Batch
 from mjxgrasp.batching import cpu_chunk
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import BackendError, ConfigError
+from mjxgrasp.metrics import fc
 from mjxgrasp.model.scene import Scene
+from mjxgrasp.sim.engines import mjx as mjx_steps
+from mjxgrasp.sim.engines import warp as warp_steps
 from mjxgrasp.sim.force_test import fold_force_overflow
 from mjxgrasp.sim.warp_backend import require_warp
 from mjxgrasp.sim.world import JaxWorlds, WarpWorlds, contact_friction
 
 
-class MjxEngine(GraspEngine):
-    """The compiled stages on `worlds` (JaxWorlds or WarpWorlds)."""
+def _at_least(owner: str, **values) -> None:
+    """ConfigError unless each value is an integer >= its bound (values: name=(value, bound))."""
+    for f, (v, lo) in values.items():
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ConfigError(f"{owner}.{f} must be an integer >= {lo}, got {v!r}")
 
-    compiles_ahead = False  # compile a first call's stages while tracing the next (Ahead)
 
-    def __init__(self, worlds):
-        self.worlds = worlds
-        self.name = worlds.name
+class MjxEngine(Engine):
+    """evaluate_grasp's compiled stages on `worlds` (JaxWorlds or WarpWorlds)."""
+
+    worlds: ClassVar = None
+    compiles_ahead: ClassVar[bool] = False  # compile a first call's stages while tracing the next
+
+    @classmethod
+    def of(cls, cfg) -> "MjxEngine":
+        return cls(batch_size=cfg.batch_size)
 
     def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
         chunk = cpu_chunk() * mesh_size(batch.mesh)
@@ -115,15 +131,19 @@ class MjxEngine(GraspEngine):
         return res, (out[2] if record else None)
 
 
+@dataclasses.dataclass
 class JaxEngine(MjxEngine):
     """impl="jax": MJX-JAX, each world its own Data; on the CPU the force test runs as steps of
     the rollout's loop (one compile fewer, which costs more there than the test's parallel
-    copies gain)."""
+    copies gain). evaluate_poses: batch_size: most worlds per call."""
 
-    compiles_ahead = True
+    batch_size: int = 256
+    name: ClassVar[str] = "jax"
+    worlds: ClassVar = JaxWorlds()
+    compiles_ahead: ClassVar[bool] = True
 
-    def __init__(self):
-        super().__init__(JaxWorlds())
+    def __post_init__(self):
+        _at_least("JaxEngine", batch_size=(self.batch_size, 1))
 
     def resolve(self, cfg: GraspConfig) -> GraspConfig:
         if cfg.force_layout != "auto":
@@ -146,13 +166,35 @@ class JaxEngine(MjxEngine):
                 "closed-loop rollout on every CPU thread) runs 10-25 times faster on a 2-core CPU "
                 "(docs/performance.md)")
 
+    def check_poses(self, scene) -> None:
+        mjx_steps.prepare(scene, mjx_steps.JAX)
 
+    def run_poses(self, scene, s, holds=None):
+        return mjx_steps.run(scene, s, mjx_steps.JAX, self.batch_size, holds=holds)
+
+
+@dataclasses.dataclass
 class WarpEngine(MjxEngine):
     """impl="warp": MJX-Warp, the worlds of a device in one call (sim/warp_backend.py); a world
-    whose contacts overflowed a buffer is flagged (GraspResult.overflow) and diverged."""
+    whose contacts overflowed a buffer is flagged (GraspResult.overflow) and diverged.
+    evaluate_poses: batch_size: worlds per launch; contacts, njmax: the approach's contact
+    slots and constraint rows per world (0: sim/engines/warp.py's START_CONTACTS and
+    rows_needed; the hold's follow the approach's use); usage: what the last run_groups used.
+    per_group: each group through MJX-Warp instead (the reference: contacts, njmax its fixed
+    buffers per world, 0: mjx.warp_capacity; a world that overflows them is diverged)."""
 
-    def __init__(self):
-        super().__init__(WarpWorlds())
+    batch_size: int = 4096
+    contacts: int = 0
+    njmax: int = 0
+    per_group: bool = False
+    name: ClassVar[str] = "warp"
+    worlds: ClassVar = WarpWorlds()
+
+    def __post_init__(self):
+        _at_least("WarpEngine", batch_size=(self.batch_size, 1), contacts=(self.contacts, 0),
+                  njmax=(self.njmax, 0))
+        self.usage: dict = {}
+        self._batches: dict = {}  # sim/engines/warp.py's, kept between calls
 
     def resolve(self, cfg: GraspConfig) -> GraspConfig:
         if cfg.force_layout == "sequential":
@@ -167,6 +209,38 @@ class WarpEngine(MjxEngine):
         res, replay = super().run(batch, record)
         warn_overflow(res, batch.cfg, stacklevel=4)  # at evaluate_grasp's caller's call
         return res, replay
+
+    @staticmethod
+    def process_env() -> dict:
+        """XLA must not reserve 75% of the GPU's memory, which MuJoCo Warp allocates itself."""
+        return {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
+
+    def device(self, info: dict | None) -> str:
+        return super().device(info) if self.per_group else warp_steps.device()
+
+    def check_poses(self, scene) -> None:
+        if self.per_group:
+            mjx_steps.prepare(scene, mjx_steps.WARP, self.contacts, self.njmax)
+        else:
+            warp_steps.check(scene)
+
+    def run_poses(self, scene, s, holds=None, limits=(fc.TRANS, fc.ANGLE)):
+        """limits: the check's (m, degrees) where holds is None (MuJoCo Warp)."""
+        if self.per_group:
+            return mjx_steps.run(scene, s, mjx_steps.WARP, self.batch_size, self.contacts,
+                                 self.njmax, holds)
+        return self.run_groups([(scene, s)], limits, holds)[0]
+
+    def run_groups(self, items, limits=(fc.TRANS, fc.ANGLE), holds=None) -> list:
+        """Every world of all the groups on one union model (holds, where given, replaces the
+        limits' check); per_group: group by group."""
+        if self.per_group:
+            return super().run_groups(items, limits)
+        traces, usage = warp_steps.run_groups(
+            items, limits, holds, batch_size=self.batch_size, contacts=self.contacts,
+            njmax=self.njmax, cache=self._batches)
+        self.usage = usage or self.usage
+        return traces
 
 
 def _with_force_test(res: GraspResult, force: dict) -> GraspResult:

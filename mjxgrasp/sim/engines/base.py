@@ -1,4 +1,4 @@
-"""What an engine is: it steps a Schedule on a PoseScene and returns a Trace.
+"""What an engine's steps of a Schedule on a PoseScene return: a Trace.
 
 Every engine runs the same worlds: reset to Schedule.qpos, the approach (U updates of `inner`
 steps), then each of D directions from the state at the end of the approach (the same state a
@@ -10,7 +10,6 @@ engine may stop a direction at its first failed check (MuJoCo C) or record every
 from __future__ import annotations
 
 import dataclasses
-from typing import Protocol
 
 import numpy as np
 
@@ -33,19 +32,6 @@ class Trace:
     approach_qvel: np.ndarray
     steps: int
     ran: np.ndarray | None = None
-
-
-class Engine(Protocol):
-    """name: the impl's name. run(scene, schedule, stop) -> Trace, where stop(ref (7,), pose
-    (7,)) -> bool tells an engine that stops early that a check failed."""
-
-    name: str
-
-    def check(self, scene) -> None:
-        """Raise BackendError or SceneError if this engine cannot run `scene` here."""
-
-    def run(self, scene, schedule, holds) -> Trace:
-        ...
 
 
 def cut_first(checks: np.ndarray, bad: np.ndarray, ok: np.ndarray):

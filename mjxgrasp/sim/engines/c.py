@@ -1,13 +1,10 @@
-"""MuJoCo C (float64) on the CPU: every world (sim/c_worlds.py: the approach once, then each
-direction from a copy of its end state, stopped at its first failed check) on one pool of
-threads (mj_step releases the GIL) or of worker processes (sim/c_pose_pool.py, processes=True:
+"""MuJoCo C (float64) on the CPU, the steps of batch/engines' CEngine on the pose schedules:
+every world (sim/c_worlds.py: the approach once, then each direction from a copy of its end
+state, stopped at its first failed check) on one pool of threads (mj_step releases the GIL) or of worker processes (sim/c_pose_pool.py, processes=True:
 each its own GIL; they import MuJoCo and numpy, no JAX). run_groups puts every world of every
 (object, scale) group of a call on that one pool; run is one group."""
 
 from __future__ import annotations
-
-import dataclasses
-import os
 
 import numpy as np
 
@@ -16,54 +13,27 @@ from mjxgrasp.sim import c_pose_pool, c_worlds
 from mjxgrasp.sim.engines.base import Trace
 
 
-@dataclasses.dataclass
-class CEngine:
-    """threads: MuJoCo C threads, or worker processes (None: every CPU). processes: worker
-    processes instead of threads (the same results). all_directions: False stops a grasp at
-    its first failed direction, as the field's evaluator does (the rest are not run)."""
+def run(scene, s, holds, threads: int, all_directions: bool = True) -> Trace:
+    """One group's Trace on `threads` threads; holds(ref (7,), pose (7,)) -> bool: the check (a
+    callable of the caller's, so threads, never processes). all_directions: False stops a grasp
+    at its first failed direction, as the field's evaluator does (the rest are not run)."""
+    g = c_worlds.group_constants(scene, s, all_directions)
+    xs = [c_worlds.world_inputs(s, w) for w in range(s.n_worlds)]
+    res = c_pose_pool.run_worlds([(scene.mj_model, g, xs)], (fc.TRANS, fc.ANGLE), threads,
+                                 holds=holds)[0]
+    return _trace(scene, s, res)
 
-    threads: int | None = None
-    all_directions: bool = True
-    processes: bool = False
-    name: str = "c"
 
-    @staticmethod
-    def of(cfg) -> "CEngine":
-        """The engine of a PoseConfig (impl "c")."""
-        return CEngine(threads=cfg.threads, all_directions=cfg.all_directions,
-                       processes=cfg.processes)
-
-    def require(self) -> None:
-        return None
-
-    def check(self, scene) -> None:
-        return None
-
-    def device(self, info: dict | None) -> str:
-        """What ran, for summary.json: the CPU and the threads or processes."""
-        n = self.threads or os.cpu_count() or 1
-        return f"CPU (MuJoCo C, {n} {'processes' if self.processes else 'threads'})"
-
-    def run(self, scene, s, holds=None, limits=(fc.TRANS, fc.ANGLE)) -> Trace:
-        """One group's Trace; holds(ref, pose) -> bool: the check (None: fc.holds with limits,
-        m and degrees; a callable of the caller's runs on threads, whatever processes)."""
-        if holds is None:
-            return self.run_groups([(scene, s)], limits)[0]
-        g = c_worlds.group_constants(scene, s, self.all_directions)
-        xs = [c_worlds.world_inputs(s, w) for w in range(s.n_worlds)]
-        res = c_pose_pool.run_worlds([(scene.mj_model, g, xs)], limits,
-                                     self.threads or os.cpu_count() or 1, holds=holds)[0]
-        return _trace(scene, s, res)
-
-    def run_groups(self, items, limits=(fc.TRANS, fc.ANGLE)) -> list[Trace]:
-        """The Trace of each (scene, schedule) of items, every world of all of them on one
-        pool; limits: the hold check's (m, degrees)."""
-        n = self.threads or os.cpu_count() or 1
-        groups = [(scene.mj_model, c_worlds.group_constants(scene, s, self.all_directions),
-                   [c_worlds.world_inputs(s, w) for w in range(s.n_worlds)])
-                  for scene, s in items]
-        res = c_pose_pool.run_worlds(groups, limits, n, processes=self.processes)
-        return [_trace(scene, s, r) for (scene, s), r in zip(items, res)]
+def run_groups(items, limits, threads: int, all_directions: bool = True,
+               processes: bool = False) -> list[Trace]:
+    """The Trace of each (scene, schedule) of items, every world of all of them on one pool of
+    `threads` threads (processes: worker processes, the same results); limits: the hold
+    check's (m, degrees)."""
+    groups = [(scene.mj_model, c_worlds.group_constants(scene, s, all_directions),
+               [c_worlds.world_inputs(s, w) for w in range(s.n_worlds)])
+              for scene, s in items]
+    res = c_pose_pool.run_worlds(groups, limits, threads, processes=processes)
+    return [_trace(scene, s, r) for (scene, s), r in zip(items, res)]
 
 
 def _trace(scene, s, res: list[dict]) -> Trace:

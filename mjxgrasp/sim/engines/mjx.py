@@ -1,5 +1,5 @@
-"""MJX-JAX and MJX-Warp engines of the pose schedules: CEngine's worlds (engines/c.py) in float32,
-batched and compiled.
+"""MJX-JAX and MJX-Warp steps of the pose schedules (batch/engines' JaxEngine, and WarpEngine's
+per-group reference): the worlds of engines/c.py in float32, batched and compiled.
 
 Each world resets (Schedule.qpos, zero velocity, ctrl0, mocap0) and runs its U target updates
 of `inner` steps; its end state (qpos, qvel, act, warmstart, time, ctrl, mocap) starts each of
@@ -40,8 +40,8 @@ mocap body, implicitfast, Newton and box or mesh-mesh convex collisions run on b
     1e-7 m.
   * float32 (JAX's default): poses agree to a tolerance, not bit for bit.
   * MJX-Warp sizes its contact buffer and constraint rows per world (warp_capacity, or
-    MjxEngine.warp_contacts / warp_njmax); a world that overflows them is diverged.
-check() raises SceneError for what MJX refuses (condim 1 with elliptic cones and margins on
+    run's contacts / njmax); a world that overflows them is diverged.
+prepare() raises SceneError for what MJX refuses (condim 1 with elliptic cones and margins on
 mesh geoms in MJX-JAX, flexes, sleeping on Warp) and BackendError without warp-lang.
 On the 2-core CPU: MJX-JAX compiles in 12-25 s (XLA; it varies between runs) after ~5-8 s of
 tracing and steps ~0.6 ms a world; MJX-Warp's program compiles in ~3 s (Warp's kernels ~85 s
@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import collections
 import copy
-import dataclasses
 import functools
 import threading
 from typing import NamedTuple
@@ -64,23 +63,22 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp import mjx_compat, xla
-from mjxgrasp.errors import ConfigError, SceneError
+from mjxgrasp.errors import SceneError
 from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.sim import warp_backend
 from mjxgrasp.sim.engines.base import Trace, cut_at_stop
 from mjxgrasp.sim.engines.warp import rows_needed
 
 class Backend(NamedTuple):
-    """What differs between the two MJX backends here (BACKENDS, by impl)."""
+    """What differs between the two MJX backends here (JAX, WARP)."""
 
     label: str  # in messages: MJX-<label>
     warp: bool  # the worlds of a call share one contact buffer; sticky overflow bits
     noslip: bool  # runs MuJoCo's noslip solver (MJX-JAX has none)
 
 
-BACKENDS = {"jax": Backend("JAX", warp=False, noslip=False),
-            "warp": Backend("Warp", warp=True, noslip=True)}
-IMPLS = tuple(BACKENDS)
+JAX = Backend("JAX", warp=False, noslip=False)
+WARP = Backend("Warp", warp=True, noslip=True)
 # the Data fields a direction starts from (the state, the inputs held after the approach)
 CARRY = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl", "mocap_pos", "mocap_quat")
 # static numpy fields of mjx.Model that change with the object's scale (see the docstring)
@@ -119,14 +117,14 @@ def warp_capacity(m: mujoco.MjModel) -> Capacity:
     return Capacity(contacts=contacts, njmax=rows_needed(m, contacts))
 
 
-def _unsupported(impl: str, e: Exception) -> SceneError:
+def _unsupported(backend: Backend, e: Exception) -> SceneError:
     msg = str(e)
     hint = "run it on MuJoCo C (impl='c')"
     if "condim=1" in msg:
         hint = "give every geom condim 3, 4 or 6 (FcPhysics.condim), or " + hint
     elif "margin" in msg:
         hint = "set the geoms' margin and gap to 0, or " + hint
-    return SceneError(f"MJX-{BACKENDS[impl].label} cannot simulate this "
+    return SceneError(f"MJX-{backend.label} cannot simulate this "
                       f"scene: {msg or type(e).__name__}; {hint}")
 
 
@@ -162,10 +160,10 @@ def _prepare_warp(mj: mujoco.MjModel, contacts: int, njmax: int) -> Prepared:
     return Prepared(model=m, data=d, cap=cap)
 
 
-def engine_model(mj: mujoco.MjModel, impl: str) -> mujoco.MjModel:
-    """The MjModel `impl` steps: a copy of `mj`, without noslip on MJX-JAX (it has none)."""
+def engine_model(mj: mujoco.MjModel, backend: Backend) -> mujoco.MjModel:
+    """The MjModel `backend` steps: a copy of `mj`, without noslip on MJX-JAX (it has none)."""
     out = copy.copy(mj)
-    if not BACKENDS[impl].noslip:
+    if not backend.noslip:
         out.opt.noslip_iterations = 0
     return out
 
@@ -174,20 +172,20 @@ _prepared: collections.OrderedDict = collections.OrderedDict()
 _lock = threading.Lock()
 
 
-def prepare(scene, impl: str, contacts: int = 0, njmax: int = 0) -> Prepared:
-    """Prepared of scene.mj_model for `impl` (kept for the last few models); Warp's buffers:
-    `contacts` slots and `njmax` rows per world (0: warp_capacity's). SceneError or
+def prepare(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Prepared:
+    """Prepared of scene.mj_model for `backend` (kept for the last few models); Warp's
+    buffers: `contacts` slots and `njmax` rows per world (0: warp_capacity's). SceneError or
     BackendError where MJX cannot run it."""
-    key = (id(scene.mj_model), impl, int(contacts), int(njmax))
+    key = (id(scene.mj_model), backend, int(contacts), int(njmax))
     with _lock:
         if key in _prepared:
             _prepared.move_to_end(key)
             return _prepared[key][1]
-    mj = engine_model(scene.mj_model, impl)
+    mj = engine_model(scene.mj_model, backend)
     try:
-        p = _prepare_warp(mj, contacts, njmax) if BACKENDS[impl].warp else _prepare_jax(mj)
+        p = _prepare_warp(mj, contacts, njmax) if backend.warp else _prepare_jax(mj)
     except NotImplementedError as e:
-        raise _unsupported(impl, e) from e
+        raise _unsupported(backend, e) from e
     with _lock:
         _prepared[key] = (scene.mj_model, p)  # the model is kept so its id stays unique
         while len(_prepared) > _CACHE_SIZE:
@@ -286,81 +284,43 @@ def _reset_state(m: mujoco.MjModel, s) -> dict:
                 mocap_pos=s.mocap_pos0, mocap_quat=s.mocap_quat0, overflow=np.zeros(W, bool))
 
 
-@dataclasses.dataclass
-class MjxEngine:
-    """impl: "jax" (MJX-JAX) or "warp" (MJX-Warp); batch_size: most worlds per call;
-    warp_contacts, warp_njmax: MJX-Warp's contact slots and constraint rows per world (0:
-    warp_capacity's, enough for every pair; a world that needs more is diverged)."""
+def statics(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Statics:
+    """The key of the program that runs `scene` (program(statics)); contacts, njmax: prepare's."""
+    return Statics(backend.warp, int(scene.hand_mocap), int(scene.obj_body),
+                   int(scene.obj_qpos), prepare(scene, backend, contacts, njmax).cap)
 
-    impl: str = "jax"
-    batch_size: int = 256
-    warp_contacts: int = 0
-    warp_njmax: int = 0
 
-    def __post_init__(self):
-        if BACKENDS.get(self.impl) is None:
-            raise ConfigError(f"MjxEngine.impl must be one of {IMPLS}, got {self.impl!r}")
-        if int(self.batch_size) < 1:
-            raise ConfigError(f"MjxEngine.batch_size must be >= 1, got {self.batch_size!r}")
-
-    @property
-    def name(self) -> str:
-        return self.impl
-
-    @staticmethod
-    def of(cfg) -> "MjxEngine":
-        """The engine of a PoseConfig (impl "jax" or "warp")."""
-        return MjxEngine(impl=cfg.impl, batch_size=cfg.batch_size)
-
-    def require(self) -> None:
-        """BackendError where this backend cannot run here (warp-lang missing)."""
-        if BACKENDS[self.impl].warp:
-            warp_backend.require_warp("impl")
-
-    def check(self, scene) -> None:
-        """BackendError (warp-lang missing) or SceneError (a feature MJX lacks)."""
-        self.prepared(scene)
-
-    def device(self, info: dict | None) -> str:
-        """What ran, for summary.json: the JAX device."""
-        return f"{info['device_kind']} ({info['platform']})" if info else "unknown"
-
-    def prepared(self, scene) -> Prepared:
-        return prepare(scene, self.impl, self.warp_contacts, self.warp_njmax)
-
-    def statics(self, scene) -> Statics:
-        """The key of the program that runs `scene` (program(statics))."""
-        return Statics(BACKENDS[self.impl].warp, int(scene.hand_mocap), int(scene.obj_body),
-                       int(scene.obj_qpos), self.prepared(scene).cap)
-
-    def run(self, scene, s, holds=None) -> Trace:
-        p = self.prepared(scene)
-        fn = program(self.statics(scene))
-        m = scene.mj_model
-        W, D, C, U = s.n_worlds, s.force.shape[1], s.n_checks, s.ctrl.shape[1]
-        K, n = max(U, C), min(int(self.batch_size), W * D)
-        # MJX-JAX: one chunk size for both phases, so one (long) compile; MJX-Warp compiles in
-        # seconds (Warp caches its kernels) and steps at a cost per world: a size per phase
-        na = min(int(self.batch_size), W) if BACKENDS[self.impl].warp else n
-        sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
-        ns = np.zeros(K, np.int32)
-        ns[:U] = s.inner
-        _, _, end = _run_phase(fn, p, ns, _reset_state(m, s), _pad_k(s.hand_pos, K),
-                                  _pad_k(s.hand_quat, K), _pad_k(s.ctrl, K),
-                                  np.zeros((W, 6)), na)
-        rep = {k: np.repeat(v, D, axis=0) for k, v in end.items()}
-        hp = np.repeat(rep["mocap_pos"][:, scene.hand_mocap][:, None], K, axis=1)
-        hq = np.repeat(rep["mocap_quat"][:, scene.hand_mocap][:, None], K, axis=1)
-        hc = np.repeat(rep["ctrl"][:, None], K, axis=1)
-        ns = np.zeros(K, np.int32)
-        ns[:C] = s.check_every
-        poses, bad, _ = _run_phase(fn, p, ns, rep, hp, hq, hc, s.force.reshape(W * D, 6), n)
-        poses = poses[:, :C].reshape(W, D, C, 7).astype(np.float64)
-        bad = bad[:, :C].reshape(W, D, C)
-        start = s.qpos[:, sl].copy()
-        ref = start + np.r_[s.ref_offset, 0, 0, 0, 0]
-        checks, diverged = cut_at_stop(ref, poses, bad, holds)
-        return Trace(start=start, checks=checks, diverged=diverged,
-                     approach_qpos=end["qpos"].astype(np.float64),
-                     approach_qvel=end["qvel"].astype(np.float64),
-                     steps=W * s.approach_steps + W * D * s.hold_steps)
+def run(scene, s, backend: Backend, batch_size: int, contacts: int = 0, njmax: int = 0,
+        holds=None) -> Trace:
+    """The Trace of schedule `s` on `scene`: batch_size most worlds per call; contacts, njmax:
+    MJX-Warp's contact slots and constraint rows per world (0: warp_capacity's, enough for
+    every pair; a world that needs more is diverged); holds: CEngine's stop rule (cut_at_stop)."""
+    p = prepare(scene, backend, contacts, njmax)
+    fn = program(statics(scene, backend, contacts, njmax))
+    m = scene.mj_model
+    W, D, C, U = s.n_worlds, s.force.shape[1], s.n_checks, s.ctrl.shape[1]
+    K, n = max(U, C), min(int(batch_size), W * D)
+    # MJX-JAX: one chunk size for both phases, so one (long) compile; MJX-Warp compiles in
+    # seconds (Warp caches its kernels) and steps at a cost per world: a size per phase
+    na = min(int(batch_size), W) if backend.warp else n
+    sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
+    ns = np.zeros(K, np.int32)
+    ns[:U] = s.inner
+    _, _, end = _run_phase(fn, p, ns, _reset_state(m, s), _pad_k(s.hand_pos, K),
+                           _pad_k(s.hand_quat, K), _pad_k(s.ctrl, K), np.zeros((W, 6)), na)
+    rep = {k: np.repeat(v, D, axis=0) for k, v in end.items()}
+    hp = np.repeat(rep["mocap_pos"][:, scene.hand_mocap][:, None], K, axis=1)
+    hq = np.repeat(rep["mocap_quat"][:, scene.hand_mocap][:, None], K, axis=1)
+    hc = np.repeat(rep["ctrl"][:, None], K, axis=1)
+    ns = np.zeros(K, np.int32)
+    ns[:C] = s.check_every
+    poses, bad, _ = _run_phase(fn, p, ns, rep, hp, hq, hc, s.force.reshape(W * D, 6), n)
+    poses = poses[:, :C].reshape(W, D, C, 7).astype(np.float64)
+    bad = bad[:, :C].reshape(W, D, C)
+    start = s.qpos[:, sl].copy()
+    ref = start + np.r_[s.ref_offset, 0, 0, 0, 0]
+    checks, diverged = cut_at_stop(ref, poses, bad, holds)
+    return Trace(start=start, checks=checks, diverged=diverged,
+                 approach_qpos=end["qpos"].astype(np.float64),
+                 approach_qvel=end["qvel"].astype(np.float64),
+                 steps=W * s.approach_steps + W * D * s.hold_steps)

@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 
 from mjxgrasp import mjx_compat
-from mjxgrasp.errors import ConfigError, SceneError
+from mjxgrasp.errors import SceneError
 from mjxgrasp.metrics import fc
 from mjxgrasp.metrics.thresholds import states_ok
 from mjxgrasp.sim import warp_union
@@ -150,140 +150,109 @@ class _Batch:
         return (self.d.overflow.numpy() & OVERFLOW_BITS) != 0
 
 
-@dataclasses.dataclass
-class WarpEngine:
-    """batch_size: worlds per launch; contacts, njmax: the approach's contact slots and
-    constraint rows per world (0: START_CONTACTS and rows_needed); the hold's follow the
-    approach's use (module doc)."""
+def check(scene) -> None:
+    """BackendError without warp-lang, SceneError for what MuJoCo Warp does not run here."""
+    from mjxgrasp.sim import warp_backend  # noqa: PLC0415
 
-    batch_size: int = 4096
-    contacts: int = 0
-    njmax: int = 0
-    name: str = "warp"
+    warp_backend.require_warp("impl")
+    if scene.mj_model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+        raise SceneError("MuJoCo Warp engine: sleeping (mjENBL_SLEEP) is not supported "
+                         "here; turn it off in the MJCF")
 
-    def __post_init__(self):
-        for f in ("batch_size", "contacts", "njmax"):
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (f == "batch_size"):
-                raise ConfigError(f"WarpEngine.{f} must be an integer >= "
-                                  f"{int(f == 'batch_size')}, got {v!r}")
-        self.usage: dict = {}
-        self._batches: dict = {}
 
-    @staticmethod
-    def of(cfg) -> "WarpEngine":
-        """The engine of a PoseConfig (impl "warp")."""
-        return WarpEngine(batch_size=cfg.batch_size)
+def device() -> str:
+    """What ran, for summary.json: the Warp device."""
+    wp, _ = _libs()
+    dev = wp.get_device()
+    return f"{dev.name} (MuJoCo Warp, {dev.alias})"
 
-    @staticmethod
-    def process_env() -> dict:
-        """Environment a command line sets (unless set) before JAX starts: XLA must not
-        reserve 75% of the GPU's memory, which MuJoCo Warp allocates itself."""
-        return {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
 
-    def require(self) -> None:
-        from mjxgrasp.sim import warp_backend  # noqa: PLC0415
+def _batch(cache: dict, u, n: int, contacts: int, njmax: int) -> _Batch:
+    """The batch of n worlds of union u with these buffers, kept in `cache` ({n: _Batch}): one
+    per (u, n), a regrown one replacing the smaller (its GPU memory freed), another union's
+    dropped."""
+    b = cache.get(n)
+    if b is None or b.u is not u or (b.contacts, b.njmax) != (contacts, njmax):
+        for k in [k for k, v in cache.items() if v.u is not u or k == n]:
+            del cache[k]
+        b = cache[n] = _Batch(u, n, contacts, njmax)
+    return b
 
-        warp_backend.require_warp("impl")
 
-    def check(self, scene) -> None:
-        self.require()
-        if scene.mj_model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-            raise SceneError("MuJoCo Warp engine: sleeping (mjENBL_SLEEP) is not supported "
-                             "here; turn it off in the MJCF")
+def _chunked(cache, usage, u, n, buffers, gidx, starts, forces, phase):
+    """phase(batch, pad) -> dict of (n, ...) arrays over the worlds (gidx (N,): their groups;
+    starts: CARRY fields (N, ...); forces (N, 6) or None) in chunks of n (the last padded with
+    copies of its first world), each chunk run again with doubled buffers while one of its
+    worlds overflows. Returns (results (N, ...), overflowed (N,), buffers)."""
+    contacts, njmax = buffers
+    N = len(gidx)
+    out, over = [], np.zeros(N, bool)
+    for a in range(0, N, n):
+        idx = np.arange(a, min(a + n, N))
+        pad = np.concatenate([idx, np.full(n - len(idx), a)])
+        for grow in range(MAX_GROWTH + 1):
+            b = _batch(cache, u, n, contacts, njmax)
+            b.set_groups(gidx[pad])
+            b.reset({k: v[pad] for k, v in starts.items()},
+                    None if forces is None else forces[pad])
+            res = phase(b, pad)
+            bad = b.overflowed()[:len(idx)]
+            if not bad.any() or grow == MAX_GROWTH:
+                break
+            contacts, njmax = 2 * contacts, 2 * njmax
+            usage["reruns"] += 1
+        over[idx] = bad
+        out.append({k: v[:len(idx)] for k, v in res.items()})
+        usage["bytes_per_world"] = max(usage.get("bytes_per_world", 0.0), b.bytes_per_world)
+    merged = {k: np.concatenate([o[k] for o in out]) for k in out[0]}
+    return merged, over, (contacts, njmax)
 
-    def device(self, info: dict | None) -> str:
-        """What ran, for summary.json: the Warp device."""
-        wp, _ = _libs()
-        dev = wp.get_device()
-        return f"{dev.name} (MuJoCo Warp, {dev.alias})"
 
-    def run(self, scene, s, holds=None, limits=(fc.TRANS, fc.ANGLE)) -> Trace:
-        """One group's Trace (run_groups of one); holds(ref, pose) -> bool replaces the limits'
-        check where given."""
-        return self.run_groups([(scene, s)], limits, holds=holds)[0]
-
-    def _batch(self, u, n: int, contacts: int, njmax: int) -> _Batch:
-        """The batch of n worlds of union u with these buffers: one per (u, n), a regrown one
-        replacing the smaller (its GPU memory freed), another union's dropped."""
-        b = self._batches.get(n)
-        if b is None or b.u is not u or (b.contacts, b.njmax) != (contacts, njmax):
-            self._batches = {k: v for k, v in self._batches.items() if v.u is u and k != n}
-            b = self._batches[n] = _Batch(u, n, contacts, njmax)
-        return b
-
-    def _chunked(self, u, n, buffers, gidx, starts, forces, phase):
-        """phase(batch, pad) -> dict of (n, ...) arrays over the worlds (gidx (N,): their
-        groups; starts: CARRY fields (N, ...); forces (N, 6) or None) in chunks of n (the last
-        padded with copies of its first world), each chunk run again with doubled buffers while
-        one of its worlds overflows. Returns (results (N, ...), overflowed (N,), buffers)."""
-        contacts, njmax = buffers
-        N = len(gidx)
-        out, over = [], np.zeros(N, bool)
-        for a in range(0, N, n):
-            idx = np.arange(a, min(a + n, N))
-            pad = np.concatenate([idx, np.full(n - len(idx), a)])
-            for grow in range(MAX_GROWTH + 1):
-                b = self._batch(u, n, contacts, njmax)
-                b.set_groups(gidx[pad])
-                b.reset({k: v[pad] for k, v in starts.items()},
-                        None if forces is None else forces[pad])
-                res = phase(b, pad)
-                bad = b.overflowed()[:len(idx)]
-                if not bad.any() or grow == MAX_GROWTH:
-                    break
-                contacts, njmax = 2 * contacts, 2 * njmax
-                self.usage["reruns"] += 1
-            over[idx] = bad
-            out.append({k: v[:len(idx)] for k, v in res.items()})
-            self.usage["bytes_per_world"] = max(self.usage.get("bytes_per_world", 0.0),
-                                                b.bytes_per_world)
-        merged = {k: np.concatenate([o[k] for o in out]) for k in out[0]}
-        return merged, over, (contacts, njmax)
-
-    def run_groups(self, items, limits=(fc.TRANS, fc.ANGLE), holds=None) -> list[Trace]:
-        """The Trace of each (scene, schedule) of items, every world of all of them on one
-        union model; limits: the hold check's (m, degrees); holds(ref, pose) -> bool replaces
-        it where given."""
-        if not items:
-            return []
-        for scene, _ in items:
-            self.check(scene)
-        u = warp_union.build([scene for scene, _ in items])
-        x = _inputs(u, [s for _, s in items])
-        self.usage = dict(reruns=0, worlds=x["W"], directions=x["D"], groups=len(items))
-        if x["W"] == 0:
-            return [_empty(scene, s) for scene, s in items]
-        m = u.mj_model
-        contacts = self.contacts or START_CONTACTS
-        buffers = (contacts, self.njmax or rows_needed(m, contacts))
-        na = chunk_size(x["W"], int(self.batch_size))
-        end, over_a, used = self._chunked(u, na, buffers, x["gidx"], x["start"], None,
-                                          lambda b, pad: _approach(b, pad, x))
-        pc, pr = float(end.pop("peak_c").max()), int(end.pop("peak_r").max())
-        hold_buffers = (max(MIN_CONTACTS, math.ceil(MARGIN * pc),
-                            used[0] if self.contacts else 0),
-                        max(math.ceil(MARGIN * pr), rows_needed(m, 0) + 1))
-        W, D = x["W"], x["D"]
-        ww, kk = np.repeat(np.arange(W), D), np.tile(np.arange(D), W)
-        rec, over_h, hold_used = self._chunked(
-            u, chunk_size(W * D, int(self.batch_size)), hold_buffers, x["gidx"][ww],
-            {k: v[ww] for k, v in end.items()}, x["force"][ww, kk],
-            lambda b, pad: _hold(b, x))
-        self.usage.update(approach_peak_contacts=pc, approach_peak_rows=pr,
-                          approach_buffers=list(used), hold_buffers=list(hold_used),
-                          overflowed=int(over_a.sum() + over_h.sum()))
-        C = x["C"]
-        poses = rec["poses"].reshape(W, D, C, 7)
-        bad = rec["bad"].reshape(W, D, C) | over_a[:, None, None] | \
-            over_h.reshape(W, D)[:, :, None]
-        ref = x["ref"]
-        if holds is None:
-            checks, diverged = cut_first(poses, bad, fc.holds(ref[:, None, None], poses,
-                                                              *limits))
-        else:
-            checks, diverged = cut_at_stop(ref, poses, bad, holds)
-        return _split(u, [s for _, s in items], x, checks, diverged, end)
+def run_groups(items, limits=(fc.TRANS, fc.ANGLE), holds=None, *, batch_size: int = 4096,
+               contacts: int = 0, njmax: int = 0, cache: dict | None = None):
+    """(the Trace of each (scene, schedule) of items, usage): every world of all of them on one
+    union model; limits: the hold check's (m, degrees); holds(ref, pose) -> bool replaces it
+    where given. batch_size: worlds per launch; contacts, njmax: the approach's contact slots
+    and constraint rows per world (0: START_CONTACTS and rows_needed; the hold's follow the
+    approach's use, module doc); cache: the batches kept between calls (engine-owned).
+    usage: reruns, worlds, directions, groups, the buffers used, bytes_per_world."""
+    cache = {} if cache is None else cache
+    if not items:
+        return [], {}
+    for scene, _ in items:
+        check(scene)
+    u = warp_union.build([scene for scene, _ in items])
+    x = _inputs(u, [s for _, s in items])
+    usage = dict(reruns=0, worlds=x["W"], directions=x["D"], groups=len(items))
+    if x["W"] == 0:
+        return [_empty(scene, s) for scene, s in items], usage
+    m = u.mj_model
+    start = contacts or START_CONTACTS
+    buffers = (start, njmax or rows_needed(m, start))
+    na = chunk_size(x["W"], int(batch_size))
+    end, over_a, used = _chunked(cache, usage, u, na, buffers, x["gidx"], x["start"], None,
+                                 lambda b, pad: _approach(b, pad, x))
+    pc, pr = float(end.pop("peak_c").max()), int(end.pop("peak_r").max())
+    hold_buffers = (max(MIN_CONTACTS, math.ceil(MARGIN * pc), used[0] if contacts else 0),
+                    max(math.ceil(MARGIN * pr), rows_needed(m, 0) + 1))
+    W, D = x["W"], x["D"]
+    ww, kk = np.repeat(np.arange(W), D), np.tile(np.arange(D), W)
+    rec, over_h, hold_used = _chunked(
+        cache, usage, u, chunk_size(W * D, int(batch_size)), hold_buffers, x["gidx"][ww],
+        {k: v[ww] for k, v in end.items()}, x["force"][ww, kk], lambda b, pad: _hold(b, x))
+    usage.update(approach_peak_contacts=pc, approach_peak_rows=pr,
+                 approach_buffers=list(used), hold_buffers=list(hold_used),
+                 overflowed=int(over_a.sum() + over_h.sum()))
+    C = x["C"]
+    poses = rec["poses"].reshape(W, D, C, 7)
+    bad = rec["bad"].reshape(W, D, C) | over_a[:, None, None] | \
+        over_h.reshape(W, D)[:, :, None]
+    ref = x["ref"]
+    if holds is None:
+        checks, diverged = cut_first(poses, bad, fc.holds(ref[:, None, None], poses, *limits))
+    else:
+        checks, diverged = cut_at_stop(ref, poses, bad, holds)
+    return _split([s for _, s in items], x, checks, diverged, end), usage
 
 
 def _inputs(u: warp_union.Union, ss: list) -> dict:
@@ -339,7 +308,7 @@ def _hold(b: _Batch, x: dict) -> dict:
     return dict(poses=poses, bad=bad)
 
 
-def _split(u, ss: list, x: dict, checks, diverged, end: dict) -> list[Trace]:
+def _split(ss: list, x: dict, checks, diverged, end: dict) -> list[Trace]:
     """The Trace of each schedule of ss from the concatenated records."""
     out, a, ob, D = [], 0, x["obj_qpos"], x["D"]
     for s in ss:
