@@ -77,6 +77,7 @@ def _profile(mg, bp, g, hand, batch: int, k: int = 50) -> dict:
     mjw.step without noslip."""
     from mjxgrasp import mjx_compat  # noqa: PLC0415
     from mjxgrasp.grasp import schedule  # noqa: PLC0415
+    from mjxgrasp.sim import warp_backend as wb  # noqa: PLC0415
     from mjxgrasp.sim import warp_union  # noqa: PLC0415
     from mjxgrasp.sim.engines import warp as weng  # noqa: PLC0415
 
@@ -91,7 +92,7 @@ def _profile(mg, bp, g, hand, batch: int, k: int = 50) -> dict:
     x = weng._inputs(u, [s for _, s in items])
     n = min(batch, x["W"])
     pad = np.arange(n)
-    b = weng._Batch(u, n, 64, weng.rows_needed(u.mj_model, 64))
+    b = weng._Batch(u, n, 64, wb.rows_needed(u.mj_model, 64))
     b.set_groups(x["gidx"][pad])
     b.reset({key: v[pad] for key, v in x["start"].items()}, x["force"][pad, 0])
     weng._approach(b, pad, x)

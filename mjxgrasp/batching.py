@@ -5,9 +5,12 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
+  even_chunk   evaluate_poses's worlds per call of MuJoCo Warp: as few equal chunks as fit
+  chunks       evaluate_poses's calls: consecutive worlds, the last padded with its first
 
-evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py and the
-study (study/run.py, its batches of batch_size) all read these.
+evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
+study (study/run.py, its batches of batch_size) and the pose engines (sim/engines/mjx.py,
+warp.py) all read these.
 """
 
 from __future__ import annotations
@@ -66,3 +69,18 @@ def cpu_chunk() -> int:
 def plan_chunk(backend: str) -> int:
     """Worlds per device in one call of the planning stage on JAX backend `backend`."""
     return CPU_PLAN_CHUNK if backend == "cpu" else LARGE_BUCKET
+
+
+def even_chunk(n_items: int, most: int) -> int:
+    """Items per chunk: n_items in as few chunks of at most `most` as can hold them, of equal
+    size (so the last is not padded up to `most`)."""
+    k = -(-n_items // most)
+    return -(-n_items // k)
+
+
+def chunks(n_items: int, n: int):
+    """(index (n,) into the items, how many of them are real) of each chunk of n consecutive
+    items: the last padded with copies of its first item (results dropped afterwards)."""
+    for a in range(0, n_items, n):
+        idx = np.arange(a, min(a + n, n_items))
+        yield np.concatenate([idx, np.full(n - len(idx), a)]), len(idx)

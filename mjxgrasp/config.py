@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from mjxgrasp.engine_names import IMPLS, check_force_layout, check_impl
+from mjxgrasp.engine_names import IMPLS, check_force_layout, check_impl  # noqa: F401 (IMPLS: re-exported)
 from mjxgrasp.errors import ConfigError
 
 PROTOCOLS = ("lift", "paper")

@@ -137,6 +137,13 @@ def test_only_the_registries_branch_on_impl():
     assert not bad, "\n".join(bad)
 
 
+def test_the_study_and_the_clis_reach_the_engines_through_the_door():
+    # sim's engines are stepped through batch/engines, never from above it
+    bad = [f"{n} imports {d}" for n, p in MODULES.items() if _level(n)[1] in ("study", "top")
+           for d in _imports(n, p) if d.startswith("mjxgrasp.sim")]
+    assert not bad, "\n".join(bad)
+
+
 def test_the_impl_check_sees_a_branch(tmp_path):
     src = tmp_path / "m.py"
     src.write_text('# impl == "c" in a comment\nx = "impl == c"\nif cfg.impl == "c":\n    pass\n'

@@ -29,7 +29,7 @@ import mujoco
 from mujoco import mjx
 
 from mjxgrasp import mjx_compat
-from mjxgrasp.errors import BackendError
+from mjxgrasp.errors import BackendError, SceneError
 from mjxgrasp.model.scene import Scene
 from mjxgrasp.sim.contacts import active, pair_finger
 from mjxgrasp.sim.state import STATE_FIELDS
@@ -38,6 +38,8 @@ from mjxgrasp.sim.state import STATE_FIELDS
 # njmax_nnz, broadphase and narrowphase or CCD beyond the contact slots). The solver's iteration
 # limits (ITERATIONS, LS_ITERATIONS) also set bits; they are not overflows of a buffer.
 OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
+CONTACTS_PER_PAIR = 8  # pair_capacity's slots per colliding geom pair (MJX-JAX makes 4)
+MAX_CONTACTS = 512  # and at most this many per world (a grasp touches far fewer)
 
 
 def warp_available() -> bool:
@@ -54,6 +56,14 @@ def require_warp(name: str = "impl") -> None:
     if not warp_available():
         raise BackendError(f"{name}='warp' needs warp-lang (pip install -e '.[warp]'; "
                          "an NVIDIA GPU, or the CPU for small batches); use impl='jax'")
+
+
+def require_warp_model(m: mujoco.MjModel, label: str) -> None:
+    """require_warp, then SceneError for what `label` (MJX-Warp, MuJoCo Warp) does not run."""
+    require_warp("impl")
+    if m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+        raise SceneError(f"{label} engine: sleeping (mjENBL_SLEEP) is not supported here; "
+                         "turn it off in the MJCF")
 
 
 @functools.lru_cache(maxsize=8)
@@ -93,17 +103,42 @@ def _default_njmax(scene: Scene) -> int:
 
 
 class Capacity(NamedTuple):
-    """Static buffer sizes of one compiled batch of `nworld` worlds."""
+    """Static MJX-Warp buffer sizes of `nworld` worlds (one compiled batch; 1: one world's)."""
 
     nworld: int  # worlds per warp call (per device)
     contact_slots: int  # contact buffer slots shared by all worlds
     njmax: int  # constraint rows per world
-    hand_slots: int  # K: hand-object contacts gathered per world per step
+    hand_slots: int = 0  # K: hand-object contacts gathered per world per step (the rollout's)
+
+    def of_worlds(self, n: int) -> "Capacity":
+        """The same buffers per world for n worlds."""
+        return self._replace(nworld=int(n), contact_slots=self.contact_slots // self.nworld * n)
+
+
+def rows_needed(m: mujoco.MjModel, contacts: int) -> int:
+    """Constraint rows per world that `contacts` contacts of m, its equalities, joint and
+    tendon limits and friction losses can need."""
+    elliptic = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+    dim = int(m.geom_condim.max()) if m.ngeom else 3
+    per = dim if elliptic else max(2 * (dim - 1), 1)
+    limits = int(m.jnt_limited.sum()) + int(m.tendon_limited.sum())
+    friction = int((m.dof_frictionloss > 0).sum()) + int((m.tendon_frictionloss > 0).sum())
+    return contacts * per + 6 * int(m.neq) + limits + friction
+
+
+def pair_capacity(m: mujoco.MjModel, contacts: int = 0, njmax: int = 0) -> Capacity:
+    """One world's buffers (nworld 1) of `m` for evaluate_poses's MJX-Warp reference: `contacts`
+    slots and `njmax` rows; 0: generous ones, CONTACTS_PER_PAIR slots for each geom pair that
+    can collide (at most MAX_CONTACTS) and every row they can need (rows_needed)."""
+    full = min(CONTACTS_PER_PAIR * max(len(mjx_compat.pair_contacts(m)), 1), MAX_CONTACTS)
+    return Capacity(nworld=1, contact_slots=int(contacts or full),
+                    njmax=int(njmax or rows_needed(m, full)))
 
 
 def capacity(scene: Scene, nworld: int, contacts_per_world: int = 0, njmax: int = 0) -> Capacity:
-    """Buffer sizes for `nworld` worlds; 0 picks MJX-JAX's per-world sizes (every contact the
-    model can generate, one slot each, and the constraint rows they need)."""
+    """evaluate_grasp's buffer sizes for `nworld` worlds; 0 picks MJX-JAX's per-world sizes
+    (every contact the model can generate, one slot each, and the constraint rows they
+    need)."""
     n_all, n_hand = _contact_pairs(scene)
     per = contacts_per_world or n_all
     # a world with more hand-object contacts than it has slots on average is truncated and

@@ -179,9 +179,10 @@ class WarpEngine(MjxEngine):
     whose contacts overflowed a buffer is flagged (GraspResult.overflow) and diverged.
     evaluate_poses: batch_size: worlds per launch; contacts, njmax: the approach's contact
     slots and constraint rows per world (0: sim/engines/warp.py's START_CONTACTS and
-    rows_needed; the hold's follow the approach's use); usage: what the last run_groups used.
-    per_group: each group through MJX-Warp instead (the reference: contacts, njmax its fixed
-    buffers per world, 0: mjx.warp_capacity; a world that overflows them is diverged)."""
+    warp_backend.rows_needed; the hold's follow the approach's use); usage: what the last
+    run_groups used. per_group: each group through MJX-Warp instead (the reference: contacts,
+    njmax its fixed buffers per world, 0: warp_backend.pair_capacity; a world that overflows
+    them is diverged)."""
 
     batch_size: int = 4096
     contacts: int = 0

@@ -1,8 +1,9 @@
 """MuJoCo C (float64) on the CPU, the steps of batch/engines' CEngine on the pose schedules:
 every world (sim/c_worlds.py: the approach once, then each direction from a copy of its end
-state, stopped at its first failed check) on one pool of threads (mj_step releases the GIL) or of worker processes (sim/c_pose_pool.py, processes=True:
-each its own GIL; they import MuJoCo and numpy, no JAX). run_groups puts every world of every
-(object, scale) group of a call on that one pool; run is one group."""
+state, stopped at its first failed check) on one pool of threads (mj_step releases the GIL)
+or of worker processes (sim/c_pose_pool.py, processes=True: each its own GIL; they import
+MuJoCo and numpy, no JAX). run_groups puts every world of every (object, scale) group of a
+call on that one pool; run is one group."""
 
 from __future__ import annotations
 

@@ -39,7 +39,7 @@ mocap body, implicitfast, Newton and box or mesh-mesh convex collisions run on b
     creep between them); verdicts agreed (tests/test_pose_engines.py). MJX-Warp: C's poses to
     1e-7 m.
   * float32 (JAX's default): poses agree to a tolerance, not bit for bit.
-  * MJX-Warp sizes its contact buffer and constraint rows per world (warp_capacity, or
+  * MJX-Warp sizes its contact buffer and constraint rows per world (warp_backend.pair_capacity, or
     run's contacts / njmax); a world that overflows them is diverged.
 prepare() raises SceneError for what MJX refuses (condim 1 with elliptic cones and margins on
 mesh geoms in MJX-JAX, flexes, sleeping on Warp) and BackendError without warp-lang.
@@ -63,11 +63,11 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp import mjx_compat, xla
+from mjxgrasp.batching import chunks
 from mjxgrasp.errors import SceneError
 from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.sim import warp_backend
 from mjxgrasp.sim.engines.base import Trace, cut_at_stop
-from mjxgrasp.sim.engines.warp import rows_needed
 
 class Backend(NamedTuple):
     """What differs between the two MJX backends here (JAX, WARP)."""
@@ -86,16 +86,7 @@ JAX_ZEROED = ("mesh_vert", "mesh_pos")
 JAX_ZEROED_IMPL = ("geom_rbound_hfield",)
 WARP_ZEROED = ("mesh_pos",)  # read by flex collisions and contact sensors only
 WARP_ZEROED_IMPL = ("dof_length",)  # read by sleeping only
-CONTACTS_PER_PAIR = 8  # MJX-Warp contact slots per colliding geom pair (MJX-JAX makes 4)
-MAX_CONTACTS = 512  # and at most this many per world (a grasp touches far fewer)
 _CACHE_SIZE = 8
-
-
-class Capacity(NamedTuple):
-    """MJX-Warp's buffers per world: contact slots and constraint rows (0, 0 on MJX-JAX)."""
-
-    contacts: int
-    njmax: int
 
 
 class Prepared(NamedTuple):
@@ -105,16 +96,7 @@ class Prepared(NamedTuple):
 
     model: mjx.Model
     data: mjx.Data
-    cap: Capacity
-
-
-def warp_capacity(m: mujoco.MjModel) -> Capacity:
-    """Generous MJX-Warp buffers of one world of `m`: CONTACTS_PER_PAIR slots for each geom
-    pair that can collide (at most MAX_CONTACTS), and every row they, the equalities and the
-    limits can need."""
-    pairs = len(mjx_compat.pair_contacts(m))
-    contacts = min(CONTACTS_PER_PAIR * max(pairs, 1), MAX_CONTACTS)
-    return Capacity(contacts=contacts, njmax=rows_needed(m, contacts))
+    cap: warp_backend.Capacity
 
 
 def _unsupported(backend: Backend, e: Exception) -> SceneError:
@@ -142,16 +124,12 @@ def _prepare_jax(mj: mujoco.MjModel) -> Prepared:
         d = mjx.make_data(m)
     hfield = (mj.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)).any()
     m = _zeroed(m, JAX_ZEROED, () if hfield else JAX_ZEROED_IMPL)
-    return Prepared(model=m, data=d, cap=Capacity(0, 0))
+    return Prepared(model=m, data=d, cap=warp_backend.Capacity(1, 0, 0))
 
 
 def _prepare_warp(mj: mujoco.MjModel, contacts: int, njmax: int) -> Prepared:
-    warp_backend.require_warp("impl")
-    if mj.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-        raise SceneError("MJX-Warp engine: sleeping (mjENBL_SLEEP) is not supported here; "
-                         "turn it off in the MJCF")
-    full = warp_capacity(mj)
-    cap = Capacity(contacts=int(contacts or full.contacts), njmax=int(njmax or full.njmax))
+    warp_backend.require_warp_model(mj, "MJX-Warp")
+    cap = warp_backend.pair_capacity(mj, contacts, njmax)
     dev = jax.local_devices()[0]
     with jax.ensure_compile_time_eval():
         m = mjx_compat.silence_overflow_warnings(mjx.put_model(mj, impl="warp", device=dev))
@@ -174,8 +152,8 @@ _lock = threading.Lock()
 
 def prepare(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Prepared:
     """Prepared of scene.mj_model for `backend` (kept for the last few models); Warp's
-    buffers: `contacts` slots and `njmax` rows per world (0: warp_capacity's). SceneError or
-    BackendError where MJX cannot run it."""
+    buffers: `contacts` slots and `njmax` rows per world (0: warp_backend.pair_capacity's).
+    SceneError or BackendError where MJX cannot run it."""
     key = (id(scene.mj_model), backend, int(contacts), int(njmax))
     with _lock:
         if key in _prepared:
@@ -200,7 +178,7 @@ class Statics(NamedTuple):
     hand_mocap: int
     obj_body: int
     obj_qpos: int
-    cap: Capacity
+    cap: warp_backend.Capacity
 
 
 def _world(st: Statics, m: mjx.Model, d0: mjx.Data, nsteps, state, hpos, hquat, ctrl, force):
@@ -238,7 +216,7 @@ def program(st: Statics):
 
     def run(m, d0, nsteps, state, hpos, hquat, ctrl, force):
         if st.warp:
-            d0 = mjx_compat.grow_contacts(d0, st.cap.contacts * force.shape[0])
+            d0 = mjx_compat.grow_contacts(d0, st.cap.of_worlds(force.shape[0]).contact_slots)
 
         def one(s, p, q, c, f):
             return _world(st, m, d0, nsteps, s, p, q, c, f)
@@ -246,14 +224,6 @@ def program(st: Statics):
         return jax.vmap(one)(state, hpos, hquat, ctrl, force)
 
     return xla.jit(run, stage=True)
-
-
-def _chunks(n_items: int, n: int):
-    """(index (n,) into the items, how many of them are real) of each chunk of n: the last
-    padded with copies of its first item."""
-    for a in range(0, n_items, n):
-        idx = np.arange(a, min(a + n, n_items))
-        yield np.concatenate([idx, np.full(n - len(idx), a)]), len(idx)
 
 
 def _pad_k(x: np.ndarray, k: int) -> np.ndarray:
@@ -268,7 +238,7 @@ def _run_phase(fn, p: Prepared, nsteps: np.ndarray, state: dict, hpos, hquat, ct
     """The program over every world of one phase in chunks of n (numpy in and out)."""
     dt = p.data.qpos.dtype
     out = []
-    for idx, real in _chunks(force.shape[0], n):
+    for idx, real in chunks(force.shape[0], n):
         res = fn(p.model, p.data, jnp.asarray(nsteps, jnp.int32),
                  {k: jnp.asarray(v[idx], dt if v.dtype.kind == "f" else v.dtype)
                   for k, v in state.items()},
@@ -293,8 +263,9 @@ def statics(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Stati
 def run(scene, s, backend: Backend, batch_size: int, contacts: int = 0, njmax: int = 0,
         holds=None) -> Trace:
     """The Trace of schedule `s` on `scene`: batch_size most worlds per call; contacts, njmax:
-    MJX-Warp's contact slots and constraint rows per world (0: warp_capacity's, enough for
-    every pair; a world that needs more is diverged); holds: CEngine's stop rule (cut_at_stop)."""
+    MJX-Warp's contact slots and constraint rows per world (0: warp_backend.pair_capacity's,
+    enough for every pair; a world that needs more is diverged); holds: CEngine's stop rule
+    (cut_at_stop)."""
     p = prepare(scene, backend, contacts, njmax)
     fn = program(statics(scene, backend, contacts, njmax))
     m = scene.mj_model

@@ -27,45 +27,26 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import mujoco
 import numpy as np
 
 from mjxgrasp import mjx_compat
+from mjxgrasp.batching import chunks, even_chunk
 from mjxgrasp.errors import SceneError
 from mjxgrasp.metrics import fc
 from mjxgrasp.metrics.thresholds import states_ok
 from mjxgrasp.sim import warp_union
 from mjxgrasp.sim.engines.base import Trace, cut_at_stop, cut_first
+from mjxgrasp.sim.warp_backend import OVERFLOW_BITS, require_warp_model, rows_needed
 
 START_CONTACTS = 64  # contact slots per world of the approach (a grasp makes far fewer)
 MIN_CONTACTS = 8  # and at least this many per world in the hold
 MARGIN = 1.5  # the hold's buffers: the approach's peak use times this
 MAX_GROWTH = 4  # a chunk is rerun with doubled buffers at most this many times
-# MuJoCo Warp's OverflowType bits of dropped contacts or rows (sim/warp_backend.OVERFLOW_BITS)
-OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4)
 CARRY = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl", "mocap_pos", "mocap_quat")
 
 
 def _libs():
     return mjx_compat.mujoco_warp()
-
-
-def chunk_size(n_items: int, batch_size: int) -> int:
-    """Worlds per chunk: n_items in as few chunks of at most batch_size as can hold them, of
-    equal size (so the last is not padded up to batch_size)."""
-    k = -(-n_items // batch_size)
-    return -(-n_items // k)
-
-
-def rows_needed(m: mujoco.MjModel, contacts: int) -> int:
-    """Constraint rows per world that `contacts` contacts of m, its equalities, joint and
-    tendon limits and friction losses can need."""
-    elliptic = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
-    dim = int(m.geom_condim.max()) if m.ngeom else 3
-    per = dim if elliptic else max(2 * (dim - 1), 1)
-    limits = int(m.jnt_limited.sum()) + int(m.tendon_limited.sum())
-    friction = int((m.dof_frictionloss > 0).sum()) + int((m.tendon_frictionloss > 0).sum())
-    return contacts * per + 6 * int(m.neq) + limits + friction
 
 
 def _nbytes(x, seen=None) -> int:
@@ -152,12 +133,7 @@ class _Batch:
 
 def check(scene) -> None:
     """BackendError without warp-lang, SceneError for what MuJoCo Warp does not run here."""
-    from mjxgrasp.sim import warp_backend  # noqa: PLC0415
-
-    warp_backend.require_warp("impl")
-    if scene.mj_model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-        raise SceneError("MuJoCo Warp engine: sleeping (mjENBL_SLEEP) is not supported "
-                         "here; turn it off in the MJCF")
+    require_warp_model(scene.mj_model, "MuJoCo Warp")
 
 
 def device() -> str:
@@ -187,9 +163,8 @@ def _chunked(cache, usage, u, n, buffers, gidx, starts, forces, phase):
     contacts, njmax = buffers
     N = len(gidx)
     out, over = [], np.zeros(N, bool)
-    for a in range(0, N, n):
-        idx = np.arange(a, min(a + n, N))
-        pad = np.concatenate([idx, np.full(n - len(idx), a)])
+    for pad, real in chunks(N, n):
+        idx = pad[:real]
         for grow in range(MAX_GROWTH + 1):
             b = _batch(cache, u, n, contacts, njmax)
             b.set_groups(gidx[pad])
@@ -229,7 +204,7 @@ def run_groups(items, limits=(fc.TRANS, fc.ANGLE), holds=None, *, batch_size: in
     m = u.mj_model
     start = contacts or START_CONTACTS
     buffers = (start, njmax or rows_needed(m, start))
-    na = chunk_size(x["W"], int(batch_size))
+    na = even_chunk(x["W"], int(batch_size))
     end, over_a, used = _chunked(cache, usage, u, na, buffers, x["gidx"], x["start"], None,
                                  lambda b, pad: _approach(b, pad, x))
     pc, pr = float(end.pop("peak_c").max()), int(end.pop("peak_r").max())
@@ -238,7 +213,7 @@ def run_groups(items, limits=(fc.TRANS, fc.ANGLE), holds=None, *, batch_size: in
     W, D = x["W"], x["D"]
     ww, kk = np.repeat(np.arange(W), D), np.tile(np.arange(D), W)
     rec, over_h, hold_used = _chunked(
-        cache, usage, u, chunk_size(W * D, int(batch_size)), hold_buffers, x["gidx"][ww],
+        cache, usage, u, even_chunk(W * D, int(batch_size)), hold_buffers, x["gidx"][ww],
         {k: v[ww] for k, v in end.items()}, x["force"][ww, kk], lambda b, pad: _hold(b, x))
     usage.update(approach_peak_contacts=pc, approach_peak_rows=pr,
                  approach_buffers=list(used), hold_buffers=list(hold_used),
