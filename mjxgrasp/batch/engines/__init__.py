@@ -11,6 +11,8 @@ Each is one class (base.Engine) serving both paths; their steps are sim/ modules
 
 from __future__ import annotations
 
+import jax
+
 from mjxgrasp.batch.engines.base import Engine
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.engine_names import AUTO, check_impl
@@ -29,11 +31,7 @@ def resolve_impl(cfg):
     is a GPU and warp-lang is installed, else "jax"."""
     if cfg.impl != AUTO:
         return cfg
-    import jax  # noqa: PLC0415
-
-    from mjxgrasp.sim import warp_backend  # noqa: PLC0415
-
-    fast = jax.default_backend() == "gpu" and warp_backend.warp_available()
+    fast = jax.default_backend() == "gpu" and available("warp")
     return cfg.replace(impl="warp" if fast else "jax")
 
 
