@@ -5,8 +5,8 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
-  even_chunk   evaluate_poses's worlds per call of MuJoCo Warp: as few equal chunks as fit
-  chunks       evaluate_poses's calls: consecutive worlds, the last padded with its first
+  chunks       a batch cut into calls of a fixed size, the last padded (the pose engines)
+  even_chunk   calls of at most a size, as few and as equal as fit (MuJoCo Warp's launches)
 
 evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
 study (study/run.py, its batches of batch_size) and the pose engines (sim/engines/mjx.py,
@@ -56,6 +56,21 @@ def pad_index(b: int, n: int) -> np.ndarray:
     return np.arange(n) % b
 
 
+def chunks(b: int, n: int):
+    """(index (n,) into a batch of b rows, how many of them are real) of each call of n rows,
+    in order; the last call's padding repeats its real rows (pad_index)."""
+    for a in range(0, b, n):
+        real = min(n, b - a)
+        yield a + pad_index(real, n), real
+
+
+def even_chunk(b: int, most: int) -> int:
+    """Rows per call: b rows in as few calls of at most `most` as can hold them, of equal size
+    (so the last is not padded up to `most`)."""
+    k = -(-b // most)
+    return -(-b // k)
+
+
 def cpu_chunk() -> int:
     """Worlds per device and call on the CPU backend (MJXGRASP_CPU_CHUNK, default 8; 0: no
     limit).
@@ -69,18 +84,3 @@ def cpu_chunk() -> int:
 def plan_chunk(backend: str) -> int:
     """Worlds per device in one call of the planning stage on JAX backend `backend`."""
     return CPU_PLAN_CHUNK if backend == "cpu" else LARGE_BUCKET
-
-
-def even_chunk(n_items: int, most: int) -> int:
-    """Items per chunk: n_items in as few chunks of at most `most` as can hold them, of equal
-    size (so the last is not padded up to `most`)."""
-    k = -(-n_items // most)
-    return -(-n_items // k)
-
-
-def chunks(n_items: int, n: int):
-    """(index (n,) into the items, how many of them are real) of each chunk of n consecutive
-    items: the last padded with copies of its first item (results dropped afterwards)."""
-    for a in range(0, n_items, n):
-        idx = np.arange(a, min(a + n, n_items))
-        yield np.concatenate([idx, np.full(n - len(idx), a)]), len(idx)

@@ -8,7 +8,7 @@ their end states (deterministic: the same as a restart). Both phases are one pro
 over K = max(U, C) segments, each setting the hand's mocap pose, the targets and the object's
 wrench and taking its steps (a traced count, 0 in a padding segment), then recording the
 object's pose and whether the state is trusted (thresholds.state_ok; Warp: no overflow).
-Worlds go in chunks of n = min(batch_size, W x D), the last padded with copies of a real world:
+Worlds go in chunks of n = min(batch_size, W x D), the last padded with repeats of real worlds:
 on MJX-JAX one compile serves both phases and every chunk (on Warp, whose program compiles in
 seconds and whose steps cost per world, the approach gets chunks of min(batch_size, W)).
 

@@ -157,9 +157,9 @@ def _batch(cache: dict, u, n: int, contacts: int, njmax: int) -> _Batch:
 
 def _chunked(cache, usage, u, n, buffers, gidx, starts, forces, phase):
     """phase(batch, pad) -> dict of (n, ...) arrays over the worlds (gidx (N,): their groups;
-    starts: CARRY fields (N, ...); forces (N, 6) or None) in chunks of n (the last padded with
-    copies of its first world), each chunk run again with doubled buffers while one of its
-    worlds overflows. Returns (results (N, ...), overflowed (N,), buffers)."""
+    starts: CARRY fields (N, ...); forces (N, 6) or None) in chunks of n (batching.chunks: the
+    last padded with repeats of its worlds), each chunk run again with doubled buffers while
+    one of its worlds overflows. Returns (results (N, ...), overflowed (N,), buffers)."""
     contacts, njmax = buffers
     N = len(gidx)
     out, over = [], np.zeros(N, bool)
