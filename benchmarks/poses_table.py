@@ -137,6 +137,9 @@ def main(argv=None):
     from mjxgrasp.batch import poses as bp  # noqa: PLC0415
     from mjxgrasp.batch.engines.mjx import WarpEngine  # noqa: PLC0415
 
+    if os.environ.get("WARP_CUDA_OUTPUT"):  # "cubin" / "ptx": Warp's CUDA output
+        wp, _ = mjx_compat.mujoco_warp()
+        wp.config.cuda_output = os.environ["WARP_CUDA_OUTPUT"]
     out = pathlib.Path(a.out)
     g = mg.read_grasps(a.grasps, object_root=a.object_root)
     if a.limit:
@@ -167,11 +170,11 @@ def main(argv=None):
         elif row in ("c_threads", "c_processes", "c_start", "c_one"):
             sub = g.take(bp.groups(g)[0]) if row == "c_one" else \
                 g.take([0]) if row == "c_start" else g
-            cfg = mg.PoseConfig(impl="c", threads=1 if row == "c_one" else a.workers,
-                                processes=row in ("c_processes", "c_start"))
+            cfg = mg.PoseConfig(impl="c", c_threads=1 if row == "c_one" else a.workers,
+                                c_processes=row in ("c_processes", "c_start"))
             r, dt = _evaluate(mg, bp, sub, a.hand, cfg)
             res = dict(base, row=row, n=len(sub), **_rates(r, dt, len(sub)),
-                       steps_per_s_per_worker=r.info["steps"] / dt / cfg.threads)
+                       steps_per_s_per_worker=r.info["steps"] / dt / cfg.c_threads)
             if row in ("c_threads", "c_processes"):
                 ref = r
         elif row == "fieldway":

@@ -5,12 +5,14 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
-  chunks       a batch cut into calls of a fixed size, the last padded (the pose engines)
+  chunks       a batch cut into calls of a fixed size, the last padded (the pose engines,
+               Q1_CHUNK: sim/touch.q1)
   even_chunk   calls of at most a size, as few and as equal as fit (MuJoCo Warp's launches)
+  chunk_rows   a study's rows in saved chunks of at most its batch size (chunks, unpadded)
 
 evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
-study (study/run.py, its batches of batch_size) and the pose engines (sim/engines/mjx.py,
-warp.py) all read these.
+studies (study/run.py, its batches of batch_size; study/poses.py, its chunks), the pose
+engines (sim/engines/mjx.py, warp.py) and the pose path's Q1 all read these.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ LARGE_BUCKET = 4096  # per device: above it batches grow in steps of this, not p
 CPU_CHUNK_ENV = "MJXGRASP_CPU_CHUNK"
 CPU_CHUNK = 8  # default of cpu_chunk()
 CPU_PLAN_CHUNK = 8  # planning stage, CPU backend (LARGE_BUCKET elsewhere)
+Q1_CHUNK = 64  # poses per Q1 call of the pose path (sim/touch.q1): one compile per hand
 
 
 def round_up(n: int, multiple: int) -> int:
@@ -69,6 +72,13 @@ def even_chunk(b: int, most: int) -> int:
     (so the last is not padded up to `most`)."""
     k = -(-b // most)
     return -(-b // k)
+
+
+def chunk_rows(rows, size: int) -> list[np.ndarray]:
+    """The 1-D index array `rows` in order, cut into consecutive chunks of at most `size`
+    (chunks without the padding)."""
+    rows = np.asarray(rows)
+    return [rows[idx[:real]] for idx, real in chunks(len(rows), size)]
 
 
 def cpu_chunk() -> int:

@@ -94,6 +94,10 @@ def test_causes_of_held_away_and_penetrating(three):
     assert r.q1[1] == 0 and r.robust_rate[2] == 0
     assert (r.robust_low <= r.robust_rate).all() and (r.robust_rate <= r.robust_high).all()
     assert r.info["steps"] > 0
+    # the registry's codes and margins (metrics/failures.py pose_checks)
+    assert [r.info["causes"][c] for c in r.failure] == r.cause.tolist()
+    np.testing.assert_array_equal(r.verdict_margin >= 0, r.success)
+    assert r.verdict_margin[2] == pytest.approx(-1.0)  # 2 cm deep: 1 cm past the limit
 
 
 def test_seed_zero_is_the_files_grasp(world, three):
@@ -124,7 +128,7 @@ def test_impl_c_is_the_fields_plain_implementation(world):
         source=np.array(["t"] * 6), index=np.arange(6), derived=np.zeros(6, bool))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # most of these grasps miss on purpose
-        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(threads=2, **FACES))
+        r = mg.evaluate_poses(gs, world["hand"], mg.PoseConfig(c_threads=2, **FACES))
     assert [x["succ"] for x in ref] == r.success.tolist()
     assert 0 < r.success.sum() < 6  # both verdicts occur
     # the same trajectories: a held grasp's last check (+z) to the rounding of the distance
@@ -180,7 +184,7 @@ def test_derived_poses_and_the_lift_protocol(world):
 
 def test_config_errors():
     for bad in (dict(protocol="x"), dict(impl="gpu"), dict(seeds=0), dict(object_mass=-1),
-                dict(friction=(0.6,)), dict(root_offset=(0,) * 7), dict(threads=0)):
+                dict(friction=(0.6,)), dict(root_offset=(0,) * 7), dict(c_threads=-1)):
         with pytest.raises(ConfigError):
             mg.PoseConfig(**bad)
 

@@ -12,7 +12,7 @@ results.csv, one row per grasp, columns in this order:
                     "no_contact" or "slip <dir>" (its first failed direction)
   passed_<d>, displacement_<d> (m), rotation_<d> (degrees)   seed 0 per direction d, at the
                     check it stopped at; d is the direction's name made csv-safe by
-                    direction_label: '-x' -> 'nx', '+x' -> 'px', ... (the sweep's
+                    directions.label: '-x' -> 'nx', '+x' -> 'px', ... (the sweep's
                     force_margin_<d> names), 'lift' under protocol lift
   robust_rate, robust_low, robust_high   share of the seeds held and its 95% Wilson interval
   start_penetration, start_self_penetration (m)   the pregrasp's hand-object and hand-hand
@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjxgrasp.directions import label as direction_label
 from mjxgrasp.report.columns import format_column, parse_column
 from mjxgrasp.report.stats import rate_summary
 
@@ -45,11 +46,6 @@ TAIL = ("robust_rate", "robust_low", "robust_high", "start_penetration",
         "squeeze_links", "diverged", "derived")
 MISS_PENETRATION = 0.01  # m: a grasp pose deeper in the object than this misses it
 MISS_DISTANCE = 0.01  # m: a grasp pose touching nothing within this misses it
-
-
-def direction_label(name: str) -> str:
-    """The csv-safe label of a direction name: '-x' -> 'nx', '+x' -> 'px', 'lift' -> 'lift'."""
-    return name.replace("-", "n").replace("+", "p")
 
 
 def result_columns(directions: Sequence[str]) -> list[str]:
@@ -83,19 +79,16 @@ def csv_rows(cols: Mapping[str, np.ndarray], header: Sequence[str]) -> list[list
     return [list(r) for r in zip(*texts)]
 
 
-def csv_text(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None) -> str:
-    """CSV text of text rows (and the header line first, when given)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    if header is not None:
-        w.writerow(header)
-    w.writerows(rows)
-    return buf.getvalue()
+def row_keys(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[tuple[str, int]]:
+    """Each text row's identity in a results folder (KEY: its grasp file and row there)."""
+    i, j = (list(header).index(c) for c in KEY)
+    return [(r[i], int(r[j])) for r in rows]
 
 
 def read_csv_rows(path) -> tuple[list[str], list[list[str]], bool]:
-    """(header, complete text rows, clean) of a results.csv: rows with another number of cells
-    than the header (a line cut short by a crash mid-append) are dropped and clean is False."""
+    """(header, complete text rows, clean) of a results.csv, also one that evaluate appended
+    to before it saved chunks: rows with another number of cells than the header (a line cut
+    short by a crash mid-append) are dropped and clean is False."""
     text = Path(path).read_text()
     lines = list(csv.reader(io.StringIO(text)))
     if not lines:

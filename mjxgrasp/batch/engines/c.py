@@ -42,8 +42,8 @@ class CEngine(Engine):
 
     @classmethod
     def of(cls, cfg) -> "CEngine":
-        return cls(threads=cfg.threads, all_directions=cfg.all_directions,
-                   processes=cfg.processes)
+        return cls(threads=cfg.c_threads or None, all_directions=cfg.all_directions,
+                   processes=cfg.c_processes)
 
     def run(self, batch: Batch, record: bool) -> tuple[GraspResult, dict | None]:
         from mjxgrasp.sim import c_rollout  # noqa: PLC0415 (mujoco's C rollout: only when asked for)

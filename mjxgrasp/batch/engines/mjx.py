@@ -197,6 +197,10 @@ class WarpEngine(MjxEngine):
         self.usage: dict = {}
         self._batches: dict = {}  # sim/engines/warp.py's, kept between calls
 
+    @classmethod
+    def of(cls, cfg) -> "WarpEngine":
+        return cls(batch_size=cfg.batch_size, contacts=cfg.warp_contacts, njmax=cfg.warp_njmax)
+
     def resolve(self, cfg: GraspConfig) -> GraspConfig:
         if cfg.force_layout == "sequential":
             raise ConfigError("GraspConfig.force_layout='sequential' runs on impl='jax' only; "

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 
@@ -79,8 +80,10 @@ class _Batch:
         self.d = mjx_compat.warp_world_data(u.mj_model, n, contacts, njmax)
         self.graphs = {}
         self.cuda = bool(wp.get_device().is_cuda)
+        t = time.perf_counter()
         mjw.step(self.m, self.d)  # loads every kernel (a graph capture cannot)
         wp.synchronize()
+        self.load_s = time.perf_counter() - t  # a new model's kernels: compiled or cached
 
     @property
     def bytes_per_world(self) -> float:
@@ -143,15 +146,16 @@ def device() -> str:
     return f"{dev.name} (MuJoCo Warp, {dev.alias})"
 
 
-def _batch(cache: dict, u, n: int, contacts: int, njmax: int) -> _Batch:
+def _batch(cache: dict, usage: dict, u, n: int, contacts: int, njmax: int) -> _Batch:
     """The batch of n worlds of union u with these buffers, kept in `cache` ({n: _Batch}): one
     per (u, n), a regrown one replacing the smaller (its GPU memory freed), another union's
-    dropped."""
+    dropped; usage["load_s"] sums the first steps (kernel loads) of the batches it makes."""
     b = cache.get(n)
     if b is None or b.u is not u or (b.contacts, b.njmax) != (contacts, njmax):
         for k in [k for k, v in cache.items() if v.u is not u or k == n]:
             del cache[k]
         b = cache[n] = _Batch(u, n, contacts, njmax)
+        usage["load_s"] = usage.get("load_s", 0.0) + b.load_s
     return b
 
 
@@ -166,7 +170,7 @@ def _chunked(cache, usage, u, n, buffers, gidx, starts, forces, phase):
     for pad, real in chunks(N, n):
         idx = pad[:real]
         for grow in range(MAX_GROWTH + 1):
-            b = _batch(cache, u, n, contacts, njmax)
+            b = _batch(cache, usage, u, n, contacts, njmax)
             b.set_groups(gidx[pad])
             b.reset({k: v[pad] for k, v in starts.items()},
                     None if forces is None else forces[pad])
