@@ -53,15 +53,15 @@ def _write(out: pathlib.Path, name: str, row: dict) -> None:
 
 def _evaluate(mg, bp, grasps, hand, cfg, engine=None):
     """evaluate_poses with `engine` (None: cfg's) and its wall time."""
-    real = bp.engine_of
+    real = bp.engines.of
     if engine is not None:
-        bp.engine_of = lambda c: engine
+        bp.engines.of = lambda c: engine
     try:
         t0 = time.perf_counter()
         r = mg.evaluate_poses(grasps, hand, cfg)
         return r, time.perf_counter() - t0
     finally:
-        bp.engine_of = real
+        bp.engines.of = real
 
 
 def _rates(r, dt: float, n_grasp_seeds: int) -> dict:
@@ -77,6 +77,7 @@ def _profile(mg, bp, g, hand, batch: int, k: int = 50) -> dict:
     mjw.step without noslip."""
     from mjxgrasp import mjx_compat  # noqa: PLC0415
     from mjxgrasp.grasp import schedule  # noqa: PLC0415
+    from mjxgrasp.sim import warp_backend as wb  # noqa: PLC0415
     from mjxgrasp.sim import warp_union  # noqa: PLC0415
     from mjxgrasp.sim.engines import warp as weng  # noqa: PLC0415
 
@@ -91,7 +92,7 @@ def _profile(mg, bp, g, hand, batch: int, k: int = 50) -> dict:
     x = weng._inputs(u, [s for _, s in items])
     n = min(batch, x["W"])
     pad = np.arange(n)
-    b = weng._Batch(u, n, 64, weng.rows_needed(u.mj_model, 64))
+    b = weng._Batch(u, n, 64, wb.rows_needed(u.mj_model, 64))
     b.set_groups(x["gidx"][pad])
     b.reset({key: v[pad] for key, v in x["start"].items()}, x["force"][pad, 0])
     weng._approach(b, pad, x)
@@ -134,7 +135,7 @@ def main(argv=None):
     import mjxgrasp as mg  # noqa: PLC0415
     from mjxgrasp import mjx_compat  # noqa: PLC0415
     from mjxgrasp.batch import poses as bp  # noqa: PLC0415
-    from mjxgrasp.sim.engines.warp import WarpEngine  # noqa: PLC0415
+    from mjxgrasp.batch.engines.mjx import WarpEngine  # noqa: PLC0415
 
     if os.environ.get("WARP_CUDA_OUTPUT"):  # "cubin" / "ptx": Warp's CUDA output
         wp, _ = mjx_compat.mujoco_warp()

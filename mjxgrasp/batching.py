@@ -5,12 +5,14 @@
   cpu_chunk    worlds per device and call of the simulation on the CPU backend
   plan_chunk   worlds per device and call of the planning stage
   pad_index    which real rows fill the padding (repeats of real rows, dropped afterwards)
-  chunks       a batch cut into calls of a fixed size, the last padded (Q1_CHUNK: sim/touch.q1)
+  chunks       a batch cut into calls of a fixed size, the last padded (the pose engines,
+               Q1_CHUNK: sim/touch.q1)
+  even_chunk   calls of at most a size, as few and as equal as fit (MuJoCo Warp's launches)
   chunk_rows   a study's rows in saved chunks of at most its batch size (chunks, unpadded)
 
 evaluate.py (MJX and impl "c"), c_rollout.py (the verdicts of impl "c"), sharding.py, the
-studies (study/run.py, its batches of batch_size; study/poses.py, its chunks) and the pose
-path's Q1 all read these.
+studies (study/run.py, its batches of batch_size; study/poses.py, its chunks), the pose
+engines (sim/engines/mjx.py, warp.py) and the pose path's Q1 all read these.
 """
 
 from __future__ import annotations
@@ -63,6 +65,13 @@ def chunks(b: int, n: int):
     for a in range(0, b, n):
         real = min(n, b - a)
         yield a + pad_index(real, n), real
+
+
+def even_chunk(b: int, most: int) -> int:
+    """Rows per call: b rows in as few calls of at most `most` as can hold them, of equal size
+    (so the last is not padded up to `most`)."""
+    k = -(-b // most)
+    return -(-b // k)
 
 
 def chunk_rows(rows, size: int) -> list[np.ndarray]:

@@ -9,10 +9,10 @@ import dataclasses
 import math
 
 from mjxgrasp.config import Checks
+from mjxgrasp.engine_names import check_impl
 from mjxgrasp.errors import ConfigError
 
 POSE_PROTOCOLS = ("fc", "lift")
-POSE_IMPLS = ("c", "jax", "warp")
 
 _check = Checks("PoseConfig")
 
@@ -79,8 +79,7 @@ class PoseConfig:
 
     def __post_init__(self):
         _check.choice("protocol", self.protocol, POSE_PROTOCOLS)
-        if self.impl not in POSE_IMPLS:
-            raise ConfigError(f"PoseConfig.impl must be one of {POSE_IMPLS}, got {self.impl!r}")
+        check_impl("PoseConfig.impl", self.impl, auto=False)
         _check.engine(self)
         for name, lo, hi in (("seeds", 1, 100000), ("noslip_iterations", 0, 100),
                              ("batch_size", 1, 1 << 20)):

@@ -113,10 +113,9 @@ def test_functions_small():
     assert long == {}
 
 
-# Where the engine may be named: the configs' validation and the engine registries. Everything
-# else asks the engine (batch/engines, sim/engines) what it does.
-IMPL_BRANCHES = {"mjxgrasp.config", "mjxgrasp.pose_config", "mjxgrasp.batch.engines",
-                 "mjxgrasp.sim.engines"}
+# Where the engine may be named: its names (engine_names: the configs' validation) and the
+# registry (batch/engines: "auto"). Everything else asks the engine what it does.
+IMPL_BRANCHES = {"mjxgrasp.engine_names", "mjxgrasp.batch.engines"}
 _IMPL_TEST = re.compile(r"\bimpl\s*(==|!=|in\b|not in\b)")
 
 
@@ -135,6 +134,13 @@ def _impl_branches(path: pathlib.Path) -> list[int]:
 def test_only_the_registries_branch_on_impl():
     bad = [f"{n}:{line}" for n, p in MODULES.items() if n not in IMPL_BRANCHES
            for line in _impl_branches(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_study_and_the_clis_reach_the_engines_through_the_door():
+    # sim's engines are stepped through batch/engines, never from above it
+    bad = [f"{n} imports {d}" for n, p in MODULES.items() if _level(n)[1] in ("study", "top")
+           for d in _imports(n, p) if d.startswith("mjxgrasp.sim")]
     assert not bad, "\n".join(bad)
 
 

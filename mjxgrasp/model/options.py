@@ -20,12 +20,12 @@ from pathlib import Path
 
 from mjxgrasp.config import (
     GRASP_STRATEGIES,
-    IMPLS,
     PHYSICS,
     PROTOCOL_ABOUT,
     PROTOCOLS,
     GraspConfig,
 )
+from mjxgrasp.engine_names import IMPLS
 from mjxgrasp.hands.resolve import HANDS, POSE_HANDS, resolve_hand
 from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
 from mjxgrasp.model.sizespec import parse_float, parse_size_token

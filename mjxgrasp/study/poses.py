@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import to_jsonable, write_json
+from mjxgrasp.batch import engines
 from mjxgrasp.batch.poses import evaluate_poses, groups
 from mjxgrasp.batching import chunk_rows
 from mjxgrasp.errors import ResumeError
@@ -50,7 +51,6 @@ from mjxgrasp.hands.resolve import POSE_HANDS
 from mjxgrasp.pose_config import PoseConfig
 from mjxgrasp.report import poses as report
 from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
-from mjxgrasp.sim.engines import engine_of
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
 from mjxgrasp.study.session import (Session, default_out_dir, load_runs, run_batches,
@@ -223,7 +223,7 @@ def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,
     summary = {
         "config": {**meta["config"], "hand": meta["hand"], "grasps": meta["grasps"],
                    "object_root": meta["object_root"], "format": meta["format"]},
-        **run_summary(out, engine_of(cfg).device, "grasps_per_s", RATE_NOTE, "evaluate_poses"),
+        **run_summary(out, engines.of(cfg).device, "grasps_per_s", RATE_NOTE, "evaluate_poses"),
         **report.summarize_poses(rows), "pose_check": report.pose_check(rows, seen)}
     write_json(out / "summary.json", summary)  # last: its presence marks a finished run
     return summary
@@ -240,13 +240,13 @@ def cli(argv=None) -> int:
     poses_cli.check_paths(parser, args)
     cfg = poses_cli.pose_config(parser, args)
     # what the engine needs of the process before JAX starts (MuJoCo Warp: its GPU memory)
-    eng = engine_of(cfg)
-    for k, v in getattr(eng, "process_env", dict)().items():
+    eng = engines.of(cfg)
+    for k, v in eng.process_env().items():
         os.environ.setdefault(k, v)
     from mjxgrasp.errors import MjxgraspError  # noqa: PLC0415
 
     try:
-        eng.require()
+        eng.require("impl")
     except MjxgraspError as e:
         parser.error(f"argument --impl: {e}")
     out = args.out if args.out is not None else default_out_dir(prefix="evaluate-")

@@ -12,6 +12,7 @@ import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
+from mjxgrasp.engine_names import ENGINES
 from mjxgrasp.errors import ConfigError, MjxgraspError
 from mjxgrasp.grasp.files import FORMATS
 from mjxgrasp.hands.resolve import HAND_FILES, POSE_HANDS, hand_mjcf, pose_hand_mjcf, resolve_hand
@@ -24,7 +25,7 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_seeds_option,
 )
-from mjxgrasp.pose_config import POSE_IMPLS, PoseConfig
+from mjxgrasp.pose_config import PoseConfig
 
 PROG = "python -m mjxgrasp.evaluate"
 CHUNK = 256  # grasps per saved chunk (one evaluate_poses call) by default
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                      note="seed 0 is the file's grasp, seeds 1..N-1 perturb it: robust_rate; "
                           "default 1")
     add_floating_physics_options(p)
-    add_engine_options(p, impls=POSE_IMPLS, impl_default=PoseConfig.impl,
+    add_engine_options(p, impls=ENGINES, impl_default=PoseConfig.impl,
                        batch_size="--impl jax / warp; default 256",
                        batch_default=PoseConfig.batch_size)
     add_output_options(

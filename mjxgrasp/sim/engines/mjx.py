@@ -1,5 +1,5 @@
-"""MJX-JAX and MJX-Warp engines of the pose schedules: CEngine's worlds (engines/c.py) in float32,
-batched and compiled.
+"""MJX-JAX and MJX-Warp steps of the pose schedules (batch/engines' JaxEngine, and WarpEngine's
+per-group reference): the worlds of engines/c.py in float32, batched and compiled.
 
 Each world resets (Schedule.qpos, zero velocity, ctrl0, mocap0) and runs its U target updates
 of `inner` steps; its end state (qpos, qvel, act, warmstart, time, ctrl, mocap) starts each of
@@ -8,7 +8,7 @@ their end states (deterministic: the same as a restart). Both phases are one pro
 over K = max(U, C) segments, each setting the hand's mocap pose, the targets and the object's
 wrench and taking its steps (a traced count, 0 in a padding segment), then recording the
 object's pose and whether the state is trusted (thresholds.state_ok; Warp: no overflow).
-Worlds go in chunks of n = min(batch_size, W x D), the last padded with copies of a real world:
+Worlds go in chunks of n = min(batch_size, W x D), the last padded with repeats of real worlds:
 on MJX-JAX one compile serves both phases and every chunk (on Warp, whose program compiles in
 seconds and whose steps cost per world, the approach gets chunks of min(batch_size, W)).
 
@@ -39,9 +39,9 @@ mocap body, implicitfast, Newton and box or mesh-mesh convex collisions run on b
     creep between them); verdicts agreed (tests/test_pose_engines.py). MJX-Warp: C's poses to
     1e-7 m.
   * float32 (JAX's default): poses agree to a tolerance, not bit for bit.
-  * MJX-Warp sizes its contact buffer and constraint rows per world (warp_capacity, or
-    MjxEngine.warp_contacts / warp_njmax); a world that overflows them is diverged.
-check() raises SceneError for what MJX refuses (condim 1 with elliptic cones and margins on
+  * MJX-Warp sizes its contact buffer and constraint rows per world (warp_backend.pair_capacity, or
+    run's contacts / njmax); a world that overflows them is diverged.
+prepare() raises SceneError for what MJX refuses (condim 1 with elliptic cones and margins on
 mesh geoms in MJX-JAX, flexes, sleeping on Warp) and BackendError without warp-lang.
 On the 2-core CPU: MJX-JAX compiles in 12-25 s (XLA; it varies between runs) after ~5-8 s of
 tracing and steps ~0.6 ms a world; MJX-Warp's program compiles in ~3 s (Warp's kernels ~85 s
@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import collections
 import copy
-import dataclasses
 import functools
 import threading
 from typing import NamedTuple
@@ -64,23 +63,22 @@ import numpy as np
 from mujoco import mjx
 
 from mjxgrasp import mjx_compat, xla
-from mjxgrasp.errors import ConfigError, SceneError
+from mjxgrasp.batching import chunks
+from mjxgrasp.errors import SceneError
 from mjxgrasp.metrics.thresholds import state_ok
 from mjxgrasp.sim import warp_backend
 from mjxgrasp.sim.engines.base import Trace, cut_at_stop
-from mjxgrasp.sim.engines.warp import rows_needed
 
 class Backend(NamedTuple):
-    """What differs between the two MJX backends here (BACKENDS, by impl)."""
+    """What differs between the two MJX backends here (JAX, WARP)."""
 
     label: str  # in messages: MJX-<label>
     warp: bool  # the worlds of a call share one contact buffer; sticky overflow bits
     noslip: bool  # runs MuJoCo's noslip solver (MJX-JAX has none)
 
 
-BACKENDS = {"jax": Backend("JAX", warp=False, noslip=False),
-            "warp": Backend("Warp", warp=True, noslip=True)}
-IMPLS = tuple(BACKENDS)
+JAX = Backend("JAX", warp=False, noslip=False)
+WARP = Backend("Warp", warp=True, noslip=True)
 # the Data fields a direction starts from (the state, the inputs held after the approach)
 CARRY = ("qpos", "qvel", "act", "qacc_warmstart", "time", "ctrl", "mocap_pos", "mocap_quat")
 # static numpy fields of mjx.Model that change with the object's scale (see the docstring)
@@ -88,16 +86,7 @@ JAX_ZEROED = ("mesh_vert", "mesh_pos")
 JAX_ZEROED_IMPL = ("geom_rbound_hfield",)
 WARP_ZEROED = ("mesh_pos",)  # read by flex collisions and contact sensors only
 WARP_ZEROED_IMPL = ("dof_length",)  # read by sleeping only
-CONTACTS_PER_PAIR = 8  # MJX-Warp contact slots per colliding geom pair (MJX-JAX makes 4)
-MAX_CONTACTS = 512  # and at most this many per world (a grasp touches far fewer)
 _CACHE_SIZE = 8
-
-
-class Capacity(NamedTuple):
-    """MJX-Warp's buffers per world: contact slots and constraint rows (0, 0 on MJX-JAX)."""
-
-    contacts: int
-    njmax: int
 
 
 class Prepared(NamedTuple):
@@ -107,26 +96,17 @@ class Prepared(NamedTuple):
 
     model: mjx.Model
     data: mjx.Data
-    cap: Capacity
+    cap: warp_backend.Capacity
 
 
-def warp_capacity(m: mujoco.MjModel) -> Capacity:
-    """Generous MJX-Warp buffers of one world of `m`: CONTACTS_PER_PAIR slots for each geom
-    pair that can collide (at most MAX_CONTACTS), and every row they, the equalities and the
-    limits can need."""
-    pairs = len(mjx_compat.pair_contacts(m))
-    contacts = min(CONTACTS_PER_PAIR * max(pairs, 1), MAX_CONTACTS)
-    return Capacity(contacts=contacts, njmax=rows_needed(m, contacts))
-
-
-def _unsupported(impl: str, e: Exception) -> SceneError:
+def _unsupported(backend: Backend, e: Exception) -> SceneError:
     msg = str(e)
     hint = "run it on MuJoCo C (impl='c')"
     if "condim=1" in msg:
         hint = "give every geom condim 3, 4 or 6 (FcPhysics.condim), or " + hint
     elif "margin" in msg:
         hint = "set the geoms' margin and gap to 0, or " + hint
-    return SceneError(f"MJX-{BACKENDS[impl].label} cannot simulate this "
+    return SceneError(f"MJX-{backend.label} cannot simulate this "
                       f"scene: {msg or type(e).__name__}; {hint}")
 
 
@@ -144,16 +124,12 @@ def _prepare_jax(mj: mujoco.MjModel) -> Prepared:
         d = mjx.make_data(m)
     hfield = (mj.geom_type == int(mujoco.mjtGeom.mjGEOM_HFIELD)).any()
     m = _zeroed(m, JAX_ZEROED, () if hfield else JAX_ZEROED_IMPL)
-    return Prepared(model=m, data=d, cap=Capacity(0, 0))
+    return Prepared(model=m, data=d, cap=warp_backend.Capacity(1, 0, 0))
 
 
 def _prepare_warp(mj: mujoco.MjModel, contacts: int, njmax: int) -> Prepared:
-    warp_backend.require_warp("impl")
-    if mj.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-        raise SceneError("MJX-Warp engine: sleeping (mjENBL_SLEEP) is not supported here; "
-                         "turn it off in the MJCF")
-    full = warp_capacity(mj)
-    cap = Capacity(contacts=int(contacts or full.contacts), njmax=int(njmax or full.njmax))
+    warp_backend.require_warp_model(mj, "MJX-Warp")
+    cap = warp_backend.pair_capacity(mj, contacts, njmax)
     dev = jax.local_devices()[0]
     with jax.ensure_compile_time_eval():
         m = mjx_compat.silence_overflow_warnings(mjx.put_model(mj, impl="warp", device=dev))
@@ -162,10 +138,10 @@ def _prepare_warp(mj: mujoco.MjModel, contacts: int, njmax: int) -> Prepared:
     return Prepared(model=m, data=d, cap=cap)
 
 
-def engine_model(mj: mujoco.MjModel, impl: str) -> mujoco.MjModel:
-    """The MjModel `impl` steps: a copy of `mj`, without noslip on MJX-JAX (it has none)."""
+def engine_model(mj: mujoco.MjModel, backend: Backend) -> mujoco.MjModel:
+    """The MjModel `backend` steps: a copy of `mj`, without noslip on MJX-JAX (it has none)."""
     out = copy.copy(mj)
-    if not BACKENDS[impl].noslip:
+    if not backend.noslip:
         out.opt.noslip_iterations = 0
     return out
 
@@ -174,20 +150,20 @@ _prepared: collections.OrderedDict = collections.OrderedDict()
 _lock = threading.Lock()
 
 
-def prepare(scene, impl: str, contacts: int = 0, njmax: int = 0) -> Prepared:
-    """Prepared of scene.mj_model for `impl` (kept for the last few models); Warp's buffers:
-    `contacts` slots and `njmax` rows per world (0: warp_capacity's). SceneError or
-    BackendError where MJX cannot run it."""
-    key = (id(scene.mj_model), impl, int(contacts), int(njmax))
+def prepare(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Prepared:
+    """Prepared of scene.mj_model for `backend` (kept for the last few models); Warp's
+    buffers: `contacts` slots and `njmax` rows per world (0: warp_backend.pair_capacity's).
+    SceneError or BackendError where MJX cannot run it."""
+    key = (id(scene.mj_model), backend, int(contacts), int(njmax))
     with _lock:
         if key in _prepared:
             _prepared.move_to_end(key)
             return _prepared[key][1]
-    mj = engine_model(scene.mj_model, impl)
+    mj = engine_model(scene.mj_model, backend)
     try:
-        p = _prepare_warp(mj, contacts, njmax) if BACKENDS[impl].warp else _prepare_jax(mj)
+        p = _prepare_warp(mj, contacts, njmax) if backend.warp else _prepare_jax(mj)
     except NotImplementedError as e:
-        raise _unsupported(impl, e) from e
+        raise _unsupported(backend, e) from e
     with _lock:
         _prepared[key] = (scene.mj_model, p)  # the model is kept so its id stays unique
         while len(_prepared) > _CACHE_SIZE:
@@ -202,7 +178,7 @@ class Statics(NamedTuple):
     hand_mocap: int
     obj_body: int
     obj_qpos: int
-    cap: Capacity
+    cap: warp_backend.Capacity
 
 
 def _world(st: Statics, m: mjx.Model, d0: mjx.Data, nsteps, state, hpos, hquat, ctrl, force):
@@ -240,7 +216,7 @@ def program(st: Statics):
 
     def run(m, d0, nsteps, state, hpos, hquat, ctrl, force):
         if st.warp:
-            d0 = mjx_compat.grow_contacts(d0, st.cap.contacts * force.shape[0])
+            d0 = mjx_compat.grow_contacts(d0, st.cap.of_worlds(force.shape[0]).contact_slots)
 
         def one(s, p, q, c, f):
             return _world(st, m, d0, nsteps, s, p, q, c, f)
@@ -248,14 +224,6 @@ def program(st: Statics):
         return jax.vmap(one)(state, hpos, hquat, ctrl, force)
 
     return xla.jit(run, stage=True)
-
-
-def _chunks(n_items: int, n: int):
-    """(index (n,) into the items, how many of them are real) of each chunk of n: the last
-    padded with copies of its first item."""
-    for a in range(0, n_items, n):
-        idx = np.arange(a, min(a + n, n_items))
-        yield np.concatenate([idx, np.full(n - len(idx), a)]), len(idx)
 
 
 def _pad_k(x: np.ndarray, k: int) -> np.ndarray:
@@ -270,7 +238,7 @@ def _run_phase(fn, p: Prepared, nsteps: np.ndarray, state: dict, hpos, hquat, ct
     """The program over every world of one phase in chunks of n (numpy in and out)."""
     dt = p.data.qpos.dtype
     out = []
-    for idx, real in _chunks(force.shape[0], n):
+    for idx, real in chunks(force.shape[0], n):
         res = fn(p.model, p.data, jnp.asarray(nsteps, jnp.int32),
                  {k: jnp.asarray(v[idx], dt if v.dtype.kind == "f" else v.dtype)
                   for k, v in state.items()},
@@ -286,82 +254,44 @@ def _reset_state(m: mujoco.MjModel, s) -> dict:
                 mocap_pos=s.mocap_pos0, mocap_quat=s.mocap_quat0, overflow=np.zeros(W, bool))
 
 
-@dataclasses.dataclass
-class MjxEngine:
-    """impl: "jax" (MJX-JAX) or "warp" (MJX-Warp); batch_size: most worlds per call;
-    warp_contacts, warp_njmax: MJX-Warp's contact slots and constraint rows per world (0:
-    warp_capacity's, enough for every pair; a world that needs more is diverged)."""
+def statics(scene, backend: Backend, contacts: int = 0, njmax: int = 0) -> Statics:
+    """The key of the program that runs `scene` (program(statics)); contacts, njmax: prepare's."""
+    return Statics(backend.warp, int(scene.hand_mocap), int(scene.obj_body),
+                   int(scene.obj_qpos), prepare(scene, backend, contacts, njmax).cap)
 
-    impl: str = "jax"
-    batch_size: int = 256
-    warp_contacts: int = 0
-    warp_njmax: int = 0
 
-    def __post_init__(self):
-        if BACKENDS.get(self.impl) is None:
-            raise ConfigError(f"MjxEngine.impl must be one of {IMPLS}, got {self.impl!r}")
-        if int(self.batch_size) < 1:
-            raise ConfigError(f"MjxEngine.batch_size must be >= 1, got {self.batch_size!r}")
-
-    @property
-    def name(self) -> str:
-        return self.impl
-
-    @staticmethod
-    def of(cfg) -> "MjxEngine":
-        """The engine of a PoseConfig (impl "jax" or "warp")."""
-        return MjxEngine(impl=cfg.impl, batch_size=cfg.batch_size,
-                         warp_contacts=cfg.warp_contacts, warp_njmax=cfg.warp_njmax)
-
-    def require(self) -> None:
-        """BackendError where this backend cannot run here (warp-lang missing)."""
-        if BACKENDS[self.impl].warp:
-            warp_backend.require_warp("impl")
-
-    def check(self, scene) -> None:
-        """BackendError (warp-lang missing) or SceneError (a feature MJX lacks)."""
-        self.prepared(scene)
-
-    def device(self, info: dict | None) -> str:
-        """What ran, for summary.json: the JAX device."""
-        return f"{info['device_kind']} ({info['platform']})" if info else "unknown"
-
-    def prepared(self, scene) -> Prepared:
-        return prepare(scene, self.impl, self.warp_contacts, self.warp_njmax)
-
-    def statics(self, scene) -> Statics:
-        """The key of the program that runs `scene` (program(statics))."""
-        return Statics(BACKENDS[self.impl].warp, int(scene.hand_mocap), int(scene.obj_body),
-                       int(scene.obj_qpos), self.prepared(scene).cap)
-
-    def run(self, scene, s, holds=None) -> Trace:
-        p = self.prepared(scene)
-        fn = program(self.statics(scene))
-        m = scene.mj_model
-        W, D, C, U = s.n_worlds, s.force.shape[1], s.n_checks, s.ctrl.shape[1]
-        K, n = max(U, C), min(int(self.batch_size), W * D)
-        # MJX-JAX: one chunk size for both phases, so one (long) compile; MJX-Warp compiles in
-        # seconds (Warp caches its kernels) and steps at a cost per world: a size per phase
-        na = min(int(self.batch_size), W) if BACKENDS[self.impl].warp else n
-        sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
-        ns = np.zeros(K, np.int32)
-        ns[:U] = s.inner
-        _, _, end = _run_phase(fn, p, ns, _reset_state(m, s), _pad_k(s.hand_pos, K),
-                                  _pad_k(s.hand_quat, K), _pad_k(s.ctrl, K),
-                                  np.zeros((W, 6)), na)
-        rep = {k: np.repeat(v, D, axis=0) for k, v in end.items()}
-        hp = np.repeat(rep["mocap_pos"][:, scene.hand_mocap][:, None], K, axis=1)
-        hq = np.repeat(rep["mocap_quat"][:, scene.hand_mocap][:, None], K, axis=1)
-        hc = np.repeat(rep["ctrl"][:, None], K, axis=1)
-        ns = np.zeros(K, np.int32)
-        ns[:C] = s.check_every
-        poses, bad, _ = _run_phase(fn, p, ns, rep, hp, hq, hc, s.force.reshape(W * D, 6), n)
-        poses = poses[:, :C].reshape(W, D, C, 7).astype(np.float64)
-        bad = bad[:, :C].reshape(W, D, C)
-        start = s.qpos[:, sl].copy()
-        ref = start + np.r_[s.ref_offset, 0, 0, 0, 0]
-        checks, diverged = cut_at_stop(ref, poses, bad, holds)
-        return Trace(start=start, checks=checks, diverged=diverged,
-                     approach_qpos=end["qpos"].astype(np.float64),
-                     approach_qvel=end["qvel"].astype(np.float64),
-                     steps=W * s.approach_steps + W * D * s.hold_steps)
+def run(scene, s, backend: Backend, batch_size: int, contacts: int = 0, njmax: int = 0,
+        holds=None) -> Trace:
+    """The Trace of schedule `s` on `scene`: batch_size most worlds per call; contacts, njmax:
+    MJX-Warp's contact slots and constraint rows per world (0: warp_backend.pair_capacity's,
+    enough for every pair; a world that needs more is diverged); holds: CEngine's stop rule
+    (cut_at_stop)."""
+    p = prepare(scene, backend, contacts, njmax)
+    fn = program(statics(scene, backend, contacts, njmax))
+    m = scene.mj_model
+    W, D, C, U = s.n_worlds, s.force.shape[1], s.n_checks, s.ctrl.shape[1]
+    K, n = max(U, C), min(int(batch_size), W * D)
+    # MJX-JAX: one chunk size for both phases, so one (long) compile; MJX-Warp compiles in
+    # seconds (Warp caches its kernels) and steps at a cost per world: a size per phase
+    na = min(int(batch_size), W) if backend.warp else n
+    sl = slice(scene.obj_qpos, scene.obj_qpos + 7)
+    ns = np.zeros(K, np.int32)
+    ns[:U] = s.inner
+    _, _, end = _run_phase(fn, p, ns, _reset_state(m, s), _pad_k(s.hand_pos, K),
+                           _pad_k(s.hand_quat, K), _pad_k(s.ctrl, K), np.zeros((W, 6)), na)
+    rep = {k: np.repeat(v, D, axis=0) for k, v in end.items()}
+    hp = np.repeat(rep["mocap_pos"][:, scene.hand_mocap][:, None], K, axis=1)
+    hq = np.repeat(rep["mocap_quat"][:, scene.hand_mocap][:, None], K, axis=1)
+    hc = np.repeat(rep["ctrl"][:, None], K, axis=1)
+    ns = np.zeros(K, np.int32)
+    ns[:C] = s.check_every
+    poses, bad, _ = _run_phase(fn, p, ns, rep, hp, hq, hc, s.force.reshape(W * D, 6), n)
+    poses = poses[:, :C].reshape(W, D, C, 7).astype(np.float64)
+    bad = bad[:, :C].reshape(W, D, C)
+    start = s.qpos[:, sl].copy()
+    ref = start + np.r_[s.ref_offset, 0, 0, 0, 0]
+    checks, diverged = cut_at_stop(ref, poses, bad, holds)
+    return Trace(start=start, checks=checks, diverged=diverged,
+                 approach_qpos=end["qpos"].astype(np.float64),
+                 approach_qvel=end["qvel"].astype(np.float64),
+                 steps=W * s.approach_steps + W * D * s.hold_steps)
