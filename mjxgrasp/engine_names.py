@@ -25,6 +25,12 @@ def check_impl(owner: str, impl, *, auto: bool = True) -> None:
         raise ConfigError(f"{owner} must be one of {choices}, got {impl!r}")
 
 
+def reads_warp_buffers(impl) -> bool:
+    """Whether a run of `impl` reads the configs' warp_contacts / warp_njmax ("auto" may be
+    warp)."""
+    return impl in ("warp", AUTO)
+
+
 def check_force_layout(impl: str, force_layout: str) -> None:
     """ConfigError where engine `impl` cannot run `force_layout` (MJX-Warp: no "sequential",
     the force test as steps of the rollout's loop)."""

@@ -256,7 +256,8 @@ def test_summary_and_table(tmp_path):
 
 def test_resume_accepts_a_fingerprint_from_before_new_settings(tmp_path):
     """A study saved before a GraspConfig field existed resumes where the new value is that
-    field's default; warp buffer sizes do not matter where both ran impl jax; a real change of
+    field's default; warp buffer sizes do not matter where neither run reads them (jax, c); a
+    real change of
     a setting is still refused."""
     import dataclasses
     import json
@@ -273,3 +274,12 @@ def test_resume_accepts_a_fingerprint_from_before_new_settings(tmp_path):
     for change in (dict(physics="fast"), dict(friction=0.5), dict(impl="warp")):
         with pytest.raises(ValueError, match="config"):
             check_meta(path, dict(config=dict(cfg, **change), sizes=[[0.06, 0.158, 0.21]]), tmp_path)
+    # impl c reads no warp buffers either; under warp (or auto) they count
+    c_cfg = dict(cfg, impl="c")
+    path.write_text(json.dumps(dict(saved, config=dict(saved["config"], impl="c"))))
+    check_meta(path, dict(config=c_cfg, sizes=[[0.06, 0.158, 0.21]]), tmp_path)
+    for impl in ("warp", "auto"):
+        w = dict(cfg, impl=impl)
+        path.write_text(json.dumps(dict(saved, config=dict(w, warp_contacts=0))))
+        with pytest.raises(ValueError, match="warp_contacts"):
+            check_meta(path, dict(config=w, sizes=[[0.06, 0.158, 0.21]]), tmp_path)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from mjxgrasp.atomic import atomic_write, to_jsonable, write_json
+from mjxgrasp.engine_names import reads_warp_buffers
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.report.columns import (KEY_COLUMNS, fingers_of, flatten_result, format_column,
                                      parse_column)
@@ -200,7 +201,8 @@ def _comparable(old: dict, new: dict, defaults: Mapping | None) -> tuple[dict, d
     """The two fingerprints as compared on resume: a config field that the saved config lacks
     (written before the field existed) counts as equal where the new value is the field's
     default (`defaults`, GraspConfig's if None: the behaviour the old version had), the
-    warp-only buffer sizes do not count where both ran impl "jax", and NOT_COMPARED never
+    warp-only buffer sizes do not count where neither run reads them
+    (engine_names.reads_warp_buffers), and NOT_COMPARED never
     counts."""
     oc, nc = old.get("config"), new.get("config")
     if not (isinstance(oc, dict) and isinstance(nc, dict)):
@@ -215,9 +217,9 @@ def _comparable(old: dict, new: dict, defaults: Mapping | None) -> tuple[dict, d
     for k in [k for k in nc if k not in oc and k in defaults]:
         if nc[k] == defaults[k]:
             del nc[k]
-    both_jax = oc.get("impl") == nc.get("impl") == "jax"
+    no_warp = not (reads_warp_buffers(oc.get("impl")) or reads_warp_buffers(nc.get("impl")))
     for c in (oc, nc):
-        for k in [k for k in c if k in NOT_COMPARED or (both_jax and k.startswith("warp_"))]:
+        for k in [k for k in c if k in NOT_COMPARED or (no_warp and k.startswith("warp_"))]:
             del c[k]
     return dict(old, config=oc), dict(new, config=nc)
 
