@@ -35,8 +35,9 @@ PROTOCOL_ABOUT = {
     "lift": "gravity on, the object on a support (the table; a floor under a floating hand): "
             "the hand lifts it 0.1 m and must hold it there",
     "paper": "the paper's Algorithms 1 and 2 with the object on the table",
-    "fc": "gravity off, a force of 10 x the object's weight along each of +-x, +-y, +-z "
-          "(DexGraspBench's force closure); the object must stay within 5 cm and 15 degrees"}
+    "fc": "gravity off, a force of 10 x the object's mass N (about its weight) along each of "
+          "+-x, +-y, +-z (DexGraspBench's force closure); the object must stay within 5 cm and "
+          "15 degrees"}
 
 
 @dataclasses.dataclass(frozen=True)
