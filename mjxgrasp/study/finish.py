@@ -12,7 +12,13 @@ import numpy as np
 from mjxgrasp.config import GraspConfig
 from mjxgrasp.errors import ResumeError
 from mjxgrasp.metrics.failures import cause_names
-from mjxgrasp.study.session import Session, run_summary, study_pairs, study_totals
+from mjxgrasp.study.session import (
+    Session,
+    optional_step,
+    run_summary,
+    study_pairs,
+    study_totals,
+)
 
 RATE_NOTE = ("simulation only: saved rollouts (padding excluded) / seconds spent in evaluate_grasp "
              "calls minus the JAX tracing, lowering and compilation inside them (jax.monitoring "
@@ -165,9 +171,7 @@ def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
                      replayed=None, recorded: dict | None = None) -> None:
     """figures/phases_*.png (from `replayed`, the engine check's Replay, where given, else from
     the study's recordings); a failure (no OpenGL, above all) warns instead of ending the study."""
-    import warnings
-
-    try:
+    with optional_step("mjxgrasp.sweep: no phase pictures"):
         from mjxgrasp.viz.render import render_study
 
         say("mjxgrasp.sweep: phase pictures (MuJoCo C replays of rollouts recorded as the study "
@@ -176,9 +180,6 @@ def _render_pictures(out: Path, rows: dict, cfg: GraspConfig, scene, say=print,
         n = len(render_study(out, rows, cfg, scene, replayed, recorded))
         say(f"mjxgrasp.sweep: {n} phase strips in {out / 'figures'} "
             f"({time.perf_counter() - t:.1f} s: MuJoCo C replay, rendering)")
-    except Exception as e:  # pictures are an extra: the results folder is complete without them
-        warnings.warn(f"mjxgrasp.sweep: no phase pictures ({type(e).__name__}: {e})",
-                      RuntimeWarning, stacklevel=2)
 
 
 def write_objects_summary(root, summaries: dict, skipped: dict | None = None) -> str:

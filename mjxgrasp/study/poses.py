@@ -53,8 +53,8 @@ from mjxgrasp.report import poses as report
 from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
-from mjxgrasp.study.session import (Session, default_out_dir, load_runs, run_batches,
-                                    run_summary)
+from mjxgrasp.study.session import (Session, default_out_dir, load_runs, optional_step,
+                                    run_batches, run_summary)
 
 OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
@@ -191,21 +191,15 @@ def _figures(out: Path, rows: dict, grasps, hand, cfg: PoseConfig, say, render: 
     ending the run, as the sweep's pictures do (no OpenGL, above all)."""
     from mjxgrasp.viz import pose_plots  # noqa: PLC0415 (matplotlib, OpenGL)
 
-    try:
+    with optional_step("mjxgrasp.evaluate: no plots"):
         pose_plots.write_figures(out, rows, cfg)
-    except Exception as e:  # the results folder is complete without them
-        warnings.warn(f"mjxgrasp.evaluate: no plots ({type(e).__name__}: {e})", RuntimeWarning,
-                      stacklevel=3)
     if not render:
         return
-    try:
+    with optional_step("mjxgrasp.evaluate: no phase pictures"):
         t = time.perf_counter()
         n = len(pose_plots.write_phase_strips(out / "figures", rows, grasps, hand, cfg))
         say(f"mjxgrasp.evaluate: {n} phase strips in {out / 'figures'} "
             f"({time.perf_counter() - t:.1f} s: MuJoCo C replay, rendering)")
-    except Exception as e:  # pictures are an extra
-        warnings.warn(f"mjxgrasp.evaluate: no phase pictures ({type(e).__name__}: {e})",
-                      RuntimeWarning, stacklevel=3)
 
 
 def finish_folder(out: Path, grasps, hand, cfg: PoseConfig, meta: dict,

@@ -4,12 +4,14 @@ loop both CLIs run (run_batches: progress bar, timing, interrupt)."""
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import importlib.metadata
 import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,17 @@ RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed 
 WALL_NOTE = ("seconds from the start of each session to its summary.json, summed over the "
              "sessions of an interrupted and resumed study (processes that ran side by side: "
              "the slowest)")
+
+
+@contextlib.contextmanager
+def optional_step(what: str):
+    """A block whose failure warns (RuntimeWarning "<what> (<Error>: <message>)") instead of
+    ending the run: figures are an extra, and a results folder is complete without them (no
+    OpenGL, above all)."""
+    try:
+        yield
+    except Exception as e:
+        warnings.warn(f"{what} ({type(e).__name__}: {e})", RuntimeWarning, stacklevel=3)
 
 
 def versions() -> dict[str, str]:
