@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import shlex
 import signal
 import sys
 from collections.abc import Sequence
@@ -40,6 +39,7 @@ from mjxgrasp.model.objects import SHAPES
 from mjxgrasp.study.cli import build_parser, resolve_all
 from mjxgrasp.study.finish import default_scene, merge_study  # merge_study: library use
 from mjxgrasp.study.run import run_study  # library use of the sweep (the module docstring)
+from mjxgrasp.study.session import resume_command, run_guarded
 
 
 def study_scene(study: dict):
@@ -61,20 +61,7 @@ def study_scene(study: dict):
 
 
 def _resume_command(argv: Sequence[str], out: Path) -> str:
-    args, skip = [], False
-    for a in argv:
-        if skip:
-            skip = False
-            continue
-        if a == "--out":
-            skip = True
-            continue
-        if a.startswith("--out=") or a == "--resume" or a.startswith("--max-chunks"):
-            if a == "--max-chunks":
-                skip = True
-            continue
-        args.append(a)
-    return shlex.join(["python", "-m", "mjxgrasp.sweep", *args, "--out", str(out), "--resume"])
+    return resume_command("mjxgrasp.sweep", argv, out, valued=("--out", "--max-chunks"))
 
 
 def _raise_interrupt(signum, frame):
@@ -210,20 +197,18 @@ def _run_one(parser, args, argv, study: dict, scene, index: int, count: int):
     print(f"mjxgrasp.sweep{who}: {obj}{len(study['sizes'])} size(s) x {len(study['seeds'])} "
           f"seed(s) = {len(study['sizes']) * len(study['seeds'])} rollouts, protocol "
           f"{cfg.protocol}, batch {study['batch_size']}, into {out}", file=sys.stderr, flush=True)
-    try:
+    def call():
         with sigterm_as_interrupt():
-            summary = run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
-                                scene=scene, resume=args.resume, progress=not args.no_progress,
-                                max_chunks=args.max_chunks, render=not args.no_render,
-                                engine_check=args.engine_check,
-                                extra_meta={"precision": "float64"} if args.x64 else None)
-    except KeyboardInterrupt:
-        root = study.get("root", out)
-        print(f"To finish it: {_resume_command(argv, Path(root))}", file=sys.stderr)
-        return 130, None
-    except (ValueError, FileExistsError) as e:
-        print(f"{parser.prog}: error: {e}", file=sys.stderr)
-        return 2, None
+            return run_study(study["sizes"], study["seeds"], cfg, out, study["batch_size"],
+                             scene=scene, resume=args.resume, progress=not args.no_progress,
+                             max_chunks=args.max_chunks, render=not args.no_render,
+                             engine_check=args.engine_check,
+                             extra_meta={"precision": "float64"} if args.x64 else None)
+
+    code, summary = run_guarded(parser.prog,
+                                _resume_command(argv, Path(study.get("root", out))), call)
+    if code is not None:
+        return code, None
     if args.export_grasps is not None and index == 0:
         _export(args.export_grasps, out, scene, cfg)
     return None, summary

@@ -54,7 +54,7 @@ from mjxgrasp.report.results import ResultsWriter, has_chunks, merge_results
 from mjxgrasp.study import poses_cli
 from mjxgrasp.study.poses_cli import CHUNK
 from mjxgrasp.study.session import (Session, default_out_dir, load_runs, optional_step,
-                                    run_batches, run_summary)
+                                    resume_command, run_batches, run_guarded, run_summary)
 
 OLD_CONFIG = "config.json"  # the fingerprint of the layout before the chunks
 RESULTS_FILE = "results.csv"
@@ -248,17 +248,14 @@ def cli(argv=None) -> int:
         parser.error(f"argument --out: {out} already holds results; add --resume to continue "
                      "that run, or choose another folder")
     enable_compilation_cache()  # the sweep's: Q1's program (and MJX's rollout) compile once
-    try:
-        summary = evaluate_folder(args.grasps, args.hand, cfg, out,
-                                  object_root=args.object_root, fmt=args.format,
-                                  resume=args.resume, progress=not args.no_progress,
-                                  render=not args.no_render, chunk_size=args.chunk_size)
-    except KeyboardInterrupt:
-        print(f"To finish it: {poses_cli.resume_command(argv, out)}", file=sys.stderr)
-        return 130
-    except (ValueError, FileExistsError) as e:  # mjxgrasp.errors are ValueErrors
-        print(f"{parser.prog}: error: {e}", file=sys.stderr)
-        return 2
+    code, summary = run_guarded(
+        parser.prog, resume_command("mjxgrasp.evaluate", argv, out),
+        lambda: evaluate_folder(args.grasps, args.hand, cfg, out, object_root=args.object_root,
+                                fmt=args.format, resume=args.resume,
+                                progress=not args.no_progress, render=not args.no_render,
+                                chunk_size=args.chunk_size))
+    if code is not None:
+        return code
     print(report.format_pose_summary(summary))
     rate = summary["grasps_per_s"]
     print(f"\n{summary['n']} grasps in {summary['wall_time_s']:.1f} s (JAX compile "

@@ -1,15 +1,12 @@
 """The command line of `python -m mjxgrasp.evaluate`: its options (build_parser), the PoseConfig
 a parsed command asks for (pose_config; a ConfigError becomes an argparse error naming the
-option) and the command that resumes an interrupted run (resume_command)."""
+option)."""
 
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import shlex
 import textwrap
-from collections.abc import Sequence
 from pathlib import Path
 
 from mjxgrasp.engine_names import ENGINES
@@ -111,18 +108,3 @@ def check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
         parser.error(f"argument --object-root: no such folder: {args.object_root}")
     if args.resume and args.out is None:
         parser.error("--resume needs --out DIR (the folder of the run to continue)")
-
-
-def resume_command(argv: Sequence[str], out: Path) -> str:
-    """The command line that continues this run: argv without --out and --resume, then
-    --out OUT --resume."""
-    args, skip = [], False
-    for a in argv:
-        if skip:
-            skip = False
-        elif a == "--out":
-            skip = True
-        elif not (a.startswith("--out=") or a == "--resume"):
-            args.append(a)
-    return shlex.join(["python", "-m", "mjxgrasp.evaluate", *args, "--out", os.fspath(out),
-                       "--resume"])

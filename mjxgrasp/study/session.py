@@ -9,6 +9,8 @@ import datetime
 import importlib.metadata
 import json
 import math
+import os
+import shlex
 import sys
 import time
 import warnings
@@ -25,6 +27,35 @@ RUNS_FILE = "sweep_runs.json"  # per-session timing of a results folder (summed 
 WALL_NOTE = ("seconds from the start of each session to its summary.json, summed over the "
              "sessions of an interrupted and resumed study (processes that ran side by side: "
              "the slowest)")
+
+
+def resume_command(module: str, argv, out, valued=("--out",), flags=("--resume",)) -> str:
+    """The command line that continues a run of `python -m module argv`: argv without the
+    options `valued` (with their values, "--opt V" or "--opt=V") and `flags`, then --out OUT
+    --resume."""
+    args, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a in valued:
+            skip = True
+        elif not (a in flags or any(a.startswith(v + "=") for v in valued)):
+            args.append(a)
+    return shlex.join(["python", "-m", module, *args, "--out", os.fspath(out), "--resume"])
+
+
+def run_guarded(prog: str, resume: str, call):
+    """(None, call()); or (130, None) when interrupted, after printing `resume` (the command
+    that finishes the run); or (2, None) after printing a ValueError or FileExistsError as
+    prog's error (mjxgrasp.errors are ValueErrors)."""
+    try:
+        return None, call()
+    except KeyboardInterrupt:
+        print(f"To finish it: {resume}", file=sys.stderr)
+        return 130, None
+    except (ValueError, FileExistsError) as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2, None
 
 
 @contextlib.contextmanager
