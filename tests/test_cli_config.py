@@ -85,3 +85,19 @@ def test_the_sweep_and_evaluate_say_a_setting_in_the_same_words(monkeypatch):
                      ("--impl", [IMPL_ABOUT[k] for k in ("c", "jax", "warp")]),
                      ("--hand", [HAND_ABOUT[k] for k in ("dexhand", "fourfinger")])):
         assert all(w in sweep[o] and w in evaluate[o] for w in words), o
+
+
+def test_box_only_commands_read_the_sweeps_sizes_tokens():
+    """render's and crosscheck's --sizes are the sweep's option: X,Y,Z, cracker and grid tokens
+    give box sizes (duplicates dropped, the default where none given); a shape's parameters are
+    refused naming the option."""
+    import numpy as np
+
+    from mjxgrasp.model.options import size_arg, sizes_of
+
+    got = sizes_of([size_arg("0.06,0.158,0.21"), size_arg("cracker"),
+                    size_arg("grid:x=0.04:0.06:2")], (1, 1, 1))
+    np.testing.assert_allclose(got, [[0.06, 0.158, 0.21], [0.04, 0.158, 0.21]])
+    np.testing.assert_allclose(sizes_of(None, (0.05, 0.1, 0.2)), [[0.05, 0.1, 0.2]])
+    with pytest.raises(ValueError, match="--sizes"):
+        sizes_of([size_arg("r=0.03,h=0.1")], (1, 1, 1))

@@ -27,94 +27,23 @@ from mjxgrasp.config import (
 )
 from mjxgrasp.engine_names import IMPLS
 from mjxgrasp.hands.resolve import HANDS, POSE_HANDS, resolve_hand
-from mjxgrasp.model.objects import MESHES, SHAPES, mesh_source
-from mjxgrasp.model.sizespec import parse_float, parse_size_token
+from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
+from mjxgrasp.model.objects import MESHES, SHAPES
+from mjxgrasp.model.option_values import (  # noqa: F401 (the value checks' home)
+    arg,
+    int_at_least,
+    seed_start,
+    nonneg_float,
+    positive_float,
+    object_mass,
+    object_arg,
+    hand_arg,
+    size_arg,
+    positive_int,
+    nonneg_int,
+    sizes_of,
+)
 from mjxgrasp.pose_config import POSE_PROTOCOLS, PoseConfig
-
-
-# ----------------------------------------------------------------------------- value checks
-def arg(parse, name: str):
-    """argparse type= wrapper: turns ValueError into an argparse error for that option."""
-    def f(text):
-        try:
-            return parse(text)
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-    f.__name__ = name
-    return f
-
-
-def int_at_least(lo: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise ValueError(f"{text!r} is not an integer") from None
-        if v < lo:
-            raise ValueError(f"must be >= {lo}, got {v}")
-        return v
-    return parse
-
-
-positive_int = int_at_least(1)
-nonneg_int = int_at_least(0)
-
-
-def seed_start(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise ValueError(f"{text!r} is not an integer") from None
-    if not 0 <= v < 2**31:
-        raise ValueError(f"must be in [0, 2**31), got {v}")
-    return v
-
-
-def nonneg_float(text: str) -> float:
-    v = parse_float(text, "value")
-    if v < 0:
-        raise ValueError(f"must be >= 0, got {v:g}")
-    return v
-
-
-def positive_float(text: str) -> float:
-    v = parse_float(text, "value")
-    if v <= 0:
-        raise ValueError(f"must be > 0, got {v:g}")
-    return v
-
-
-def object_mass(text: str) -> float:
-    """--mass: kg, > 0 (GraspConfig.object_mass)."""
-    try:
-        return positive_float(text)
-    except ValueError as e:
-        raise ValueError(f"object_mass {e}") from None
-
-
-def object_arg(text: str) -> str:
-    """--object: a shape, a shipped mesh or a mesh file (checked to exist)."""
-    if text not in SHAPES:
-        mesh_source(text)
-    return text
-
-
-def hand_arg(text: str) -> str:
-    """--hand's value: a shipped hand's name, or a hand MJCF / table file as an absolute path
-    (ValueError if it is neither)."""
-    if text in HANDS:
-        return text
-    if not Path(text).is_file():
-        raise ValueError(f"{text!r} is neither a shipped hand ({', '.join(HANDS)}) nor a file")
-    return str(Path(text).resolve())
-
-
-def size_arg(text: str):
-    """A --sizes / --size token: a shape parameter spec (NAME=VALUES,..., parsed once --object
-    is known) is kept as text, anything else parsed now (parse_size_token)."""
-    if "=" in text and not text.strip().startswith("grid:"):
-        return text
-    return parse_size_token(text)
 
 
 # ----------------------------------------------------------------------------- option groups
@@ -192,6 +121,30 @@ def add_grasp_file_options(p, *, formats: tuple[str, ...]) -> None:
                         "scalar-first quaternion; default 0 0 0 1 0 0 0)")
     p.add_argument("--drop-joints", nargs="+", default=(), metavar="J",
                    help="hand joints to remove (e.g. the shipped hands' wrist slides)")
+
+
+HELP_SIZES = """\
+object sizes, full box extents in metres: x is the
+grasp axis (thumb to fingers), y the width, z the
+height. One or more tokens, each one of:
+  X,Y,Z     one size, e.g. 0.06,0.158,0.21
+  cracker   the YCB cracker box (0.060,0.158,0.210)
+  grid:AXIS=VALUES[,AXIS=VALUES...]
+            a grid: AXIS is x, y or z; VALUES is
+            START:STOP:N (N evenly spaced values, ends
+            included), one value V, or a list V1/V2/...;
+            axes not named keep the cracker box's extent.
+            e.g. grid:x=0.04:0.10:4,y=0.158,z=0.21
+                 grid:x=0.03:0.12:10,y=0.098:0.218:5
+Tokens are combined and duplicates dropped; every
+extent must lie in [%g, %g] m.""" % (SIZE_MIN, SIZE_MAX)
+
+
+def add_sizes_option(p, *, default_note: str) -> None:
+    """--sizes: object sizes, each token parsed as it is read (size_arg; a box-only command
+    reads them with sizes_of)."""
+    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=arg(size_arg, "size spec"),
+                   help=f"{HELP_SIZES} Default: {default_note}.")
 
 
 def add_seeds_option(p, *, per: str, note: str, default: int | None = None) -> None:

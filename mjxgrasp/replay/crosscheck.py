@@ -28,6 +28,7 @@ import numpy as np
 from mjxgrasp.batch.evaluate import record_rollouts
 from mjxgrasp.batch.worlds import validate_seeds
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import CRACKER_BOX_SIZE
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.checks import validate_grasp
 from mjxgrasp.metrics.failures import judge
@@ -38,8 +39,10 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_physics_options,
     add_scene_options,
+    add_sizes_option,
     add_seeds_option,
     config_from_args,
+    sizes_of,
 )
 from mjxgrasp.model.scene import Scene, validate_sizes
 from mjxgrasp.report.stats import paired_verdicts
@@ -294,12 +297,10 @@ def crosscheck_recorded(scene: Scene, size, cfg: GraspConfig, res: dict, rec: di
 
 def main(argv=None) -> int:
     from mjxgrasp.model.scene import load_scene
-    from mjxgrasp.model.sizespec import parse_sizes
 
     p = argparse.ArgumentParser(prog="python -m mjxgrasp.replay.crosscheck", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", nargs="+", default=["0.06,0.158,0.21"],
-                   help="object sizes X,Y,Z in m (or grid specs, as for the sweep)")
+    add_sizes_option(p, default_note="the cracker box")
     add_seeds_option(p, per="object size", default=8, note="seeds 0..N-1; default 8")
     add_output_options(p, out_help="write the summary as JSON here", out_type=str,
                        out_metavar="FILE", progress=False)
@@ -313,7 +314,10 @@ def main(argv=None) -> int:
         import jax  # noqa: PLC0415
 
         jax.config.update("jax_enable_x64", True)  # before any model or array is built
-    sizes = parse_sizes(a.sizes)
+    try:
+        sizes = sizes_of(a.sizes, CRACKER_BOX_SIZE)
+    except ValueError as e:
+        p.error(str(e))
     size = np.repeat(sizes, a.seeds, axis=0)
     seeds = np.tile(np.arange(a.seeds), len(sizes))
     try:

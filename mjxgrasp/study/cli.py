@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mjxgrasp.constants import SIZE_MAX, SIZE_MIN
 from mjxgrasp.hands.resolve import resolve_hand
 from mjxgrasp.model.objects import NOMINAL, SHAPES
 from mjxgrasp.model.options import (
     add_engine_options,
     add_export_option,
     add_output_options,
+    add_sizes_option,
     add_physics_options,
     add_scene_options,
     add_seeds_option,
@@ -66,23 +66,6 @@ PRESETS = {
 
 
 # ----------------------------------------------------------------------------- command line
-HELP_SIZES = """\
-object sizes, full box extents in metres: x is the
-grasp axis (thumb to fingers), y the width, z the
-height. One or more tokens, each one of:
-  X,Y,Z     one size, e.g. 0.06,0.158,0.21
-  cracker   the YCB cracker box (0.060,0.158,0.210)
-  grid:AXIS=VALUES[,AXIS=VALUES...]
-            a grid: AXIS is x, y or z; VALUES is
-            START:STOP:N (N evenly spaced values, ends
-            included), one value V, or a list V1/V2/...;
-            axes not named keep the cracker box's extent.
-            e.g. grid:x=0.04:0.10:4,y=0.158,z=0.21
-                 grid:x=0.03:0.12:10,y=0.098:0.218:5
-Tokens are combined and duplicates dropped; every
-extent must lie in [%g, %g] m. Default: the preset's.""" % (SIZE_MIN, SIZE_MAX)
-
-
 class _Formatter(argparse.RawDescriptionHelpFormatter):
     """Keeps the line breaks of help texts that have them; wraps the others."""
 
@@ -109,8 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=tuple(PRESETS), default="quick",
                    help="the study to run (default: quick); see the list above")
     add_scene_options(p)
-    p.add_argument("--sizes", nargs="+", metavar="SIZE", type=arg(size_arg, "size spec"),
-                   help=HELP_SIZES)
+    add_sizes_option(p, default_note="the preset's")
     add_seeds_option(p, per="object size", note="seeds FIRST..FIRST+N-1; default: the preset's")
     p.add_argument("--first-seed", type=arg(seed_start, "seed"), default=0, metavar="FIRST",
                    help="first seed (default 0); a seed fixes every random draw of a rollout")

@@ -28,6 +28,7 @@ import numpy as np
 
 from mjxgrasp.batch.figure_states import phase_at, phase_steps
 from mjxgrasp.config import GraspConfig
+from mjxgrasp.constants import CRACKER_BOX_SIZE
 from mjxgrasp.grasp.planner import strategy_scene
 from mjxgrasp.metrics.failures import cause_names, cause_text
 from mjxgrasp.model.options import (
@@ -35,7 +36,9 @@ from mjxgrasp.model.options import (
     add_output_options,
     add_physics_options,
     add_scene_options,
+    add_sizes_option,
     config_from_args,
+    sizes_of,
 )
 from mjxgrasp.model.scene import Scene, object_mass, validate_sizes
 from mjxgrasp.model.c_model import c_model
@@ -305,12 +308,10 @@ def main(argv=None) -> int:
     """python -m mjxgrasp.viz.render: phase strips (and GIFs) of chosen rollouts."""
     from mjxgrasp.compile_cache import enable_compilation_cache
     from mjxgrasp.model.scene import load_scene
-    from mjxgrasp.model.sizespec import parse_sizes
 
     p = argparse.ArgumentParser(prog="python -m mjxgrasp.viz.render", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--size", nargs="+", default=["0.06,0.158,0.21"], metavar="X,Y,Z",
-                   help="object sizes in m (or grid specs, as for the sweep); each gets every seed")
+    add_sizes_option(p, default_note="the cracker box; each size gets every seed")
     p.add_argument("--seed", default="0", help="seeds, comma separated (default 0)")
     add_output_options(p, out_help="output folder (default .)", out_default=Path("."),
                        progress=False)
@@ -326,7 +327,7 @@ def main(argv=None) -> int:
                        "way")
     a = p.parse_args(argv)
     try:
-        sizes = parse_sizes(a.size)
+        sizes = sizes_of(a.sizes, CRACKER_BOX_SIZE)
         seeds = [int(s) for s in a.seed.split(",")]
         cfg = config_from_args(a)
     except ValueError as e:
