@@ -20,7 +20,7 @@ _check = Checks("PoseConfig")
 @dataclasses.dataclass(frozen=True)
 class PoseConfig:
     """protocol (config.PROTOCOL_ABOUT): "fc", gravity off, a force of 10 x the object's
-    weight along each of +-x, +-y, +-z; or "lift", GraspConfig's: gravity on, the object on a
+    mass N (about its weight) along each of +-x, +-y, +-z; or "lift", GraspConfig's: gravity on, the object on a
     floor; the hand lifts it 0.1 m and must hold it there (one direction, no perturbation).
     impl: "c" (MuJoCo C), "jax" (MJX), "warp" (MuJoCo Warp). seeds: worlds per grasp: seed 0
     is the file's grasp, seeds 1 .. seeds-1 move it by up to noise_pos m and noise_deg degrees

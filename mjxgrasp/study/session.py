@@ -162,8 +162,9 @@ class CompileClock:
 
 
 class Session:
-    """Timing of one invocation of a study (the sweep's or evaluate's), appended to DIR/sweep_runs.json after each chunk
-    (DIR is the process's part folder in a multi-process study)."""
+    """Timing of one invocation of a study (the sweep's or evaluate's), appended to
+    DIR/sweep_runs.json after each chunk (DIR is the process's part folder in a multi-process
+    study)."""
 
     def __init__(self, out: Path, batch_size: int):
         self.out = out
@@ -243,7 +244,7 @@ def run_batches(batches, evaluate, save, session: Session, *, done: int, total: 
                 raise KeyboardInterrupt(f"stopped after {i + 1} chunk(s) (max_chunks)")
     except KeyboardInterrupt:
         if bar is not None:
-            bar.close()
+            bar.close()  # before the message (closing twice is a no-op)
         session.save()
         say(f"\n{prog}: {who}interrupted; {done + session.rec['sim_rollouts']} of {total} {unit}s "
             f"are saved under {out}. Run the same command again with --resume --out {out} to "

@@ -29,7 +29,7 @@ from mjxgrasp.batch.sharding import mesh_size, place
 from mjxgrasp.batch.stages import Ahead, compile_ahead, compiled_force_test, compiled_simulation
 from mjxgrasp.batch.worlds import Batch
 from mjxgrasp.batching import cpu_chunk
-from mjxgrasp.config import GraspConfig
+from mjxgrasp.config import Checks, GraspConfig
 from mjxgrasp.errors import BackendError, ConfigError
 from mjxgrasp.metrics import fc
 from mjxgrasp.model.scene import Scene
@@ -38,13 +38,6 @@ from mjxgrasp.sim.engines import warp as warp_steps
 from mjxgrasp.sim.force_test import fold_force_overflow
 from mjxgrasp.sim.warp_backend import require_warp
 from mjxgrasp.sim.world import JaxWorlds, WarpWorlds, contact_friction
-
-
-def _at_least(owner: str, **values) -> None:
-    """ConfigError unless each value is an integer >= its bound (values: name=(value, bound))."""
-    for f, (v, lo) in values.items():
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ConfigError(f"{owner}.{f} must be an integer >= {lo}, got {v!r}")
 
 
 class MjxEngine(Engine):
@@ -143,7 +136,7 @@ class JaxEngine(MjxEngine):
     compiles_ahead: ClassVar[bool] = True
 
     def __post_init__(self):
-        _at_least("JaxEngine", batch_size=(self.batch_size, 1))
+        Checks("JaxEngine").integer("batch_size", self.batch_size, 1, 1 << 20)
 
     def resolve(self, cfg: GraspConfig) -> GraspConfig:
         if cfg.force_layout != "auto":
@@ -192,8 +185,10 @@ class WarpEngine(MjxEngine):
     worlds: ClassVar = WarpWorlds()
 
     def __post_init__(self):
-        _at_least("WarpEngine", batch_size=(self.batch_size, 1), contacts=(self.contacts, 0),
-                  njmax=(self.njmax, 0))
+        check = Checks("WarpEngine")
+        check.integer("batch_size", self.batch_size, 1, 1 << 20)
+        check.integer("contacts", self.contacts, 0, 100_000)
+        check.integer("njmax", self.njmax, 0, 1_000_000)
         self.usage: dict = {}
         self._batches: dict = {}  # sim/engines/warp.py's, kept between calls
 
